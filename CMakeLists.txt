@@ -1,0 +1,56 @@
+cmake_minimum_required(VERSION 3.22)
+project(geoalign VERSION 0.1.0 LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(GEOALIGN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(GEOALIGN_BUILD_TESTS "Build the test suite" ON)
+option(GEOALIGN_BUILD_BENCH "Build the benchmarks in bench/" ON)
+
+set(GEOALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+if(GEOALIGN_SANITIZE)
+  add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# Third-party dependencies, all from Debian 12 (scripts/install-deps.sh).
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(nlohmann_json 3.10 REQUIRED)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d calib3d video)
+find_package(Ceres 2 REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(GDAL 3 REQUIRED)
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(GEOGRAPHICLIB REQUIRED IMPORTED_TARGET geographiclib)
+pkg_check_modules(EXIV2 REQUIRED IMPORTED_TARGET exiv2)
+find_package(nanoflann REQUIRED)
+set(PCL_FIND_QUIETLY ON)
+find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus segmentation kdtree search registration)
+
+# The one-way link graph of design.md: geoalign_library() refuses a dependency
+# on a folder that is not below it, and a build-time check refuses an #include
+# of a folder (or of GDAL/COLMAP headers) that the layer may not see.
+include(cmake/Layers.cmake)
+
+add_subdirectory(core)
+add_subdirectory(reconstruct)
+add_subdirectory(render)
+add_subdirectory(register)
+add_subdirectory(georef)
+add_subdirectory(app)
+
+if(GEOALIGN_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+if(GEOALIGN_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()

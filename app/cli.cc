@@ -1,0 +1,73 @@
+#include "app/cli.h"
+
+#include <unistd.h>
+
+#include <cstdio>
+#include <filesystem>
+
+#include "core/error.h"
+#include "core/log.h"
+
+namespace geoalign {
+
+void AddCommonFlags(CLI::App* app, CommonFlags* flags) {
+  app->add_flag("--json-progress", flags->json_progress,
+                "Print progress as one JSON object per line on stderr");
+  app->add_flag("-q,--quiet", flags->quiet, "Only warnings and errors");
+  app->add_flag("-v,--verbose", flags->verbose, "Debug messages");
+  app->add_option("--threads", flags->threads, "Worker threads (0 = all cores)")
+      ->check(CLI::NonNegativeNumber)
+      ->capture_default_str();
+}
+
+std::optional<int> ParseCommandLine(CLI::App* app, int argc, char** argv) {
+  try {
+    app->parse(argc, argv);
+  } catch (const CLI::CallForHelp&) {
+    std::fputs(app->help().c_str(), stdout);
+    return 0;
+  } catch (const CLI::CallForAllHelp&) {
+    std::fputs(app->help("", CLI::AppFormatMode::All).c_str(), stdout);
+    return 0;
+  } catch (const CLI::ParseError& e) {
+    std::fprintf(stderr, "error: %s (see '%s --help')\n", e.what(), app->get_name().c_str());
+    return static_cast<int>(ExitCode::kUsage);
+  }
+  return std::nullopt;
+}
+
+CliSession::CliSession(const CommonFlags& flags) {
+  SetLogLevel(flags.verbose ? LogLevel::kDebug
+                            : (flags.quiet ? LogLevel::kWarning : LogLevel::kInfo));
+  SetLogSink([](LogLevel level, const std::string& message) {
+    std::fprintf(stderr, "%s: %s\n", LogLevelName(level), message.c_str());
+  });
+  if (flags.json_progress) {
+    sink_ = MakeJsonLinesProgress(stderr);
+  } else if (!flags.quiet && ::isatty(::fileno(stderr))) {
+    sink_ = MakeTerminalProgress(stderr);
+  } else {
+    sink_ = MakeNullProgress();
+  }
+  progress_ = sink_->Callback();
+}
+
+CliSession::~CliSession() { SetLogSink(nullptr); }
+
+void RequireReadableFile(const std::string& path, const std::string& flag) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path, ec)) throw BadInput(path, "no such file (" + flag + ")");
+  if (std::filesystem::is_directory(path, ec)) throw BadInput(path, "is a folder, expected a file (" + flag + ")");
+  if (::access(path.c_str(), R_OK) != 0) throw BadInput(path, "not readable (" + flag + ")");
+}
+
+void RequireDirectory(const std::string& path, const std::string& flag) {
+  std::error_code ec;
+  if (!std::filesystem::is_directory(path, ec)) throw BadInput(path, "no such folder (" + flag + ")");
+}
+
+void NotImplementedYet(const std::string& what) {
+  throw Error(ExitCode::kInternal, "not implemented yet: " + what);
+}
+
+}  // namespace geoalign

@@ -1,0 +1,49 @@
+#pragma once
+// Shared CLI plumbing: common flags, parsing with the documented exit codes,
+// and the progress/log set-up of a subcommand.
+
+#include <memory>
+#include <optional>
+#include <string>
+
+#include <CLI/CLI.hpp>
+
+#include "core/progress.h"
+
+namespace geoalign {
+
+struct CommonFlags {
+  bool json_progress = false;  // JSON lines on stderr
+  bool quiet = false;          // no progress bar, warnings only
+  bool verbose = false;        // debug log
+  int threads = 0;             // 0 = all cores
+};
+
+// Adds --json-progress, --quiet, --verbose, --threads.
+void AddCommonFlags(CLI::App* app, CommonFlags* flags);
+
+// Parses; on --help prints it and returns 0, on a usage error prints
+// `error: ...` and returns 2; returns nullopt when the command should run.
+std::optional<int> ParseCommandLine(CLI::App* app, int argc, char** argv);
+
+// Installs the log sink for the flags and returns the progress reporter
+// (terminal bar on a tty, JSON lines with --json-progress, else none).
+class CliSession {
+ public:
+  explicit CliSession(const CommonFlags& flags);
+  ~CliSession();
+  const ProgressCallback& progress() const { return progress_; }
+
+ private:
+  std::unique_ptr<ProgressSink> sink_;
+  ProgressCallback progress_;
+};
+
+// Input checks of RunX functions: throw BadInput (exit 3) naming the path.
+void RequireReadableFile(const std::string& path, const std::string& flag);
+void RequireDirectory(const std::string& path, const std::string& flag);
+
+// Throws the "not implemented yet" internal error (exit 1).
+[[noreturn]] void NotImplementedYet(const std::string& what);
+
+}  // namespace geoalign

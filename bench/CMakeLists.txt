@@ -1,0 +1,12 @@
+# Benchmarks print figures; they are not tests. bench/<name>_bench.cc -> bench_<name>.
+file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
+foreach(src IN LISTS BENCH_SOURCES)
+  get_filename_component(stem ${src} NAME_WE)
+  string(REGEX REPLACE "_bench$" "" name ${stem})
+  add_executable(bench_${name} ${src})
+  target_link_libraries(bench_${name} PRIVATE geoalign_app)
+  target_compile_options(bench_${name} PRIVATE ${GEOALIGN_WARNINGS})
+  target_compile_definitions(bench_${name} PRIVATE
+    GEOALIGN_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    GEOALIGN_BINARY="$<TARGET_FILE:geoalign>")
+endforeach()

@@ -1,0 +1,140 @@
+#pragma once
+// A generic RANSAC (in the manner of COLMAP's RANSAC<Estimator>), with a
+// final least-squares refit on the inliers and a report instead of a bool.
+//
+// An Estimator provides:
+//   using X = ...; using Y = ...; using Model = ...;
+//   static constexpr int kMinNumSamples = N;
+//   bool Estimate(const std::vector<X>& x, const std::vector<Y>& y, Model* m) const;
+//   double Residual(const X& x, const Y& y, const Model& m) const;  // >= 0
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <numeric>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace geoalign {
+
+struct RansacOptions {
+  // Residual (in the estimator's units) under which a correspondence is an inlier.
+  double max_error = 1.0;
+  // Stop once this probability of having drawn an all-inlier sample is reached.
+  double confidence = 0.999;
+  int min_num_trials = 10;
+  int max_num_trials = 10000;
+  // Seed of the sampler; runs are repeatable.
+  uint64_t seed = 42;
+
+  bool IsValid(std::string* error) const {
+    if (!(max_error > 0)) return *error = "max_error must be > 0", false;
+    if (!(confidence > 0 && confidence < 1)) return *error = "confidence must be in (0, 1)", false;
+    if (min_num_trials < 1 || max_num_trials < min_num_trials) {
+      return *error = "need 1 <= min_num_trials <= max_num_trials", false;
+    }
+    return true;
+  }
+};
+
+template <typename Model>
+struct RansacReport {
+  bool success = false;
+  int num_trials = 0;
+  int num_inliers = 0;
+  std::vector<char> inlier_mask;
+  Model model{};
+};
+
+// Trials needed so that P(all-inlier sample) >= confidence.
+inline int RansacRequiredTrials(int num_inliers, int num_samples, int sample_size,
+                                double confidence) {
+  const double ratio = static_cast<double>(num_inliers) / std::max(1, num_samples);
+  const double p_good = std::pow(ratio, sample_size);
+  if (p_good >= 1.0) return 1;
+  if (p_good <= 0.0) return std::numeric_limits<int>::max();
+  const double n = std::log(1.0 - confidence) / std::log(1.0 - p_good);
+  return n > 1e9 ? std::numeric_limits<int>::max() : static_cast<int>(std::ceil(n));
+}
+
+template <typename Estimator>
+RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
+                                               const std::vector<typename Estimator::X>& x,
+                                               const std::vector<typename Estimator::Y>& y,
+                                               const Estimator& estimator = Estimator()) {
+  using Model = typename Estimator::Model;
+  RansacReport<Model> report;
+  const int n = static_cast<int>(x.size());
+  constexpr int k = Estimator::kMinNumSamples;
+  if (static_cast<int>(y.size()) != n || n < k) return report;
+
+  std::mt19937_64 rng(options.seed);
+  std::vector<int> indices(n);
+  std::iota(indices.begin(), indices.end(), 0);
+  std::vector<typename Estimator::X> sample_x(k);
+  std::vector<typename Estimator::Y> sample_y(k);
+  std::vector<char> mask(n);
+
+  auto count_inliers = [&](const Model& m, std::vector<char>* out) {
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      const bool in = estimator.Residual(x[i], y[i], m) <= options.max_error;
+      (*out)[i] = in;
+      count += in;
+    }
+    return count;
+  };
+
+  int best = -1;
+  int needed = options.max_num_trials;
+  int trial = 0;
+  for (; trial < options.max_num_trials && (trial < options.min_num_trials || trial < needed);
+       ++trial) {
+    for (int j = 0; j < k; ++j) {  // partial Fisher-Yates
+      std::uniform_int_distribution<int> pick(j, n - 1);
+      std::swap(indices[j], indices[pick(rng)]);
+      sample_x[j] = x[indices[j]];
+      sample_y[j] = y[indices[j]];
+    }
+    Model m;
+    if (!estimator.Estimate(sample_x, sample_y, &m)) continue;
+    const int count = count_inliers(m, &mask);
+    if (count > best) {
+      best = count;
+      report.model = m;
+      report.inlier_mask = mask;
+      needed = std::min(options.max_num_trials,
+                        RansacRequiredTrials(count, n, k, options.confidence));
+    }
+  }
+  report.num_trials = trial;
+  if (best < k) return report;
+
+  // Local optimisation: refit on all inliers while the inlier set grows.
+  for (int iter = 0; iter < 4; ++iter) {
+    std::vector<typename Estimator::X> in_x;
+    std::vector<typename Estimator::Y> in_y;
+    for (int i = 0; i < n; ++i) {
+      if (report.inlier_mask[i]) {
+        in_x.push_back(x[i]);
+        in_y.push_back(y[i]);
+      }
+    }
+    Model refit;
+    if (!estimator.Estimate(in_x, in_y, &refit)) break;
+    const int count = count_inliers(refit, &mask);
+    if (count < best) break;
+    const bool grew = count > best;
+    best = count;
+    report.model = refit;
+    report.inlier_mask = mask;
+    if (!grew) break;
+  }
+  report.num_inliers = best;
+  report.success = true;
+  return report;
+}
+
+}  // namespace geoalign

@@ -1,0 +1,1 @@
+geoalign_library(register DEPS core)

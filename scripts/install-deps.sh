@@ -1,0 +1,42 @@
+#!/usr/bin/env bash
+# Installs the Debian 12 packages geoalign needs. Idempotent; fast (one
+# dpkg-query) when everything is already there. Nothing from outside Debian.
+set -euo pipefail
+
+PACKAGES=(
+  build-essential cmake ninja-build pkg-config   # toolchain
+  libeigen3-dev                                  # core: linear algebra, Umeyama
+  nlohmann-json3-dev                             # core: JSON files
+  libcli11-dev                                   # app: command-line parsing
+  libgtest-dev libgmock-dev                      # tests
+  colmap                                         # reconstruct: SfM on the CPU (3.8, no CUDA)
+  libpcl-dev                                     # reconstruct: RANSAC ground plane; merge: ICP
+  libexiv2-dev libimage-exiftool-perl            # EXIF/XMP read+write; exiftool to cross-check
+  libembree-dev libtbb-dev                       # render: ray casting
+  libnanoflann-dev                               # render: kd-tree for point spacing
+  libopencv-dev                                  # render/register: images, features, RANSAC
+  libceres-dev                                   # register: robust refinement
+  libgdal-dev gdal-bin                           # georef: rasters, CRS; gdalinfo for tests
+  libgeographiclib-dev                           # georef: UTM, ENU, geodesy
+)
+
+missing=()
+while read -r pkg status; do
+  [ "$status" = "installed" ] || missing+=("$pkg")
+done < <(dpkg-query -W -f='${Package} ${db:Status-Status}\n' "${PACKAGES[@]}" 2>/dev/null || true)
+# dpkg-query prints nothing for packages it has never heard of.
+for pkg in "${PACKAGES[@]}"; do
+  dpkg-query -W -f='${db:Status-Status}' "$pkg" 2>/dev/null | grep -q '^installed$' ||
+    { [[ " ${missing[*]} " == *" $pkg "* ]] || missing+=("$pkg"); }
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+echo "install-deps: installing ${missing[*]}"
+SUDO=""
+[ "$(id -u)" -eq 0 ] || SUDO="sudo"
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -q
+$SUDO apt-get install -y -q --no-install-recommends "${missing[@]}"

@@ -1,0 +1,32 @@
+# One GoogleTest executable per library folder: tests/<folder>/*_test.cc -> test_<folder>.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Paths the tests may use. Tests that need ../shared/data skip with a message
+# when it is absent (a user's fresh clone has none).
+set(GEOALIGN_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data")
+set(GEOALIGN_TEST_TMP_DIR "${PROJECT_BINARY_DIR}/test-tmp")
+
+function(geoalign_test_suite folder)
+  file(GLOB sources CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${folder}/*.cc)
+  if(NOT sources)
+    return()
+  endif()
+  add_executable(test_${folder} ${sources})
+  target_link_libraries(test_${folder} PRIVATE geoalign_${folder} GTest::gtest GTest::gtest_main
+                        GTest::gmock)
+  target_compile_options(test_${folder} PRIVATE ${GEOALIGN_WARNINGS})
+  target_include_directories(test_${folder} PRIVATE ${PROJECT_SOURCE_DIR})
+  target_compile_definitions(test_${folder} PRIVATE
+    GEOALIGN_SHARED_DATA_DIR="${GEOALIGN_SHARED_DATA_DIR}"
+    GEOALIGN_TEST_TMP_DIR="${GEOALIGN_TEST_TMP_DIR}/${folder}"
+    GEOALIGN_BINARY="$<TARGET_FILE:geoalign>"
+    GEOALIGN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  add_dependencies(test_${folder} geoalign)
+  gtest_discover_tests(test_${folder} DISCOVERY_TIMEOUT 60
+                       PROPERTIES LABELS ${folder})
+endfunction()
+
+foreach(folder core reconstruct render register georef app)
+  geoalign_test_suite(${folder})
+endforeach()

@@ -1,0 +1,72 @@
+// The CLI's outside contract: subcommands, --help, exit codes, error lines.
+#include <sys/wait.h>
+
+#include <array>
+#include <cstdio>
+#include <string>
+
+#include <gtest/gtest.h>
+
+namespace {
+
+struct Result {
+  int code;
+  std::string out;  // stdout and stderr together
+};
+
+Result RunCli(const std::string& args) {
+  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+TEST(Cli, HelpListsEverySubcommandOfTheContract) {
+  const Result r = RunCli("--help");
+  EXPECT_EQ(r.code, 0);
+  for (const char* sub :
+       {"synth", "reconstruct", "render", "register", "georef", "run", "merge", "batch", "version"}) {
+    EXPECT_NE(r.out.find(std::string("  ") + sub + " "), std::string::npos) << sub;
+    const Result h = RunCli(std::string(sub) + " --help");
+    EXPECT_EQ(h.code, 0) << sub << ": " << h.out;
+    if (std::string(sub) != "version") {
+      EXPECT_NE(h.out.find("--json-progress"), std::string::npos) << sub;
+    }
+  }
+}
+
+TEST(Cli, UnknownFlagIsUsageError) {
+  const Result r = RunCli("register --no-such-flag");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_EQ(r.out.rfind("error: ", 0), 0u) << r.out;
+}
+
+TEST(Cli, MissingRequiredFlagIsUsageError) {
+  const Result r = RunCli("register --query a.png");
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.out.find("--satellite"), std::string::npos) << r.out;
+}
+
+TEST(Cli, UnknownSubcommandIsUsageError) {
+  EXPECT_EQ(RunCli("frobnicate").code, 2);
+  EXPECT_EQ(RunCli("").code, 2);
+}
+
+TEST(Cli, UnreadableFileIsBadInputNamingTheFile) {
+  const Result r =
+      RunCli("register --query /nonexistent/q.png --satellite /nonexistent/s.tif --out /tmp/r.json");
+  EXPECT_EQ(r.code, 3);
+  EXPECT_NE(r.out.find("error: /nonexistent/q.png"), std::string::npos) << r.out;
+}
+
+TEST(Cli, Version) {
+  const Result r = RunCli("version");
+  EXPECT_EQ(r.code, 0);
+  EXPECT_EQ(r.out.rfind("geoalign ", 0), 0u);
+}
+
+}  // namespace

@@ -1,0 +1,116 @@
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "core/estimators.h"
+#include "core/ransac.h"
+#include "core/umeyama.h"
+
+namespace geoalign {
+namespace {
+
+Sim3 TrueSim3() {
+  return Sim3(2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, -0.5, 1).normalized())),
+              Eigen::Vector3d(100, -40, 12));
+}
+
+TEST(Umeyama, RecoversSim3FromNoisyPoints) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<double> u(-10, 10);
+  std::normal_distribution<double> noise(0, 0.01);
+  const Sim3 truth = TrueSim3();
+  std::vector<Eigen::Vector3d> src, dst;
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector3d x(u(rng), u(rng), u(rng));
+    src.push_back(x);
+    dst.push_back(truth * x + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+  }
+  const auto fit = EstimateSim3Umeyama(src, dst);
+  ASSERT_TRUE(fit.has_value());
+  EXPECT_NEAR(fit->scale, 2.5, 1e-3);
+  EXPECT_LT(fit->rotation.angularDistance(truth.rotation), 1e-3);
+  EXPECT_LT((fit->translation - truth.translation).norm(), 0.02);
+}
+
+TEST(Umeyama, RigidFitKeepsUnitScale) {
+  const Sim3 truth(1.0, TrueSim3().rotation, Eigen::Vector3d(1, 2, 3));
+  std::vector<Eigen::Vector3d> src = {{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {0, 0, 1}};
+  std::vector<Eigen::Vector3d> dst;
+  for (const auto& x : src) dst.push_back(truth * x);
+  const auto fit = EstimateSim3Umeyama(src, dst, /*estimate_scale=*/false);
+  ASSERT_TRUE(fit.has_value());
+  EXPECT_DOUBLE_EQ(fit->scale, 1.0);
+  EXPECT_LT((fit->translation - Eigen::Vector3d(1, 2, 3)).norm(), 1e-12);
+}
+
+TEST(Umeyama, RejectsDegenerateInput) {
+  std::vector<Eigen::Vector3d> line = {{0, 0, 0}, {1, 1, 1}, {2, 2, 2}, {3, 3, 3}};
+  EXPECT_FALSE(EstimateSim3Umeyama(line, line).has_value());
+  EXPECT_FALSE(EstimateSim3Umeyama({{0, 0, 0}, {1, 0, 0}}, {{0, 0, 0}, {1, 0, 0}}).has_value());
+}
+
+TEST(Umeyama, Sim2Literal) {
+  // Unit square scaled by 2, turned 90 degrees, shifted by (5, 5).
+  std::vector<Eigen::Vector2d> src = {{0, 0}, {1, 0}, {1, 1}, {0, 1}};
+  std::vector<Eigen::Vector2d> dst = {{5, 5}, {5, 7}, {3, 7}, {3, 5}};
+  const auto fit = EstimateSim2Umeyama(src, dst);
+  ASSERT_TRUE(fit.has_value());
+  EXPECT_NEAR(fit->scale, 2.0, 1e-12);
+  EXPECT_NEAR(fit->angle_rad, 1.5707963267948966, 1e-12);
+  EXPECT_NEAR(fit->translation.x(), 5.0, 1e-12);
+  EXPECT_NEAR(fit->translation.y(), 5.0, 1e-12);
+}
+
+TEST(Ransac, RecoversSim3With40PercentOutliers) {
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(-50, 50);
+  std::normal_distribution<double> noise(0, 0.05);
+  const Sim3 truth = TrueSim3();
+  std::vector<Eigen::Vector3d> src, dst;
+  std::vector<bool> is_outlier;
+  for (int i = 0; i < 500; ++i) {
+    const Eigen::Vector3d x(u(rng), u(rng), u(rng));
+    const bool outlier = i % 5 < 2;  // 40%
+    src.push_back(x);
+    const Eigen::Vector3d wild = Eigen::Vector3d(u(rng), u(rng), u(rng)) * 3;
+    const Eigen::Vector3d good = truth * x + Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    dst.push_back(outlier ? wild : good);
+    is_outlier.push_back(outlier);
+  }
+  RansacOptions options;
+  options.max_error = 0.5;
+  std::string error;
+  ASSERT_TRUE(options.IsValid(&error)) << error;
+  const auto report = Ransac<Sim3Estimator>(options, src, dst);
+  ASSERT_TRUE(report.success);
+  EXPECT_NEAR(report.model.scale, 2.5, 2e-3);
+  EXPECT_LT(report.model.rotation.angularDistance(truth.rotation), 2e-3);
+  EXPECT_LT((report.model.translation - truth.translation).norm(), 0.1);
+  int wrong = 0;
+  for (int i = 0; i < 500; ++i) wrong += (report.inlier_mask[i] != 0) == is_outlier[i];
+  EXPECT_LE(wrong, 2);
+  EXPECT_EQ(report.num_inliers, 300);
+  EXPECT_LT(report.num_trials, 200);  // the adaptive stop works
+}
+
+TEST(Ransac, FailsWithTooFewPoints) {
+  const auto report = Ransac<Sim3Estimator>(RansacOptions(), {{0, 0, 0}}, {{0, 0, 0}});
+  EXPECT_FALSE(report.success);
+}
+
+TEST(Ransac, RequiredTrials) {
+  EXPECT_EQ(RansacRequiredTrials(100, 100, 3, 0.999), 1);
+  // 50% inliers, 2 samples, 99%: log(0.01)/log(0.75) = 16.008 -> 17.
+  EXPECT_EQ(RansacRequiredTrials(50, 100, 2, 0.99), 17);
+}
+
+TEST(RansacOptions, Validation) {
+  RansacOptions o;
+  std::string error;
+  o.max_error = -1;
+  EXPECT_FALSE(o.IsValid(&error));
+  EXPECT_EQ(error, "max_error must be > 0");
+}
+
+}  // namespace
+}  // namespace geoalign
