@@ -1,1 +1,5 @@
-geoalign_library(georef DEPS core)
+file(GLOB GEOREF_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+geoalign_library(georef
+  SOURCES ${GEOREF_SOURCES}
+  DEPS core
+  PRIVATE_LIBS GDAL::GDAL PkgConfig::GEOGRAPHICLIB)
