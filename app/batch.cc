@@ -1,0 +1,235 @@
+#include "app/batch.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cctype>
+#include <chrono>
+#include <mutex>
+#include <thread>
+
+#include "app/html.h"
+#include "core/file_util.h"
+#include "core/subprocess.h"
+
+namespace geoalign {
+
+namespace fs = std::filesystem;
+
+bool BatchOptions::IsValid(std::string* error) const {
+  if (satellite.empty()) return *error = "satellite raster is required", false;
+  if (jobs < 1 || jobs > 64) return *error = "--jobs must be in 1..64", false;
+  return true;
+}
+
+bool IsPhotoFileName(const fs::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".tif" || ext == ".tiff";
+}
+
+namespace {
+
+bool HoldsPhotos(const fs::path& dir) {
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file(ec) && IsPhotoFileName(e.path())) return true;
+  }
+  return false;
+}
+
+std::string StatusForExitCode(int code) {
+  if (code == 0) return "ok";
+  if (code == static_cast<int>(ExitCode::kNoAnswer)) return "rejected";
+  return "failed";
+}
+
+ExitCode ExitCodeFromInt(int code) {
+  switch (code) {
+    case 0: return ExitCode::kOk;
+    case 2: return ExitCode::kUsage;
+    case 3: return ExitCode::kBadInput;
+    case 4: return ExitCode::kNoAnswer;
+    default: return ExitCode::kInternal;
+  }
+}
+
+Json FiguresFromReport(const fs::path& workspace) {
+  const fs::path report = workspace / "outputs" / "report.json";
+  std::error_code ec;
+  if (!fs::exists(report, ec)) return Json::object();
+  try {
+    const Json r = ReadJsonFile(report);
+    return r.value("summary", Json::object());
+  } catch (const std::exception&) {
+    return Json::object();
+  }
+}
+
+}  // namespace
+
+std::vector<Flight> FindFlights(const fs::path& survey_dir) {
+  std::vector<Flight> flights;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(survey_dir, ec)) {
+    if (!e.is_directory(ec)) continue;
+    const std::string name = e.path().filename().string();
+    if (name.empty() || name[0] == '.') continue;
+    if (HoldsPhotos(e.path())) {
+      flights.push_back({name, e.path()});
+    } else if (fs::is_directory(e.path() / "images", ec) && HoldsPhotos(e.path() / "images")) {
+      flights.push_back({name, e.path() / "images"});
+    }
+  }
+  if (ec) throw BadInput(survey_dir.string(), "cannot list folder: " + ec.message());
+  std::sort(flights.begin(), flights.end(),
+            [](const Flight& a, const Flight& b) { return a.name < b.name; });
+  return flights;
+}
+
+BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir, const fs::path& out_dir,
+                     const ProgressCallback& progress) {
+  std::string error;
+  if (!options.IsValid(&error)) throw UsageError(error);
+  const auto start = std::chrono::steady_clock::now();
+  const std::vector<Flight> flights = FindFlights(survey_dir);
+  if (flights.empty()) {
+    throw BadInput(survey_dir.string(), "no subfolder holds photos (.jpg/.jpeg/.png/.tif)");
+  }
+  const std::string exe = options.executable.empty() ? CurrentExecutablePath() : options.executable;
+  fs::create_directories(out_dir);
+
+  BatchReport report;
+  report.flights.resize(flights.size());
+  for (size_t i = 0; i < flights.size(); ++i) {
+    report.flights[i].flight = flights[i];
+    report.flights[i].workspace = out_dir / flights[i].name;
+    report.flights[i].status = "pending";
+    report.flights[i].reason = "not run yet";
+  }
+  std::mutex mu;
+  std::atomic<size_t> next{0};
+  int finished = 0;
+  auto write_summary = [&] {  // under mu
+    WriteJsonFileAtomic(out_dir / "summary.json", BatchSummaryJson(report));
+    WriteFileAtomic(out_dir / "summary.html", BatchSummaryHtml(report));
+  };
+  {
+    std::lock_guard<std::mutex> lock(mu);
+    write_summary();
+  }
+  ReportProgress(progress, "batch", 0, static_cast<int64_t>(flights.size()));
+
+  auto worker = [&] {
+    for (;;) {
+      const size_t i = next.fetch_add(1);
+      if (i >= flights.size() || InterruptRequested()) return;
+      FlightResult result = report.flights[i];
+      const auto t0 = std::chrono::steady_clock::now();
+      fs::create_directories(result.workspace);
+      SubprocessOptions so;
+      so.argv = {exe, "run", "--images", flights[i].images_dir.string(), "--satellite",
+                 options.satellite, "--out", result.workspace.string(), "--json-progress"};
+      so.argv.insert(so.argv.end(), options.run_args.begin(), options.run_args.end());
+      so.log_path = (result.workspace / "run.log").string();
+      std::string last_error;
+      so.on_line = [&](const std::string& line) {
+        if (line.rfind("error: ", 0) == 0) last_error = line.substr(7);
+        if (!line.empty() && line[0] == '{') {
+          try {
+            const Json j = Json::parse(line);
+            ReportProgress(progress, "batch", finished, static_cast<int64_t>(flights.size()),
+                           flights[i].name + ": " + j.value("stage", "") + " " +
+                               std::to_string(j.value("done", 0)) + "/" +
+                               std::to_string(j.value("total", 0)));
+          } catch (const std::exception&) {
+          }
+        }
+      };
+      const SubprocessResult r = RunSubprocess(so);
+      result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      if (!r.started) {
+        result.exit_code = 1;
+        result.reason = "could not start geoalign run: " + r.error;
+      } else if (r.term_signal != 0) {
+        result.exit_code = 1;
+        result.reason = (r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal));
+      } else {
+        result.exit_code = r.exit_code;
+        result.reason = r.exit_code == 0 ? "" : (last_error.empty() ? r.TailText() : last_error);
+      }
+      result.status = StatusForExitCode(result.exit_code);
+      result.figures = FiguresFromReport(result.workspace);
+      std::lock_guard<std::mutex> lock(mu);
+      report.flights[i] = result;
+      ++finished;
+      write_summary();
+      ReportProgress(progress, "batch", finished, static_cast<int64_t>(flights.size()),
+                     flights[i].name + ": " + result.status);
+    }
+  };
+  const int jobs = std::min<int>(options.jobs, static_cast<int>(flights.size()));
+  std::vector<std::thread> threads;
+  for (int t = 1; t < jobs; ++t) threads.emplace_back(worker);
+  worker();
+  for (auto& t : threads) t.join();
+
+  report.exit_code = ExitCode::kOk;
+  for (auto& f : report.flights) {
+    if (f.status == "pending") {
+      f.status = "failed";
+      f.exit_code = 1;
+      f.reason = "interrupted before it ran";
+    }
+    report.exit_code = MoreSevere(report.exit_code, ExitCodeFromInt(f.exit_code));
+  }
+  report.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  write_summary();
+  return report;
+}
+
+Json BatchSummaryJson(const BatchReport& report) {
+  Json flights = Json::array();
+  for (const auto& f : report.flights) {
+    Json j;
+    j["name"] = f.flight.name;
+    j["status"] = f.status;
+    j["exit_code"] = f.exit_code;
+    j["reason"] = f.reason;
+    j["workspace"] = f.workspace.string();
+    j["images"] = f.flight.images_dir.string();
+    j["time_s"] = f.time_s;
+    j["figures"] = f.figures;
+    flights.push_back(std::move(j));
+  }
+  Json j;
+  j["flights"] = std::move(flights);
+  j["exit_code"] = static_cast<int>(report.exit_code);
+  j["time_s"] = report.time_s;
+  return j;
+}
+
+std::string BatchSummaryHtml(const BatchReport& report) {
+  int ok = 0;
+  for (const auto& f : report.flights) ok += f.status == "ok";
+  std::string body = "<h1>geoalign batch summary</h1>\n<p>" + std::to_string(ok) + " of " +
+                     std::to_string(report.flights.size()) + " flights georeferenced.</p>\n";
+  body += "<table><tr><th>flight</th><th>status</th><th>exit code</th><th>figures</th>"
+          "<th>reason</th><th>overlay</th></tr>\n";
+  for (const auto& f : report.flights) {
+    std::string figures;
+    for (const auto& [k, v] : f.figures.items()) {
+      figures += HtmlEscape(k) + ": " + HtmlEscape(v.is_string() ? v.get<std::string>() : v.dump()) + "<br>";
+    }
+    const std::string thumb = ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
+    body += "<tr><td><a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\">" +
+            HtmlEscape(f.flight.name) + "</a></td><td class=\"" + HtmlEscape(f.status) + "\">" +
+            HtmlEscape(f.status) + "</td><td>" + std::to_string(f.exit_code) + "</td><td>" + figures +
+            "</td><td>" + HtmlEscape(f.reason) + "</td><td>" +
+            (thumb.empty() ? std::string("&mdash;") : "<img alt=\"overlay " + HtmlEscape(f.flight.name) + "\" src=\"" + thumb + "\">") +
+            "</td></tr>\n";
+  }
+  body += "</table>\n";
+  return HtmlPage("geoalign batch summary", body);
+}
+
+}  // namespace geoalign
