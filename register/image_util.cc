@@ -1,0 +1,109 @@
+#include "register/image_util.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cstring>
+
+#include "core/error.h"
+
+namespace geoalign {
+
+cv::Mat MatFromImageU8(const ImageU8& image) {
+  if (image.empty()) return cv::Mat();
+  const int type = CV_8UC(image.channels);
+  cv::Mat wrapped(image.height, image.width, type, const_cast<uint8_t*>(image.data.data()));
+  cv::Mat out;
+  if (image.channels == 3) {
+    cv::cvtColor(wrapped, out, cv::COLOR_RGB2BGR);
+  } else if (image.channels == 4) {
+    cv::cvtColor(wrapped, out, cv::COLOR_RGBA2BGRA);
+  } else {
+    out = wrapped.clone();
+  }
+  return out;
+}
+
+ImageU8 ImageU8FromMat(const cv::Mat& mat) {
+  if (mat.empty()) return ImageU8();
+  cv::Mat m8;
+  if (mat.depth() != CV_8U) {
+    mat.convertTo(m8, CV_8U, mat.depth() == CV_16U ? 1.0 / 257.0 : 1.0);
+  } else {
+    m8 = mat;
+  }
+  cv::Mat rgb;
+  if (m8.channels() == 3) {
+    cv::cvtColor(m8, rgb, cv::COLOR_BGR2RGB);
+  } else if (m8.channels() == 4) {
+    cv::cvtColor(m8, rgb, cv::COLOR_BGRA2RGBA);
+  } else {
+    rgb = m8.isContinuous() ? m8 : m8.clone();
+  }
+  if (!rgb.isContinuous()) rgb = rgb.clone();
+  ImageU8 out(rgb.cols, rgb.rows, rgb.channels());
+  std::memcpy(out.data.data(), rgb.data, out.data.size());
+  return out;
+}
+
+cv::Mat NormalizeForMatching(const cv::Mat& image, const cv::Mat& mask, double clip_limit,
+                             int tile_px) {
+  cv::Mat grey;
+  if (image.channels() == 3) {
+    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
+  } else if (image.channels() == 4) {
+    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
+  } else {
+    grey = image.clone();
+  }
+  if (!mask.empty()) {
+    const cv::Scalar mean = cv::mean(grey, mask);
+    cv::Mat invalid;
+    cv::bitwise_not(mask, invalid);
+    grey.setTo(cv::Scalar(mean[0]), invalid);
+  }
+  if (clip_limit > 0) {
+    const int tiles_x = std::max(1, (grey.cols + tile_px / 2) / std::max(8, tile_px));
+    const int tiles_y = std::max(1, (grey.rows + tile_px / 2) / std::max(8, tile_px));
+    cv::Ptr<cv::CLAHE> clahe = cv::createCLAHE(clip_limit, cv::Size(tiles_x, tiles_y));
+    cv::Mat out;
+    clahe->apply(grey, out);
+    return out;
+  }
+  return grey;
+}
+
+QueryImage LoadQueryImage(const std::string& path) {
+  cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+  if (raw.empty()) throw BadInput(path, "cannot read the image (missing, corrupt or unsupported)");
+  if (raw.depth() == CV_16U) raw.convertTo(raw, CV_8U, 1.0 / 257.0);
+  if (raw.depth() != CV_8U) raw.convertTo(raw, CV_8U);
+  QueryImage q;
+  cv::Mat bgr;
+  if (raw.channels() == 4) {
+    std::vector<cv::Mat> planes;
+    cv::split(raw, planes);
+    cv::Mat alpha = planes[3];
+    cv::Mat mask;
+    cv::threshold(alpha, mask, 127, 255, cv::THRESH_BINARY);
+    if (cv::countNonZero(mask) == 0) throw BadInput(path, "the alpha channel marks no valid pixel");
+    planes.pop_back();
+    cv::merge(planes, bgr);
+    if (cv::countNonZero(mask) < static_cast<int>(mask.total())) q.mask = ImageU8FromMat(mask);
+  } else if (raw.channels() == 1) {
+    cv::cvtColor(raw, bgr, cv::COLOR_GRAY2BGR);
+  } else if (raw.channels() == 2) {
+    std::vector<cv::Mat> planes;
+    cv::split(raw, planes);
+    cv::cvtColor(planes[0], bgr, cv::COLOR_GRAY2BGR);
+    cv::Mat mask;
+    cv::threshold(planes[1], mask, 127, 255, cv::THRESH_BINARY);
+    if (cv::countNonZero(mask) < static_cast<int>(mask.total())) q.mask = ImageU8FromMat(mask);
+  } else {
+    bgr = raw;
+  }
+  q.image = ImageU8FromMat(bgr);
+  return q;
+}
+
+}  // namespace geoalign

@@ -1,0 +1,32 @@
+#pragma once
+// Conversions between core's ImageU8 and OpenCV, the shared normalisation of
+// both sides (grey + CLAHE), and query loading with its alpha mask.
+
+#include <string>
+
+#include <opencv2/core.hpp>
+
+#include "core/image.h"
+
+namespace geoalign {
+
+// Deep copies. ImageU8 channels are RGB(A); cv::Mat channels are BGR(A).
+cv::Mat MatFromImageU8(const ImageU8& image);
+ImageU8 ImageU8FromMat(const cv::Mat& mat);
+
+// Grey (BT.601), then CLAHE (clip `clip_limit`, tiles of about `tile_px`).
+// Pixels outside `mask` (when given) do not influence the histogram tiles
+// much: they are filled with the mean of the valid pixels first.
+cv::Mat NormalizeForMatching(const cv::Mat& bgr_or_grey, const cv::Mat& mask, double clip_limit,
+                             int tile_px);
+
+struct QueryImage {
+  ImageU8 image;  // RGB
+  ImageU8 mask;   // 255 valid; empty = all valid
+};
+
+// Reads a photo or a render (PNG alpha = validity mask, 16-bit scaled to 8).
+// Throws BadInput (exit 3) naming the file when unreadable.
+QueryImage LoadQueryImage(const std::string& path);
+
+}  // namespace geoalign

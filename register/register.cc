@@ -1,0 +1,888 @@
+#include "register/register.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+#include <tuple>
+
+#include <opencv2/imgproc.hpp>
+
+#include "core/log.h"
+#include "core/umeyama.h"
+#include "register/image_util.h"
+#include "register/similarity_fit.h"
+
+namespace geoalign {
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+double Seconds(Clock::time_point a) {
+  return std::chrono::duration<double>(Clock::now() - a).count();
+}
+
+// OpenCV keypoint angles grow clockwise on screen (y down): the orientation
+// difference satellite - query of a true match is AngleSign * rotation_deg
+// (rotation_deg counter-clockwise). Checked per detector by the tests.
+double AngleSign(FeatureType t) { return -1.0; }
+
+double WrapDeg180(double d) {
+  d = std::fmod(d + 180.0, 360.0);
+  if (d < 0) d += 360.0;
+  return d - 180.0;
+}
+
+// rotation_deg (CCW on screen) of a pixel-frame similarity (y down).
+double RotationDegOf(const Sim2& s) { return WrapDegrees360(-DegFromRad(s.angle_rad)); }
+
+// Pixel-centre convention: level pixel (i) covers full-resolution pixels
+// [i*f, (i+1)*f) of the window starting at x0; centres map as below.
+Sim2 FullFromLevel(double f, const Eigen::Vector2d& origin_full) {
+  // x_full = x0 + (x_level + 0.5) * f - 0.5
+  return Sim2(f, 0.0, origin_full + Eigen::Vector2d::Constant(0.5 * f - 0.5));
+}
+
+Sim2 ResizedFromFull(double g) {  // x_small = (x + 0.5) * g - 0.5
+  return Sim2(g, 0.0, Eigen::Vector2d::Constant(0.5 * g - 0.5));
+}
+
+cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = cv::INTER_AREA) {
+  if (std::abs(g - 1.0) < 1e-9) return img.clone();
+  cv::Mat out;
+  const int w = std::max(1, static_cast<int>(std::lround(img.cols * g)));
+  const int h = std::max(1, static_cast<int>(std::lround(img.rows * g)));
+  cv::resize(img, out, cv::Size(w, h), 0, 0, g < 1 ? interp : cv::INTER_LINEAR);
+  return out;
+}
+
+cv::Mat ErodeMask(const cv::Mat& mask, int px) {
+  if (mask.empty() || px <= 0) return mask;
+  cv::Mat out;
+  cv::erode(mask, out, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * px + 1, 2 * px + 1)));
+  return out;
+}
+
+cv::Mat ToCvMatAffine(const Sim2& s) {
+  const Eigen::Matrix<double, 2, 3> m = s.ToMatrix2x3();
+  cv::Mat out(2, 3, CV_64F);
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 3; ++c) out.at<double>(r, c) = m(r, c);
+  return out;
+}
+
+double ConvexHullArea(const std::vector<Eigen::Vector2d>& pts) {
+  if (pts.size() < 3) return 0;
+  std::vector<cv::Point2f> p, hull;
+  for (const auto& v : pts) p.emplace_back(static_cast<float>(v.x()), static_cast<float>(v.y()));
+  cv::convexHull(p, hull);
+  return hull.size() >= 3 ? cv::contourArea(hull) : 0.0;
+}
+
+// Are two hypotheses the same answer (same place, rotation and scale)?
+bool SameAnswer(const Sim2& a, const Sim2& b, const Eigen::Vector2d& query_center, double tol_px) {
+  if ((a * query_center - b * query_center).norm() > tol_px) return false;
+  if (std::abs(WrapDeg180(DegFromRad(a.angle_rad - b.angle_rad))) > 12) return false;
+  const double r = a.scale / b.scale;
+  return r < 1.25 && r > 0.8;
+}
+
+struct QueryLevel {
+  double factor = 1;  // working pixels per query pixel
+  cv::Mat grey;
+  cv::Mat mask;
+  FeatureSet features;
+};
+
+// The outcome of the verification of one hypothesis at full detail.
+struct FineResult {
+  bool success = false;
+  Sim2 satellite_from_query;
+  int num_matches = 0;
+  int num_inliers = 0;
+  double rms_sat_px = 0;      // satellite pixels (full resolution)
+  double rms_crop_px = 0;     // crop pixels
+  double crop_factor = 1;     // satellite pixels per crop pixel
+  double second_place_ratio = 0;
+  bool dense = false;
+  double ecc_correlation = 0;
+  std::vector<Correspondence> inliers;
+};
+
+class Registrar {
+ public:
+  Registrar(const ImageU8& query, const ImageU8& query_mask, SatelliteIndex* index,
+            const RegistrationHints& hints, const RegisterOptions& options,
+            const ProgressCallback& progress)
+      : index_(*index), sat_(index->raster()), hints_(hints), o_(options), progress_(progress) {
+    cv::Mat q = MatFromImageU8(query);
+    if (q.channels() == 4) cv::cvtColor(q, q, cv::COLOR_BGRA2BGR);
+    query_bgr_ = q;
+    if (!query_mask.empty()) {
+      query_mask_ = MatFromImageU8(query_mask);
+      if (query_mask_.channels() != 1) cv::cvtColor(query_mask_, query_mask_, cv::COLOR_BGR2GRAY);
+      cv::threshold(query_mask_, query_mask_, 127, 255, cv::THRESH_BINARY);
+    }
+    query_center_ = Eigen::Vector2d((q.cols - 1) / 2.0, (q.rows - 1) / 2.0);
+    valid_area_ = query_mask_.empty() ? static_cast<double>(q.total())
+                                      : static_cast<double>(cv::countNonZero(query_mask_));
+  }
+
+  RegistrationReport Run();
+
+ private:
+  const QueryLevel& QueryAt(double factor);
+  std::vector<double> ScaleHypotheses() const;
+  std::vector<double> SectorCentres() const;
+  double SectorHalfWidth() const;
+  bool PlausibleScale(double s) const;
+  bool InsidePrior(const Sim2& m, double slack_px) const;
+  void Search(RegistrationReport* report);
+  FineResult Verify(const Sim2& satellite_from_query, double radius_sat_px,
+                    double angular_tolerance_rad);
+
+  SatelliteIndex& index_;
+  const RasterSource& sat_;
+  const RegistrationHints& hints_;
+  const RegisterOptions& o_;
+  const ProgressCallback& progress_;
+  cv::Mat query_bgr_, query_mask_;
+  Eigen::Vector2d query_center_;
+  double valid_area_ = 0;
+  std::map<long, QueryLevel> query_levels_;
+  std::map<std::string, double> timings_;
+
+  struct Candidate {
+    Sim2 model;
+    int inliers = 0;
+    double rms_level_px = 0;
+    double level_factor = 1;
+    int hypothesis = -1;
+  };
+  std::vector<Candidate> candidates_;
+};
+
+const QueryLevel& Registrar::QueryAt(double factor) {
+  const long key = std::lround(factor * 1e6);
+  auto it = query_levels_.find(key);
+  if (it != query_levels_.end()) return it->second;
+  const auto t0 = Clock::now();
+  QueryLevel ql;
+  ql.factor = factor;
+  cv::Mat small = ResizeArea(query_bgr_, factor);
+  ql.mask = query_mask_.empty() ? cv::Mat() : ResizeArea(query_mask_, factor, cv::INTER_NEAREST);
+  if (!ql.mask.empty()) {
+    cv::threshold(ql.mask, ql.mask, 254, 255, cv::THRESH_BINARY);
+    ql.mask = ErodeMask(ql.mask, 3);
+  }
+  ql.grey = NormalizeForMatching(small, ql.mask, o_.clahe_clip_limit, o_.clahe_tile_px);
+  ql.features = DetectFeatures(ql.grey, ql.mask, o_.features);
+  timings_["query_features"] += Seconds(t0);
+  return query_levels_.emplace(key, std::move(ql)).first->second;
+}
+
+std::vector<double> Registrar::ScaleHypotheses() const {
+  if (hints_.scale) return {*hints_.scale};
+  if (hints_.satellite_from_query_prior) return {hints_.satellite_from_query_prior->scale};
+  std::vector<double> s;
+  for (int k = static_cast<int>(std::floor(std::log2(o_.min_scale) + 1e-9));
+       k <= static_cast<int>(std::ceil(std::log2(o_.max_scale) - 1e-9)); ++k) {
+    s.push_back(std::pow(2.0, k));
+  }
+  // Most likely first: a render or photo is usually finer than the satellite.
+  std::stable_sort(s.begin(), s.end(), [](double a, double b) {
+    auto rank = [](double v) { return std::abs(std::log2(v) + 0.75); };
+    return rank(a) < rank(b);
+  });
+  return s;
+}
+
+std::vector<double> Registrar::SectorCentres() const {
+  if (hints_.rotation_deg) return {WrapDegrees360(*hints_.rotation_deg)};
+  std::vector<double> c;
+  const int n = std::max(1, o_.rotation_steps);
+  for (int k = 0; k < n; ++k) c.push_back(360.0 * k / n);
+  return c;
+}
+
+double Registrar::SectorHalfWidth() const {
+  if (hints_.rotation_deg) return hints_.rotation_tolerance_deg + 25.0;
+  if (o_.rotation_steps <= 1) return 181.0;
+  return 180.0 / o_.rotation_steps + o_.rotation_sector_margin_deg;
+}
+
+bool Registrar::PlausibleScale(double s) const {
+  if (hints_.scale) {
+    return s >= *hints_.scale / (1 + hints_.scale_tolerance) / 1.05 &&
+           s <= *hints_.scale * (1 + hints_.scale_tolerance) * 1.05;
+  }
+  return s >= o_.min_scale / 1.5 && s <= o_.max_scale * 1.5;
+}
+
+bool Registrar::InsidePrior(const Sim2& m, double slack_px) const {
+  if (!hints_.prior_center_px) return true;
+  return (m * query_center_ - *hints_.prior_center_px).norm() <=
+         hints_.prior_radius_px * 1.1 + slack_px;
+}
+
+void Registrar::Search(RegistrationReport* report) {
+  const double max_dim = std::max(query_bgr_.cols, query_bgr_.rows);
+  const double w = std::min(1.0, o_.search_query_px / max_dim);
+  const std::vector<double> scales = ScaleHypotheses();
+  const std::vector<double> sectors = SectorCentres();
+  const double half_width = SectorHalfWidth();
+  const double sign = AngleSign(o_.features.type);
+  int done = 0;
+  for (double s : scales) {
+    ReportProgress(progress_, "register", done++, static_cast<int64_t>(scales.size()),
+                   "scale " + std::to_string(s));
+    int level = static_cast<int>(std::lround(std::log2(std::max(1e-9, s / w))));
+    level = std::clamp(level, 0, index_.MaxLevel());
+    const double f = std::pow(2.0, level);
+    double qf = std::min(1.0, s / f);
+    if (qf * max_dim < 48) continue;  // the query would cover too few satellite pixels
+    // The satellite region: all of it, or the prior window plus the footprint.
+    cv::Rect region;
+    if (hints_.prior_center_px) {
+      const double reach = hints_.prior_radius_px + s * 1.25 * 0.5 * std::hypot(query_bgr_.cols, query_bgr_.rows) + 32;
+      const Eigen::Vector2d c = *hints_.prior_center_px;
+      region = cv::Rect(cv::Point(static_cast<int>(std::floor(c.x() - reach)),
+                                  static_cast<int>(std::floor(c.y() - reach))),
+                        cv::Point(static_cast<int>(std::ceil(c.x() + reach)),
+                                  static_cast<int>(std::ceil(c.y() + reach)))) &
+               cv::Rect(0, 0, sat_.Width(), sat_.Height());
+      if (region.empty()) continue;
+    }
+    const auto t0 = Clock::now();
+    const SatelliteIndex::Level& sl = index_.Get(level, region);
+    timings_["satellite_features"] += Seconds(t0);
+    const QueryLevel& ql = QueryAt(qf);
+    if (ql.features.size() < 8 || sl.features.size() < 8) continue;
+    const auto t1 = Clock::now();
+    MatchOptions mo = o_.matching;
+    mo.knn = o_.search_knn;
+    const std::vector<Match> matches = MatchFeatures(ql.features, sl.features, sl.index, mo);
+    timings_["match"] += Seconds(t1);
+    // level pixels <- query working pixels; full <- ...
+    const Sim2 full_from_level = FullFromLevel(f, Eigen::Vector2d::Zero());
+    const Sim2 work_from_query = ResizedFromFull(qf);
+    const auto t2 = Clock::now();
+    int best_here = 0;
+    // Every match votes (generalised Hough, as Lowe's object recognition) for
+    // the landing point of the query centre, from its own keypoint rotation
+    // and scale; per rotation sector the strongest vote peaks are fitted.
+    const double cell = std::max(12.0, 0.1 * qf * max_dim);
+    const Eigen::Vector2d qc_work = work_from_query * query_center_;
+    struct Vote {
+      Eigen::Vector2d src, dst, centre;
+      double angle_deg;  // pixel-frame angle (CCW on screen = minus this)
+    };
+    std::vector<Vote> votes;
+    votes.reserve(matches.size());
+    const double max_log_scale = hints_.scale ? 0.7 : 1.0;  // octaves
+    for (const Match& m : matches) {
+      const cv::KeyPoint& a = ql.features.keypoints[m.query];
+      const cv::KeyPoint& b = sl.features.keypoints[m.satellite];
+      const double rot_ccw = WrapDegrees360((b.angle - a.angle) / sign);
+      const double sigma = b.size / std::max(1e-3f, a.size);
+      if (std::abs(std::log2(sigma)) > max_log_scale) continue;
+      Vote v;
+      v.src = Eigen::Vector2d(a.pt.x, a.pt.y);
+      v.dst = Eigen::Vector2d(b.pt.x, b.pt.y);
+      v.angle_deg = -rot_ccw;
+      const Sim2 local(1.0, RadFromDeg(v.angle_deg), Eigen::Vector2d::Zero());
+      v.centre = v.dst + local * (qc_work - v.src);
+      votes.push_back(v);
+    }
+    for (double centre : sectors) {
+      RegistrationHypothesis h;
+      h.stage = "search";
+      h.scale_hypothesis = s;
+      h.sector_deg = centre;
+      std::vector<int> in_sector;
+      for (int k = 0; k < static_cast<int>(votes.size()); ++k) {
+        if (std::abs(WrapDeg180(-votes[k].angle_deg - centre)) <= half_width) in_sector.push_back(k);
+      }
+      h.num_matches = static_cast<int>(in_sector.size());
+      // Vote grid (centre cell x 30-degree angle bin).
+      std::map<std::tuple<int, int, int>, std::vector<int>> grid;
+      for (int k : in_sector) {
+        const Vote& v = votes[k];
+        const int cx = static_cast<int>(std::floor(v.centre.x() / cell));
+        const int cy = static_cast<int>(std::floor(v.centre.y() / cell));
+        const int ab = static_cast<int>(std::floor(WrapDegrees360(v.angle_deg) / 30.0));
+        grid[{cx, cy, ab}].push_back(k);
+      }
+      // Peaks: sum over the 3x3x3 neighbourhood.
+      std::vector<std::pair<int, std::tuple<int, int, int>>> peaks;
+      for (const auto& [key, ids] : grid) {
+        int n = 0;
+        for (int dx = -1; dx <= 1; ++dx)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int da = -1; da <= 1; ++da) {
+              auto it = grid.find({std::get<0>(key) + dx, std::get<1>(key) + dy,
+                                   (std::get<2>(key) + da + 12) % 12});
+              if (it != grid.end()) n += static_cast<int>(it->second.size());
+            }
+        if (n >= 4) peaks.push_back({n, key});
+      }
+      std::sort(peaks.begin(), peaks.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+      struct Fitted {
+        Sim2 model;
+        int inliers;
+        double rms;
+      };
+      std::vector<Fitted> fitted;
+      std::vector<Eigen::Vector2d> all_src, all_dst;
+      for (int k : in_sector) {
+        all_src.push_back(votes[k].src);
+        all_dst.push_back(votes[k].dst);
+      }
+      for (size_t p = 0; p < peaks.size() && p < 6; ++p) {
+        const auto key = peaks[p].second;
+        std::vector<Eigen::Vector2d> src, dst;
+        for (int dx = -1; dx <= 1; ++dx)
+          for (int dy = -1; dy <= 1; ++dy)
+            for (int da = -1; da <= 1; ++da) {
+              auto it = grid.find({std::get<0>(key) + dx, std::get<1>(key) + dy,
+                                   (std::get<2>(key) + da + 12) % 12});
+              if (it == grid.end()) continue;
+              for (int k : it->second) {
+                src.push_back(votes[k].src);
+                dst.push_back(votes[k].dst);
+              }
+            }
+        if (src.size() < 4) continue;
+        SimilarityFit fit = FitSimilarityRansac(src, dst, o_.ransac_threshold_px,
+                                                std::min(o_.ransac_max_trials, 2000), o_.seed + p);
+        if (!fit.success) continue;
+        // Inliers among all of the sector's matches; one more refit.
+        SimilarityFit full = fit;
+        {
+          std::vector<Eigen::Vector2d> in_s, in_d;
+          for (size_t k = 0; k < all_src.size(); ++k) {
+            if ((fit.target_from_source * all_src[k] - all_dst[k]).norm() <= o_.ransac_threshold_px) {
+              in_s.push_back(all_src[k]);
+              in_d.push_back(all_dst[k]);
+            }
+          }
+          auto refit = EstimateSim2Umeyama(in_s, in_d, true);
+          if (refit) full.target_from_source = *refit;
+          int n = 0;
+          double ss = 0;
+          for (size_t k = 0; k < all_src.size(); ++k) {
+            const double e = (full.target_from_source * all_src[k] - all_dst[k]).norm();
+            if (e <= o_.ransac_threshold_px) {
+              ++n;
+              ss += e * e;
+            }
+          }
+          full.num_inliers = n;
+          full.rms_px = n ? std::sqrt(ss / n) : 0;
+        }
+        const Sim2 model = full_from_level * full.target_from_source * work_from_query;
+        const double rot_off = std::abs(WrapDeg180(RotationDegOf(model) - centre));
+        if (!PlausibleScale(model.scale) || rot_off > half_width || !InsidePrior(model, 3 * f)) continue;
+        bool dup = false;
+        for (Fitted& g : fitted) {
+          if (SameAnswer(g.model, model, query_center_, std::max(3 * f, 0.1 * model.scale * max_dim))) {
+            dup = true;
+            if (full.num_inliers > g.inliers) g = {model, full.num_inliers, full.rms_px};
+          }
+        }
+        if (!dup) fitted.push_back({model, full.num_inliers, full.rms_px});
+      }
+      std::sort(fitted.begin(), fitted.end(), [](const Fitted& a, const Fitted& b) { return a.inliers > b.inliers; });
+      for (size_t k = 0; k < fitted.size() && k < 2; ++k) {
+        RegistrationHypothesis hk = h;
+        hk.stage = k == 0 ? "search" : "second-place";
+        hk.satellite_from_query = fitted[k].model;
+        hk.rotation_deg = RotationDegOf(fitted[k].model);
+        hk.scale = fitted[k].model.scale;
+        hk.num_inliers = fitted[k].inliers;
+        candidates_.push_back({fitted[k].model, fitted[k].inliers, fitted[k].rms, f,
+                               static_cast<int>(report->hypotheses.size())});
+        best_here = std::max(best_here, fitted[k].inliers);
+        report->hypotheses.push_back(hk);
+      }
+      if (fitted.empty()) report->hypotheses.push_back(h);
+    }
+    timings_["ransac"] += Seconds(t2);
+    if (best_here >= o_.early_exit_min_inliers &&
+        best_here >= o_.early_exit_inlier_ratio * std::max<size_t>(1, ql.features.size())) {
+      break;  // clearly good
+    }
+  }
+}
+
+FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat_px,
+                             double angular_tolerance_rad) {
+  FineResult r;
+  const auto t0 = Clock::now();
+  const double s = satellite_from_query.scale;
+  const int qw = query_bgr_.cols, qh = query_bgr_.rows;
+  // Footprint.
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const Eigen::Vector2d& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
+                                   Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
+    const Eigen::Vector2d p = satellite_from_query * c;
+    x0 = std::min(x0, p.x());
+    y0 = std::min(y0, p.y());
+    x1 = std::max(x1, p.x());
+    y1 = std::max(y1, p.y());
+  }
+  const double margin = 0.08 * std::max(x1 - x0, y1 - y0) + radius_sat_px + 8;
+  const cv::Rect crop_full =
+      cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)), static_cast<int>(std::floor(y0 - margin))),
+               cv::Point(static_cast<int>(std::ceil(x1 + margin)), static_cast<int>(std::ceil(y1 + margin)))) &
+      cv::Rect(0, 0, sat_.Width(), sat_.Height());
+  if (crop_full.width < 16 || crop_full.height < 16) return r;
+  double f = std::max({1.0, s, std::max(crop_full.width, crop_full.height) / double(o_.fine_max_px)});
+  const int out_w = std::max(1, static_cast<int>(std::lround(crop_full.width / f)));
+  const int out_h = std::max(1, static_cast<int>(std::lround(crop_full.height / f)));
+  f = crop_full.width / double(out_w);  // exact for x; y within a fraction
+  const RasterWindow win = sat_.Read(crop_full.x, crop_full.y, crop_full.width, crop_full.height, out_w, out_h);
+  cv::Mat crop = MatFromImageU8(win.image);
+  cv::Mat crop_mask = win.mask.empty() ? cv::Mat() : MatFromImageU8(win.mask);
+  if (crop.empty()) return r;
+  const double fy = crop_full.height / double(out_h);
+  // full <- crop (anisotropy of the rounding is below a 1/out pixel; use x).
+  (void)fy;
+  const Sim2 full_from_crop = FullFromLevel(f, Eigen::Vector2d(crop_full.x, crop_full.y));
+  const Sim2 crop_from_full = full_from_crop.Inverse();
+  Sim2 crop_from_query = crop_from_full * satellite_from_query;
+  // Pre-shrink the query so the warp does not alias.
+  const double g = std::min(1.0, crop_from_query.scale * 1.0);
+  const QueryLevel* qlp = nullptr;
+  cv::Mat qsmall_bgr = g < 0.95 ? ResizeArea(query_bgr_, g) : query_bgr_;
+  cv::Mat qsmall_mask;
+  if (!query_mask_.empty()) {
+    qsmall_mask = g < 0.95 ? ResizeArea(query_mask_, g, cv::INTER_NEAREST) : query_mask_;
+  }
+  (void)qlp;
+  const Sim2 qsmall_from_query = g < 0.95 ? ResizedFromFull(qsmall_bgr.cols / double(qw)) : Sim2();
+  const Sim2 query_from_qsmall = qsmall_from_query.Inverse();
+
+  cv::Mat sat_grey = NormalizeForMatching(crop, crop_mask, o_.clahe_clip_limit, o_.clahe_tile_px);
+  cv::Mat sat_valid = crop_mask.empty() ? cv::Mat(crop.size(), CV_8U, cv::Scalar(255)) : crop_mask.clone();
+  FeatureOptions fo = o_.features;
+  const FeatureSet sat_features = DetectFeatures(sat_grey, ErodeMask(sat_valid, 2), fo);
+
+  auto warp_query = [&](const Sim2& c_from_q, cv::Mat* grey, cv::Mat* mask) {
+    const Sim2 c_from_small = c_from_q * query_from_qsmall;
+    cv::Mat M = ToCvMatAffine(c_from_small);
+    cv::Mat warped, wmask;
+    cv::warpAffine(qsmall_bgr, warped, M, crop.size(), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+    cv::Mat src_mask = qsmall_mask.empty() ? cv::Mat(qsmall_bgr.size(), CV_8U, cv::Scalar(255)) : qsmall_mask;
+    cv::warpAffine(src_mask, wmask, M, crop.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+    wmask = ErodeMask(wmask, 2);
+    cv::bitwise_and(wmask, sat_valid, wmask);
+    *mask = wmask;
+    *grey = NormalizeForMatching(warped, wmask, o_.clahe_clip_limit, o_.clahe_tile_px);
+  };
+  cv::Mat wq_grey, wq_mask;
+  warp_query(crop_from_query, &wq_grey, &wq_mask);
+  if (cv::countNonZero(wq_mask) < 400) return r;
+  const FeatureSet wq_features = DetectFeatures(wq_grey, wq_mask, fo);
+  timings_["verify_features"] += Seconds(t0);
+  if (wq_features.size() < 6 || sat_features.size() < 6) return r;
+
+  // Guided matching, then fitting; twice, the window shrinking.
+  const auto t1 = Clock::now();
+  const Eigen::Vector2d centre_crop = crop_from_query * query_center_;
+  Sim2 correction;  // crop <- warped query
+  SimilarityFit fit;
+  std::vector<Match> matches;
+  std::vector<Eigen::Vector2d> src, dst;
+  const double r0 = radius_sat_px / f;
+  for (int pass = 0; pass < 3; ++pass) {
+    std::vector<Eigen::Vector2d> predicted(wq_features.size());
+    std::vector<double> radius(wq_features.size());
+    for (size_t i = 0; i < wq_features.size(); ++i) {
+      const Eigen::Vector2d p(wq_features.keypoints[i].pt.x, wq_features.keypoints[i].pt.y);
+      predicted[i] = correction * p;
+      if (pass == 0) {
+        radius[i] = r0 + angular_tolerance_rad * (p - centre_crop).norm();
+      } else {
+        radius[i] = std::max(3.0, 2.5 * o_.fine_threshold_px);
+      }
+    }
+    matches = GuidedMatch(wq_features, predicted, radius, sat_features, o_.matching);
+    src.clear();
+    dst.clear();
+    for (const Match& m : matches) {
+      src.emplace_back(wq_features.keypoints[m.query].pt.x, wq_features.keypoints[m.query].pt.y);
+      dst.emplace_back(sat_features.keypoints[m.satellite].pt.x, sat_features.keypoints[m.satellite].pt.y);
+    }
+    if (src.size() < 6) return r;
+    SimilarityFit trial = FitSimilarityRansac(src, dst, o_.fine_threshold_px * (pass == 0 ? 1.5 : 1.0),
+                                              o_.ransac_max_trials, o_.seed + 7 + pass);
+    if (!trial.success) return r;
+    if (o_.ceres_refine) RefineSimilarityCeres(src, dst, o_.huber_px, o_.fine_threshold_px, &trial);
+    fit = trial;
+    // Second place among the guided matches (another place inside the window).
+    if (pass == 0) {
+      std::vector<Eigen::Vector2d> s2, d2;
+      for (size_t k = 0; k < src.size(); ++k) {
+        if (fit.inlier_mask[k]) continue;
+        s2.push_back(src[k]);
+        d2.push_back(dst[k]);
+      }
+      if (s2.size() >= 6) {
+        SimilarityFit f2 = FitSimilarityRansac(s2, d2, o_.fine_threshold_px * 1.5,
+                                               o_.ransac_max_trials, o_.seed + 99);
+        if (f2.success) {
+          const Eigen::Vector2d c = centre_crop;
+          if ((f2.target_from_source * c - fit.target_from_source * c).norm() > 4 * o_.fine_threshold_px) {
+            r.second_place_ratio = f2.num_inliers / double(std::max(1, fit.num_inliers));
+          }
+        }
+      }
+    }
+    correction = fit.target_from_source;
+  }
+  timings_["verify_match_fit"] += Seconds(t1);
+  crop_from_query = correction * crop_from_query;
+  r.rms_crop_px = fit.rms_px;
+
+  // Dense refinement (ECC) on the overlap.
+  if (o_.dense_refine) {
+    const auto t2 = Clock::now();
+    cv::Mat g2, m2;
+    warp_query(crop_from_query, &g2, &m2);
+    Sim2 e;
+    double cc = 0;
+    // ECC at most ~600 px (sub-pixel at that level is enough; cost grows with area).
+    const double k = std::min(1.0, 600.0 / std::max(g2.cols, g2.rows));
+    cv::Mat g2s = g2, sats = sat_grey, m2s = m2;
+    if (k < 1) {
+      g2s = ResizeArea(g2, k);
+      sats = ResizeArea(sat_grey, k);
+      m2s = ResizeArea(m2, k, cv::INTER_NEAREST);
+    }
+    Sim2 es;
+    if (cv::countNonZero(m2s) > 2000 && RefineEcc(g2s, sats, m2s, 2.0 * k, 1.0, &es, &cc) &&
+        cc > 0.3) {
+      // Back to crop pixels: crop <- small is ResizedFromFull(k)^-1.
+      e = ResizedFromFull(k).Inverse() * es * ResizedFromFull(k);
+      // The feature inliers must still agree.
+      const Sim2 c2 = e * correction;
+      double ss = 0;
+      int n = 0;
+      for (size_t k = 0; k < src.size(); ++k) {
+        if (!fit.inlier_mask[k]) continue;
+        ss += (c2 * src[k] - dst[k]).squaredNorm();
+        ++n;
+      }
+      const double rms_after = n ? std::sqrt(ss / n) : 0;
+      if (rms_after <= std::max(1.5 * fit.rms_px, fit.rms_px + 0.5)) {
+        r.rms_crop_px = rms_after;
+        crop_from_query = e * crop_from_query;
+        r.dense = true;
+        r.ecc_correlation = cc;
+      }
+    }
+    timings_["dense"] += Seconds(t2);
+  }
+
+  r.satellite_from_query = full_from_crop * crop_from_query;
+  r.num_matches = static_cast<int>(matches.size());
+  r.num_inliers = fit.num_inliers;
+  r.crop_factor = f;
+  r.rms_sat_px = fit.rms_px * f;
+  // Correspondences in full-resolution frames.
+  const Sim2 query_from_wq = (correction.Inverse() * crop_from_query).Inverse();
+  (void)query_from_wq;
+  const Sim2 query_from_crop_wq = (crop_from_query.Inverse()) * correction;  // query <- warped-query crop
+  for (size_t k = 0; k < src.size(); ++k) {
+    if (!fit.inlier_mask[k]) continue;
+    r.inliers.push_back({query_from_crop_wq * src[k], full_from_crop * dst[k]});
+  }
+  r.success = true;
+  return r;
+}
+
+RegistrationReport Registrar::Run() {
+  const auto t_start = Clock::now();
+  RegistrationReport report;
+  report.query_center_px = query_center_;
+  const bool full_prior = hints_.satellite_from_query_prior.has_value() ||
+                          (hints_.prior_center_px && hints_.rotation_deg && hints_.scale);
+  FineResult best;
+  int best_hyp = -1;
+  double second_ratio = 0;
+  if (full_prior) {
+    report.mode = "prior";
+    Sim2 prior;
+    if (hints_.satellite_from_query_prior) {
+      prior = *hints_.satellite_from_query_prior;
+    } else {
+      // satellite_from_query: rotation angle (pixel frame) = -rotation_deg.
+      prior = Sim2(*hints_.scale, RadFromDeg(-*hints_.rotation_deg), Eigen::Vector2d::Zero());
+      prior.translation = *hints_.prior_center_px - prior * query_center_;
+    }
+    const double radius = hints_.prior_radius_px > 0 ? hints_.prior_radius_px : o_.default_prior_radius_px;
+    const double ang = RadFromDeg(hints_.rotation_tolerance_deg) + hints_.scale_tolerance;
+    best = Verify(prior, radius, ang);
+    RegistrationHypothesis h;
+    h.stage = "prior";
+    h.scale_hypothesis = prior.scale;
+    h.sector_deg = RotationDegOf(prior);
+    h.satellite_from_query = best.success ? best.satellite_from_query : prior;
+    h.rotation_deg = RotationDegOf(h.satellite_from_query);
+    h.scale = h.satellite_from_query.scale;
+    h.num_matches = best.num_matches;
+    h.num_inliers = best.num_inliers;
+    h.verified = true;
+    h.verified_inliers = best.num_inliers;
+    report.hypotheses.push_back(h);
+    best_hyp = 0;
+    second_ratio = best.second_place_ratio;
+  } else {
+    report.mode = "search";
+    Search(&report);
+    std::sort(candidates_.begin(), candidates_.end(),
+              [](const Candidate& a, const Candidate& b) { return a.inliers > b.inliers; });
+    // Distinct candidates, best first.
+    std::vector<Candidate> distinct;
+    for (const Candidate& c : candidates_) {
+      bool dup = false;
+      for (const Candidate& d : distinct) {
+        const double tol = std::max(8.0, 0.1 * d.model.scale * std::hypot(query_bgr_.cols, query_bgr_.rows));
+        if (SameAnswer(c.model, d.model, query_center_, tol)) dup = true;
+      }
+      if (!dup) distinct.push_back(c);
+    }
+    ReportProgress(progress_, "register", 1, 2, "verifying");
+    double best_coarse = distinct.empty() ? 0 : distinct[0].inliers;
+    double unverified_ratio = 0;
+    for (size_t k = 0; k < distinct.size(); ++k) {
+      const Candidate& c = distinct[k];
+      const bool verify = k == 0 || (k < 3 && c.inliers >= o_.verify_runner_up_ratio * best_coarse &&
+                                     c.inliers >= 6);
+      if (!verify) {
+        unverified_ratio = std::max(unverified_ratio, c.inliers / std::max(1.0, best_coarse));
+        continue;
+      }
+      const double radius = std::clamp(3.0 * c.rms_level_px * c.level_factor + 3 * c.level_factor,
+                                       6.0, 40.0 * c.level_factor);
+      FineResult fr = Verify(c.model, radius, RadFromDeg(0.5));
+      RegistrationHypothesis& h = report.hypotheses[c.hypothesis];
+      h.verified = true;
+      h.verified_inliers = fr.success ? fr.num_inliers : 0;
+      if (fr.success && (!best.success || fr.num_inliers > best.num_inliers)) {
+        if (best.success) second_ratio = std::max(second_ratio, best.num_inliers / double(fr.num_inliers));
+        best = fr;
+        best_hyp = c.hypothesis;
+      } else if (fr.success) {
+        second_ratio = std::max(second_ratio, fr.num_inliers / double(std::max(1, best.num_inliers)));
+      }
+    }
+    if (best.success) second_ratio = std::max({second_ratio, unverified_ratio, best.second_place_ratio});
+  }
+  report.timings_s = timings_;
+  if (!best.success) {
+    report.status = "rejected";
+    report.reason = report.hypotheses.empty() ? "no features to match"
+                                              : "no hypothesis survived verification at full detail";
+    report.time_s = Seconds(t_start);
+    report.timings_s["total"] = report.time_s;
+    return report;
+  }
+  (void)best_hyp;
+  report.satellite_from_query = best.satellite_from_query;
+  report.scale = best.satellite_from_query.scale;
+  report.rotation_deg = RotationDegOf(best.satellite_from_query);
+  report.num_matches = best.num_matches;
+  report.num_inliers = best.num_inliers;
+  report.inlier_ratio = best.num_matches ? best.num_inliers / double(best.num_matches) : 0;
+  report.residual_px = best.rms_sat_px;
+  report.dense_refined = best.dense;
+  report.ecc_correlation = best.ecc_correlation;
+  report.second_best_ratio = second_ratio;
+  std::vector<Eigen::Vector2d> qpts;
+  for (const auto& c : best.inliers) qpts.push_back(c.query);
+  report.coverage = valid_area_ > 0 ? std::min(1.0, ConvexHullArea(qpts) / valid_area_) : 0;
+  report.inliers = best.inliers;
+  report.center_px = best.satellite_from_query * query_center_;
+  // The residual is judged at the crop's level (in satellite pixels it grows
+  // with the crop factor).
+  report.confidence_terms["residual_level_px"] = best.rms_crop_px;
+  ApplyConfidenceGate(o_, hints_, &report);
+  report.time_s = Seconds(t_start);
+  report.timings_s["total"] = report.time_s;
+  return report;
+}
+
+}  // namespace
+
+bool RegisterOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& e) { return *error = e, false; };
+  if (features.keypoints_per_megapixel <= 0 || features.max_keypoints < 10) {
+    return fail("features: keypoints_per_megapixel must be > 0 and max_keypoints >= 10");
+  }
+  if (features.grid_cell_px < 8) return fail("features: grid_cell_px must be >= 8");
+  if (matching.ratio > 1) return fail("matching: ratio must be <= 1");
+  if (search_query_px < 64) return fail("search_query_px must be >= 64");
+  if (!(min_scale > 0) || !(max_scale >= min_scale)) return fail("need 0 < min_scale <= max_scale");
+  if (rotation_steps < 1 || rotation_steps > 72) return fail("rotation_steps must be in [1, 72]");
+  if (!(ransac_threshold_px > 0) || !(fine_threshold_px > 0)) return fail("RANSAC thresholds must be > 0");
+  if (ransac_max_trials < 10) return fail("ransac_max_trials must be >= 10");
+  if (fine_max_px < 128) return fail("fine_max_px must be >= 128");
+  if (!(huber_px > 0)) return fail("huber_px must be > 0");
+  if (min_inliers < 3) return fail("min_inliers must be >= 3");
+  if (min_inlier_ratio < 0 || min_inlier_ratio >= 1) return fail("min_inlier_ratio must be in [0, 1)");
+  if (min_coverage < 0 || min_coverage >= 1) return fail("min_coverage must be in [0, 1)");
+  if (!(max_second_ratio > 0 && max_second_ratio < 1)) return fail("max_second_ratio must be in (0, 1)");
+  if (!(max_residual_px > 0)) return fail("max_residual_px must be > 0");
+  if (min_confidence < 0 || min_confidence > 1) return fail("min_confidence must be in [0, 1]");
+  return true;
+}
+
+bool RegistrationHints::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& e) { return *error = e, false; };
+  if (scale && !(*scale > 0 && std::isfinite(*scale))) return fail("scale hint must be > 0");
+  if (!(scale_tolerance >= 0 && scale_tolerance < 1)) return fail("scale_tolerance must be in [0, 1)");
+  if (rotation_deg && !std::isfinite(*rotation_deg)) return fail("rotation hint must be finite");
+  if (!(rotation_tolerance_deg >= 0 && rotation_tolerance_deg <= 180)) {
+    return fail("rotation_tolerance_deg must be in [0, 180]");
+  }
+  if (prior_center_px && !(prior_radius_px > 0)) return fail("a prior centre needs a radius > 0");
+  if (prior_radius_px < 0) return fail("prior_radius_px must be >= 0");
+  return true;
+}
+
+void ApplyConfidenceGate(const RegisterOptions& o, const RegistrationHints& hints,
+                         RegistrationReport* r) {
+  auto above = [](double v, double t) { return v <= 0 ? 0.0 : v / (v + t); };       // 0.5 at t
+  auto below = [](double v, double t) { return t / (std::max(0.0, v) + t); };      // 0.5 at t
+  const double level_residual = r->confidence_terms.count("residual_level_px")
+                                    ? r->confidence_terms["residual_level_px"]
+                                    : r->residual_px;
+  std::map<std::string, double> terms;
+  terms["inliers"] = above(r->num_inliers, o.min_inliers);
+  terms["inlier_ratio"] = above(r->inlier_ratio, o.min_inlier_ratio);
+  terms["coverage"] = above(r->coverage, o.min_coverage);
+  terms["margin"] = above(1.0 - r->second_best_ratio, 1.0 - o.max_second_ratio);
+  terms["residual"] = below(level_residual, o.max_residual_px);
+  double s_lo = o.min_scale / 1.5, s_hi = o.max_scale * 1.5;
+  if (hints.scale) {
+    s_lo = *hints.scale / (1 + hints.scale_tolerance) / 1.05;
+    s_hi = *hints.scale * (1 + hints.scale_tolerance) * 1.05;
+  }
+  terms["scale"] = (r->scale >= s_lo && r->scale <= s_hi) ? 1.0 : 0.0;
+  double conf = 1.0;
+  std::string worst;
+  for (const auto& [k, v] : terms) {
+    if (v < conf) {
+      conf = v;
+      worst = k;
+    }
+  }
+  r->confidence = conf;
+  for (const auto& [k, v] : terms) r->confidence_terms[k] = v;
+  r->confidence_terms["residual_level_px"] = level_residual;
+  if (conf >= o.min_confidence) {
+    r->status = "ok";
+    r->reason.clear();
+    return;
+  }
+  r->status = "rejected";
+  std::ostringstream why;
+  why.precision(3);
+  if (worst == "inliers") {
+    why << "too few inliers (" << r->num_inliers << " < " << o.min_inliers << ")";
+  } else if (worst == "inlier_ratio") {
+    why << "inlier ratio " << r->inlier_ratio << " under " << o.min_inlier_ratio;
+  } else if (worst == "coverage") {
+    why << "inliers cover " << r->coverage << " of the query (< " << o.min_coverage << ")";
+  } else if (worst == "margin") {
+    why << "ambiguous: a distinct hypothesis has " << r->second_best_ratio
+        << " of the best's inliers (> " << o.max_second_ratio << ")";
+  } else if (worst == "residual") {
+    why << "residual " << level_residual << " px over " << o.max_residual_px << " px";
+  } else {
+    why << "implausible scale " << r->scale;
+  }
+  why << "; confidence " << conf << " < " << o.min_confidence;
+  r->reason = why.str();
+}
+
+SatelliteIndex::SatelliteIndex(const RasterSource& satellite, const RegisterOptions& options)
+    : satellite_(satellite), options_(options) {}
+SatelliteIndex::~SatelliteIndex() = default;
+
+int SatelliteIndex::MaxLevel() const {
+  int l = 0;
+  while (std::min(satellite_.Width(), satellite_.Height()) / std::pow(2.0, l + 1) >= 96) ++l;
+  return l;
+}
+
+const SatelliteIndex::Level& SatelliteIndex::Get(int level, const cv::Rect& region_in) {
+  const cv::Rect all(0, 0, satellite_.Width(), satellite_.Height());
+  const cv::Rect region = region_in.empty() ? all : (region_in & all);
+  const auto key = std::make_tuple(level, region.x, region.y, region.width, region.height);
+  auto it = cache_.find(key);
+  if (it != cache_.end()) return *it->second;
+  auto lv = std::make_unique<Level>();
+  lv->level = level;
+  lv->factor = std::pow(2.0, level);
+  lv->region_full = region;
+  const int f = 1 << level;
+  // Level pixels of the whole raster: level pixel (i) covers full pixels [i f, (i+1) f).
+  const int lx0 = region.x / f, ly0 = region.y / f;
+  const int lx1 = (region.x + region.width + f - 1) / f, ly1 = (region.y + region.height + f - 1) / f;
+  std::mutex read_mu;
+  const RasterSource& sat = satellite_;
+  const RegisterOptions& o = options_;
+  auto read = [&](int x0, int y0, int w, int h, cv::Mat* grey, cv::Mat* mask) {
+    RasterWindow win;
+    {
+      std::lock_guard<std::mutex> lock(read_mu);
+      win = sat.Read((lx0 + x0) * f, (ly0 + y0) * f, w * f, h * f, w, h);
+    }
+    cv::Mat img = MatFromImageU8(win.image);
+    cv::Mat m = win.mask.empty() ? cv::Mat() : MatFromImageU8(win.mask);
+    if (!m.empty()) {
+      cv::threshold(m, m, 127, 255, cv::THRESH_BINARY);
+      m = ErodeMask(m, 3);
+    }
+    *grey = img.empty() ? cv::Mat() : NormalizeForMatching(img, m, o.clahe_clip_limit, o.clahe_tile_px);
+    *mask = m;
+  };
+  lv->features = DetectFeaturesTiled(lx1 - lx0, ly1 - ly0, read, o.features);
+  for (auto& kp : lv->features.keypoints) {
+    kp.pt.x += lx0;
+    kp.pt.y += ly0;
+  }
+  lv->index = FeatureIndex(lv->features);
+  return *cache_.emplace(key, std::move(lv)).first->second;
+}
+
+RegistrationReport Register(const ImageU8& query, const ImageU8& query_mask,
+                            const RasterSource& satellite, const RegistrationHints& hints,
+                            const RegisterOptions& options, const ProgressCallback& progress,
+                            SatelliteIndex* index) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("register options: " + error);
+  if (!hints.IsValid(&error)) throw std::invalid_argument("register hints: " + error);
+  if (query.empty()) throw std::invalid_argument("register: empty query image");
+  if (!query_mask.empty() && (query_mask.width != query.width || query_mask.height != query.height)) {
+    throw std::invalid_argument("register: the query mask's size differs from the query's");
+  }
+  std::unique_ptr<SatelliteIndex> own;
+  if (!index) {
+    own = std::make_unique<SatelliteIndex>(satellite, options);
+    index = own.get();
+  }
+  Registrar registrar(query, query_mask, index, hints, options, progress);
+  RegistrationReport report = registrar.Run();
+  ReportProgress(progress, "register", 2, 2, report.status);
+  LogInfo("register: " + report.status + " inliers " + std::to_string(report.num_inliers) +
+          " confidence " + std::to_string(report.confidence) +
+          (report.reason.empty() ? "" : " (" + report.reason + ")"));
+  return report;
+}
+
+}  // namespace geoalign

@@ -1,0 +1,51 @@
+#pragma once
+// Robust 4-DoF similarity fits between point sets: RANSAC (OpenCV's
+// estimateAffinePartial2D), refinement of the inliers with Ceres (Huber loss),
+// and dense photometric refinement (ECC) of an alignment.
+
+#include <cstdint>
+#include <vector>
+
+#include <Eigen/Core>
+#include <opencv2/core.hpp>
+
+#include "core/transforms.h"
+
+namespace geoalign {
+
+struct SimilarityFit {
+  bool success = false;
+  Sim2 target_from_source;
+  std::vector<char> inlier_mask;
+  int num_inliers = 0;
+  double rms_px = 0;  // RMS residual of the inliers, target pixels
+};
+
+// RANSAC similarity with `threshold_px` in the target frame, then a
+// least-squares refit on the inliers.
+SimilarityFit FitSimilarityRansac(const std::vector<Eigen::Vector2d>& source,
+                                  const std::vector<Eigen::Vector2d>& target, double threshold_px,
+                                  int max_trials, uint64_t seed);
+
+// Levenberg-Marquardt (Ceres) over the inliers of `fit` with a Huber loss of
+// width `huber_px`, starting at fit->target_from_source; then re-labels the
+// inliers at `threshold_px` and updates rms_px. Returns false when Ceres fails
+// (the fit is then unchanged).
+bool RefineSimilarityCeres(const std::vector<Eigen::Vector2d>& source,
+                           const std::vector<Eigen::Vector2d>& target, double huber_px,
+                           double threshold_px, SimilarityFit* fit);
+
+// Robust fit with Ceres alone (Huber), from an initial guess; used in prior mode
+// where the guess is good. Optionally keeps the scale fixed.
+SimilarityFit FitSimilarityHuber(const std::vector<Eigen::Vector2d>& source,
+                                 const std::vector<Eigen::Vector2d>& target, const Sim2& initial,
+                                 double huber_px, double threshold_px, bool fix_scale);
+
+// ECC: finds the Euclidean correction `input_from_template` (near identity)
+// maximising the correlation of `input` warped onto `templ` inside `mask`.
+// Returns false when ECC does not converge or the correction is not small.
+bool RefineEcc(const cv::Mat& templ, const cv::Mat& input, const cv::Mat& mask,
+               double max_shift_px, double max_rotation_deg, Sim2* input_from_template,
+               double* correlation);
+
+}  // namespace geoalign
