@@ -1,6 +1,7 @@
 #include "app/html.h"
 
 #include <algorithm>
+#include <filesystem>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
@@ -68,6 +69,8 @@ std::string ImageDataUri(const cv::Mat& image, int max_side, int jpeg_quality) {
 }
 
 std::string ImageFileDataUri(const std::string& path, int max_side) {
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(path, ec)) return "";
   const cv::Mat img = cv::imread(path, cv::IMREAD_UNCHANGED);
   return ImageDataUri(img, max_side);
 }

@@ -18,6 +18,7 @@ PACKAGES=(
   libceres-dev                                   # register: robust refinement
   libgdal-dev gdal-bin                           # georef: rasters, CRS; gdalinfo for tests
   libgeographiclib-dev                           # georef: UTM, ENU, geodesy
+  chromium                                       # tests: the HTML report in a real headless browser
 )
 
 missing=()

@@ -1,0 +1,112 @@
+// Batch semantics with a stand-in for `geoalign run`: flights are found,
+// every flight runs even when one fails, the summary says why, the exit code
+// is the most serious. (The real pipeline end to end is in pipeline_test.cc.)
+#include "app/batch.h"
+
+#include <sys/stat.h>
+
+#include <filesystem>
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+namespace geoalign {
+namespace {
+
+namespace fs = std::filesystem;
+
+class Batch : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    root_ = fs::path(GEOALIGN_TEST_TMP_DIR) / "batch";
+    fs::remove_all(root_);
+    survey_ = root_ / "survey";
+    for (const char* f : {"a_good", "b_corrupt", "c_rejected", "d good with spaces"}) {
+      fs::create_directories(survey_ / f);
+      std::ofstream(survey_ / f / "IMG_0001.JPG") << "x";
+    }
+    std::ofstream(survey_ / "b_corrupt" / "corrupt") << "";
+    std::ofstream(survey_ / "c_rejected" / "reject") << "";
+    fs::create_directories(survey_ / "empty_folder");
+    fs::create_directories(survey_ / "nested" / "images");
+    std::ofstream(survey_ / "nested" / "images" / "p.jpg") << "x";
+    std::ofstream(root_ / "sat.tif") << "x";
+    // Stand-in for `geoalign run --images I --satellite S --out W --json-progress`.
+    fake_ = root_ / "fake-geoalign";
+    std::ofstream(fake_) << R"(#!/bin/sh
+images="$3"; out="$7"
+echo '{"stage":"reconstruct","done":1,"total":1,"message":""}' >&2
+if [ -e "$images/corrupt" ]; then echo "error: $images/IMG_0001.JPG: corrupt JPEG" >&2; exit 3; fi
+if [ -e "$images/reject" ]; then echo "error: registration rejected: confidence 0.12 under the gate 0.5" >&2; exit 4; fi
+mkdir -p "$out/outputs"
+echo '{"status":"ok","summary":{"photos_georeferenced":12}}' > "$out/outputs/report.json"
+exit 0
+)";
+    ::chmod(fake_.c_str(), 0755);
+  }
+  fs::path root_, survey_, fake_;
+};
+
+TEST_F(Batch, FindsFlightFoldersWithPhotos) {
+  const auto flights = FindFlights(survey_);
+  ASSERT_EQ(flights.size(), 5u);
+  EXPECT_EQ(flights[0].name, "a_good");
+  EXPECT_EQ(flights[3].name, "d good with spaces");
+  EXPECT_EQ(flights[4].name, "nested");
+  EXPECT_EQ(flights[4].images_dir, survey_ / "nested" / "images");
+}
+
+TEST_F(Batch, OneFailureDoesNotStopTheOthers) {
+  BatchOptions o;
+  o.satellite = (root_ / "sat.tif").string();
+  o.executable = fake_.string();
+  o.jobs = 2;
+  const BatchReport r = RunBatch(o, survey_, root_ / "out", nullptr);
+  ASSERT_EQ(r.flights.size(), 5u);
+  EXPECT_EQ(r.flights[0].status, "ok");
+  EXPECT_EQ(r.flights[0].figures["photos_georeferenced"], 12);
+  EXPECT_EQ(r.flights[1].status, "failed");
+  EXPECT_EQ(r.flights[1].exit_code, 3);
+  EXPECT_NE(r.flights[1].reason.find("corrupt JPEG"), std::string::npos) << r.flights[1].reason;
+  EXPECT_EQ(r.flights[2].status, "rejected");
+  EXPECT_EQ(r.flights[2].exit_code, 4);
+  EXPECT_EQ(r.flights[3].status, "ok");
+  EXPECT_EQ(r.flights[4].status, "ok");
+  EXPECT_EQ(r.exit_code, ExitCode::kBadInput);  // bad input outranks a rejection
+
+  const Json s = ReadJsonFile(root_ / "out" / "summary.json");
+  ASSERT_EQ(s["flights"].size(), 5u);
+  for (const auto& f : s["flights"]) {
+    for (const char* k : {"name", "status", "exit_code", "reason", "workspace"}) {
+      EXPECT_TRUE(f.contains(k)) << k;
+    }
+  }
+  EXPECT_EQ(s["flights"][2]["reason"], "registration rejected: confidence 0.12 under the gate 0.5");
+  EXPECT_TRUE(fs::exists(root_ / "out" / "summary.html"));
+  EXPECT_TRUE(fs::exists(root_ / "out" / "a_good" / "run.log"));
+}
+
+TEST_F(Batch, AllOkIsExitZeroAndRejectionIsFour) {
+  fs::remove_all(survey_ / "b_corrupt");
+  BatchOptions o;
+  o.satellite = (root_ / "sat.tif").string();
+  o.executable = fake_.string();
+  EXPECT_EQ(RunBatch(o, survey_, root_ / "out2", nullptr).exit_code, ExitCode::kNoAnswer);
+  fs::remove_all(survey_ / "c_rejected");
+  EXPECT_EQ(RunBatch(o, survey_, root_ / "out3", nullptr).exit_code, ExitCode::kOk);
+}
+
+TEST_F(Batch, SurveyWithoutPhotosIsBadInput) {
+  BatchOptions o;
+  o.satellite = (root_ / "sat.tif").string();
+  o.executable = fake_.string();
+  try {
+    RunBatch(o, survey_ / "empty_folder", root_ / "out4", nullptr);
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  }
+}
+
+}  // namespace
+}  // namespace geoalign
