@@ -1,0 +1,29 @@
+#pragma once
+// GDAL helpers internal to georef/ (GDAL headers stay out of the public API).
+
+#include <cpl_error.h>
+#include <ogr_spatialref.h>
+
+#include <string>
+
+namespace geoalign {
+
+// GDALAllRegister() once per process.
+void EnsureGdalRegistered();
+
+// Silences GDAL's default stderr error handler in this scope (library code
+// never prints, design.md) and keeps the last message for our own errors.
+class QuietGdalErrors {
+ public:
+  QuietGdalErrors();
+  ~QuietGdalErrors();
+  QuietGdalErrors(const QuietGdalErrors&) = delete;
+  QuietGdalErrors& operator=(const QuietGdalErrors&) = delete;
+  // The last GDAL error message, or `fallback` when there is none.
+  std::string LastMessage(const std::string& fallback) const;
+};
+
+// The EPSG code of a CRS (auto-identified where the WKT lacks one), 0 if none.
+int EpsgOf(const OGRSpatialReference& srs);
+
+}  // namespace geoalign
