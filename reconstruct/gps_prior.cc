@@ -1,0 +1,146 @@
+#include "reconstruct/gps_prior.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include "core/estimators.h"
+#include "core/ransac.h"
+
+namespace geoalign {
+
+namespace {
+constexpr double kWgs84A = 6378137.0;
+constexpr double kWgs84F = 1.0 / 298.257223563;
+constexpr double kWgs84E2 = kWgs84F * (2.0 - kWgs84F);
+}  // namespace
+
+Eigen::Vector3d EcefFromLla(double lat_deg, double lon_deg, double h_m) {
+  const double lat = RadFromDeg(lat_deg), lon = RadFromDeg(lon_deg);
+  const double s = std::sin(lat), c = std::cos(lat);
+  const double n = kWgs84A / std::sqrt(1.0 - kWgs84E2 * s * s);
+  return Eigen::Vector3d((n + h_m) * c * std::cos(lon), (n + h_m) * c * std::sin(lon),
+                         (n * (1.0 - kWgs84E2) + h_m) * s);
+}
+
+Rigid3 EnuFromEcef(double origin_lat_deg, double origin_lon_deg, double origin_h_m) {
+  const double lat = RadFromDeg(origin_lat_deg), lon = RadFromDeg(origin_lon_deg);
+  const double sl = std::sin(lat), cl = std::cos(lat), so = std::sin(lon), co = std::cos(lon);
+  Eigen::Matrix3d r;
+  r << -so, co, 0.0,            // east
+      -sl * co, -sl * so, cl,   // north
+      cl * co, cl * so, sl;     // up
+  const Eigen::Vector3d origin = EcefFromLla(origin_lat_deg, origin_lon_deg, origin_h_m);
+  return Rigid3(Eigen::Quaterniond(r), -(r * origin));
+}
+
+bool GpsPriorOptions::IsValid(std::string* error) const {
+  if (!(inlier_threshold_m > 0)) return *error = "gps inlier_threshold_m must be > 0", false;
+  if (min_num_cameras < 3) return *error = "gps min_num_cameras must be >= 3", false;
+  if (!(min_inlier_fraction > 0 && min_inlier_fraction <= 1)) {
+    return *error = "gps min_inlier_fraction must be in (0, 1]", false;
+  }
+  if (!(min_extent_m >= 0)) return *error = "gps min_extent_m must be >= 0", false;
+  return true;
+}
+
+GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
+                           const std::vector<Eigen::Vector3d>& lat_lon_alt,
+                           const GpsPriorOptions& options) {
+  GpsPriorReport report;
+  std::string error;
+  if (!options.IsValid(&error)) {
+    report.reason = error;
+    return report;
+  }
+  const int n = static_cast<int>(std::min(leveled_centers.size(), lat_lon_alt.size()));
+  report.num_cameras = n;
+  if (n < options.min_num_cameras) {
+    report.reason = "only " + std::to_string(n) + " registered cameras with GPS";
+    return report;
+  }
+  // Origin: the mean fix (lat/lon average is fine over a flight).
+  Eigen::Vector3d mean_lla = Eigen::Vector3d::Zero();
+  for (int i = 0; i < n; ++i) mean_lla += lat_lon_alt[i];
+  mean_lla /= n;
+  report.origin_lat_deg = mean_lla.x();
+  report.origin_lon_deg = mean_lla.y();
+  report.origin_h_m = mean_lla.z();
+  const Rigid3 enu_from_ecef = EnuFromEcef(mean_lla.x(), mean_lla.y(), mean_lla.z());
+  std::vector<Eigen::Vector3d> enu(n), src(leveled_centers.begin(), leveled_centers.begin() + n);
+  Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
+  for (int i = 0; i < n; ++i) {
+    enu[i] = enu_from_ecef * EcefFromLla(lat_lon_alt[i].x(), lat_lon_alt[i].y(), lat_lon_alt[i].z());
+    lo = lo.cwiseMin(enu[i].head<2>());
+    hi = hi.cwiseMax(enu[i].head<2>());
+  }
+  report.extent_m = (hi - lo).norm();
+  if (report.extent_m < options.min_extent_m) {
+    report.reason = "GPS positions span only " + std::to_string(report.extent_m) + " m";
+    return report;
+  }
+  RansacOptions ransac;
+  ransac.max_error = options.inlier_threshold_m;
+  ransac.max_num_trials = 2000;
+  const auto result = Ransac<Sim3Estimator>(ransac, src, enu);
+  const int min_inliers = std::max(
+      3, static_cast<int>(std::ceil(options.min_inlier_fraction * static_cast<double>(n))));
+  if (!result.success || result.num_inliers < min_inliers) {
+    report.reason = "no consistent similarity: " + std::to_string(result.num_inliers) + " of " +
+                    std::to_string(n) + " cameras agree within " +
+                    std::to_string(options.inlier_threshold_m) + " m (collinear flight or bad GPS?)";
+    report.num_inliers = result.num_inliers;
+    return report;
+  }
+  report.enu_from_leveled = result.model;
+  report.num_inliers = result.num_inliers;
+  report.scale = result.model.scale;
+  std::vector<double> inlier_res;
+  double ss = 0.0;
+  for (int i = 0; i < n; ++i) {
+    const double r = (result.model * src[i] - enu[i]).norm();
+    report.residuals_m.push_back(r);
+    if (result.inlier_mask[i]) {
+      inlier_res.push_back(r);
+      ss += r * r;
+    }
+  }
+  report.rms_residual_m = std::sqrt(ss / inlier_res.size());
+  report.max_residual_m = *std::max_element(inlier_res.begin(), inlier_res.end());
+  std::nth_element(inlier_res.begin(), inlier_res.begin() + inlier_res.size() / 2,
+                   inlier_res.end());
+  report.median_residual_m = inlier_res[inlier_res.size() / 2];
+  const Eigen::Vector3d y_enu = result.model.rotation * Eigen::Vector3d::UnitY();
+  report.heading_deg = WrapDegrees360(DegFromRad(std::atan2(y_enu.x(), y_enu.y())));
+  const Eigen::Vector3d z_enu = result.model.rotation * Eigen::Vector3d::UnitZ();
+  report.tilt_deg = DegFromRad(std::acos(std::clamp(z_enu.z(), -1.0, 1.0)));
+  report.success = true;
+  return report;
+}
+
+Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
+  Json j;
+  j["status"] = r.success ? "ok" : "failed";
+  j["reason"] = r.reason;
+  j["frame"] = "enu_from_leveled";
+  j["enu_from_leveled"] = {
+      {"scale", r.enu_from_leveled.scale},
+      {"rotation", JsonFromMatrix(r.enu_from_leveled.rotation.toRotationMatrix())},
+      {"translation",
+       {r.enu_from_leveled.translation.x(), r.enu_from_leveled.translation.y(),
+        r.enu_from_leveled.translation.z()}}};
+  j["enu_origin"] = {{"lat", r.origin_lat_deg}, {"lon", r.origin_lon_deg}, {"h", r.origin_h_m},
+                     {"height_datum", "EXIF GPSAltitude (nominally above sea level)"}};
+  j["scale_m_per_unit"] = r.scale;
+  j["heading_deg"] = r.heading_deg;
+  j["tilt_deg"] = r.tilt_deg;
+  j["num_cameras"] = r.num_cameras;
+  j["num_inliers"] = r.num_inliers;
+  j["extent_m"] = r.extent_m;
+  j["residuals_m"] = {{"rms", r.rms_residual_m},
+                      {"median", r.median_residual_m},
+                      {"max", r.max_residual_m}};
+  j["note"] = "coarse prior from EXIF GPS; not a georeference";
+  return j;
+}
+
+}  // namespace geoalign

@@ -1,0 +1,62 @@
+#pragma once
+// A coarse prior from the photos' EXIF GPS: a robust Sim3 from the levelled
+// model to a local East-North-Up frame, fitted on camera centres (core's
+// Umeyama inside core's RANSAC). It gives the metric scale, a rough heading
+// and position for registration; it is never the final answer.
+//
+// The geodesy is the exact WGS84 ellipsoid conversion (geodetic -> ECEF ->
+// local ENU tangent plane), a few lines, so that reconstruct/ does not need
+// georef/ (GeographicLib); georef/ owns map projections and the final frame.
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include <Eigen/Core>
+
+#include "core/json_io.h"
+#include "core/transforms.h"
+
+namespace geoalign {
+
+// WGS84 geodetic (degrees, metres above the ellipsoid) to ECEF metres.
+Eigen::Vector3d EcefFromLla(double lat_deg, double lon_deg, double h_m);
+// ECEF to local ENU at an origin (lat, lon, h): the rotation and translation.
+Rigid3 EnuFromEcef(double origin_lat_deg, double origin_lon_deg, double origin_h_m);
+
+struct GpsPriorOptions {
+  // RANSAC inlier threshold on camera centres, metres (consumer GPS: a few m).
+  double inlier_threshold_m = 5.0;
+  // At least this many cameras with GPS, and this share of them as inliers.
+  int min_num_cameras = 3;
+  double min_inlier_fraction = 0.5;
+  // Refuse a flight whose GPS positions span less than this (m): scale and
+  // heading are meaningless over a few metres of GPS noise.
+  double min_extent_m = 10.0;
+  bool IsValid(std::string* error) const;
+};
+
+struct GpsPriorReport {
+  bool success = false;
+  std::string reason;
+  Sim3 enu_from_leveled;
+  double origin_lat_deg = 0.0, origin_lon_deg = 0.0, origin_h_m = 0.0;
+  int num_cameras = 0;  // with GPS
+  int num_inliers = 0;
+  double rms_residual_m = 0.0, median_residual_m = 0.0, max_residual_m = 0.0;  // inliers
+  double scale = 0.0;        // metres per levelled-model unit
+  double heading_deg = 0.0;  // compass bearing (clockwise from north) of levelled +Y
+  double tilt_deg = 0.0;     // angle between levelled +Z and ENU up
+  double extent_m = 0.0;     // horizontal spread of the GPS positions
+  std::vector<double> residuals_m;  // per camera (all, in input order)
+};
+
+// `leveled_centers[i]` and `lat/lon/alt` of camera i. Altitudes may be of any
+// consistent datum (a constant offset is absorbed by the translation).
+GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
+                           const std::vector<Eigen::Vector3d>& lat_lon_alt,
+                           const GpsPriorOptions& options = {});
+
+Json JsonFromGpsPriorReport(const GpsPriorReport& report);
+
+}  // namespace geoalign

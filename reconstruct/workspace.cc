@@ -1,0 +1,75 @@
+#include "reconstruct/workspace.h"
+
+#include <stdexcept>
+
+#include "core/error.h"
+#include "core/json_io.h"
+
+namespace geoalign {
+namespace fs = std::filesystem;
+
+PointCloud PointCloudFromColmapModel(const ColmapModel& model) {
+  PointCloud cloud;
+  cloud.positions.reserve(model.points.size());
+  cloud.colors.reserve(model.points.size());
+  cloud.track_lengths.reserve(model.points.size());
+  for (const auto& p : model.points) {
+    cloud.positions.push_back(p.xyz);
+    cloud.colors.push_back(p.rgb);
+    cloud.track_lengths.push_back(static_cast<uint32_t>(p.track.size()));
+  }
+  return cloud;
+}
+
+std::vector<PosedImage> PosedImagesFromColmapModel(const ColmapModel& model,
+                                                   const fs::path& images_dir) {
+  const auto cameras = model.CameraIndexById();
+  std::vector<PosedImage> images;
+  images.reserve(model.images.size());
+  for (const auto& im : model.images) {
+    PosedImage posed;
+    posed.name = im.name;
+    posed.path = (images_dir / im.name).string();
+    auto it = cameras.find(im.camera_id);
+    if (it != cameras.end()) posed.camera = model.cameras[it->second];
+    posed.cam_from_world = im.cam_from_world;
+    images.push_back(std::move(posed));
+  }
+  return images;
+}
+
+LeveledWorkspace LoadLeveledWorkspace(const fs::path& workspace) {
+  const fs::path model_dir = workspace / "model_leveled";
+  const fs::path level_path = workspace / "level.json";
+  const fs::path report_path = workspace / "reconstruct.json";
+  std::error_code ec;
+  for (const auto& p : {model_dir, level_path, report_path}) {
+    if (!fs::exists(p, ec)) {
+      throw BadInput(p.string(), "missing (run 'geoalign reconstruct' on this workspace first)");
+    }
+  }
+  LeveledWorkspace ws;
+  const Json level = ReadJsonFile(level_path);
+  try {
+    const Eigen::MatrixXd m = MatrixFromJson(RequireField(level, "leveled_from_model"), 4, 4,
+                                             "leveled_from_model");
+    ws.leveled_from_model = Sim3::FromMatrix(m.topRows<3>());
+    const Json& plane = RequireField(level, "plane");
+    if (!plane.is_array() || plane.size() != 4) throw std::invalid_argument("plane needs 4 values");
+    for (int k = 0; k < 4; ++k) ws.plane_in_model[k] = plane[k].get<double>();
+  } catch (const std::exception& e) {
+    throw BadInput(level_path.string(), e.what());
+  }
+  const Json report = ReadJsonFile(report_path);
+  try {
+    ws.images_dir = RequireField(report, "images_dir").get<std::string>();
+  } catch (const std::exception& e) {
+    throw BadInput(report_path.string(), e.what());
+  }
+  const ColmapModel model = ReadColmapModel(model_dir);
+  ws.points = PointCloudFromColmapModel(model);
+  ws.images = PosedImagesFromColmapModel(model, ws.images_dir);
+  return ws;
+}
+
+}  // namespace geoalign

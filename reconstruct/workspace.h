@@ -1,0 +1,34 @@
+#pragma once
+// Reading what `geoalign reconstruct` left in a workspace, in the project's
+// own scene types (core/scene.h), for the renderers and georef.
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/scene.h"
+#include "core/transforms.h"
+#include "reconstruct/colmap_model.h"
+
+namespace geoalign {
+
+struct LeveledWorkspace {
+  std::string images_dir;  // where the photos are (from reconstruct.json)
+  Sim3 leveled_from_model;  // level.json
+  Eigen::Vector4d plane_in_model = Eigen::Vector4d::Zero();
+  PointCloud points;                // levelled frame, colours and track lengths
+  std::vector<PosedImage> images;   // cam_from_world with world = levelled frame
+};
+
+// Point cloud (origin zero, positions as in the model) and posed images
+// (paths = images_dir / name) of a COLMAP model.
+PointCloud PointCloudFromColmapModel(const ColmapModel& model);
+std::vector<PosedImage> PosedImagesFromColmapModel(const ColmapModel& model,
+                                                   const std::filesystem::path& images_dir);
+
+// Reads WS/model_leveled, WS/level.json and WS/reconstruct.json. Throws
+// Error(kBadInput) naming the missing or malformed file (e.g. "run geoalign
+// reconstruct first").
+LeveledWorkspace LoadLeveledWorkspace(const std::filesystem::path& workspace);
+
+}  // namespace geoalign
