@@ -1,5 +1,7 @@
 #include "app/cli.h"
 #include "app/commands.h"
+#include "app/pipeline_cli.h"
+#include "core/subprocess.h"
 
 namespace geoalign {
 
@@ -10,11 +12,18 @@ int RunPipeline(int argc, char** argv) {
   std::string images, satellite, out;
   app.add_option("--images", images, "Folder of photos")->required();
   app.add_option("--satellite", satellite, "Georeferenced raster")->required();
-  app.add_option("--out", out, "Workspace folder")->required();
+  app.add_option("--out", out, "Workspace folder (outputs under OUT/outputs)")->required();
+  PipelineOptions options;
+  PipelineFlags flags;
+  AddPipelineFlags(&app, &options, &flags, /*with_reconstruct=*/true);
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   RequireDirectory(images, "--images");
   RequireReadableFile(satellite, "--satellite");
-  NotImplementedYet("geoalign run");
+  ApplyPipelineFlags(app, flags, common.threads, &options);
+
+  CliSession session(common);
+  InstallInterruptHandlers();
+  return ReportPipelineResult(RunWholePipeline(options, images, satellite, out, session.progress()));
 }
 
 }  // namespace geoalign

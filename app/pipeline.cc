@@ -1,0 +1,223 @@
+#include "app/pipeline.h"
+
+#include <chrono>
+#include <cmath>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "app/batch.h"
+#include "app/manifest.h"
+#include "app/pipeline_stages.h"
+#include "app/report.h"
+#include "core/log.h"
+
+namespace geoalign {
+
+namespace fs = std::filesystem;
+
+bool PipelineOptions::IsValid(std::string* error) const {
+  if (!reconstruct.IsValid(error)) return false;
+  if (!registration.IsValid(error)) return false;
+  if (render_long_side < 64 || render_long_side > 16384) {
+    return *error = "render long side must be in 64..16384 pixels", false;
+  }
+  if (render_source != "auto" && render_source != "true_ortho" && render_source != "points") {
+    return *error = "render source must be auto, true_ortho or points", false;
+  }
+  if (!(gps_yaw_tolerance_deg > 0 && gps_yaw_tolerance_deg <= 180)) {
+    return *error = "GPS heading tolerance must be in (0, 180]", false;
+  }
+  if (!(gps_radius_floor_m > 0)) return *error = "GPS radius floor must be > 0", false;
+  if (prior_lat.has_value() != prior_lon.has_value()) {
+    return *error = "--prior-lat and --prior-lon go together", false;
+  }
+  if (prior_lat && (std::abs(*prior_lat) > 90 || std::abs(*prior_lon) > 180)) {
+    return *error = "prior latitude/longitude out of range", false;
+  }
+  if (!(prior_radius_m > 0)) return *error = "--prior-radius-m must be > 0", false;
+  if (epsg < 0) return *error = "--epsg must be a positive EPSG code", false;
+  return true;
+}
+
+namespace {
+
+const char* const kStages[] = {"reconstruct", "render", "register", "georef", "export"};
+
+std::vector<fs::path> StageOutputs(const fs::path& ws, const std::string& stage) {
+  if (stage == "reconstruct") {
+    return {ws / "model_leveled", ws / "level.json", ws / "reconstruct.json"};
+  }
+  if (stage == "render") return {ws / "nadir.png", ws / "nadir.json"};
+  if (stage == "register") return {ws / "register.json"};
+  if (stage == "georef") return {ws / "georef.json"};
+  if (stage == "export") return ExportOutputs(ws / "outputs");
+  return {};
+}
+
+// Removes the outputs of `stage` and of every stage after it.
+void RemoveOutputsFrom(const fs::path& ws, const std::string& stage) {
+  bool on = false;
+  for (const char* s : kStages) {
+    if (stage == s) on = true;
+    if (!on) continue;
+    for (const auto& p : StageOutputs(ws, s)) {
+      std::error_code ec;
+      fs::remove_all(p, ec);
+    }
+    if (std::string(s) == "register") {
+      std::error_code ec;
+      fs::remove(ws / "register.overlay.jpg", ec);
+    }
+  }
+}
+
+std::vector<fs::path> PhotoFiles(const fs::path& dir) {
+  std::vector<fs::path> files;
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(dir, ec)) {
+    if (e.is_regular_file(ec) && IsPhotoFileName(e.path())) files.push_back(e.path());
+  }
+  return files;
+}
+
+class StageRunner {
+ public:
+  StageRunner(const PipelineOptions& options, const fs::path& ws, RunReport* report)
+      : options_(options), ws_(ws), manifest_(ws), report_(report) {
+    if (options.force) manifest_.Clear();
+  }
+
+  // Runs `fn` unless the stage is up to date. `inputs` describes the stage's
+  // own inputs; the fingerprint chains the previous stage's, so any upstream
+  // change reruns everything after it.
+  template <typename Fn>
+  void Run(const std::string& stage, const std::string& inputs, const Json& stage_options, Fn&& fn) {
+    const std::string fp = FingerprintOf(previous_ + "|" + stage + "|" + inputs + "|" + stage_options.dump());
+    previous_ = fp;
+    Json entry = {{"stage", stage}};
+    if (manifest_.IsUpToDate(stage, fp, StageOutputs(ws_, stage))) {
+      const StageRecord* r = manifest_.Find(stage);
+      entry["status"] = "skipped (up to date)";
+      entry["time_s"] = r->time_s;
+      entry["figures"] = r->figures;
+      report_->stages.push_back(entry);
+      return;
+    }
+    RemoveOutputsFrom(ws_, stage);
+    manifest_.MarkRunning(stage, fp, stage_options);
+    const auto t0 = std::chrono::steady_clock::now();
+    auto elapsed = [&] {
+      return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    };
+    try {
+      Json figures = fn();
+      manifest_.MarkDone(stage, elapsed(), figures);
+      entry["status"] = "done";
+      entry["time_s"] = elapsed();
+      entry["figures"] = figures;
+      report_->stages.push_back(entry);
+    } catch (const std::exception& e) {
+      manifest_.MarkFailed(stage, elapsed(), e.what());
+      entry["status"] = "failed";
+      entry["time_s"] = elapsed();
+      entry["reason"] = e.what();
+      report_->stages.push_back(entry);
+      throw;
+    }
+  }
+
+ private:
+  const PipelineOptions& options_;
+  fs::path ws_;
+  Manifest manifest_;
+  RunReport* report_;
+  std::string previous_;
+};
+
+void RunGeorefStages(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
+                     const ProgressCallback& progress, StageRunner* runner) {
+  runner->Run("render", "", RenderStageOptionsJson(o),
+              [&] { return RunRenderStage(o, ws, progress); });
+  runner->Run("register", FingerprintOfFiles({satellite}) + fs::absolute(satellite).string(),
+              RegisterStageOptionsJson(o), [&] { return RunRegisterStage(o, satellite, ws, progress); });
+  runner->Run("georef", "", GeorefStageOptionsJson(o),
+              [&] { return RunGeorefStage(o, satellite, ws, progress); });
+}
+
+PipelineResult Finish(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
+                      RunReport* report, ExitCode code, const std::string& reason) {
+  PipelineResult result;
+  result.code = code;
+  result.status = code == ExitCode::kOk ? "ok" : (code == ExitCode::kNoAnswer ? "rejected" : "failed");
+  result.reason = reason;
+  report->status = result.status;
+  report->reason = reason;
+  try {
+    CompleteRunReport(o, satellite, ws, report);
+  } catch (const std::exception& e) {
+    report->warnings.push_back(std::string("report incomplete: ") + e.what());
+  }
+  try {
+    WriteRunReport(ws / "outputs", *report);
+    result.report_html = ws / "outputs" / "report.html";
+  } catch (const std::exception& e) {
+    LogWarning(std::string("could not write the report: ") + e.what());
+  }
+  return result;
+}
+
+template <typename Body>
+PipelineResult Guarded(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
+                       Body&& body) {
+  std::string error;
+  if (!o.IsValid(&error)) throw UsageError(error);
+  RunReport report;
+  std::error_code ec;
+  fs::create_directories(ws, ec);
+  if (ec) throw BadInput(ws.string(), "cannot create workspace: " + ec.message());
+  try {
+    body(&report);
+  } catch (const Error& e) {
+    if (e.code() == ExitCode::kUsage) throw;
+    return Finish(o, satellite, ws, &report, e.code(), e.what());
+  } catch (const std::bad_alloc&) {
+    return Finish(o, satellite, ws, &report, ExitCode::kInternal, "out of memory");
+  } catch (const std::exception& e) {
+    return Finish(o, satellite, ws, &report, ExitCode::kInternal, std::string("internal: ") + e.what());
+  }
+  return Finish(o, satellite, ws, &report, ExitCode::kOk, "");
+}
+
+}  // namespace
+
+PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images_dir,
+                                const fs::path& satellite, const fs::path& ws,
+                                const ProgressCallback& progress) {
+  return Guarded(o, satellite, ws, [&](RunReport* report) {
+    StageRunner runner(o, ws, report);
+    runner.Run("reconstruct",
+               FingerprintOfFiles(PhotoFiles(images_dir)) + fs::absolute(images_dir).string(),
+               JsonFromReconstructOptions(o.reconstruct), [&] {
+                 const ReconstructReport r = RunReconstruction(o.reconstruct, images_dir, ws, progress);
+                 return ReconstructStageFigures(r);
+               });
+    RunGeorefStages(o, satellite, ws, progress, &runner);
+    runner.Run("export", "", Json::object(), [&] { return RunExportStage(o, satellite, ws, progress); });
+  });
+}
+
+PipelineResult RunGeorefPipeline(const PipelineOptions& o, const fs::path& satellite,
+                                 const fs::path& ws, const ProgressCallback& progress) {
+  return Guarded(o, satellite, ws, [&](RunReport* report) {
+    StageRunner runner(o, ws, report);
+    // The reconstruction is an input here: fingerprint what it left.
+    runner.Run("inputs", FingerprintOfFiles({ws / "level.json", ws / "reconstruct.json",
+                                             ws / "model_leveled" / "images.bin",
+                                             ws / "model_leveled" / "points3D.bin"}),
+               Json::object(), [] { return Json::object(); });
+    RunGeorefStages(o, satellite, ws, progress, &runner);
+  });
+}
+
+}  // namespace geoalign

@@ -1,0 +1,72 @@
+#pragma once
+// The pipeline of `geoalign run` and `geoalign georef`: reconstruct, render,
+// register, georef, export, each a stage recorded in WS/manifest.json. A rerun
+// skips stages whose inputs and options did not change; a stage that is
+// (re)run first removes its own and every later stage's outputs, so a stale
+// georeference can never outlive the inputs it came from.
+
+#include <filesystem>
+#include <optional>
+#include <string>
+
+#include "core/error.h"
+#include "core/progress.h"
+#include "reconstruct/reconstruct.h"
+#include "register/register.h"
+
+namespace geoalign {
+
+struct PipelineOptions {
+  ReconstructOptions reconstruct;
+
+  // Nadir render of the levelled model: the longer side in pixels, and the
+  // source: "auto" (true orthophoto, falling back to points as splats),
+  // "true_ortho" or "points".
+  int render_long_side = 1600;
+  std::string render_source = "auto";
+
+  RegisterOptions registration;
+  // Where the flight is, when the user knows (the levelled model's scale and
+  // heading are unknown to a user, so only a position hint makes sense here);
+  // the GPS prior of reconstruct.json adds scale, heading and position.
+  std::optional<double> prior_lat, prior_lon;
+  double prior_radius_m = 200.0;
+  bool use_gps_prior = true;
+  // Heading tolerance (degrees) and position radius floor (metres) of the GPS prior.
+  double gps_yaw_tolerance_deg = 15.0;
+  double gps_radius_floor_m = 40.0;
+
+  // Georeference: output EPSG (0 = the site's UTM zone); vertical reference.
+  int epsg = 0;
+  std::optional<double> ground_height_m;
+  std::string dem;
+
+  bool force = false;  // redo every stage
+  int num_threads = 0;
+
+  bool IsValid(std::string* error) const;
+};
+
+struct PipelineResult {
+  ExitCode code = ExitCode::kInternal;
+  std::string status = "failed";  // "ok" | "rejected" | "failed"
+  std::string reason;
+  std::filesystem::path report_html;
+};
+
+// `geoalign run`: every stage. Writes WS/outputs/report.{json,html} whatever
+// happens (a failed or rejected run says why and writes no georeference).
+// Throws only for usage errors; other failures are in the result.
+PipelineResult RunWholePipeline(const PipelineOptions& options,
+                                const std::filesystem::path& images_dir,
+                                const std::filesystem::path& satellite,
+                                const std::filesystem::path& workspace,
+                                const ProgressCallback& progress);
+
+// `geoalign georef`: render, register, georef on a reconstructed workspace.
+PipelineResult RunGeorefPipeline(const PipelineOptions& options,
+                                 const std::filesystem::path& satellite,
+                                 const std::filesystem::path& workspace,
+                                 const ProgressCallback& progress);
+
+}  // namespace geoalign

@@ -1,0 +1,71 @@
+#include "app/pipeline_cli.h"
+
+#include <cstdio>
+
+#include "core/error.h"
+
+namespace geoalign {
+
+void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool with_reconstruct) {
+  if (with_reconstruct) {
+    auto& r = o->reconstruct;
+    app->add_option("--camera-model", r.camera_model, "COLMAP camera model")->capture_default_str();
+    app->add_option("--max-image-size", r.max_image_size, "SIFT on photos downscaled to this (px)")
+        ->capture_default_str();
+    app->add_option("--max-num-features", r.max_num_features, "SIFT features per photo")
+        ->capture_default_str();
+    app->add_option("--matcher", f->matcher, "auto, exhaustive, sequential or spatial")
+        ->capture_default_str();
+  }
+  app->add_option("--render-size", o->render_long_side, "Nadir render: longer side in pixels")
+      ->capture_default_str();
+  app->add_option("--render-source", o->render_source, "auto, true_ortho or points")->capture_default_str();
+  app->add_option("--features", f->features, "rootsift, sift, akaze or orb")->capture_default_str();
+  app->add_option("--rotation-steps", o->registration.rotation_steps, "Rotation sweep steps")
+      ->capture_default_str();
+  app->add_option("--min-confidence", o->registration.min_confidence,
+                  "Registration confidence gate (0..1)")->capture_default_str();
+  app->add_option("--prior-lat", f->prior_lat, "Where the flight is: latitude (degrees)");
+  app->add_option("--prior-lon", f->prior_lon, "Where the flight is: longitude (degrees)");
+  app->add_option("--prior-radius-m", o->prior_radius_m, "Radius of that position hint (m)")
+      ->capture_default_str();
+  app->add_flag("--no-gps-prior", f->no_gps_prior, "Ignore the photos' EXIF GPS for registration");
+  app->add_option("--epsg", o->epsg, "Output CRS (default: the site's UTM zone)");
+  app->add_option("--ground-height", f->ground_height,
+                  "Ground height above the WGS84 ellipsoid (m), the vertical reference");
+  app->add_option("--dem", o->dem, "DEM raster for the vertical reference");
+  app->add_flag("--force", o->force, "Redo every stage");
+}
+
+void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads, PipelineOptions* o) {
+  try {
+    o->reconstruct.matcher = MatcherTypeFromName(f.matcher);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--matcher: ") + e.what());
+  }
+  if (!ParseFeatureType(f.features, &o->registration.features.type)) {
+    throw UsageError("--features: unknown feature type '" + f.features + "'");
+  }
+  o->use_gps_prior = !f.no_gps_prior;
+  if (app.count("--prior-lat") || app.count("--prior-lon")) {
+    if (!app.count("--prior-lat") || !app.count("--prior-lon")) {
+      throw UsageError("--prior-lat and --prior-lon go together");
+    }
+    o->prior_lat = f.prior_lat;
+    o->prior_lon = f.prior_lon;
+  }
+  if (app.count("--ground-height")) o->ground_height_m = f.ground_height;
+  o->num_threads = threads;
+  o->reconstruct.num_threads = threads;
+  o->registration.num_threads = threads;
+  std::string error;
+  if (!o->IsValid(&error)) throw UsageError(error);
+}
+
+int ReportPipelineResult(const PipelineResult& r) {
+  if (r.code != ExitCode::kOk) std::fprintf(stderr, "error: %s\n", r.reason.c_str());
+  if (!r.report_html.empty()) std::printf("%s; report: %s\n", r.status.c_str(), r.report_html.c_str());
+  return static_cast<int>(r.code);
+}
+
+}  // namespace geoalign

@@ -1,0 +1,323 @@
+#include "app/pipeline_stages.h"
+
+#include <cmath>
+#include <fstream>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "app/register_io.h"
+#include "core/log.h"
+#include "georef/geodesy.h"
+#include "georef/raster.h"
+#include "reconstruct/workspace.h"
+#include "register/image_util.h"
+#include "render/view.h"
+
+namespace geoalign {
+
+namespace fs = std::filesystem;
+
+Json ReconstructStageFigures(const ReconstructReport& r) {
+  Json f;
+  f["photos_found"] = r.num_files;
+  f["photos_used"] = static_cast<int>(r.scan.images.size());
+  f["photos_registered"] = static_cast<int>(r.registered.size());
+  f["points"] = r.num_points;
+  f["models"] = static_cast<int>(r.models.size());
+  f["gps_prior"] = r.gps_prior && r.gps_prior->success ? "yes" : "no";
+  f["colmap_time_s"] = r.colmap_time_s;
+  return f;
+}
+
+// ---------------------------------------------------------------- register
+
+Json RegisterStageOptionsJson(const PipelineOptions& o) {
+  const RegisterOptions& r = o.registration;
+  Json j;
+  j["features"] = FeatureTypeName(r.features.type);
+  j["rotation_steps"] = r.rotation_steps;
+  j["min_scale"] = r.min_scale;
+  j["max_scale"] = r.max_scale;
+  j["min_confidence"] = r.min_confidence;
+  j["dense_refine"] = r.dense_refine;
+  j["seed"] = r.seed;
+  j["use_gps_prior"] = o.use_gps_prior;
+  j["prior_lat"] = o.prior_lat ? Json(*o.prior_lat) : Json();
+  j["prior_lon"] = o.prior_lon ? Json(*o.prior_lon) : Json();
+  j["prior_radius_m"] = o.prior_radius_m;
+  return j;
+}
+
+namespace {
+
+// Compass bearing (degrees clockwise from north) of the raster's "up" (-y) at a pixel.
+double RasterUpBearingDeg(const GeoRaster& raster, const Eigen::Vector2d& px) {
+  const LatLon a = raster.Wgs84FromPixel(px);
+  const LatLon b = raster.Wgs84FromPixel(px - Eigen::Vector2d(0, 10));
+  const double lat = RadFromDeg(0.5 * (a.lat + b.lat));
+  const double dn = b.lat - a.lat;
+  const double de = (b.lon - a.lon) * std::cos(lat);
+  return DegFromRad(std::atan2(de, dn));
+}
+
+// Registration hints for the nadir render: the GPS prior (scale, heading,
+// position) and the user's position hint.
+RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, const NadirView& view,
+                                 const GeoRaster& raster, Json* notes) {
+  RegistrationHints hints;
+  const Eigen::Vector2d query_center((view.width - 1) * 0.5, (view.height - 1) * 0.5);
+  if (o.use_gps_prior && fs::exists(ws / "reconstruct.json")) {
+    const Json rec = ReadJsonFile(ws / "reconstruct.json");
+    const Json& gps = rec.contains("gps_prior") ? rec["gps_prior"] : Json();
+    if (gps.is_object() && gps.value("status", "") == "ok") {
+      try {
+        const Json& t = gps.at("enu_from_leveled");
+        const Eigen::Matrix3d rot = MatrixFromJson(t.at("rotation"), 3, 3, "rotation");
+        const Sim3 enu_from_leveled(t.at("scale").get<double>(), Eigen::Quaterniond(rot),
+                                    Eigen::Vector3d(t.at("translation")[0].get<double>(),
+                                                    t.at("translation")[1].get<double>(),
+                                                    t.at("translation")[2].get<double>()));
+        const LocalEnu enu(gps.at("enu_origin").at("lat").get<double>(),
+                           gps.at("enu_origin").at("lon").get<double>(),
+                           gps.at("enu_origin").at("h").get<double>());
+        const Eigen::Vector3d center_enu =
+            enu_from_leveled * Eigen::Vector3d(view.center.x(), view.center.y(), 0.0);
+        const Eigen::Vector3d lla = enu.Wgs84FromEnu(center_enu);
+        const Eigen::Vector2d center_px = raster.PixelFromCrs(raster.CrsFromWgs84({lla.x(), lla.y()}));
+        const double sat_gsd = raster.GroundGsdAt(center_px);
+        const double query_gsd_m = view.gsd * enu_from_leveled.scale;
+        const double yaw = gps.at("heading_deg").get<double>();
+        const double up = RasterUpBearingDeg(raster, center_px);
+        const double rms = gps.at("residuals_m").value("rms", 0.0);
+        hints.scale = query_gsd_m / sat_gsd;
+        hints.scale_tolerance = 0.2;
+        hints.rotation_deg = WrapDegrees360(-(yaw - up));
+        hints.rotation_tolerance_deg = o.gps_yaw_tolerance_deg;
+        hints.prior_center_px = center_px;
+        hints.prior_radius_px = std::max(o.gps_radius_floor_m, 3.0 * rms + 20.0) / sat_gsd;
+        (*notes)["gps_prior"] = {{"query_gsd_m", query_gsd_m}, {"satellite_gsd_m", sat_gsd},
+                                 {"heading_deg", yaw}, {"center_lat", lla.x()}, {"center_lon", lla.y()},
+                                 {"radius_px", hints.prior_radius_px}};
+      } catch (const std::exception& e) {
+        LogWarning((ws / "reconstruct.json").string() + ": GPS prior unusable, searching without it (" +
+                   e.what() + ")");
+      }
+    }
+  }
+  if (o.prior_lat) {
+    const Eigen::Vector2d px = raster.PixelFromCrs(raster.CrsFromWgs84({*o.prior_lat, *o.prior_lon}));
+    hints.prior_center_px = px;
+    hints.prior_radius_px = o.prior_radius_m / raster.GroundGsdAt(px);
+    (*notes)["user_prior"] = {{"lat", *o.prior_lat}, {"lon", *o.prior_lon}, {"radius_m", o.prior_radius_m}};
+  }
+  (void)query_center;
+  return hints;
+}
+
+}  // namespace
+
+Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
+                      const ProgressCallback& progress) {
+  const auto raster = GeoRaster::Open(satellite.string());
+  const NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
+  const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
+  Json notes = Json::object();
+  const RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
+  const RegistrationReport r = Register(query.image, query.mask, *raster, hints, o.registration, progress);
+  Json j = RegistrationReportToJson(r, *raster);
+  j["hints"] = notes;
+  WriteJsonFileAtomic(ws / "register.json", j);
+  WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), query.image, query.mask, *raster, r);
+  if (!r.ok()) throw NoAnswer("registration rejected: " + r.reason);
+  Json f;
+  f["mode"] = r.mode;
+  f["confidence"] = r.confidence;
+  f["num_inliers"] = r.num_inliers;
+  f["inlier_ratio"] = r.inlier_ratio;
+  f["residual_px"] = r.residual_px;
+  f["scale"] = r.scale;
+  f["rotation_deg"] = r.rotation_deg;
+  return f;
+}
+
+}  // namespace geoalign
+
+namespace geoalign {
+
+namespace {
+
+Json ReadIfPresent(const fs::path& p) {
+  std::error_code ec;
+  if (!fs::exists(p, ec)) return Json();
+  try {
+    return ReadJsonFile(p);
+  } catch (const std::exception&) {
+    return Json();
+  }
+}
+
+int CountCsvRows(const fs::path& p) {
+  std::ifstream in(p);
+  if (!in) return -1;
+  std::string line;
+  int n = -1;  // the header
+  while (std::getline(in, line)) n += !line.empty();
+  return std::max(n, 0);
+}
+
+// The satellite around the footprint with the footprint and cameras drawn.
+cv::Mat MapFigure(const GeoRaster& raster, const Sim2& satellite_from_query, const NadirView& view,
+                  const std::vector<Eigen::Vector2d>& cameras_leveled_xy) {
+  std::vector<Eigen::Vector2d> footprint;
+  for (const auto& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(view.width - 0.5, -0.5),
+                        Eigen::Vector2d(view.width - 0.5, view.height - 0.5),
+                        Eigen::Vector2d(-0.5, view.height - 0.5)}) {
+    footprint.push_back(satellite_from_query * c);
+  }
+  Eigen::Vector2d lo = footprint[0], hi = footprint[0];
+  for (const auto& p : footprint) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  const Eigen::Vector2d margin = (hi - lo) * 0.5 + Eigen::Vector2d(20, 20);
+  lo -= margin;
+  hi += margin;
+  const int x0 = static_cast<int>(std::floor(lo.x())), y0 = static_cast<int>(std::floor(lo.y()));
+  const int w = std::max(1, static_cast<int>(std::ceil(hi.x())) - x0);
+  const int h = std::max(1, static_cast<int>(std::ceil(hi.y())) - y0);
+  const double f = std::min(1.0, 1200.0 / std::max(w, h));
+  const int ow = std::max(1, static_cast<int>(w * f)), oh = std::max(1, static_cast<int>(h * f));
+  const RasterWindow win = raster.Read(x0, y0, w, h, ow, oh);
+  cv::Mat rgb(win.image.height, win.image.width, win.image.channels == 1 ? CV_8UC1 : CV_8UC3,
+              const_cast<uint8_t*>(win.image.data.data()));
+  cv::Mat bgr;
+  if (win.image.channels == 1) {
+    cv::cvtColor(rgb, bgr, cv::COLOR_GRAY2BGR);
+  } else {
+    cv::cvtColor(rgb, bgr, cv::COLOR_RGB2BGR);
+  }
+  auto to_crop = [&](const Eigen::Vector2d& p) {
+    return Eigen::Vector2d((p.x() - x0) * ow / w, (p.y() - y0) * oh / h);
+  };
+  std::vector<Eigen::Vector2d> fp_crop, cams_crop;
+  for (const auto& p : footprint) fp_crop.push_back(to_crop(p));
+  for (const auto& c : cameras_leveled_xy) {
+    cams_crop.push_back(to_crop(satellite_from_query * view.PixelFromModel(c)));
+  }
+  return DrawMapFigure(bgr, Eigen::Vector2d::Zero(), fp_crop, cams_crop);
+}
+
+}  // namespace
+
+void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
+                       RunReport* report) {
+  Json& s = report->summary;
+  const Json rec = ReadIfPresent(ws / "reconstruct.json");
+  if (rec.is_object()) {
+    s["photos_found"] = rec.value("num_files", 0);
+    s["photos_used"] = rec.value("num_images_used", 0);
+    s["photos_registered"] = rec.value("num_registered", 0);
+    s["points"] = rec.value("num_points", 0);
+    s["gps_prior"] = rec.contains("gps_prior") && rec["gps_prior"].is_object()
+                         ? rec["gps_prior"].value("status", "none") : "none";
+    if (rec.contains("warnings")) {
+      for (const auto& w : rec["warnings"]) report->warnings.push_back("reconstruct: " + w.get<std::string>());
+    }
+  }
+  const Json reg = ReadIfPresent(ws / "register.json");
+  if (reg.is_object()) {
+    report->registration = reg;
+    for (const char* k : {"confidence", "num_inliers", "inlier_ratio", "residual_px", "scale", "rotation_deg"}) {
+      if (reg.contains(k)) s[std::string("registration_") + k] = reg[k];
+    }
+    if (reg.contains("center") && reg["center"].is_object()) {
+      s["center_lat"] = reg["center"].value("lat", 0.0);
+      s["center_lon"] = reg["center"].value("lon", 0.0);
+    }
+  }
+  const Json geo = ReadIfPresent(ws / "georef.json");
+  if (geo.is_object()) {
+    s["epsg"] = geo.value("epsg", 0);
+    if (geo.contains("warnings")) {
+      for (const auto& w : geo["warnings"]) report->warnings.push_back("georef: " + w.get<std::string>());
+    }
+  }
+  if (report->status == "ok") {
+    s["photos_georeferenced"] = CountCsvRows(ws / "outputs" / "cameras.csv");
+  } else {
+    s["photos_georeferenced"] = 0;
+  }
+  double total = 0;
+  for (const auto& st : report->stages) total += st.value("time_s", 0.0);
+  s["time_s"] = total;
+
+  // Pictures.
+  const fs::path overlay = OverlayPathFor(ws / "register.json");
+  if (fs::exists(overlay)) {
+    report->figures.push_back({"overlay", "The render warped onto the satellite image, with the inlier matches",
+                               cv::imread(overlay.string(), cv::IMREAD_COLOR)});
+  }
+  if (fs::exists(ws / "nadir.png")) {
+    cv::Mat nadir = cv::imread((ws / "nadir.png").string(), cv::IMREAD_UNCHANGED);
+    if (!nadir.empty() && nadir.channels() == 4) {  // no data as grey, not black
+      cv::Mat bgr(nadir.size(), CV_8UC3, cv::Scalar(128, 128, 128));
+      for (int y = 0; y < nadir.rows; ++y) {
+        for (int x = 0; x < nadir.cols; ++x) {
+          const cv::Vec4b p = nadir.at<cv::Vec4b>(y, x);
+          const double a = p[3] / 255.0;
+          cv::Vec3b& q = bgr.at<cv::Vec3b>(y, x);
+          for (int c = 0; c < 3; ++c) q[c] = cv::saturate_cast<uchar>(p[c] * a + q[c] * (1 - a));
+        }
+      }
+      nadir = bgr;
+    }
+    report->figures.push_back({"nadir", "The nadir render of the levelled model (grey: no data)", nadir});
+  }
+  if (reg.is_object() && reg.value("status", "") == "ok" && fs::exists(ws / "nadir.json")) {
+    try {
+      const auto raster = GeoRaster::Open(satellite.string());
+      const NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
+      const Sim2 sfq = Sim2::FromMatrix(MatrixFromJson(reg["satellite_from_query"], 2, 3, "satellite_from_query"), 1e-3);
+      std::vector<Eigen::Vector2d> cams;
+      const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
+      for (const auto& im : lw.images) {
+        const Eigen::Vector3d c = im.cam_from_world.Inverse().translation;
+        cams.push_back(c.head<2>());
+      }
+      report->figures.push_back({"map", "Footprint (yellow) and cameras (red) on the satellite image",
+                                 MapFigure(*raster, sfq, view, cams)});
+    } catch (const std::exception& e) {
+      report->warnings.push_back(std::string("map figure: ") + e.what());
+    }
+  }
+  (void)o;
+}
+
+}  // namespace geoalign
+
+// ------------------------------------------------ stages still being wired
+namespace geoalign {
+
+Json RenderStageOptionsJson(const PipelineOptions& o) {
+  return {{"long_side", o.render_long_side}, {"source", o.render_source}};
+}
+Json RunRenderStage(const PipelineOptions&, const fs::path&, const ProgressCallback&) {
+  throw Error(ExitCode::kInternal, "not implemented yet: render stage");
+}
+Json GeorefStageOptionsJson(const PipelineOptions& o) {
+  return {{"epsg", o.epsg}, {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
+          {"dem", o.dem}};
+}
+Json RunGeorefStage(const PipelineOptions&, const fs::path&, const fs::path&, const ProgressCallback&) {
+  throw Error(ExitCode::kInternal, "not implemented yet: georef stage");
+}
+std::vector<fs::path> ExportOutputs(const fs::path& dir) {
+  return {dir / "cameras.csv", dir / "cameras.geojson", dir / "footprint.geojson", dir / "ortho.tif",
+          dir / "model_geo.ply"};
+}
+Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path&, const ProgressCallback&) {
+  throw Error(ExitCode::kInternal, "not implemented yet: export stage");
+}
+
+}  // namespace geoalign

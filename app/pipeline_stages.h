@@ -1,0 +1,39 @@
+#pragma once
+// The stages of the pipeline (app/pipeline.h), each reading the previous
+// stage's files from the workspace (docs/workspace.md) and writing its own.
+// Each returns the figures the manifest and the report keep.
+
+#include <filesystem>
+#include <vector>
+
+#include "app/pipeline.h"
+#include "app/report.h"
+#include "core/json_io.h"
+
+namespace geoalign {
+
+Json ReconstructStageFigures(const ReconstructReport& report);
+
+Json RenderStageOptionsJson(const PipelineOptions& o);
+Json RunRenderStage(const PipelineOptions& o, const std::filesystem::path& ws,
+                    const ProgressCallback& progress);
+
+Json RegisterStageOptionsJson(const PipelineOptions& o);
+// Writes WS/register.json (and its overlay); throws NoAnswer when rejected.
+Json RunRegisterStage(const PipelineOptions& o, const std::filesystem::path& satellite,
+                      const std::filesystem::path& ws, const ProgressCallback& progress);
+
+Json GeorefStageOptionsJson(const PipelineOptions& o);
+Json RunGeorefStage(const PipelineOptions& o, const std::filesystem::path& satellite,
+                    const std::filesystem::path& ws, const ProgressCallback& progress);
+
+std::vector<std::filesystem::path> ExportOutputs(const std::filesystem::path& outputs_dir);
+Json RunExportStage(const PipelineOptions& o, const std::filesystem::path& satellite,
+                    const std::filesystem::path& ws, const ProgressCallback& progress);
+
+// Fills the report's summary, registration and figures from what the
+// workspace holds (whatever stage it reached).
+void CompleteRunReport(const PipelineOptions& o, const std::filesystem::path& satellite,
+                       const std::filesystem::path& ws, RunReport* report);
+
+}  // namespace geoalign
