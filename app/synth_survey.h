@@ -1,0 +1,88 @@
+#pragma once
+// `geoalign synth`: a synthetic survey with known truth. Generates the world
+// at a real place, flies a drone over it, and writes
+//   OUT/images/*.jpg   photos with EXIF (Make, Model, focal, size; GPS unless --gps none)
+//   OUT/satellite.tif  a GeoTIFF in the site's UTM CRS, several times wider than the flight,
+//                      "another day": other sun, colour, season, blur, changed buildings, JPEG noise
+//   OUT/truth.json     every camera's true pose, the camera, CRS, origin, vertical datum,
+//                      the satellite's geotransform (schema in docs/synth.md)
+//   OUT/synth_options.json  the effective options
+//
+// World frame: x = easting - origin easting, y = northing - origin northing
+// (UTM grid metres of the site's zone), z = ellipsoidal height - origin height.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "core/json_io.h"
+#include "core/progress.h"
+#include "render/synth_flight.h"
+#include "render/synth_world.h"
+
+namespace geoalign {
+
+struct SynthSurveyOptions {
+  std::string out_dir;
+  uint64_t seed = 1;
+  // The site: the world's origin (z = 0 is the ground there).
+  double lat_deg = 38.9850;
+  double lon_deg = -107.8860;
+  double origin_height_m = 2400.0;  // ellipsoidal height of the ground at the origin
+  SynthCameraOptions camera;
+  FlightOptions flight;
+  std::string make = "geoalign";
+  std::string model = "SynthCam";
+  // GPS in EXIF: "noisy" (true centre + Gaussian noise) or "none".
+  std::string gps = "noisy";
+  double gps_noise_m = 2.0;           // horizontal sigma per axis
+  double gps_vertical_noise_m = 3.0;  // vertical sigma
+  // Satellite image.
+  double satellite_gsd_m = 0.5;
+  double satellite_extent_factor = 3.0;  // side = factor x the flight's footprint side
+  int satellite_buildings_removed = 3;
+  int satellite_buildings_added = 3;
+  double satellite_off_nadir_deg = 4.0;
+  int satellite_jpeg_quality = 45;
+  // World.
+  double relief_m = 10.0;
+  double building_density = 1.0;
+  double tree_density = 1.0;
+  int num_ponds = 2;
+  std::string texture_path;  // drape this georeferenced raster instead of the procedural ground
+  // Photos.
+  int photo_samples_per_axis = 2;
+  int jpeg_quality = 92;
+  double photo_noise_sigma = 1.5;
+  int num_threads = 0;
+
+  bool IsValid(std::string* error) const;
+};
+
+// Reads the fields present in `json` (a samples/NAME.json preset) into `options`;
+// throws std::invalid_argument naming a bad or unknown field.
+void ApplySynthOptionsJson(const Json& json, SynthSurveyOptions* options);
+Json SynthOptionsToJson(const SynthSurveyOptions& options);
+// Finds samples/NAME.json (or accepts a path to a .json file): $GEOALIGN_SAMPLES_DIR,
+// then samples/ beside or above the executable, then ./samples. Throws BadInput.
+std::string FindSynthPreset(const std::string& name_or_path);
+
+struct SynthSurveyReport {
+  std::string out_dir;
+  int num_images = 0;
+  std::vector<std::string> image_paths;
+  std::string satellite_path;
+  std::string truth_path;
+  int epsg = 0;
+  double flight_half_extent_m = 0;
+  double satellite_gsd_m = 0;
+  int satellite_width = 0, satellite_height = 0;
+  double time_world_s = 0, time_photos_s = 0, time_satellite_s = 0, time_total_s = 0;
+};
+
+// Generates the survey; throws Error (bad options: usage; unwritable output or
+// unreadable texture: bad input).
+SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options,
+                                      const ProgressCallback& progress = {});
+
+}  // namespace geoalign
