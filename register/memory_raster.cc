@@ -55,4 +55,33 @@ void CutQuery(const cv::Mat& satellite_bgr, const Sim2& satellite_from_query, in
                  cv::BORDER_CONSTANT, cv::Scalar(0));
 }
 
+cv::Mat ProceduralTexture(int w, int h, uint64_t seed) {
+  cv::RNG rng(seed);
+  cv::Mat acc(h, w, CV_32FC3, cv::Scalar::all(0));
+  for (int octave = 0; octave < 5; ++octave) {
+    const int cell = 4 << octave;
+    cv::Mat small(h / cell + 2, w / cell + 2, CV_32FC3);
+    rng.fill(small, cv::RNG::UNIFORM, 0, 1);
+    cv::Mat up;
+    cv::resize(small, up, cv::Size(w + 2 * cell, h + 2 * cell), 0, 0, cv::INTER_CUBIC);
+    acc += up(cv::Rect(cell, cell, w, h)) * (0.35 + 0.15 * octave);
+  }
+  cv::Mat img;
+  cv::normalize(acc, acc, 0, 255, cv::NORM_MINMAX);
+  acc.convertTo(img, CV_8UC3);
+  for (int k = 0; k < w * h / 2500; ++k) {
+    const cv::Point c(rng.uniform(0, w), rng.uniform(0, h));
+    const cv::Scalar col(rng.uniform(0, 255), rng.uniform(0, 255), rng.uniform(0, 255));
+    if (k % 3 == 0) {
+      cv::circle(img, c, rng.uniform(3, 25), col, -1, cv::LINE_AA);
+    } else if (k % 3 == 1) {
+      cv::rectangle(img, c, c + cv::Point(rng.uniform(4, 40), rng.uniform(4, 40)), col, -1);
+    } else {
+      cv::line(img, c, c + cv::Point(rng.uniform(-60, 60), rng.uniform(-60, 60)), col,
+               rng.uniform(1, 4), cv::LINE_AA);
+    }
+  }
+  return img;
+}
+
 }  // namespace geoalign

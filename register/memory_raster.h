@@ -30,4 +30,8 @@ class MemoryRaster : public RasterSource {
 void CutQuery(const cv::Mat& satellite_bgr, const Sim2& satellite_from_query, int width, int height,
               cv::Mat* query_bgr, cv::Mat* query_mask);
 
+// A non-repetitive synthetic texture (multi-scale noise plus random discs,
+// boxes and strokes), BGR, repeatable from `seed`: test and sample imagery.
+cv::Mat ProceduralTexture(int width, int height, uint64_t seed);
+
 }  // namespace geoalign

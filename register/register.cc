@@ -50,10 +50,10 @@ Sim2 ResizedFromFull(double g) {  // x_small = (x + 0.5) * g - 0.5
 
 cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = cv::INTER_AREA) {
   if (std::abs(g - 1.0) < 1e-9) return img.clone();
+  // Size() with fx = fy = g: OpenCV then maps exactly x_small = (x + 0.5) g - 0.5
+  // in both axes (an explicit rounded size would make the scale anisotropic).
   cv::Mat out;
-  const int w = std::max(1, static_cast<int>(std::lround(img.cols * g)));
-  const int h = std::max(1, static_cast<int>(std::lround(img.rows * g)));
-  cv::resize(img, out, cv::Size(w, h), 0, 0, g < 1 ? interp : cv::INTER_LINEAR);
+  cv::resize(img, out, cv::Size(), g, g, g < 1 ? interp : cv::INTER_LINEAR);
   return out;
 }
 
@@ -238,6 +238,16 @@ void Registrar::Search(RegistrationReport* report) {
     ReportProgress(progress_, "register", done++, static_cast<int64_t>(scales.size()),
                    "scale " + std::to_string(s));
     int level = static_cast<int>(std::lround(std::log2(std::max(1e-9, s / w))));
+    {
+      double area = static_cast<double>(sat_.Width()) * sat_.Height();
+      if (hints_.prior_center_px) {
+        const double side = 2 * (hints_.prior_radius_px + s * 0.625 * std::hypot(query_bgr_.cols, query_bgr_.rows));
+        area = std::min(area, side * side);
+      }
+      int min_level = 0;
+      while (area / std::pow(4.0, min_level) > o_.search_max_megapixels * 1e6) ++min_level;
+      level = std::max(level, min_level);
+    }
     level = std::clamp(level, 0, index_.MaxLevel());
     const double f = std::pow(2.0, level);
     double qf = std::min(1.0, s / f);
@@ -461,7 +471,7 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
     qsmall_mask = g < 0.95 ? ResizeArea(query_mask_, g, cv::INTER_NEAREST) : query_mask_;
   }
   (void)qlp;
-  const Sim2 qsmall_from_query = g < 0.95 ? ResizedFromFull(qsmall_bgr.cols / double(qw)) : Sim2();
+  const Sim2 qsmall_from_query = g < 0.95 ? ResizedFromFull(g) : Sim2();
   const Sim2 query_from_qsmall = qsmall_from_query.Inverse();
 
   cv::Mat sat_grey = NormalizeForMatching(crop, crop_mask, o_.clahe_clip_limit, o_.clahe_tile_px);
@@ -554,7 +564,7 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
     Sim2 e;
     double cc = 0;
     // ECC at most ~600 px (sub-pixel at that level is enough; cost grows with area).
-    const double k = std::min(1.0, 600.0 / std::max(g2.cols, g2.rows));
+    const double k = std::min(1.0, 800.0 / std::max(g2.cols, g2.rows));
     cv::Mat g2s = g2, sats = sat_grey, m2s = m2;
     if (k < 1) {
       g2s = ResizeArea(g2, k);

@@ -42,6 +42,10 @@ struct RegisterOptions {
 
   // Search. The query is matched at about this size (longer side, pixels).
   int search_query_px = 640;
+  // The satellite is searched at a pyramid level of at most this many
+  // megapixels (whole raster, or the prior window); detail comes back in the
+  // verification at full resolution.
+  double search_max_megapixels = 2.0;
   // Scale range searched without a scale hint: satellite pixels per query pixel.
   double min_scale = 1.0 / 8.0;
   double max_scale = 8.0;
@@ -62,7 +66,7 @@ struct RegisterOptions {
   double verify_runner_up_ratio = 0.4;
 
   // Verification / refinement at full detail.
-  int fine_max_px = 1600;          // the satellite crop's longer side at most
+  int fine_max_px = 1024;          // the satellite crop's longer side at most
   double fine_threshold_px = 2.0;  // inlier threshold, crop pixels
   bool ceres_refine = true;
   double huber_px = 1.0;

@@ -41,7 +41,7 @@ SimilarityFit FitSimilarityHuber(const std::vector<Eigen::Vector2d>& source,
                                  const std::vector<Eigen::Vector2d>& target, const Sim2& initial,
                                  double huber_px, double threshold_px, bool fix_scale);
 
-// ECC: finds the Euclidean correction `input_from_template` (near identity)
+// ECC: finds the similarity correction (affine ECC, projected) `input_from_template` (near identity)
 // maximising the correlation of `input` warped onto `templ` inside `mask`.
 // Returns false when ECC does not converge or the correction is not small.
 bool RefineEcc(const cv::Mat& templ, const cv::Mat& input, const cv::Mat& mask,

@@ -1,0 +1,95 @@
+#include "app/register_io.h"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include "core/error.h"
+#include "core/file_util.h"
+#include "register/overlay.h"
+
+namespace geoalign {
+
+std::filesystem::path OverlayPathFor(const std::filesystem::path& reg_json) {
+  std::filesystem::path p = reg_json;
+  p.replace_extension(".overlay.jpg");
+  return p;
+}
+
+namespace {
+Json SimJson(const Sim2& s) { return JsonFromMatrix(s.ToMatrix2x3()); }
+}  // namespace
+
+Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& satellite) {
+  Json j;
+  const bool ok = r.ok();
+  j["status"] = r.status;
+  j["reason"] = r.reason;
+  j["satellite_from_query"] = ok ? SimJson(r.satellite_from_query) : Json(nullptr);
+  j["scale"] = r.scale;
+  j["rotation_deg"] = r.rotation_deg;
+  j["num_matches"] = r.num_matches;
+  j["num_inliers"] = r.num_inliers;
+  j["inlier_ratio"] = r.inlier_ratio;
+  j["confidence"] = r.confidence;
+  j["residual_px"] = r.residual_px;
+  if (ok) {
+    const Eigen::Vector2d crs = satellite.CrsFromPixel(r.center_px);
+    const LatLon ll = satellite.Wgs84FromPixel(r.center_px);
+    j["center"] = {{"x", r.center_px.x()}, {"y", r.center_px.y()}, {"lat", ll.lat},
+                   {"lon", ll.lon},         {"crs_x", crs.x()},     {"crs_y", crs.y()},
+                   {"epsg", satellite.Epsg()}};
+  } else {
+    j["center"] = nullptr;
+  }
+  Json hyps = Json::array();
+  for (const RegistrationHypothesis& h : r.hypotheses) {
+    hyps.push_back({{"rotation_deg", h.rotation_deg},
+                    {"num_inliers", h.num_inliers},
+                    {"stage", h.stage},
+                    {"sector_deg", h.sector_deg},
+                    {"scale_hypothesis", h.scale_hypothesis},
+                    {"scale", h.scale},
+                    {"num_matches", h.num_matches},
+                    {"verified", h.verified},
+                    {"verified_inliers", h.verified_inliers}});
+  }
+  j["hypotheses"] = hyps;
+  j["time_s"] = r.time_s;
+  // Diagnostics beyond the contract.
+  j["yaw_deg"] = ok ? Json(WrapDegrees360(-r.rotation_deg)) : Json(nullptr);
+  j["mode"] = r.mode;
+  j["coverage"] = r.coverage;
+  j["second_best_ratio"] = r.second_best_ratio;
+  j["dense_refined"] = r.dense_refined;
+  j["ecc_correlation"] = r.ecc_correlation;
+  Json terms = Json::object();
+  for (const auto& [k, v] : r.confidence_terms) terms[k] = v;
+  j["confidence_terms"] = terms;
+  if (!ok && r.num_inliers > 0) j["best_rejected_satellite_from_query"] = SimJson(r.satellite_from_query);
+  Json timings = Json::object();
+  for (const auto& [k, v] : r.timings_s) timings[k] = v;
+  j["timings_s"] = timings;
+  j["satellite"] = {{"path", satellite.path()},
+                    {"width", satellite.Width()},
+                    {"height", satellite.Height()},
+                    {"epsg", satellite.Epsg()}};
+  return j;
+}
+
+bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& query,
+                              const ImageU8& query_mask, const RasterSource& satellite,
+                              const RegistrationReport& report) {
+  if (report.num_inliers <= 0) return false;
+  const cv::Mat img = RenderRegistrationOverlay(query, query_mask, satellite,
+                                                report.satellite_from_query, report.inliers,
+                                                report.ok());
+  if (img.empty()) return false;
+  if (!path.parent_path().empty()) std::filesystem::create_directories(path.parent_path());
+  AtomicOutput out(path);
+  if (!cv::imwrite(out.temp_path().string(), img, {cv::IMWRITE_JPEG_QUALITY, 90})) {
+    throw BadInput(path.string(), "cannot write the overlay image");
+  }
+  out.Commit();
+  return true;
+}
+
+}  // namespace geoalign

@@ -1,0 +1,28 @@
+#pragma once
+// REG.json (contract.md, `geoalign register`) and the overlay picture beside it.
+
+#include <filesystem>
+#include <string>
+
+#include "core/json_io.h"
+#include "georef/raster.h"
+#include "register/register.h"
+
+namespace geoalign {
+
+// "dir/REG.json" -> "dir/REG.overlay.jpg".
+std::filesystem::path OverlayPathFor(const std::filesystem::path& reg_json);
+
+// The contract's fields (status, reason, satellite_from_query, scale,
+// rotation_deg, num_matches, num_inliers, inlier_ratio, confidence,
+// residual_px, center {x, y, lat, lon, crs_x, crs_y, epsg}, hypotheses,
+// time_s) plus diagnostics. A rejected report carries null for
+// satellite_from_query and center: nothing is georeferenced.
+Json RegistrationReportToJson(const RegistrationReport& report, const GeoRaster& satellite);
+
+// Writes the overlay (JPEG, atomically); returns false when there is nothing to draw.
+bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& query,
+                              const ImageU8& query_mask, const RasterSource& satellite,
+                              const RegistrationReport& report);
+
+}  // namespace geoalign

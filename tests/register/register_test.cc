@@ -1,0 +1,250 @@
+// Registration against known truth: synthetic warps of procedural textures
+// (always) and of real satellite crops (skipped when ../shared/data is absent).
+#include <cmath>
+#include <filesystem>
+#include <random>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "register/image_util.h"
+#include "register/memory_raster.h"
+#include "register/register.h"
+#include "register/similarity_fit.h"
+
+namespace geoalign {
+namespace {
+
+// satellite_from_query with the query centre landing on `centre`.
+Sim2 Truth(double scale, double rotation_deg_ccw, const Eigen::Vector2d& centre, int qw, int qh) {
+  Sim2 s(scale, RadFromDeg(-rotation_deg_ccw), Eigen::Vector2d::Zero());
+  s.translation = centre - s * Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0);
+  return s;
+}
+
+double MaxCornerError(const Sim2& a, const Sim2& b, int qw, int qh) {
+  double e = 0;
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(0, 0), Eigen::Vector2d(qw - 1, 0),
+                                   Eigen::Vector2d(0, qh - 1), Eigen::Vector2d(qw - 1, qh - 1),
+                                   Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0)}) {
+    e = std::max(e, (a * p - b * p).norm());
+  }
+  return e;
+}
+
+RegistrationReport RegisterCut(const cv::Mat& sat, const Sim2& truth, int qw, int qh,
+                               const RegistrationHints& hints = {},
+                               const RegisterOptions& options = {}) {
+  cv::Mat q, m;
+  CutQuery(sat, truth, qw, qh, &q, &m);
+  MemoryRaster raster(sat);
+  return Register(ImageU8FromMat(q), ImageU8FromMat(m), raster, hints, options);
+}
+
+const cv::Mat& Texture() {
+  static const cv::Mat t = ProceduralTexture(1024, 1024, 7);
+  return t;
+}
+
+TEST(Register, KnownWarpRecoveredWithinHalfPixel) {
+  const int qw = 420, qh = 380;
+  const Sim2 truth = Truth(0.73, 23.7, Eigen::Vector2d(530.2, 470.6), qw, qh);
+  const RegistrationReport r = RegisterCut(Texture(), truth, qw, qh);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, qw, qh), 0.5);
+  EXPECT_NEAR(r.rotation_deg, 23.7, 0.1);
+  EXPECT_NEAR(r.scale, 0.73, 0.002);
+  EXPECT_GT(r.confidence, 0.5);
+  EXPECT_FALSE(r.hypotheses.empty());
+  EXPECT_GE(r.num_inliers, 20);
+  EXPECT_FALSE(r.inliers.empty());
+  for (const Correspondence& c : r.inliers) {
+    EXPECT_LT((truth * c.query - c.satellite).norm(), 3.0);
+  }
+}
+
+TEST(Register, EveryQuadrantRecovered) {
+  const int qw = 360, qh = 360;
+  for (double rot : {0.0, 90.0, 180.0, 270.0}) {
+    const Sim2 truth = Truth(0.9, rot + 4.0, Eigen::Vector2d(600, 420), qw, qh);
+    const RegistrationReport r = RegisterCut(Texture(), truth, qw, qh);
+    ASSERT_TRUE(r.ok()) << rot << ": " << r.reason;
+    EXPECT_LT(std::abs(std::remainder(r.rotation_deg - (rot + 4.0), 360.0)), 0.2) << rot;
+    EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, qw, qh), 1.0) << rot;
+  }
+}
+
+TEST(Register, ScaleOneSixthRecovered) {
+  // The query is 6x finer than the satellite: 600 query px cover 100 satellite px.
+  const int q = 600;
+  const Sim2 truth = Truth(1.0 / 6.0, 131.0, Eigen::Vector2d(400, 610), q, q);
+  const RegistrationReport r = RegisterCut(Texture(), truth, q, q);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_NEAR(r.scale / (1.0 / 6.0), 1.0, 0.01);
+  EXPECT_LT((r.center_px - Eigen::Vector2d(400, 610)).norm(), 1.0);
+}
+
+TEST(Register, ScaleFourRecovered) {
+  // The query is 4x coarser: 220 query px cover 880 satellite px.
+  const int q = 220;
+  const Sim2 truth = Truth(4.0, 305.0, Eigen::Vector2d(512, 512), q, q);
+  const RegistrationReport r = RegisterCut(Texture(), truth, q, q);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_NEAR(r.scale / 4.0, 1.0, 0.01);
+  EXPECT_LT((r.center_px - Eigen::Vector2d(512, 512)).norm(), 3.0);
+}
+
+TEST(Register, QueryFromElsewhereRejected) {
+  const cv::Mat other = ProceduralTexture(800, 800, 99);
+  cv::Mat q, m;
+  CutQuery(other, Truth(0.8, 40, Eigen::Vector2d(400, 400), 400, 400), 400, 400, &q, &m);
+  MemoryRaster raster(Texture());
+  const RegistrationReport r = Register(ImageU8FromMat(q), ImageU8FromMat(m), raster, {}, {});
+  EXPECT_EQ(r.status, "rejected");
+  EXPECT_FALSE(r.reason.empty());
+  EXPECT_LT(r.confidence, 0.5);
+}
+
+TEST(Register, MaskedHolesAndAppearanceChange) {
+  const int q = 400;
+  const Sim2 truth = Truth(0.6, 200.0, Eigen::Vector2d(450, 560), q, q);
+  cv::Mat img, mask;
+  CutQuery(Texture(), truth, q, q, &img, &mask);
+  // Tone change, noise, and a 35% hole marked invalid (painted white).
+  img.convertTo(img, -1, 0.7, 40);
+  cv::Mat noise(img.size(), img.type());
+  cv::randn(noise, cv::Scalar::all(0), cv::Scalar::all(6));
+  img += noise;
+  cv::Rect hole(0, 0, 240, 240);
+  img(hole).setTo(cv::Scalar::all(255));
+  mask(hole).setTo(0);
+  MemoryRaster raster(Texture());
+  const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, q, q), 1.0);
+  for (const Correspondence& c : r.inliers) {
+    EXPECT_FALSE(c.query.x() < 236 && c.query.y() < 236) << "a feature inside the hole";
+  }
+}
+
+TEST(Register, HeadingAndPriorHintsNarrowTheSearch) {
+  const int q = 380;
+  const Sim2 truth = Truth(0.8, 75.0, Eigen::Vector2d(380, 640), q, q);
+  RegistrationHints yaw;
+  yaw.rotation_deg = 72.0;  // within the tolerance
+  yaw.rotation_tolerance_deg = 10;
+  RegistrationReport r = RegisterCut(Texture(), truth, q, q, yaw);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_EQ(r.hypotheses.front().sector_deg, 72.0);
+  EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, q, q), 1.0);
+
+  RegistrationHints prior;  // the full prior: centre, heading and scale
+  prior.prior_center_px = Eigen::Vector2d(380 + 25, 640 - 18);
+  prior.prior_radius_px = 60;
+  prior.rotation_deg = 70.0;
+  prior.scale = 0.85;
+  r = RegisterCut(Texture(), truth, q, q, prior);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_EQ(r.mode, "prior");
+  EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, q, q), 1.0);
+
+  RegistrationHints wrong = prior;  // a prior at the wrong place
+  wrong.prior_center_px = Eigen::Vector2d(800, 200);
+  r = RegisterCut(Texture(), truth, q, q, wrong);
+  EXPECT_EQ(r.status, "rejected");
+}
+
+TEST(Register, EveryDetectorFindsARotatedQuery) {
+  const int q = 360;
+  const Sim2 truth = Truth(0.85, 137.0, Eigen::Vector2d(520, 500), q, q);
+  for (FeatureType t : {FeatureType::kSift, FeatureType::kAkaze, FeatureType::kOrb}) {
+    RegisterOptions o;
+    o.features.type = t;
+    const RegistrationReport r = RegisterCut(Texture(), truth, q, q, {}, o);
+    ASSERT_TRUE(r.ok()) << FeatureTypeName(t) << ": " << r.reason;
+    EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, q, q), 1.5) << FeatureTypeName(t);
+  }
+}
+
+TEST(Register, RealForestCropWithRotationAndBlur) {
+  const std::string path = std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  cv::Mat full = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(full.empty());
+  const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
+  const int q = 512;
+  const Sim2 truth = Truth(0.55, 251.0, Eigen::Vector2d(640, 585), q, q);
+  cv::Mat img, mask;
+  CutQuery(sat, truth, q, q, &img, &mask);
+  cv::GaussianBlur(img, img, cv::Size(0, 0), 1.2);
+  MemoryRaster raster(sat);
+  RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_LT((r.center_px - Eigen::Vector2d(640, 585)).norm(), 1.5);
+  EXPECT_NEAR(r.scale / 0.55, 1.0, 0.01);
+
+  // A look-alike forest patch from outside the crop is not in the raster.
+  const Sim2 away = Truth(0.55, 10.0, Eigen::Vector2d(1900, 1800), q, q);
+  CutQuery(full, away, q, q, &img, &mask);
+  r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
+  EXPECT_EQ(r.status, "rejected") << "accepted an impostor at " << r.center_px.transpose();
+}
+
+TEST(ConfidenceGate, TermsAreHalfAtTheirThresholds) {
+  RegisterOptions o;
+  RegistrationReport r;
+  r.num_inliers = o.min_inliers;
+  r.inlier_ratio = 0.9;
+  r.coverage = 0.9;
+  r.second_best_ratio = 0.0;
+  r.residual_px = 0.1;
+  r.scale = 1.0;
+  ApplyConfidenceGate(o, {}, &r);
+  EXPECT_NEAR(r.confidence_terms["inliers"], 0.5, 1e-12);
+  EXPECT_NEAR(r.confidence, 0.5, 1e-12);
+  r.num_inliers = 200;
+  r.second_best_ratio = o.max_second_ratio + 0.01;  // ambiguous
+  ApplyConfidenceGate(o, {}, &r);
+  EXPECT_EQ(r.status, "rejected");
+  EXPECT_NE(r.reason.find("ambiguous"), std::string::npos) << r.reason;
+  r.second_best_ratio = 0.1;
+  ApplyConfidenceGate(o, {}, &r);
+  EXPECT_EQ(r.status, "ok");
+  RegistrationHints h;
+  h.scale = 3.0;  // the found scale 1.0 is implausible under this hint
+  ApplyConfidenceGate(o, h, &r);
+  EXPECT_EQ(r.status, "rejected");
+}
+
+TEST(SimilarityFit, HuberRefinementIgnoresAnOutlier) {
+  const Sim2 truth(1.7, 0.4, Eigen::Vector2d(10, -3));
+  std::vector<Eigen::Vector2d> a, b;
+  std::mt19937 rng(3);
+  std::normal_distribution<double> n(0, 0.2);
+  for (int i = 0; i < 40; ++i) {
+    a.emplace_back(i * 7 % 50, i * 13 % 37);
+    b.push_back(truth * a.back() + Eigen::Vector2d(n(rng), n(rng)));
+  }
+  b[5] += Eigen::Vector2d(30, 0);
+  SimilarityFit fit = FitSimilarityRansac(a, b, 2.0, 500, 1);
+  ASSERT_TRUE(fit.success);
+  EXPECT_EQ(fit.num_inliers, 39);
+  ASSERT_TRUE(RefineSimilarityCeres(a, b, 1.0, 2.0, &fit));
+  EXPECT_NEAR(fit.target_from_source.scale, 1.7, 0.01);
+  EXPECT_NEAR(fit.target_from_source.angle_rad, 0.4, 0.005);
+}
+
+TEST(Options, InvalidOptionsAreRefused) {
+  RegisterOptions o;
+  std::string e;
+  EXPECT_TRUE(o.IsValid(&e));
+  o.max_second_ratio = 1.5;
+  EXPECT_FALSE(o.IsValid(&e));
+  RegistrationHints h;
+  h.prior_center_px = Eigen::Vector2d(1, 2);
+  EXPECT_FALSE(h.IsValid(&e));  // no radius
+}
+
+}  // namespace
+}  // namespace geoalign
