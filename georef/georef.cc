@@ -1,0 +1,473 @@
+#include "georef/georef.h"
+
+#include <cmath>
+#include <filesystem>
+#include <sstream>
+#include <stdexcept>
+
+#include "core/error.h"
+#include "core/log.h"
+#include "core/umeyama.h"
+#include "georef/crs.h"
+
+namespace geoalign {
+
+namespace {
+
+// Runs `f` and turns std::invalid_argument / JSON type errors into BadInput naming `path`.
+template <typename F>
+auto NamingFile(const std::string& path, F&& f) -> decltype(f()) {
+  try {
+    return f();
+  } catch (const Error&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw BadInput(path, e.what());
+  }
+}
+
+double NumberField(const Json& j, const std::string& key) {
+  const Json& v = RequireField(j, key);
+  if (!v.is_number()) throw std::invalid_argument("field '" + key + "' is not a number");
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) throw std::invalid_argument("field '" + key + "' is not finite");
+  return d;
+}
+
+double OptionalNumber(const Json& j, const std::string& key, double fallback) {
+  if (!j.is_object() || !j.contains(key) || !j.at(key).is_number()) return fallback;
+  return j.at(key).get<double>();
+}
+
+Eigen::Vector3d Vector3FromJson(const Json& j, const std::string& what) {
+  return MatrixFromJson(Json::array({j}), 1, 3, what).row(0).transpose();
+}
+
+std::string FormatDouble(double v, int precision) {
+  std::ostringstream ss;
+  ss.precision(precision);
+  ss << std::fixed << v;
+  return ss.str();
+}
+
+}  // namespace
+
+Sim3 ReadLevelJson(const std::string& path) {
+  const Json j = ReadJsonFile(path);
+  return NamingFile(path, [&] {
+    const Eigen::MatrixXd m =
+        MatrixFromJson(RequireField(j, "leveled_from_model"), 4, 4, "leveled_from_model");
+    if ((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
+      throw std::invalid_argument("leveled_from_model: last row is not [0, 0, 0, 1]");
+    }
+    return Sim3::FromMatrix(m.topRows<3>());
+  });
+}
+
+NadirView ReadNadirJson(const std::string& path) {
+  const Json j = ReadJsonFile(path);
+  return NamingFile(path, [&] {
+    NadirView v;
+    const Eigen::MatrixXd c =
+        MatrixFromJson(Json::array({RequireField(j, "center")}), 1, 2, "center");
+    v.center = c.row(0).transpose();
+    v.gsd = NumberField(j, "gsd");
+    v.width = static_cast<int>(NumberField(j, "width"));
+    v.height = static_cast<int>(NumberField(j, "height"));
+    v.model_from_pixel =
+        MatrixFromJson(RequireField(j, "model_from_pixel"), 2, 3, "model_from_pixel");
+    if (j.contains("frame") && j["frame"].is_string()) v.frame = j["frame"].get<std::string>();
+    if (j.contains("source") && j["source"].is_string()) v.source = j["source"].get<std::string>();
+    if (!(v.gsd > 0) || v.width <= 0 || v.height <= 0) {
+      throw std::invalid_argument("gsd, width and height must be positive");
+    }
+    if (std::abs(v.model_from_pixel.leftCols<2>().determinant()) <= 0) {
+      throw std::invalid_argument("model_from_pixel is singular");
+    }
+    return v;
+  });
+}
+
+RegistrationSummary ReadRegistrationJson(const std::string& path) {
+  RegistrationSummary r;
+  r.json = ReadJsonFile(path);
+  return NamingFile(path, [&] {
+    const Json& j = r.json;
+    const Json& status = RequireField(j, "status");
+    if (!status.is_string()) throw std::invalid_argument("field 'status' is not a string");
+    r.status = status.get<std::string>();
+    if (r.status != "ok" && r.status != "rejected") {
+      throw std::invalid_argument("status must be \"ok\" or \"rejected\", not \"" + r.status +
+                                  "\"");
+    }
+    if (j.contains("reason") && j["reason"].is_string()) r.reason = j["reason"].get<std::string>();
+    if (r.status == "ok" || !RequireField(j, "satellite_from_query").is_null()) {
+      r.satellite_from_query =
+          MatrixFromJson(RequireField(j, "satellite_from_query"), 2, 3, "satellite_from_query");
+    }
+    r.scale = OptionalNumber(j, "scale", 0);
+    r.rotation_deg = OptionalNumber(j, "rotation_deg", 0);
+    r.inlier_ratio = OptionalNumber(j, "inlier_ratio", 0);
+    r.confidence = OptionalNumber(j, "confidence", 0);
+    r.residual_px = OptionalNumber(j, "residual_px", 0);
+    r.num_matches = static_cast<int>(OptionalNumber(j, "num_matches", 0));
+    r.num_inliers = static_cast<int>(OptionalNumber(j, "num_inliers", 0));
+    if (r.status == "ok" && std::abs(r.satellite_from_query.leftCols<2>().determinant()) <= 0) {
+      throw std::invalid_argument("satellite_from_query is singular");
+    }
+    return r;
+  });
+}
+
+std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path) {
+  const Json j = ReadJsonFile(reconstruct_json_path);
+  return NamingFile(reconstruct_json_path, [&]() -> std::optional<GpsPrior> {
+    if (!j.contains("gps_prior") || j["gps_prior"].is_null()) return std::nullopt;
+    const Json& g = j["gps_prior"];
+    if (g.contains("status") && g["status"] != "ok") return std::nullopt;
+    GpsPrior p;
+    p.enu_from_leveled =
+        Sim3FromJson(RequireField(g, "enu_from_leveled"), "gps_prior.enu_from_leveled");
+    const Json& o = RequireField(g, "enu_origin");
+    p.origin_lat = NumberField(o, "lat");
+    p.origin_lon = NumberField(o, "lon");
+    p.origin_h = NumberField(o, "h");
+    if (o.contains("height_datum") && o["height_datum"].is_string()) {
+      p.height_datum = o["height_datum"].get<std::string>();
+    }
+    return p;
+  });
+}
+
+bool GeorefOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& m) {
+    if (error) *error = m;
+    return false;
+  };
+  if (output_epsg < 0) return fail("output_epsg must be 0 (UTM) or an EPSG code");
+  if (ground_height_m && !std::isfinite(*ground_height_m))
+    return fail("ground_height_m must be finite");
+  if (ground_height_m && std::abs(*ground_height_m) > 10000)
+    return fail("ground_height_m out of range");
+  if (grid_samples < 3 || grid_samples > 101) return fail("grid_samples must be in 3..101");
+  if (!(max_fit_residual_m > 0)) return fail("max_fit_residual_m must be positive");
+  return true;
+}
+
+Eigen::Vector3d GeorefResult::Wgs84FromModel(const Eigen::Vector3d& model) const {
+  return Enu().Wgs84FromEnu(enu_from_model * model);
+}
+
+GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
+                           const GeorefOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) throw std::invalid_argument("GeorefOptions: " + why);
+  const RegistrationSummary& reg = in.registration;
+  if (reg.status != "ok") {
+    throw NoAnswer("registration was rejected" + (reg.reason.empty() ? "" : ": " + reg.reason) +
+                   "; no georeference");
+  }
+  if (in.nadir.frame != "leveled") {
+    throw std::invalid_argument("nadir view is in the '" + in.nadir.frame +
+                                "' frame; georef needs a render of the leveled model");
+  }
+  GeorefResult out;
+  out.leveled_from_model = in.leveled_from_model;
+
+  // Render pixel -> leveled XY and render pixel -> satellite pixel.
+  const Eigen::Matrix<double, 2, 3>& leveled_from_pixel = in.nadir.model_from_pixel;
+  const Eigen::Matrix<double, 2, 3>& satellite_from_pixel = reg.satellite_from_query;
+  auto Apply = [](const Eigen::Matrix<double, 2, 3>& m, const Eigen::Vector2d& p) {
+    return Eigen::Vector2d(m.leftCols<2>() * p + m.col(2));
+  };
+  auto LatLonOfRenderPixel = [&](const Eigen::Vector2d& px) {
+    return satellite.Wgs84FromCrs(satellite.CrsFromPixel(Apply(satellite_from_pixel, px)));
+  };
+
+  // The origin: the render centre, on the ground.
+  const Eigen::Vector2d center_px(0.5 * (in.nadir.width - 1), 0.5 * (in.nadir.height - 1));
+  const LatLon center_ll = LatLonOfRenderPixel(center_px);
+  out.origin_lat = center_ll.lat;
+  out.origin_lon = center_ll.lon;
+  out.satellite_ground_gsd_m = satellite.GroundGsdAt(Apply(satellite_from_pixel, center_px));
+
+  // Vertical reference: given ground height > GPS heights > 0 with a warning.
+  const Eigen::Vector2d center_leveled = Apply(leveled_from_pixel, center_px);
+  if (options.ground_height_m) {
+    out.vertical_reference = "ground_height";
+    out.ground_height_m = *options.ground_height_m;
+  } else if (in.gps_prior) {
+    const GpsPrior& g = *in.gps_prior;
+    const Eigen::Vector3d enu =
+        g.enu_from_leveled * Eigen::Vector3d(center_leveled.x(), center_leveled.y(), 0);
+    out.ground_height_m = LocalEnu(g.origin_lat, g.origin_lon, g.origin_h).Wgs84FromEnu(enu).z();
+    out.vertical_reference = "gps";
+    out.vertical_datum = g.height_datum.empty() ? "GPS altitude" : g.height_datum;
+    out.warnings.push_back("heights from the photos' GPS altitude (" + out.vertical_datum +
+                           "), not a surveyed ellipsoidal height");
+  } else {
+    out.vertical_reference = "none";
+    out.ground_height_m = 0;
+    out.warnings.push_back(
+        "no vertical reference (no ground height, no GPS): the ground is put at 0 m above the "
+        "WGS84 ellipsoid; heights are relative to the ground");
+  }
+  out.origin_h = out.ground_height_m;
+  const LocalEnu enu(out.origin_lat, out.origin_lon, out.origin_h);
+
+  // The exact chain on a grid over the render, fitted by a 2D similarity.
+  const int n = options.grid_samples;
+  std::vector<Eigen::Vector2d> leveled_xy, enu_xy;
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      const Eigen::Vector2d px(-0.5 + in.nadir.width * (a / (n - 1.0)),
+                               -0.5 + in.nadir.height * (b / (n - 1.0)));
+      const LatLon ll = LatLonOfRenderPixel(px);
+      const Eigen::Vector3d e = enu.EnuFromWgs84(ll.lat, ll.lon, out.origin_h);
+      leveled_xy.push_back(Apply(leveled_from_pixel, px));
+      enu_xy.push_back(e.head<2>());
+    }
+  }
+  const std::optional<Sim2> enu_from_leveled_2d = EstimateSim2Umeyama(leveled_xy, enu_xy);
+  if (!enu_from_leveled_2d) throw std::invalid_argument("degenerate render/registration geometry");
+  double sq = 0, extent = 0;
+  for (size_t i = 0; i < leveled_xy.size(); ++i) {
+    sq += ((*enu_from_leveled_2d) * leveled_xy[i] - enu_xy[i]).squaredNorm();
+    extent = std::max(extent, enu_xy[i].norm());
+  }
+  out.enu_fit_residual_m = std::sqrt(sq / leveled_xy.size());
+  if (out.enu_fit_residual_m > 0.1 * extent) {
+    // A mirrored chain (e.g. a registration with the wrong handedness) cannot be a similarity.
+    throw std::invalid_argument("registration and render do not compose to a similarity (RMS " +
+                                FormatDouble(out.enu_fit_residual_m, 2) + " m over " +
+                                FormatDouble(extent, 1) + " m): mirrored or inconsistent files");
+  }
+  if (out.enu_fit_residual_m > options.max_fit_residual_m) {
+    out.warnings.push_back(
+        "the satellite's projection departs from a similarity over the render by " +
+        FormatDouble(out.enu_fit_residual_m, 3) + " m RMS");
+  }
+  const Sim2& s2 = *enu_from_leveled_2d;
+  out.enu_from_leveled =
+      Sim3(s2.scale, Eigen::Quaterniond(Eigen::AngleAxisd(s2.angle_rad, Eigen::Vector3d::UnitZ())),
+           Eigen::Vector3d(s2.translation.x(), s2.translation.y(), 0.0));
+  out.enu_from_model = out.enu_from_leveled * in.leveled_from_model;
+  out.scale_m_per_unit = s2.scale;
+  out.ground_gsd_m = s2.scale * in.nadir.gsd;
+  // Leveled +Y in ENU is (-sin, cos): bearing = atan2(east, north).
+  out.render_yaw_deg =
+      WrapDegrees360(DegFromRad(std::atan2(-std::sin(s2.angle_rad), std::cos(s2.angle_rad))));
+  if (in.gps_prior) {
+    const double ratio = in.gps_prior->enu_from_leveled.scale / s2.scale;
+    if (ratio < 0.8 || ratio > 1.25) {
+      out.warnings.push_back("the GPS prior's scale differs from the registration's by a factor " +
+                             FormatDouble(ratio, 3));
+    }
+  }
+
+  // Output CRS and crs_from_model (a Sim3 fitted to the exact map over the model's volume).
+  out.epsg =
+      options.output_epsg ? options.output_epsg : UtmZoneFor(out.origin_lat, out.origin_lon).Epsg();
+  const CrsTransform crs(out.epsg);
+  if (crs.IsGeographic()) {
+    throw UsageError("EPSG:" + std::to_string(out.epsg) +
+                     " is geographic; crs_from_model needs a projected CRS in metres (latitude/"
+                     "longitude outputs are always WGS84)");
+  }
+  out.crs_name = crs.Name();
+  const Eigen::Vector2d origin_crs = crs.CrsFromWgs84(out.origin_lat, out.origin_lon);
+  out.crs_offset = Eigen::Vector3d(std::round(origin_crs.x()), std::round(origin_crs.y()),
+                                   std::round(out.origin_h));
+  // Horizontal: a 2D similarity fitted to the exact map of the ground grid.
+  // Vertical: crs z is the ellipsoidal height, z = h0 + s_crs * z_leveled (a
+  // Sim3 has one scale, so heights carry the projection's point scale k =
+  // s_crs / s_enu; ~0.9996 for UTM. Exact heights: Wgs84FromModel, ExactCrsFromModel).
+  std::vector<Eigen::Vector2d> crs_local_xy;
+  for (const Eigen::Vector2d& xy : leveled_xy) {
+    const Eigen::Vector3d llh =
+        enu.Wgs84FromEnu(out.enu_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0));
+    crs_local_xy.push_back(crs.CrsFromWgs84(llh.x(), llh.y()) - out.crs_offset.head<2>());
+  }
+  const std::optional<Sim2> crs_local_from_leveled_2d =
+      EstimateSim2Umeyama(leveled_xy, crs_local_xy);
+  if (!crs_local_from_leveled_2d) throw std::invalid_argument("degenerate output-CRS fit");
+  sq = 0;
+  for (size_t i = 0; i < leveled_xy.size(); ++i) {
+    sq += ((*crs_local_from_leveled_2d) * leveled_xy[i] - crs_local_xy[i]).squaredNorm();
+  }
+  out.crs_fit_residual_m = std::sqrt(sq / leveled_xy.size());
+  if (out.crs_fit_residual_m > options.max_fit_residual_m) {
+    out.warnings.push_back("EPSG:" + std::to_string(out.epsg) +
+                           " departs from a similarity over the render by " +
+                           FormatDouble(out.crs_fit_residual_m, 3) +
+                           " m RMS; latitude/longitude outputs and model_geo.ply are exact, "
+                           "crs_from_model is not");
+  }
+  const Sim2& c2 = *crs_local_from_leveled_2d;
+  const double k = c2.scale / s2.scale;
+  if (std::abs(k - 1.0) > 0.01) {
+    out.warnings.push_back("EPSG:" + std::to_string(out.epsg) + " has a point scale of " +
+                           FormatDouble(k, 4) +
+                           " here (not ground metres): crs_from_model scales heights by it too; "
+                           "cameras.csv and model_geo.ply heights are exact");
+  }
+  const Sim3 crs_from_leveled(
+      c2.scale, Eigen::Quaterniond(Eigen::AngleAxisd(c2.angle_rad, Eigen::Vector3d::UnitZ())),
+      Eigen::Vector3d(c2.translation.x() + out.crs_offset.x(),
+                      c2.translation.y() + out.crs_offset.y(), out.origin_h));
+  out.crs_from_model = crs_from_leveled * in.leveled_from_model;
+
+  // Registration summary.
+  Json r;
+  r["status"] = reg.status;
+  r["satellite_from_query"] = JsonFromMatrix(reg.satellite_from_query);
+  r["scale"] = reg.scale;
+  r["rotation_deg"] = reg.rotation_deg;
+  r["num_matches"] = reg.num_matches;
+  r["num_inliers"] = reg.num_inliers;
+  r["inlier_ratio"] = reg.inlier_ratio;
+  r["confidence"] = reg.confidence;
+  r["residual_px"] = reg.residual_px;
+  r["residual_m"] = reg.residual_px * out.satellite_ground_gsd_m;
+  r["satellite"] = satellite.path();
+  r["satellite_epsg"] = satellite.Epsg();
+  r["satellite_ground_gsd_m"] = out.satellite_ground_gsd_m;
+  out.registration = std::move(r);
+  for (const std::string& w : out.warnings) LogWarning("georef: " + w);
+  return out;
+}
+
+GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
+                              const std::string& register_json,
+                              const std::string& reconstruct_json) {
+  GeorefInputs in;
+  in.leveled_from_model = ReadLevelJson(level_json);
+  in.nadir = ReadNadirJson(nadir_json);
+  if (in.nadir.frame != "leveled") {
+    throw BadInput(nadir_json, "the render is in the '" + in.nadir.frame +
+                                   "' frame; georef needs a render of the leveled model");
+  }
+  in.registration = ReadRegistrationJson(register_json);
+  std::error_code ec;
+  if (!reconstruct_json.empty() && std::filesystem::exists(reconstruct_json, ec)) {
+    in.gps_prior = ReadGpsPrior(reconstruct_json);
+  }
+  return in;
+}
+
+Json JsonFromSim3(const Sim3& s) {
+  Json j;
+  j["scale"] = s.scale;
+  j["rotation"] = JsonFromMatrix(s.rotation.toRotationMatrix());
+  j["translation"] = {s.translation.x(), s.translation.y(), s.translation.z()};
+  return j;
+}
+
+Sim3 Sim3FromJson(const Json& j, const std::string& what) {
+  try {
+    const double s = NumberField(j, "scale");
+    if (!(s > 0)) throw std::invalid_argument("scale must be positive");
+    const Eigen::Matrix3d r = MatrixFromJson(RequireField(j, "rotation"), 3, 3, "rotation");
+    const Eigen::Vector3d t = Vector3FromJson(RequireField(j, "translation"), "translation");
+    Eigen::Matrix<double, 3, 4> m;
+    m.leftCols<3>() = s * r;
+    m.col(3) = t;
+    return Sim3::FromMatrix(m);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(what + ": " + e.what());
+  }
+}
+
+Json GeorefJsonFromResult(const GeorefResult& g) {
+  Json j;
+  Json crs = JsonFromSim3(g.crs_from_model);
+  crs["epsg"] = g.epsg;
+  j["crs_from_model"] = std::move(crs);
+  j["epsg"] = g.epsg;
+  j["crs_name"] = g.crs_name;
+  j["origin"] = {{"lat", g.origin_lat},
+                 {"lon", g.origin_lon},
+                 {"h", g.origin_h},
+                 {"frame", "enu (East-North-Up metres at this WGS84 point)"}};
+  j["enu_from_model"] = JsonFromSim3(g.enu_from_model);
+  j["enu_from_leveled"] = JsonFromSim3(g.enu_from_leveled);
+  j["leveled_from_model"] = JsonFromMatrix(g.leveled_from_model.ToMatrix4());
+  j["vertical_reference"] = {{"source", g.vertical_reference},
+                             {"ground_height_m", g.ground_height_m},
+                             {"datum", g.vertical_datum}};
+  j["model_geo_offset"] = {g.crs_offset.x(), g.crs_offset.y(), g.crs_offset.z()};
+  j["scale_m_per_unit"] = g.scale_m_per_unit;
+  j["ground_gsd_m"] = g.ground_gsd_m;
+  j["render_yaw_deg"] = g.render_yaw_deg;
+  j["satellite_ground_gsd_m"] = g.satellite_ground_gsd_m;
+  j["enu_fit_residual_m"] = g.enu_fit_residual_m;
+  j["crs_fit_residual_m"] = g.crs_fit_residual_m;
+  j["registration"] = g.registration.is_null() ? Json::object() : g.registration;
+  j["warnings"] = g.warnings;
+  return j;
+}
+
+GeorefResult GeorefResultFromJson(const Json& j) {
+  GeorefResult g;
+  g.crs_from_model = Sim3FromJson(RequireField(j, "crs_from_model"), "crs_from_model");
+  g.epsg = static_cast<int>(NumberField(j, "epsg"));
+  if (j.contains("crs_name") && j["crs_name"].is_string())
+    g.crs_name = j["crs_name"].get<std::string>();
+  const Json& o = RequireField(j, "origin");
+  g.origin_lat = NumberField(o, "lat");
+  g.origin_lon = NumberField(o, "lon");
+  g.origin_h = NumberField(o, "h");
+  g.enu_from_model = Sim3FromJson(RequireField(j, "enu_from_model"), "enu_from_model");
+  if (j.contains("enu_from_leveled")) {
+    g.enu_from_leveled = Sim3FromJson(j["enu_from_leveled"], "enu_from_leveled");
+  }
+  if (j.contains("leveled_from_model")) {
+    const Eigen::MatrixXd m = MatrixFromJson(j["leveled_from_model"], 4, 4, "leveled_from_model");
+    g.leveled_from_model = Sim3::FromMatrix(m.topRows<3>());
+  }
+  if (j.contains("vertical_reference") && j["vertical_reference"].is_object()) {
+    const Json& v = j["vertical_reference"];
+    if (v.contains("source") && v["source"].is_string())
+      g.vertical_reference = v["source"].get<std::string>();
+    if (v.contains("datum") && v["datum"].is_string())
+      g.vertical_datum = v["datum"].get<std::string>();
+    g.ground_height_m = OptionalNumber(v, "ground_height_m", g.origin_h);
+  }
+  if (j.contains("model_geo_offset")) {
+    g.crs_offset = Vector3FromJson(j["model_geo_offset"], "model_geo_offset");
+  }
+  g.scale_m_per_unit = OptionalNumber(j, "scale_m_per_unit", g.enu_from_model.scale);
+  g.ground_gsd_m = OptionalNumber(j, "ground_gsd_m", 0);
+  g.render_yaw_deg = OptionalNumber(j, "render_yaw_deg", 0);
+  g.satellite_ground_gsd_m = OptionalNumber(j, "satellite_ground_gsd_m", 0);
+  g.enu_fit_residual_m = OptionalNumber(j, "enu_fit_residual_m", 0);
+  g.crs_fit_residual_m = OptionalNumber(j, "crs_fit_residual_m", 0);
+  if (j.contains("registration")) g.registration = j["registration"];
+  if (j.contains("warnings") && j["warnings"].is_array()) {
+    for (const Json& w : j["warnings"]) {
+      if (w.is_string()) g.warnings.push_back(w.get<std::string>());
+    }
+  }
+  return g;
+}
+
+std::vector<Eigen::Vector3d> ExactCrsFromModel(const GeorefResult& georef,
+                                               const std::vector<Eigen::Vector3d>& model_points) {
+  const LocalEnu enu = georef.Enu();
+  std::vector<Eigen::Vector3d> lat_lon_h;
+  lat_lon_h.reserve(model_points.size());
+  for (const Eigen::Vector3d& p : model_points)
+    lat_lon_h.push_back(enu.Wgs84FromEnu(georef.enu_from_model * p));
+  return CrsTransform(georef.epsg).CrsFromWgs84(lat_lon_h);
+}
+
+void WriteGeorefJson(const std::string& path, const GeorefResult& result) {
+  WriteJsonFileAtomic(path, GeorefJsonFromResult(result));
+}
+
+GeorefResult ReadGeorefJson(const std::string& path) {
+  const Json j = ReadJsonFile(path);
+  return NamingFile(path, [&] { return GeorefResultFromJson(j); });
+}
+
+}  // namespace geoalign

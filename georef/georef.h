@@ -1,0 +1,148 @@
+#pragma once
+// From a registration to a georeference: crs_from_model.
+//
+// Frames (docs/workspace.md), each factor named after them:
+//   model         COLMAP's SfM frame, arbitrary scale
+//   leveled       level.json `leveled_from_model`: ground at Z = 0, +Z up
+//   render pixel  nadir.json `model_from_pixel` (2x3; its "model" is the
+//                 leveled frame): pixel (j, i), y down; leveled +X = image
+//                 right, +Y = image top
+//   satellite px  REG.json `satellite_from_query` (2x3, query = render pixel)
+//   raster crs    the satellite raster's CRS (GeoRaster::CrsFromPixel)
+//   wgs84         latitude, longitude, ellipsoidal height
+//   enu           local East-North-Up metres at `origin` (LocalEnu)
+//   output crs    `epsg` (default: the site's UTM zone), x/y easting/northing,
+//                 z = ellipsoidal height
+//
+// The 2D chain leveled -> render px -> satellite px -> raster crs -> wgs84 ->
+// enu is evaluated exactly (PROJ, GeographicLib) on a grid over the render
+// and fitted by one 2D similarity; it lifts to enu_from_leveled = Sim3(s,
+// Rz(yaw), (tx, ty, 0)) with the ENU origin at the ground height (the
+// vertical reference), so leveled Z = 0 is the ground. crs_from_model is the
+// least-squares Sim3 of the exact enu -> output-crs map over the model's
+// volume (its residual is reported); latitude/longitude outputs go through
+// enu_from_model and LocalEnu, not through crs_from_model.
+
+#include <Eigen/Core>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "core/json_io.h"
+#include "core/transforms.h"
+#include "georef/geodesy.h"
+#include "georef/raster.h"
+
+namespace geoalign {
+
+// nadir.json (beside a render IMG.png as IMG.json).
+struct NadirView {
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();
+  double gsd = 0;  // model units per pixel
+  int width = 0, height = 0;
+  Eigen::Matrix<double, 2, 3> model_from_pixel = Eigen::Matrix<double, 2, 3>::Zero();
+  std::string frame = "leveled";
+  std::string source;
+};
+
+// REG.json (contract.md), the fields georef uses, and the whole document.
+struct RegistrationSummary {
+  std::string status;  // "ok" or "rejected"
+  std::string reason;
+  Eigen::Matrix<double, 2, 3> satellite_from_query = Eigen::Matrix<double, 2, 3>::Zero();
+  double scale = 0, rotation_deg = 0, inlier_ratio = 0, confidence = 0, residual_px = 0;
+  int num_matches = 0, num_inliers = 0;
+  Json json;  // the file as read
+};
+
+// reconstruct.json `gps_prior` (when the photos carry GPS).
+struct GpsPrior {
+  Sim3 enu_from_leveled;
+  double origin_lat = 0, origin_lon = 0, origin_h = 0;
+  std::string height_datum;
+};
+
+// Each throws BadInput (exit 3) naming the file for an unreadable, malformed
+// or inconsistent file.
+Sim3 ReadLevelJson(const std::string& path);  // leveled_from_model
+NadirView ReadNadirJson(const std::string& path);
+RegistrationSummary ReadRegistrationJson(const std::string& path);
+// nullopt when the file has no usable gps_prior (null, or status != "ok").
+std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path);
+
+struct GeorefOptions {
+  // Output CRS (a projected CRS in metres); 0 = the site's UTM zone.
+  int output_epsg = 0;
+  // Ellipsoidal height (m) of the leveled ground Z = 0; overrides GPS heights.
+  std::optional<double> ground_height_m;
+  // Grid (per side) over the render on which the exact chain is sampled.
+  int grid_samples = 9;
+  // Warn when the exact chain departs from a similarity by more than this (m RMS).
+  // (EPSG:3857 is not conformal on the ellipsoid: about 0.1% of the extent.)
+  double max_fit_residual_m = 0.1;
+  bool IsValid(std::string* error) const;
+};
+
+struct GeorefInputs {
+  Sim3 leveled_from_model;
+  NadirView nadir;
+  RegistrationSummary registration;
+  std::optional<GpsPrior> gps_prior;
+};
+
+struct GeorefResult {
+  Sim3 leveled_from_model;
+  Sim3 enu_from_leveled;
+  Sim3 enu_from_model;
+  Sim3 crs_from_model;  // in `epsg`
+  int epsg = 0;
+  std::string crs_name;
+  // Local ENU origin: the render centre on the ground.
+  double origin_lat = 0, origin_lon = 0, origin_h = 0;
+  // "ground_height" (given), "gps" (reconstruct.json gps_prior) or "none" (0, warned).
+  std::string vertical_reference = "none";
+  std::string vertical_datum = "WGS84 ellipsoid";
+  double ground_height_m = 0;
+  double scale_m_per_unit = 0;        // ENU metres per leveled-model unit
+  double ground_gsd_m = 0;            // ground metres per render pixel
+  double render_yaw_deg = 0;          // compass bearing of the render's top edge (leveled +Y)
+  double satellite_ground_gsd_m = 0;  // ground metres per satellite pixel at the centre
+  double enu_fit_residual_m = 0;      // RMS of the 2D similarity fit of the exact chain
+  double crs_fit_residual_m = 0;      // RMS of the Sim3 fit of enu -> output crs
+  // Subtracted from output-crs coordinates in model_geo.ply (`comment offset X Y Z`).
+  Eigen::Vector3d crs_offset = Eigen::Vector3d::Zero();
+  Json registration;  // summary of REG.json + satellite raster
+  std::vector<std::string> warnings;
+
+  LocalEnu Enu() const { return LocalEnu(origin_lat, origin_lon, origin_h); }
+  // Exact (not through the fitted crs_from_model): (lat, lon, h).
+  Eigen::Vector3d Wgs84FromModel(const Eigen::Vector3d& model) const;
+};
+
+// Throws NoAnswer (exit 4) for a rejected registration, std::invalid_argument
+// for inconsistent inputs or invalid options, Error(kUsage) for a
+// geographic output EPSG.
+GeorefResult ComputeGeoref(const GeorefInputs& inputs, const GeoRaster& satellite,
+                           const GeorefOptions& options = {});
+
+// Reads level.json, nadir.json, REG.json (and reconstruct.json when the path
+// is not empty and the file exists).
+GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
+                              const std::string& register_json,
+                              const std::string& reconstruct_json = "");
+
+// The exact map model -> output CRS (x, y, ellipsoidal height) through ENU,
+// WGS84 and PROJ, for many points at once (the fitted crs_from_model is within
+// crs_fit_residual_m horizontally).
+std::vector<Eigen::Vector3d> ExactCrsFromModel(const GeorefResult& georef,
+                                               const std::vector<Eigen::Vector3d>& model_points);
+
+// georef.json (contract.md).
+Json JsonFromSim3(const Sim3& s);
+Sim3 Sim3FromJson(const Json& j, const std::string& what);  // throws std::invalid_argument
+Json GeorefJsonFromResult(const GeorefResult& result);
+GeorefResult GeorefResultFromJson(const Json& j);  // throws std::invalid_argument
+void WriteGeorefJson(const std::string& path, const GeorefResult& result);
+GeorefResult ReadGeorefJson(const std::string& path);  // BadInput naming the file
+
+}  // namespace geoalign

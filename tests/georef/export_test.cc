@@ -1,0 +1,212 @@
+#include "georef/export.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <memory>
+#include <sstream>
+
+#include "core/file_util.h"
+#include "core/ply_io.h"
+#include "georef/apply.h"
+#include "tests/georef/synthetic_georef.h"
+
+namespace geoalign {
+namespace {
+
+namespace fs = std::filesystem;
+using testing_georef::MakeSyntheticGeoref;
+using testing_georef::SyntheticGeoref;
+
+struct Fixture {
+  SyntheticGeoref s;
+  GeorefResult g;
+};
+
+Fixture Make(const std::string& name) {
+  const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / ("export_" + name);
+  fs::remove_all(dir);
+  Fixture f{MakeSyntheticGeoref(dir), {}};
+  GeorefOptions options;
+  options.ground_height_m = f.s.h0;
+  f.g = ComputeGeoref(ReadGeorefInputs(f.s.level_json, f.s.nadir_json, f.s.register_json),
+                      *GeoRaster::Open(f.s.satellite_tif), options);
+  return f;
+}
+
+double AngleDiffDeg(double a, double b) { return std::abs(std::remainder(a - b, 360.0)); }
+
+TEST(CameraYawDeg, NadirUpDirectionAndObliqueLookDirection) {
+  using testing_georef::CamFromEnu;
+  EXPECT_NEAR(CameraYawDeg(CamFromEnu({0, 0, 50}, 0, 0)), 0.0, 1e-9);
+  EXPECT_NEAR(CameraYawDeg(CamFromEnu({0, 0, 50}, 90, 0)), 90.0, 1e-9);
+  EXPECT_NEAR(CameraYawDeg(CamFromEnu({0, 0, 50}, 250, 0)), 250.0, 1e-9);
+  EXPECT_NEAR(CameraYawDeg(CamFromEnu({0, 0, 50}, 135, 60)), 135.0, 1e-9);
+  EXPECT_NEAR(CameraYawDeg(CamFromEnu({0, 0, 50}, 300, 90)), 300.0, 1e-9);  // horizontal
+}
+
+TEST(GeolocateCameras, CsvHeaderRowsAndValues) {
+  const Fixture f = Make("csv");
+  const std::vector<GeolocatedCamera> cams = GeolocateCameras(f.s.images_in_model, f.g);
+  ASSERT_EQ(cams.size(), 9u);
+  for (size_t i = 0; i < cams.size(); ++i) {
+    const Eigen::Vector3d t = f.s.TrueEnu().Wgs84FromEnu(f.s.camera_centers_enu[i]);
+    const Eigen::Vector3d got = f.s.TrueEnu().EnuFromWgs84(cams[i].lat, cams[i].lon, cams[i].alt_m);
+    EXPECT_LT((got - f.s.camera_centers_enu[i]).norm(), 0.05);
+    EXPECT_NEAR(cams[i].alt_m, t.z(), 0.05);
+    EXPECT_LT(AngleDiffDeg(cams[i].yaw_deg, f.s.camera_yaw_deg[i]), 0.05) << cams[i].image;
+  }
+  const std::string path = (f.s.dir / "outputs/cameras.csv").string();
+  WriteCamerasCsv(path, cams);
+  std::istringstream in(ReadFileToString(path));
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg");
+  int rows = 0;
+  while (std::getline(in, line)) {
+    if (rows == 0) {
+      double lat, lon, alt, yaw;
+      char name[64];
+      ASSERT_EQ(std::sscanf(line.c_str(), "%63[^,],%lf,%lf,%lf,%lf", name, &lat, &lon, &alt, &yaw),
+                5);
+      EXPECT_EQ(std::string(name), "IMG_0.JPG");
+      EXPECT_NEAR(lat, cams[0].lat, 1e-8);
+      EXPECT_NEAR(lon, cams[0].lon, 1e-8);
+      EXPECT_NEAR(yaw, cams[0].yaw_deg, 1e-3);
+    }
+    ++rows;
+  }
+  EXPECT_EQ(rows, 9);
+}
+
+TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
+  const Fixture f = Make("geojson");
+  const std::string cams_path = (f.s.dir / "outputs/cameras.geojson").string();
+  WriteCamerasGeoJson(cams_path, GeolocateCameras(f.s.images_in_model, f.g));
+  const Json cams = ReadJsonFile(cams_path);
+  EXPECT_EQ(cams["type"], "FeatureCollection");
+  ASSERT_EQ(cams["features"].size(), 9u);
+  const Json& c0 = cams["features"][0];
+  EXPECT_EQ(c0["type"], "Feature");
+  EXPECT_EQ(c0["geometry"]["type"], "Point");
+  EXPECT_NEAR(c0["geometry"]["coordinates"][0].get<double>(), f.s.lon0, 0.01);  // lon first
+  EXPECT_NEAR(c0["geometry"]["coordinates"][1].get<double>(), f.s.lat0, 0.01);
+  EXPECT_GT(c0["geometry"]["coordinates"][2].get<double>(), f.s.h0);
+  EXPECT_FALSE(cams.contains("crs"));  // RFC 7946 drops the crs member
+
+  const std::vector<LatLon> ring = RenderFootprint(f.s.nadir, f.g);
+  const std::string fp_path = (f.s.dir / "outputs/footprint.geojson").string();
+  WriteFootprintGeoJson(fp_path, ring, {{"source", "nadir"}});
+  const Json fp = ReadJsonFile(fp_path);
+  const Json& poly = fp["features"][0]["geometry"];
+  EXPECT_EQ(poly["type"], "Polygon");
+  const Json& r = poly["coordinates"][0];
+  ASSERT_EQ(r.size(), 5u);
+  EXPECT_EQ(r[0], r[4]);  // closed
+  double area2 = 0;       // shoelace in (lon, lat): counter-clockwise exterior ring
+  for (int i = 0; i < 4; ++i) {
+    EXPECT_NEAR(r[i][0].get<double>(), f.s.lon0, 0.01);
+    EXPECT_NEAR(r[i][1].get<double>(), f.s.lat0, 0.01);
+    area2 += r[i][0].get<double>() * r[i + 1][1].get<double>() -
+             r[i + 1][0].get<double>() * r[i][1].get<double>();
+  }
+  EXPECT_GT(area2, 0);
+  // The corners are where the truth puts the render's corners (within 5 cm).
+  const NadirView& v = f.s.nadir;
+  const Eigen::Vector2d first_corner =
+      v.model_from_pixel.leftCols<2>() * Eigen::Vector2d(-0.5, -0.5) + v.model_from_pixel.col(2);
+  const Eigen::Vector3d t = f.s.TrueWgs84FromLeveled({first_corner.x(), first_corner.y(), 0});
+  double best = 1e9;
+  for (const LatLon& ll : ring) {
+    const Eigen::Vector3d e = f.s.TrueEnu().EnuFromWgs84(ll.lat, ll.lon, t.z());
+    const Eigen::Vector3d te = f.s.TrueEnu().EnuFromWgs84(t.x(), t.y(), t.z());
+    best = std::min(best, (e - te).head<2>().norm());
+  }
+  EXPECT_LT(best, 0.05);
+}
+
+TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
+  const Fixture f = Make("ortho");
+  const NadirView& v = f.s.nadir;
+  ImageU8 rgba(v.width, v.height, 4, 0);
+  for (int y = 0; y < v.height; ++y) {
+    for (int x = 0; x < v.width; ++x) {
+      uint8_t* p = rgba.Pixel(x, y);
+      p[0] = static_cast<uint8_t>(x);
+      p[1] = static_cast<uint8_t>(y);
+      p[2] = 50;
+      p[3] = (x < 10) ? 0 : 255;
+    }
+  }
+  const std::string path = (f.s.dir / "outputs/ortho.tif").string();
+  WriteOrthoTif(path, rgba, v, f.g);
+  const auto raster = GeoRaster::Open(path);
+  EXPECT_EQ(raster->Epsg(), 32613);
+  EXPECT_EQ(raster->Width(), v.width);
+  EXPECT_EQ(raster->BandCount(), 4);
+  // Every corner (and the centre) lands where the truth says, in UTM 13N.
+  for (const Eigen::Vector2d& px :
+       {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(v.width - 0.5, -0.5),
+        Eigen::Vector2d(v.width - 0.5, v.height - 0.5), Eigen::Vector2d(159.5, 119.5)}) {
+    const Eigen::Vector2d xy = v.model_from_pixel.leftCols<2>() * px + v.model_from_pixel.col(2);
+    const Eigen::Vector3d t = f.s.TrueWgs84FromLeveled({xy.x(), xy.y(), 0});
+    const Eigen::Vector2d utm = UtmFromWgs84(t.x(), t.y(), {13, true});
+    EXPECT_LT((raster->CrsFromPixel(px) - utm).norm(), 0.05) << px.transpose();
+  }
+  const RasterWindow w = raster->Read(0, 0, v.width, v.height, v.width, v.height);
+  EXPECT_EQ(*w.mask.Pixel(5, 5), 0);
+  EXPECT_EQ(*w.mask.Pixel(50, 5), 255);
+  EXPECT_EQ(w.image.Pixel(50, 7)[0], 50);
+  EXPECT_EQ(w.image.Pixel(50, 7)[1], 7);
+
+  // gdalinfo itself, when installed, reports the CRS and the same corner.
+  std::unique_ptr<FILE, int (*)(FILE*)> pipe(
+      popen(("gdalinfo -json '" + path + "' 2>/dev/null").c_str(), "r"), pclose);
+  std::string text;
+  char buf[4096];
+  while (pipe && fgets(buf, sizeof(buf), pipe.get())) text += buf;
+  if (text.empty()) GTEST_SKIP() << "gdalinfo not installed; GDAL-readability checked above";
+  const Json info = Json::parse(text);
+  EXPECT_NE(info["coordinateSystem"]["wkt"].get<std::string>().find("UTM zone 13N"),
+            std::string::npos);
+  const Eigen::Vector2d ul = raster->CrsFromPixel({-0.5, -0.5});
+  EXPECT_NEAR(info["cornerCoordinates"]["upperLeft"][0].get<double>(), ul.x(), 1e-3);
+  EXPECT_NEAR(info["cornerCoordinates"]["upperLeft"][1].get<double>(), ul.y(), 1e-3);
+  EXPECT_EQ(info["bands"][3]["colorInterpretation"], "Alpha");
+}
+
+TEST(WriteModelGeoPly, OffsetInHeaderAndPointsInUtm) {
+  const Fixture f = Make("ply");
+  PointCloud cloud;
+  const Sim3 model_from_enu = f.g.enu_from_model.Inverse();
+  for (const Eigen::Vector3d& c : f.s.camera_centers_enu) {
+    cloud.positions.push_back((f.s.enu_from_leveled * f.s.leveled_from_model).Inverse() *
+                              Eigen::Vector3d(c.x(), c.y(), 0));
+    cloud.colors.push_back({10, 20, 30});
+  }
+  (void)model_from_enu;
+  const std::string path = (f.s.dir / "outputs/model_geo.ply").string();
+  WriteModelGeoPly(path, cloud, f.g);
+  const std::string text = ReadFileToString(path);
+  char expected[128];
+  std::snprintf(expected, sizeof(expected), "comment offset %.17g %.17g %.17g", f.g.crs_offset.x(),
+                f.g.crs_offset.y(), f.g.crs_offset.z());
+  EXPECT_NE(text.find(expected), std::string::npos);
+  const PointCloud back = ReadPointsPly(path);
+  EXPECT_EQ(back.origin, f.g.crs_offset);
+  ASSERT_EQ(back.size(), cloud.size());
+  for (size_t i = 0; i < back.size(); ++i) {
+    const Eigen::Vector3d& c = f.s.camera_centers_enu[i];
+    const Eigen::Vector3d t = f.s.TrueEnu().Wgs84FromEnu({c.x(), c.y(), 0});
+    const Eigen::Vector2d utm = UtmFromWgs84(t.x(), t.y(), {13, true});
+    const Eigen::Vector3d world = back.origin + back.positions[i];
+    EXPECT_LT((world.head<2>() - utm).norm(), 0.05);
+    EXPECT_NEAR(world.z(), t.z(), 0.05);
+    EXPECT_LT(back.positions[i].head<2>().norm(), 1000.0);  // small numbers in the file
+  }
+}
+
+}  // namespace
+}  // namespace geoalign
