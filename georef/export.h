@@ -48,7 +48,8 @@ void WriteFootprintGeoJson(const std::string& path, const std::vector<LatLon>& r
 // leveled model in the output CRS: crs_from_leveled * (model_from_pixel, Z = 0).
 // In general it is rotated (gt[2], gt[4] != 0): the render is not north-up.
 GeoTransform OrthoGeoTransform(const NadirView& nadir, const GeorefResult& georef);
-// The render (RGBA, alpha 0 = no data; or RGB) as a GeoTIFF in EPSG:georef.epsg.
+// The render (RGBA, alpha 0 = no data; or RGB) as a GeoTIFF in EPSG:georef.epsg
+// (rotated geotransform, no resampling; options.north_up resamples to north-up).
 void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirView& nadir,
                    const GeorefResult& georef, const GeoTiffWriteOptions& options = {});
 

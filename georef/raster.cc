@@ -4,6 +4,7 @@
 #include <cpl_error.h>
 #include <cpl_string.h>
 #include <gdal_priv.h>
+#include <gdalwarper.h>
 #include <ogr_spatialref.h>
 
 #include <GeographicLib/Geodesic.hpp>
@@ -425,9 +426,22 @@ void WriteGeoTiff(const std::string& path, const ImageU8& image, const GeoTransf
     if (nc >= 3) co.SetNameValue("PHOTOMETRIC", "RGB");
   }
 
+  GDALDataset* source = mem.get();
+  GDALDatasetUniquePtr warped;
+  if (options.north_up && (gt[2] != 0.0 || gt[4] != 0.0)) {
+    // Same CRS, a north-up output grid chosen by GDAL; an alpha band (the
+    // 4th) is warped as alpha and marks the area outside the render.
+    warped.reset(GDALDataset::FromHandle(GDALAutoCreateWarpedVRT(
+        GDALDataset::ToHandle(mem.get()), nullptr, nullptr, GRA_Bilinear, 0.0, nullptr)));
+    if (!warped) {
+      throw std::runtime_error("GDAL warp to north-up: " + quiet.LastMessage("failed"));
+    }
+    source = warped.get();
+  }
+
   AtomicOutput out(path);
   {
-    GDALDatasetUniquePtr written(out_driver->CreateCopy(out.temp_path().c_str(), mem.get(), FALSE,
+    GDALDatasetUniquePtr written(out_driver->CreateCopy(out.temp_path().c_str(), source, FALSE,
                                                         co.List(), nullptr, nullptr));
     if (!written) {
       throw BadInput(path, "cannot write GeoTIFF (" + quiet.LastMessage("CreateCopy failed") + ")");

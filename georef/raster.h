@@ -64,6 +64,9 @@ class GeoRaster : public RasterSource {
 struct GeoTiffWriteOptions {
   bool cloud_optimized = false;  // COG layout (tiled, overviews)
   int jpeg_quality = 0;          // 0 = lossless (DEFLATE); 1..100 = JPEG compression
+  // Resample (bilinear, GDAL warper) a rotated geotransform onto a north-up
+  // grid, for viewers that ignore rotation terms; alpha marks the new corners.
+  bool north_up = false;
 };
 
 // Writes an 8-bit GeoTIFF (1, 3 or 4 bands; a 4th band is alpha) atomically

@@ -177,16 +177,51 @@ TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
   EXPECT_EQ(info["bands"][3]["colorInterpretation"], "Alpha");
 }
 
+TEST(WriteOrthoTif, NorthUpOptionResamplesOntoANorthUpGrid) {
+  const Fixture f = Make("ortho_north_up");
+  const NadirView& v = f.s.nadir;
+  ImageU8 rgba(v.width, v.height, 4, 0);
+  for (int y = 0; y < v.height; ++y) {
+    for (int x = 0; x < v.width; ++x) {
+      uint8_t* p = rgba.Pixel(x, y);
+      p[0] = static_cast<uint8_t>(x < v.width / 2 ? 40 : 200);
+      p[1] = 100;
+      p[2] = 100;
+      p[3] = 255;
+    }
+  }
+  GeoTiffWriteOptions options;
+  options.north_up = true;
+  const std::string path = (f.s.dir / "ortho_north_up.tif").string();
+  WriteOrthoTif(path, rgba, v, f.g, options);
+  const auto raster = GeoRaster::Open(path);
+  EXPECT_EQ(raster->Epsg(), 32613);
+  EXPECT_EQ(raster->geo_transform()[2], 0.0);
+  EXPECT_EQ(raster->geo_transform()[4], 0.0);
+  EXPECT_EQ(raster->BandCount(), 4);
+  const RasterWindow w =
+      raster->Read(0, 0, raster->Width(), raster->Height(), raster->Width(), raster->Height());
+  EXPECT_EQ(*w.mask.Pixel(0, 0), 0);  // a corner outside the rotated render
+  // A point well inside the left half of the render, and one in the right half.
+  const GeoTransform gt = OrthoGeoTransform(v, f.g);
+  for (const auto& [col, red] :
+       {std::pair<double, int>{60.5, 40}, std::pair<double, int>{260.5, 200}}) {
+    const Eigen::Vector2d crs(gt[0] + col * gt[1] + 120 * gt[2], gt[3] + col * gt[4] + 120 * gt[5]);
+    const Eigen::Vector2d px = raster->PixelFromCrs(crs);
+    const int x = static_cast<int>(std::lround(px.x())), y = static_cast<int>(std::lround(px.y()));
+    EXPECT_EQ(*w.mask.Pixel(x, y), 255);
+    EXPECT_EQ(w.image.Pixel(x, y)[0], red);
+  }
+}
+
 TEST(WriteModelGeoPly, OffsetInHeaderAndPointsInUtm) {
   const Fixture f = Make("ply");
   PointCloud cloud;
-  const Sim3 model_from_enu = f.g.enu_from_model.Inverse();
   for (const Eigen::Vector3d& c : f.s.camera_centers_enu) {
     cloud.positions.push_back((f.s.enu_from_leveled * f.s.leveled_from_model).Inverse() *
                               Eigen::Vector3d(c.x(), c.y(), 0));
     cloud.colors.push_back({10, 20, 30});
   }
-  (void)model_from_enu;
   const std::string path = (f.s.dir / "outputs/model_geo.ply").string();
   WriteModelGeoPly(path, cloud, f.g);
   const std::string text = ReadFileToString(path);
