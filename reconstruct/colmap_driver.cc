@@ -1,15 +1,43 @@
 #include "reconstruct/colmap_driver.h"
 
+#include <sys/resource.h>
+#include <unistd.h>
+
+#include <algorithm>
 #include <chrono>
+#include <cstdlib>
 #include <cstdio>
 #include <filesystem>
 #include <regex>
+#include <stdexcept>
 
 #include "core/error.h"
 #include "core/log.h"
 #include "core/subprocess.h"
 
 namespace geoalign {
+
+namespace {
+
+// `name` as run by execvp: a path when it holds a '/', else the first
+// executable of that name on PATH; empty when none.
+std::string FindExecutable(const std::string& name) {
+  if (name.empty()) return {};
+  if (name.find('/') != std::string::npos) return ::access(name.c_str(), X_OK) == 0 ? name : "";
+  const char* path = std::getenv("PATH");
+  std::string dirs = path ? path : "/usr/local/bin:/usr/bin:/bin";
+  size_t start = 0;
+  while (start <= dirs.size()) {
+    const size_t end = std::min(dirs.find(':', start), dirs.size());
+    const std::string dir = dirs.substr(start, end - start);
+    const std::string candidate = (dir.empty() ? "." : dir) + "/" + name;
+    if (::access(candidate.c_str(), X_OK) == 0) return candidate;
+    start = end + 1;
+  }
+  return {};
+}
+
+}  // namespace
 
 std::optional<ColmapProgress> ParseColmapProgressLine(const std::string& line) {
   // Cheap pre-filter: most lines carry no progress.
@@ -50,8 +78,19 @@ ColmapStageReport RunColmapStage(const std::string& stage, const std::vector<std
   for (const auto& a : argv) command_line += (command_line.empty() ? "" : " ") + a;
   LogDebug("running: " + command_line);
 
+  if (argv.empty()) throw std::invalid_argument("RunColmapStage: empty argv");
+  const std::string program = FindExecutable(argv[0]);
+  if (program.empty()) {
+    throw BadInput(argv[0], "cannot run COLMAP (not found or not executable); install the "
+                            "'colmap' package or pass its path");
+  }
   SubprocessOptions sub;
   sub.argv = argv;
+  sub.argv[0] = program;
+  // COLMAP writes progress through C stdio, block-buffered into a pipe:
+  // line-buffer it (coreutils stdbuf) so progress arrives as it happens.
+  static const std::string stdbuf = FindExecutable("stdbuf");
+  if (!stdbuf.empty()) sub.argv.insert(sub.argv.begin(), {stdbuf, "-oL", "-eL"});
   sub.log_path = log_path;
   sub.tail_lines = 12;
   int64_t last_total = total_hint;
@@ -63,8 +102,15 @@ ColmapStageReport RunColmapStage(const std::string& stage, const std::vector<std
     }
   };
   ReportProgress(progress, stage, 0, total_hint, "colmap " + (argv.size() > 1 ? argv[1] : ""));
+  auto children_cpu = [] {
+    rusage u{};
+    ::getrusage(RUSAGE_CHILDREN, &u);
+    return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
+  };
+  const double cpu_before = children_cpu();
   const auto start = std::chrono::steady_clock::now();
   const SubprocessResult result = RunSubprocess(sub);
+  report.cpu_time_s = children_cpu() - cpu_before;
   report.time_s =
       std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   report.exit_code = result.exit_code;

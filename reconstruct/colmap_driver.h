@@ -16,7 +16,8 @@ struct ColmapStageReport {
   std::string stage;  // "extract", "match", "map"
   std::vector<std::string> argv;
   std::string log_path;
-  double time_s = 0.0;
+  double time_s = 0.0;      // wall clock
+  double cpu_time_s = 0.0;  // user + system CPU of the child (independent of other load)
   int exit_code = 0;
   int64_t progress_done = 0;  // images extracted / pairs (or images) matched / images registered
 };

@@ -7,6 +7,7 @@
 
 #include <Eigen/Eigenvalues>
 #include <pcl/ModelCoefficients.h>
+#include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
 #include <pcl/sample_consensus/method_types.h>
@@ -113,6 +114,8 @@ GroundPlaneReport FitGroundPlane(const std::vector<Eigen::Vector3d>& points,
     return report;
   }
   report.threshold = options.threshold_fraction * report.scene_scale;
+  // Library code prints nothing (PCL reports degenerate samples on stderr).
+  pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
   const double threshold = report.threshold;
 
   Eigen::Vector3d mean_axis = Eigen::Vector3d::Zero();

@@ -193,12 +193,14 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
                       {"argv", s.argv},
                       {"log", s.log_path},
                       {"time_s", s.time_s},
+                      {"cpu_time_s", s.cpu_time_s},
                       {"progress_done", s.progress_done}});
     timings[s.stage + "_s"] = timings.contains(s.stage + "_s")
                                   ? timings[s.stage + "_s"].get<double>() + s.time_s
                                   : s.time_s;
   }
   timings["colmap_s"] = r.colmap_time_s;
+  timings["colmap_cpu_s"] = r.colmap_cpu_time_s;
   timings["scan_s"] = r.scan_time_s;
   timings["model_io_s"] = r.model_io_time_s;
   timings["ground_s"] = r.ground_time_s;
@@ -364,7 +366,10 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
     report.stages.push_back(
         RunColmapStage("map", argv, (logs / "map.log").string(), num_usable, progress));
   }
-  for (const auto& s : report.stages) report.colmap_time_s += s.time_s;
+  for (const auto& s : report.stages) {
+    report.colmap_time_s += s.time_s;
+    report.colmap_cpu_time_s += s.cpu_time_s;
+  }
 
   // 3. The models COLMAP made; keep the largest.
   t = Clock::now();

@@ -102,6 +102,7 @@ struct ReconstructReport {
   std::vector<std::string> warnings;
   // Seconds: COLMAP's stages and our own steps.
   double colmap_time_s = 0.0;
+  double colmap_cpu_time_s = 0.0;  // CPU seconds of the COLMAP children
   double scan_time_s = 0.0, model_io_time_s = 0.0, ground_time_s = 0.0, gps_time_s = 0.0;
   double total_time_s = 0.0;
 };

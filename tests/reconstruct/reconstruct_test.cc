@@ -1,0 +1,268 @@
+// RunReconstruction: bad input, COLMAP failures, and the real brighton flight
+// (reconstructed once per test binary, see test_support.h).
+#include "reconstruct/reconstruct.h"
+
+#include <fstream>
+
+#include <gtest/gtest.h>
+
+#include "core/error.h"
+#include "reconstruct/colmap_model.h"
+#include "reconstruct/workspace.h"
+#include "test_support.h"
+
+namespace geoalign {
+namespace {
+namespace fs = std::filesystem;
+using testing::Brighton;
+using testing::FakeJpeg;
+using testing::WriteBytes;
+
+// Runs and returns the error (code and message); fails when there is none.
+Error ExpectError(const ReconstructOptions& o, const fs::path& images, const fs::path& ws) {
+  try {
+    RunReconstruction(o, images, ws);
+  } catch (const Error& e) {
+    return e;
+  }
+  ADD_FAILURE() << "no error for " << images;
+  return Error(ExitCode::kOk, "");
+}
+
+void ExpectMentions(const Error& e, const std::string& what) {
+  EXPECT_NE(std::string(e.what()).find(what), std::string::npos) << e.what();
+}
+
+TEST(ReconstructBadInput, MissingOrEmptyFolder) {
+  const fs::path root = testing::FreshTmp("bad_empty");
+  Error e = ExpectError({}, root / "no such", root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  ExpectMentions(e, (root / "no such").string());
+  fs::create_directories(root / "empty dir");
+  e = ExpectError({}, root / "empty dir", root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  ExpectMentions(e, "empty dir");
+  ExpectMentions(e, "no files");
+}
+
+TEST(ReconstructBadInput, OnlyNonImagesNamesThem) {
+  const fs::path root = testing::FreshTmp("bad_nonimages");
+  fs::create_directories(root / "in");
+  WriteBytes(root / "in" / "notes.txt", "x");
+  WriteBytes(root / "in" / "broken.jpg", "not a jpeg at all");
+  const Error e = ExpectError({}, root / "in", root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  ExpectMentions(e, "no usable photos");
+  ExpectMentions(e, "notes.txt");
+  ExpectMentions(e, "broken.jpg");
+}
+
+TEST(ReconstructBadInput, FewerThanThreeUsablePhotos) {
+  const fs::path root = testing::FreshTmp("bad_two");
+  fs::create_directories(root / "in");
+  WriteBytes(root / "in" / "a.jpg", FakeJpeg(64, 48));
+  WriteBytes(root / "in" / "b.jpg", FakeJpeg(64, 48));
+  WriteBytes(root / "in" / "c.jpg", FakeJpeg(64, 48, false));  // truncated
+  const Error e = ExpectError({}, root / "in", root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  ExpectMentions(e, "only 2 usable");
+  ExpectMentions(e, "c.jpg: truncated");
+}
+
+TEST(ReconstructBadInput, MixedSizesAreAnErrorWhenAskedNamingAFile) {
+  const fs::path root = testing::FreshTmp("bad_sizes");
+  fs::create_directories(root / "in");
+  for (const char* n : {"a.jpg", "b.jpg", "c.jpg"}) WriteBytes(root / "in" / n, FakeJpeg(64, 48));
+  WriteBytes(root / "in" / "odd.jpg", FakeJpeg(48, 64));
+  ReconstructOptions o;
+  o.mixed_sizes = MixedSizes::kError;
+  const Error e = ExpectError(o, root / "in", root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  ExpectMentions(e, "different sizes");
+  ExpectMentions(e, "48x64 (1, e.g. odd.jpg)");
+}
+
+TEST(ReconstructBadInput, InvalidOptionsAreUsageErrors) {
+  ReconstructOptions o;
+  o.camera_model = "FISHEYE_XYZ";
+  const fs::path root = testing::FreshTmp("bad_options");
+  const Error e = ExpectError(o, root, root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kUsage);
+  std::string error;
+  o = ReconstructOptions();
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.max_num_features = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+}
+
+TEST(ReconstructColmap, FailureIsNoAnswerWithTheLogTail) {
+  const fs::path root = testing::FreshTmp("colmap_fails");
+  fs::create_directories(root / "in");
+  for (const char* n : {"a.jpg", "b.jpg", "c.jpg"}) WriteBytes(root / "in" / n, FakeJpeg(64, 48));
+  // A stand-in for colmap that prints and fails.
+  const fs::path fake = root / "fake colmap";
+  std::ofstream(fake) << "#!/bin/sh\necho \"Processed file [1/3]\"\necho \"F1213 boom: $1\" >&2\nexit 3\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  ReconstructOptions o;
+  o.colmap_executable = fake.string();
+  std::vector<ProgressEvent> events;
+  try {
+    RunReconstruction(o, root / "in", root / "ws", [&](const ProgressEvent& e) { events.push_back(e); });
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kNoAnswer);
+    ExpectMentions(e, "extract failed (exit code 3)");
+    ExpectMentions(e, "boom: feature_extractor");
+    ExpectMentions(e, "extract.log");
+  }
+  // The log holds the child's output; progress came through.
+  EXPECT_NE(ReadFileToString(root / "ws" / "logs" / "extract.log").find("boom"), std::string::npos);
+  bool saw = false;
+  for (const auto& e : events) saw |= e.stage == "extract" && e.done == 1 && e.total == 3;
+  EXPECT_TRUE(saw);
+  // No COLMAP at all: bad input naming the program.
+  o.colmap_executable = (root / "no-such-colmap").string();
+  const Error e = ExpectError(o, root / "in", root / "ws");
+  EXPECT_EQ(e.code(), ExitCode::kBadInput);
+  ExpectMentions(e, "no-such-colmap");
+}
+
+TEST(ReconstructColmap, ProgressLinesParse) {
+  auto p = ParseColmapProgressLine("Processed file [15/18]");
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->done, 15);
+  EXPECT_EQ(p->total, 18);
+  p = ParseColmapProgressLine("Matching block [2/3, 1/3] in 4.1s");
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->done, 4);
+  EXPECT_EQ(p->total, 9);
+  p = ParseColmapProgressLine("Matching image [7/300] in 1.2s");
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->done, 7);
+  p = ParseColmapProgressLine("Registering image #8 (3)");
+  ASSERT_TRUE(p);
+  EXPECT_EQ(p->done, 3);
+  EXPECT_EQ(p->total, 0);
+  EXPECT_FALSE(ParseColmapProgressLine("Bundle adjustment report"));
+}
+
+TEST(ReconstructOptionsTest, MatcherByDatasetSize) {
+  ReconstructOptions o;
+  EXPECT_EQ(o.ResolveMatcher(18, 18), MatcherType::kExhaustive);
+  EXPECT_EQ(o.ResolveMatcher(30, 0), MatcherType::kExhaustive);
+  EXPECT_EQ(o.ResolveMatcher(300, 300), MatcherType::kSpatial);
+  EXPECT_EQ(o.ResolveMatcher(300, 10), MatcherType::kSequential);
+  o.matcher = MatcherType::kSequential;
+  EXPECT_EQ(o.ResolveMatcher(10, 10), MatcherType::kSequential);
+  EXPECT_EQ(MatcherTypeFromName("spatial"), MatcherType::kSpatial);
+  EXPECT_THROW(MatcherTypeFromName("vocab"), std::invalid_argument);
+}
+
+// ------------------------------------------------------------- brighton
+
+TEST(ReconstructBrighton, RegistersAtLeast16AndSkipsTheBadFiles) {
+  GEOALIGN_REQUIRE_BRIGHTON();
+  const Json& r = Brighton().report;
+  EXPECT_EQ(r["num_images_used"].get<int>(), 18);
+  EXPECT_GE(r["num_registered"].get<int>(), 16) << r["unregistered"].dump();
+  ASSERT_EQ(r["skipped"].size(), 2u);
+  EXPECT_EQ(r["skipped"][0]["name"], "flight notes.txt");
+  EXPECT_EQ(r["skipped"][1]["name"], "truncated copy.jpg");
+  EXPECT_NE(r["skipped"][1]["reason"].get<std::string>().find("truncated"), std::string::npos);
+  EXPECT_EQ(r["matcher"], "exhaustive");
+  EXPECT_EQ(r["exif_summary"]["with_gps"].get<int>(), 18);
+  EXPECT_GT(r["num_points"].get<int>(), 1000);
+  // Speed (issue 4: under 4 minutes on 2 cores). The machine running the
+  // tests may be shared, so the check uses COLMAP's CPU time over 2 cores
+  // (plus our own steps) rather than the wall clock.
+  const Json& t = r["timings"];
+  const double two_core_estimate_s =
+      t["colmap_cpu_s"].get<double>() / 2.0 + (t["total_s"].get<double>() - t["colmap_s"].get<double>());
+  EXPECT_LT(two_core_estimate_s, 240.0) << t.dump();
+  std::cout << "brighton: 2-core estimate " << two_core_estimate_s << " s, wall " << Brighton().time_s
+            << " s\n";
+  std::cout << "brighton: registered " << r["num_registered"] << "/18, points "
+            << r["num_points"] << ", timings " << r["timings"].dump() << "\n";
+}
+
+TEST(ReconstructBrighton, LevelledCamerasFlyLevel) {
+  GEOALIGN_REQUIRE_BRIGHTON();
+  const LeveledWorkspace ws = LoadLeveledWorkspace(Brighton().workspace);
+  ASSERT_GE(ws.images.size(), 16u);
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+  for (const auto& im : ws.images) {
+    const Eigen::Vector3d c = im.cam_from_world.Inverse().translation;
+    lo = lo.cwiseMin(c);
+    hi = hi.cwiseMax(c);
+    // Near-nadir: the optical axis points down (-Z) in the levelled frame.
+    const Eigen::Vector3d axis = im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ();
+    EXPECT_LT(axis.z(), -0.95) << im.name;
+  }
+  const double horizontal = (hi - lo).head<2>().norm();
+  const double height_range = hi.z() - lo.z();
+  EXPECT_GT(lo.z(), 0.0) << "cameras above the ground";
+  EXPECT_LT(height_range, 0.03 * horizontal)
+      << "height range " << height_range << " vs extent " << horizontal;
+  std::cout << "brighton levelled: camera height range " << height_range << " = "
+            << 100.0 * height_range / horizontal << "% of the horizontal extent " << horizontal
+            << "\n";
+  // level.json and the points.
+  const Json level = ReadJsonFile(Brighton().workspace / "level.json");
+  EXPECT_GT(level["num_inliers"].get<int>(), 0.3 * level["num_points"].get<int>());
+  EXPECT_EQ(ws.points.size(), ws.points.colors.size());
+  EXPECT_EQ(ws.points.size(), ws.points.track_lengths.size());
+  EXPECT_TRUE(fs::exists(ws.images[0].path)) << ws.images[0].path;
+  // Ground at Z = 0: the median point height is near 0 relative to the flight height.
+  std::vector<double> z;
+  for (const auto& p : ws.points.positions) z.push_back(p.z());
+  std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
+  EXPECT_LT(std::abs(z[z.size() / 2]), 0.05 * lo.z());
+}
+
+TEST(ReconstructBrighton, GpsPriorGivesMetricScaleAndHeading) {
+  GEOALIGN_REQUIRE_BRIGHTON();
+  const Json& g = Brighton().report["gps_prior"];
+  ASSERT_TRUE(g.is_object());
+  ASSERT_EQ(g["status"], "ok") << g.dump();
+  EXPECT_GE(g["num_inliers"].get<int>(), 14);
+  // The flight is about 40 m above the ground (DJI relative altitude): the
+  // levelled camera heights times the scale must say so.
+  const LeveledWorkspace ws = LoadLeveledWorkspace(Brighton().workspace);
+  double mean_h = 0;
+  for (const auto& im : ws.images) mean_h += im.cam_from_world.Inverse().translation.z();
+  mean_h /= ws.images.size();
+  const double scale = g["scale_m_per_unit"].get<double>();
+  EXPECT_NEAR(mean_h * scale, 40.0, 6.0) << "scale " << scale;
+  EXPECT_LT(g["residuals_m"]["rms"].get<double>(), 3.0);
+  EXPECT_LT(g["tilt_deg"].get<double>(), 5.0);
+  std::cout << "brighton gps prior: scale " << scale << " m/unit, flight height "
+            << mean_h * scale << " m, heading " << g["heading_deg"] << ", rms "
+            << g["residuals_m"]["rms"] << " m\n";
+}
+
+TEST(ReconstructBrighton, WorkspaceFilesAreComplete) {
+  GEOALIGN_REQUIRE_BRIGHTON();
+  const fs::path ws = Brighton().workspace;
+  for (const char* f : {"logs/extract.log", "logs/match.log", "logs/map.log", "colmap/database.db",
+                        "model/cameras.bin", "model_leveled/images.bin", "level.json",
+                        "reconstruct.json"}) {
+    EXPECT_TRUE(fs::exists(ws / f)) << f;
+  }
+  const ColmapModel model = ReadColmapModel(ws / "model");
+  const ColmapModel leveled = ReadColmapModel(ws / "model_leveled");
+  const Json level = ReadJsonFile(ws / "level.json");
+  const Sim3 l = Sim3::FromMatrix(
+      MatrixFromJson(level["leveled_from_model"], 4, 4, "leveled_from_model").topRows<3>());
+  ASSERT_EQ(model.points.size(), leveled.points.size());
+  for (size_t i = 0; i < model.points.size(); i += 97) {
+    EXPECT_LT((l * model.points[i].xyz - leveled.points[i].xyz).norm(), 1e-9);
+  }
+  const Json& r = Brighton().report;
+  EXPECT_TRUE(r["options"].is_object());
+  EXPECT_EQ(r["options"]["max_num_features"], ReconstructOptions().max_num_features);
+  EXPECT_EQ(r["images"].size(), 18u);
+  EXPECT_TRUE(r["images"][0]["gps"].is_object());
+}
+
+}  // namespace
+}  // namespace geoalign

@@ -1,0 +1,138 @@
+// The synthetic `test` survey (geoalign synth, with truth.json): reconstructs
+// with >= 90% of the photos, its levelled ground normal within 1 degree of the
+// truth, and the GPS prior's scale within 5% with noisy GPS.
+#include <sys/wait.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <map>
+
+#include <gtest/gtest.h>
+
+#include "core/umeyama.h"
+#include "reconstruct/reconstruct.h"
+#include "reconstruct/workspace.h"
+#include "test_support.h"
+
+namespace geoalign {
+namespace {
+namespace fs = std::filesystem;
+
+struct SynthRun {
+  bool ok = false;
+  std::string error;
+  fs::path survey, workspace;
+  Json truth, report;
+  double time_s = 0;
+};
+
+// Generated and reconstructed once per test binary (cached on disk like the
+// brighton run, keyed also by the geoalign binary that generates the survey).
+const SynthRun& Synth() {
+  static SynthRun run = [] {
+    SynthRun r;
+    const fs::path root = testing::TestTmp("synth");
+    r.survey = root / "survey";
+    r.workspace = root / "ws";
+    const int fd = ::open((root / "lock").c_str(), O_CREAT | O_RDWR, 0644);
+    ::flock(fd, LOCK_EX);
+    const std::string key =
+        testing::ReconstructCacheKey() + " " +
+        std::to_string(fs::last_write_time(GEOALIGN_BINARY).time_since_epoch().count());
+    std::string old_key;
+    if (std::ifstream s(root / "stamp"); s) std::getline(s, old_key);
+    try {
+      if (old_key != key || !fs::exists(r.workspace / "reconstruct.json")) {
+        fs::remove(root / "stamp");
+        fs::remove_all(r.survey);
+        const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" +
+                                r.survey.string() + "' > '" + (root / "synth.log").string() + "' 2>&1";
+        const int status = std::system(cmd.c_str());
+        if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+          throw std::runtime_error("geoalign synth failed: see " + (root / "synth.log").string());
+        }
+        const auto t0 = std::chrono::steady_clock::now();
+        RunReconstruction(ReconstructOptions(), r.survey / "images", r.workspace);
+        const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::ofstream(root / "stamp") << key << "\n" << t << "\n";
+      }
+      std::ifstream s(root / "stamp");
+      std::getline(s, old_key);
+      s >> r.time_s;
+      r.truth = ReadJsonFile(r.survey / "truth.json");
+      r.report = ReadJsonFile(r.workspace / "reconstruct.json");
+      r.ok = true;
+    } catch (const std::exception& e) {
+      r.error = e.what();
+    }
+    ::flock(fd, LOCK_UN);
+    ::close(fd);
+    return r;
+  }();
+  return run;
+}
+
+// world_from_leveled from registered camera centres against the truth.
+Sim3 WorldFromLeveled(const LeveledWorkspace& ws, const Json& truth) {
+  std::map<std::string, Eigen::Vector3d> true_centers;
+  for (const auto& im : truth["images"]) {
+    const auto& c = im["center_world"];
+    true_centers[im["name"].get<std::string>()] =
+        Eigen::Vector3d(c[0].get<double>(), c[1].get<double>(), c[2].get<double>());
+  }
+  std::vector<Eigen::Vector3d> src, dst;
+  for (const auto& im : ws.images) {
+    auto it = true_centers.find(im.name);
+    if (it == true_centers.end()) continue;
+    src.push_back(im.cam_from_world.Inverse().translation);
+    dst.push_back(it->second);
+  }
+  auto fit = EstimateSim3Umeyama(src, dst);
+  EXPECT_TRUE(fit);
+  return fit ? *fit : Sim3();
+}
+
+#define REQUIRE_SYNTH()                                 \
+  ASSERT_TRUE(Synth().ok) << Synth().error;
+
+TEST(ReconstructSynth, TestSurveyRegistersAtLeast90Percent) {
+  REQUIRE_SYNTH();
+  const int n = Synth().truth["flight"]["num_images"].get<int>();
+  const int registered = Synth().report["num_registered"].get<int>();
+  EXPECT_GE(registered, 0.9 * n) << registered << " of " << n;
+  std::cout << "synth test: registered " << registered << "/" << n << " in " << Synth().time_s
+            << " s, timings " << Synth().report["timings"].dump() << "\n";
+}
+
+TEST(ReconstructSynth, LevelledGroundNormalWithinOneDegreeOfTruth) {
+  REQUIRE_SYNTH();
+  const LeveledWorkspace ws = LoadLeveledWorkspace(Synth().workspace);
+  const Sim3 world_from_leveled = WorldFromLeveled(ws, Synth().truth);
+  const auto& p = Synth().truth["ground_plane_world"];
+  Eigen::Vector3d true_normal(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+  true_normal.normalize();
+  if (true_normal.z() < 0) true_normal = -true_normal;
+  const Eigen::Vector3d leveled_up_in_world = world_from_leveled.rotation * Eigen::Vector3d::UnitZ();
+  const double angle =
+      DegFromRad(std::acos(std::clamp(leveled_up_in_world.dot(true_normal), -1.0, 1.0)));
+  EXPECT_LT(angle, 1.0);
+  std::cout << "synth test: levelled normal is " << angle << " deg from the true ground normal\n";
+}
+
+TEST(ReconstructSynth, GpsPriorScaleWithinFivePercent) {
+  REQUIRE_SYNTH();
+  ASSERT_EQ(Synth().truth["gps"]["mode"], "noisy");
+  const Json& g = Synth().report["gps_prior"];
+  ASSERT_TRUE(g.is_object());
+  ASSERT_EQ(g["status"], "ok") << g.dump();
+  const LeveledWorkspace ws = LoadLeveledWorkspace(Synth().workspace);
+  const double true_scale = WorldFromLeveled(ws, Synth().truth).scale;
+  const double scale = g["scale_m_per_unit"].get<double>();
+  EXPECT_NEAR(scale / true_scale, 1.0, 0.05);
+  std::cout << "synth test: gps prior scale " << scale << " vs true " << true_scale << " ("
+            << 100.0 * (scale / true_scale - 1.0) << "%), rms " << g["residuals_m"]["rms"]
+            << " m\n";
+}
+
+}  // namespace
+}  // namespace geoalign
