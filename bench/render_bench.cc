@@ -4,6 +4,8 @@
 // 2048x2048 (target <= 10 s). Prints figures and the floor of the work; not
 // a test. Usage: bench_render [--threads N] [--repeat R] [--quick]
 
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -18,6 +20,12 @@
 
 namespace geoalign {
 namespace {
+
+double CpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
 
 std::string LoadAverage() {
   std::ifstream in("/proc/loadavg");
@@ -65,12 +73,14 @@ void BenchSplats(int n, int size, double target_s, int threads, int repeat) {
   SplatRenderOptions options;
   options.num_threads = threads;
   RgbaImageF img;
-  double best = 1e30;
+  double best = 1e30, best_cpu = 1e30;
   SplatRenderReport best_rep;
   for (int r = 0; r < repeat; ++r) {
     const auto t0 = std::chrono::steady_clock::now();
+    const double c0 = CpuSeconds();
     const SplatRenderReport rep = RenderSplats(s, view, options, &img);
     const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    best_cpu = std::min(best_cpu, CpuSeconds() - c0);
     if (t < best) {
       best = t;
       best_rep = rep;

@@ -183,17 +183,27 @@ void CompositeTile(const std::vector<Projected>& proj, const uint64_t* keys, siz
   const int tx1 = tx0 + tw - 1, ty1 = ty0 + th - 1;
   for (size_t e = 0; e < num_keys && remaining > 0; ++e) {
     const Projected& s = proj[static_cast<uint32_t>(keys[e])];
-    const int x0 = std::max<int>(s.x0, tx0), x1 = std::min<int>(s.x1, tx1);
+    const int bx0 = std::max<int>(s.x0, tx0), bx1 = std::min<int>(s.x1, tx1);
     const int y0 = std::max<int>(s.y0, ty0), y1 = std::min<int>(s.y1, ty1);
+    // alpha >= 1/255  <=>  power >= power_cut  <=>  q = -2 power <= r2.
+    const float power_cut = -std::log(255.0f * s.opacity);
+    const float r2 = -2.0f * power_cut * (1.0f + 1e-3f) + 1e-3f;
+    const float inv_ca = 1.0f / s.ca;
     for (int y = y0; y <= y1; ++y) {
       const float dy = static_cast<float>(y) - s.v;
+      // The row's span of the ellipse q <= r2: ca dx^2 + 2 cb dy dx + cc dy^2 <= r2.
+      const float disc = s.cb * s.cb * dy * dy - s.ca * (s.cc * dy * dy - r2);
+      if (disc < 0.0f) continue;
+      const float half = std::sqrt(disc) * inv_ca, mid = s.u - s.cb * dy * inv_ca;
+      const int x0 = std::max(bx0, static_cast<int>(std::ceil(mid - half)));
+      const int x1 = std::min(bx1, static_cast<int>(std::floor(mid + half)));
       const int row = (y - ty0) * kTile - tx0;
       for (int x = x0; x <= x1; ++x) {
         const int p = row + x;
         if (done[p]) continue;
         const float dx = static_cast<float>(x) - s.u;
         const float power = -0.5f * (s.ca * dx * dx + s.cc * dy * dy) - s.cb * dx * dy;
-        if (power > 0.0f) continue;
+        if (power < power_cut) continue;  // alpha < 1/255 without the exp
         ++evaluations;
         const float alpha = std::min(kMaxAlpha, s.opacity * std::exp(power));
         if (alpha < kMinAlpha) continue;
@@ -259,20 +269,27 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
         }
       },
       options.num_threads);
+  // Cursors: tile t's keys start at tile_start[t]; chunk c's at the sum of
+  // the counts of the chunks before it (all loops run over memory in order).
   std::vector<uint64_t> tile_start(ntiles + 1, 0);
-  uint64_t total = 0;
-  for (size_t t = 0; t < ntiles; ++t) {
-    tile_start[t] = total;
+  for (int64_t c = 0; c < nchunks; ++c) {
+    const uint32_t* counts = &cursor[static_cast<size_t>(c) * ntiles];
+    for (size_t t = 0; t < ntiles; ++t) tile_start[t + 1] += counts[t];
+  }
+  for (size_t t = 0; t < ntiles; ++t) tile_start[t + 1] += tile_start[t];
+  const uint64_t total = tile_start[ntiles];
+  if (total > 0xFFFFFFFFull) throw std::invalid_argument("RenderSplats: too many tile entries");
+  {
+    std::vector<uint32_t> running(tile_start.begin(), tile_start.end() - 1);
     for (int64_t c = 0; c < nchunks; ++c) {
-      uint32_t& slot = cursor[static_cast<size_t>(c) * ntiles + t];
-      const uint32_t count = slot;
-      if (total > 0xFFFFFFFFull) throw std::invalid_argument("RenderSplats: too many tile entries");
-      slot = static_cast<uint32_t>(total);
-      total += count;
+      uint32_t* cur = &cursor[static_cast<size_t>(c) * ntiles];
+      for (size_t t = 0; t < ntiles; ++t) {
+        const uint32_t count = cur[t];
+        cur[t] = running[t];
+        running[t] += count;
+      }
     }
   }
-  tile_start[ntiles] = total;
-  if (total > 0xFFFFFFFFull) throw std::invalid_argument("RenderSplats: too many tile entries");
   std::vector<uint64_t> keys(total);
   ParallelFor(
       0, nchunks,

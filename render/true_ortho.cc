@@ -1,0 +1,312 @@
+#include "render/true_ortho.h"
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <stdexcept>
+
+#include "core/camera.h"
+#include "core/error.h"
+#include "core/parallel.h"
+#include "render/image_io.h"
+
+namespace geoalign {
+namespace {
+
+constexpr int kTile = 16;
+constexpr int kMaxCandidates = 16;
+
+double Seconds(std::chrono::steady_clock::time_point a) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
+}
+
+struct PhotoGeometry {
+  Eigen::Matrix3d r;
+  Eigen::Vector3d t;
+  Eigen::Vector3d center;
+  double focal;  // mean focal, camera pixels
+};
+
+// Bilinear RGB at pixel-convention coordinates (x, y) of an image.
+inline void Bilinear(const ImageU8& img, double x, double y, double* rgb) {
+  x = std::clamp(x, 0.0, img.width - 1.0);
+  y = std::clamp(y, 0.0, img.height - 1.0);
+  const int x0 = std::min(static_cast<int>(x), img.width - 2 < 0 ? 0 : img.width - 2);
+  const int y0 = std::min(static_cast<int>(y), img.height - 2 < 0 ? 0 : img.height - 2);
+  const int x1 = std::min(x0 + 1, img.width - 1), y1 = std::min(y0 + 1, img.height - 1);
+  const double fx = x - x0, fy = y - y0;
+  const uint8_t* a = img.Pixel(x0, y0);
+  const uint8_t* b = img.Pixel(x1, y0);
+  const uint8_t* c = img.Pixel(x0, y1);
+  const uint8_t* d = img.Pixel(x1, y1);
+  for (int k = 0; k < 3; ++k) {
+    rgb[k] = (1 - fy) * ((1 - fx) * a[k] + fx * b[k]) + fy * ((1 - fx) * c[k] + fx * d[k]);
+  }
+}
+
+struct Candidate {
+  int photo;
+  double weight;
+  double x, y;  // camera pixels, project convention
+};
+
+}  // namespace
+
+bool TrueOrthoOptions::IsValid(std::string* error) const {
+  if (max_blend < 1 || max_blend > kMaxCandidates) return *error = "max_blend must be 1..16", false;
+  if (max_candidates < max_blend || max_candidates > kMaxCandidates) {
+    return *error = "max_candidates must be max_blend..16", false;
+  }
+  if (!(nadir_power >= 0) || !(resolution_power >= 0)) return *error = "powers must be >= 0", false;
+  if (!(feather_px > 0)) return *error = "feather_px must be > 0", false;
+  if (!(occlusion_offset_gsd >= 0)) return *error = "occlusion_offset_gsd must be >= 0", false;
+  return true;
+}
+
+ImageU8 RenderTrueOrtho(const RayCaster& surface, const std::vector<TrueOrthoPhoto>& photos,
+                        const NadirView& view, const TrueOrthoOptions& options,
+                        TrueOrthoReport* report, std::vector<int>* best_photo) {
+  const auto t0 = std::chrono::steady_clock::now();
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("RenderTrueOrtho: " + error);
+  if (!view.IsValid(&error)) throw std::invalid_argument("RenderTrueOrtho: " + error);
+  const int np = static_cast<int>(photos.size());
+  std::vector<PhotoGeometry> geo(np);
+  for (int i = 0; i < np; ++i) {
+    const PosedImage& p = photos[i].pose;
+    if (!p.camera.IsValid(&error)) {
+      throw std::invalid_argument("RenderTrueOrtho: photo " + p.name + ": " + error);
+    }
+    if (photos[i].image.channels != 3 || photos[i].image.empty()) {
+      throw std::invalid_argument("RenderTrueOrtho: photo " + p.name + " is not RGB");
+    }
+    geo[i].r = p.cam_from_world.rotation.toRotationMatrix();
+    geo[i].t = p.cam_from_world.translation;
+    geo[i].center = -geo[i].r.transpose() * geo[i].t;
+    geo[i].focal = 0.5 * (p.camera.FocalX() + p.camera.FocalY());
+  }
+  const int width = view.width, height = view.height;
+  ImageU8 out(width, height, 4, 0);
+  if (best_photo) best_photo->assign(static_cast<size_t>(width) * height, -1);
+  const double z_top = surface.BoundsMax().z() + 1.0 + 1e-3 * std::abs(surface.BoundsMax().z());
+  const double offset = options.occlusion_offset_gsd * view.gsd;
+  const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
+  const int nthreads = EffectiveNumThreads(options.num_threads);
+  struct alignas(64) Counters {
+    int64_t surface = 0, data = 0, rays = 0, occluded = 0, blended = 0;
+  };
+  std::vector<Counters> counters(nthreads);
+  std::vector<std::vector<int>> tile_photos(nthreads, std::vector<int>(np));
+
+  ParallelFor(
+      0, static_cast<int64_t>(ntx) * nty,
+      [&](int64_t tile, int thread) {
+        Counters& cnt = counters[thread];
+        const int x0 = static_cast<int>(tile % ntx) * kTile,
+                  y0 = static_cast<int>(tile / ntx) * kTile;
+        const int tw = std::min(kTile, width - x0), th = std::min(kTile, height - y0);
+        std::array<Eigen::Vector3d, kTile * kTile> hit_pos;
+        std::array<bool, kTile * kTile> hit_ok;
+        Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+        for (int y = 0; y < th; ++y) {
+          for (int x = 0; x < tw; ++x) {
+            const Eigen::Vector2d xy = view.ModelFromPixel(Eigen::Vector2d(x0 + x, y0 + y));
+            Ray ray;
+            ray.origin = Eigen::Vector3d(xy.x(), xy.y(), z_top);
+            ray.direction = Eigen::Vector3d(0, 0, -1);
+            const RayHit hit = surface.Intersect(ray);
+            const int k = y * kTile + x;
+            hit_ok[k] = hit.hit;
+            if (!hit.hit) continue;
+            hit_pos[k] = hit.position;
+            lo = lo.cwiseMin(hit.position);
+            hi = hi.cwiseMax(hit.position);
+            ++cnt.surface;
+          }
+        }
+        if (!(lo.array() <= hi.array()).all()) return;
+        // Photos whose image the tile's bounding box can reach.
+        std::vector<int>& cand_photos = tile_photos[thread];
+        int ncand = 0;
+        for (int i = 0; i < np; ++i) {
+          const Camera& cam = photos[i].pose.camera;
+          double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
+          bool front = false;
+          for (int corner = 0; corner < 8; ++corner) {
+            const Eigen::Vector3d p((corner & 1) ? hi.x() : lo.x(), (corner & 2) ? hi.y() : lo.y(),
+                                    (corner & 4) ? hi.z() : lo.z());
+            const Eigen::Vector3d pc = geo[i].r * p + geo[i].t;
+            if (pc.z() <= 0) continue;
+            front = true;
+            // Pinhole part only: a cheap, slightly generous bound.
+            const double u = cam.FocalX() * pc.x() / pc.z() + cam.PrincipalX();
+            const double v = cam.FocalY() * pc.y() / pc.z() + cam.PrincipalY();
+            umin = std::min(umin, u);
+            umax = std::max(umax, u);
+            vmin = std::min(vmin, v);
+            vmax = std::max(vmax, v);
+          }
+          const double mx = 0.1 * cam.width, my = 0.1 * cam.height;
+          if (!front || umax < -mx || vmax < -my || umin > cam.width + mx ||
+              vmin > cam.height + my) {
+            continue;
+          }
+          cand_photos[ncand++] = i;
+        }
+        for (int y = 0; y < th; ++y) {
+          for (int x = 0; x < tw; ++x) {
+            const int k = y * kTile + x;
+            if (!hit_ok[k]) continue;
+            const Eigen::Vector3d& p = hit_pos[k];
+            // Score every candidate that sees p inside its image; keep the best few.
+            std::array<Candidate, kMaxCandidates> best;
+            int nbest = 0;
+            for (int c = 0; c < ncand; ++c) {
+              const int i = cand_photos[c];
+              const Camera& cam = photos[i].pose.camera;
+              const Eigen::Vector3d pc = geo[i].r * p + geo[i].t;
+              if (pc.z() <= 0) continue;
+              const Eigen::Vector2d px = PixelFromColmap(ImgFromCam(cam, pc));
+              if (!px.allFinite()) continue;
+              const double border =
+                  std::min(std::min(px.x(), px.y()),
+                           std::min(cam.width - 1 - px.x(), cam.height - 1 - px.y()));
+              if (border <= 0) continue;
+              const Eigen::Vector3d to_cam = geo[i].center - p;
+              const double dist = to_cam.norm();
+              const double cos_nadir = to_cam.z() / dist;
+              if (cos_nadir <= 0.05) continue;
+              const double f = std::min(1.0, border / options.feather_px);
+              const double feather = f * f * (3 - 2 * f);
+              const double res = geo[i].focal / pc.z();
+              const double w = feather * std::pow(cos_nadir, options.nadir_power) *
+                               std::pow(res, options.resolution_power);
+              if (!(w > 0)) continue;
+              Candidate cd{i, w, px.x(), px.y()};
+              if (nbest < options.max_candidates) {
+                best[nbest++] = cd;
+              } else if (w > best[nbest - 1].weight) {
+                best[nbest - 1] = cd;
+              } else {
+                continue;
+              }
+              for (int j = nbest - 1; j > 0 && best[j].weight > best[j - 1].weight; --j) {
+                std::swap(best[j], best[j - 1]);
+              }
+            }
+            double sum[3] = {0, 0, 0}, wsum = 0;
+            int used = 0, top = -1;
+            for (int j = 0; j < nbest && used < options.max_blend; ++j) {
+              const Candidate& cd = best[j];
+              if (options.occlusion) {
+                Ray ray;
+                const Eigen::Vector3d to_cam = geo[cd.photo].center - p;
+                const double dist = to_cam.norm();
+                ray.origin = p;
+                ray.direction = to_cam / dist;
+                ray.t_near = offset;
+                ray.t_far = dist;
+                ++cnt.rays;
+                if (surface.Occluded(ray)) {
+                  ++cnt.occluded;
+                  continue;
+                }
+              }
+              const TrueOrthoPhoto& ph = photos[cd.photo];
+              double rgb[3];
+              // Camera pixels to the (downscaled) image: scale COLMAP coordinates.
+              Bilinear(ph.image, (cd.x + 0.5) * ph.scale - 0.5, (cd.y + 0.5) * ph.scale - 0.5, rgb);
+              for (int ch = 0; ch < 3; ++ch) sum[ch] += cd.weight * rgb[ch];
+              wsum += cd.weight;
+              if (top < 0) top = cd.photo;
+              ++used;
+            }
+            if (used == 0) continue;
+            uint8_t* o = out.Pixel(x0 + x, y0 + y);
+            for (int ch = 0; ch < 3; ++ch) {
+              o[ch] = static_cast<uint8_t>(std::clamp(std::lround(sum[ch] / wsum), 0L, 255L));
+            }
+            o[3] = 255;
+            if (best_photo) (*best_photo)[static_cast<size_t>(y0 + y) * width + x0 + x] = top;
+            ++cnt.data;
+            cnt.blended += used;
+          }
+        }
+      },
+      options.num_threads, 2);
+
+  if (report) {
+    report->num_pixels = static_cast<int64_t>(width) * height;
+    report->num_surface = report->num_with_data = report->num_occlusion_rays =
+        report->num_occluded = 0;
+    int64_t blended = 0;
+    for (const Counters& c : counters) {
+      report->num_surface += c.surface;
+      report->num_with_data += c.data;
+      report->num_occlusion_rays += c.rays;
+      report->num_occluded += c.occluded;
+      blended += c.blended;
+    }
+    report->mean_blended =
+        report->num_with_data ? static_cast<double>(blended) / report->num_with_data : 0.0;
+    report->render_s = Seconds(t0);
+    report->num_photos = np;
+  }
+  return out;
+}
+
+std::vector<TrueOrthoPhoto> LoadTrueOrthoPhotos(const std::vector<PosedImage>& images,
+                                                const NadirView& view, double ground_z,
+                                                double oversample, int num_threads) {
+  std::vector<TrueOrthoPhoto> photos(images.size());
+  ParallelFor(
+      0, static_cast<int64_t>(images.size()),
+      [&](int64_t i, int) {
+        const PosedImage& p = images[i];
+        const Eigen::Vector3d c = -(p.cam_from_world.rotation.toRotationMatrix().transpose() *
+                                    p.cam_from_world.translation);
+        const double h = std::max(1e-9, c.z() - ground_z);
+        const double f = 0.5 * (p.camera.FocalX() + p.camera.FocalY());
+        // Photo pixels per model unit on the ground ~ f / h; the view needs 1 / gsd.
+        const double scale = std::min(1.0, oversample * h / (f * view.gsd));
+        TrueOrthoPhoto& ph = photos[i];
+        ph.pose = p;
+        ph.image = ReadPhotoScaled(p.path, scale);
+        ph.scale = static_cast<double>(ph.image.width) / std::max(1, p.camera.width);
+      },
+      num_threads);
+  return photos;
+}
+
+ImageU8 TrueOrthoFromReconstruction(const PointCloud& leveled_points,
+                                    const std::vector<PosedImage>& images, const NadirView& view,
+                                    const HeightFieldOptions& surface_options,
+                                    const TrueOrthoOptions& options, TrueOrthoReport* report) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const HeightField field = BuildHeightField(leveled_points, view, surface_options);
+  const TriangleMesh mesh = MeshFromHeightField(field);
+  if (mesh.faces.empty()) throw NoAnswer("true ortho: no surface under the view (no points)");
+  RayCaster caster;
+  caster.AddMesh(mesh);
+  caster.Commit();
+  // Ground height for the photo scale: the field's median.
+  std::vector<float> zs;
+  for (size_t k = 0; k < field.z.size(); ++k) {
+    if (field.valid[k]) zs.push_back(field.z[k]);
+  }
+  std::nth_element(zs.begin(), zs.begin() + zs.size() / 2, zs.end());
+  const double surface_s = Seconds(t0);
+  const auto t1 = std::chrono::steady_clock::now();
+  const std::vector<TrueOrthoPhoto> photos =
+      LoadTrueOrthoPhotos(images, view, zs[zs.size() / 2], 1.5, options.num_threads);
+  const double load_s = Seconds(t1);
+  TrueOrthoReport rep;
+  ImageU8 out = RenderTrueOrtho(caster, photos, view, options, &rep);
+  rep.surface_s = surface_s;
+  rep.load_s = load_s;
+  if (report) *report = rep;
+  return out;
+}
+
+}  // namespace geoalign
