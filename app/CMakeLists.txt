@@ -5,7 +5,11 @@ list(REMOVE_ITEM APP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
 geoalign_library(app
   SOURCES ${APP_SOURCES}
   DEPS core reconstruct render register georef
-  PUBLIC_LIBS CLI11::CLI11)
+  PUBLIC_LIBS CLI11::CLI11
+  PRIVATE_LIBS ${PCL_LIBRARIES})
+# PCL (kd-tree, ICP) for merge.cc only.
+target_include_directories(geoalign_app SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
+target_compile_definitions(geoalign_app PRIVATE ${PCL_DEFINITIONS})
 target_compile_definitions(geoalign_app PRIVATE GEOALIGN_VERSION="${PROJECT_VERSION}")
 
 add_executable(geoalign main.cc)

@@ -1,5 +1,8 @@
+#include <cstdio>
+
 #include "app/cli.h"
 #include "app/commands.h"
+#include "app/merge.h"
 
 namespace geoalign {
 
@@ -9,11 +12,28 @@ int RunMerge(int argc, char** argv) {
   AddCommonFlags(&app, &common);
   std::vector<std::string> workspaces;
   std::string out;
+  MergeOptions options;
   app.add_option("--workspaces", workspaces, "Georeferenced workspaces")->required();
   app.add_option("--out", out, "Output folder")->required();
+  app.add_option("--epsg", options.output_epsg, "Output CRS (default: the first workspace's)");
+  app.add_flag("--refine", options.refine, "Tighten the overlap with ICP (before/after reported)");
+  app.add_option("--overlap-radius-m", options.overlap_radius_m,
+                 "Points within this of the other model count as overlapping")->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
-  for (const auto& ws : workspaces) RequireDirectory(ws, "--workspaces");
-  NotImplementedYet("geoalign merge");
+  std::vector<std::filesystem::path> paths;
+  for (const auto& ws : workspaces) {
+    RequireDirectory(ws, "--workspaces");
+    paths.emplace_back(ws);
+  }
+  CliSession session(common);
+  const MergeReport r = MergeWorkspaces(paths, out, options, session.progress());
+  int cams = 0;
+  for (const auto& m : r.models) cams += m.num_cameras;
+  std::printf("merged %zu workspaces (%d cameras) in EPSG:%d; overlap residual %s; %s/merge.json\n",
+              r.models.size(), cams, r.epsg,
+              r.overlap_residual_m ? (std::to_string(*r.overlap_residual_m) + " m").c_str() : "none (no overlap)",
+              out.c_str());
+  return 0;
 }
 
 }  // namespace geoalign

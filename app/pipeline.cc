@@ -196,8 +196,9 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
                                 const ProgressCallback& progress) {
   return Guarded(o, satellite, ws, [&](RunReport* report) {
     StageRunner runner(o, ws, report);
-    runner.Run("reconstruct",
-               FingerprintOfFiles(PhotoFiles(images_dir)) + fs::absolute(images_dir).string(),
+    // Canonical, so that the same photos reached through a link are the same input.
+    const fs::path images = fs::weakly_canonical(images_dir);
+    runner.Run("reconstruct", FingerprintOfFiles(PhotoFiles(images)) + images.string(),
                JsonFromReconstructOptions(o.reconstruct), [&] {
                  const ReconstructReport r = RunReconstruction(o.reconstruct, images_dir, ws, progress);
                  return ReconstructStageFigures(r);

@@ -296,28 +296,3 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
 
 }  // namespace geoalign
 
-// ------------------------------------------------ stages still being wired
-namespace geoalign {
-
-Json RenderStageOptionsJson(const PipelineOptions& o) {
-  return {{"long_side", o.render_long_side}, {"source", o.render_source}};
-}
-Json RunRenderStage(const PipelineOptions&, const fs::path&, const ProgressCallback&) {
-  throw Error(ExitCode::kInternal, "not implemented yet: render stage");
-}
-Json GeorefStageOptionsJson(const PipelineOptions& o) {
-  return {{"epsg", o.epsg}, {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
-          {"dem", o.dem}};
-}
-Json RunGeorefStage(const PipelineOptions&, const fs::path&, const fs::path&, const ProgressCallback&) {
-  throw Error(ExitCode::kInternal, "not implemented yet: georef stage");
-}
-std::vector<fs::path> ExportOutputs(const fs::path& dir) {
-  return {dir / "cameras.csv", dir / "cameras.geojson", dir / "footprint.geojson", dir / "ortho.tif",
-          dir / "model_geo.ply"};
-}
-Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path&, const ProgressCallback&) {
-  throw Error(ExitCode::kInternal, "not implemented yet: export stage");
-}
-
-}  // namespace geoalign

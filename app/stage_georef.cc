@@ -1,0 +1,93 @@
+// The georef and export stages: WS/georef.json, then WS/outputs/.
+#include <opencv2/imgcodecs.hpp>
+#include <cstring>
+
+#include <opencv2/imgproc.hpp>
+
+#include "app/pipeline_stages.h"
+#include "core/error.h"
+#include "georef/apply.h"
+#include "georef/export.h"
+#include "georef/georef.h"
+#include "georef/raster.h"
+#include "reconstruct/workspace.h"
+
+namespace geoalign {
+
+namespace fs = std::filesystem;
+
+Json GeorefStageOptionsJson(const PipelineOptions& o) {
+  return {{"epsg", o.epsg},
+          {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
+          {"dem", o.dem}};
+}
+
+Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
+                    const ProgressCallback& progress) {
+  if (!o.dem.empty()) throw Error(ExitCode::kInternal, "not implemented yet: --dem");
+  const auto raster = GeoRaster::Open(satellite.string());
+  const GeorefInputs inputs =
+      ReadGeorefInputs((ws / "level.json").string(), (ws / "nadir.json").string(),
+                       (ws / "register.json").string(), (ws / "reconstruct.json").string());
+  GeorefOptions options;
+  options.output_epsg = o.epsg;
+  options.ground_height_m = o.ground_height_m;
+  const GeorefResult r = ComputeGeoref(inputs, *raster, options);
+  WriteGeorefJson((ws / "georef.json").string(), r);
+  ReportProgress(progress, "georef", 1, 1);
+  Json f;
+  f["epsg"] = r.epsg;
+  f["crs"] = r.crs_name;
+  f["origin_lat"] = r.origin_lat;
+  f["origin_lon"] = r.origin_lon;
+  f["scale_m_per_unit"] = r.scale_m_per_unit;
+  f["ground_gsd_m"] = r.ground_gsd_m;
+  f["render_yaw_deg"] = r.render_yaw_deg;
+  f["vertical_reference"] = r.vertical_reference;
+  f["crs_fit_residual_m"] = r.crs_fit_residual_m;
+  return f;
+}
+
+std::vector<fs::path> ExportOutputs(const fs::path& dir) {
+  return {dir / "cameras.csv", dir / "cameras.geojson", dir / "footprint.geojson", dir / "ortho.tif",
+          dir / "model_geo.ply"};
+}
+
+Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
+                    const ProgressCallback& progress) {
+  const GeorefResult g = ReadGeorefJson((ws / "georef.json").string());
+  const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
+  const Sim3 model_from_leveled = g.leveled_from_model.Inverse();
+  const fs::path out = ws / "outputs";
+  fs::create_directories(out);
+
+  std::vector<PosedImage> images = lw.images;
+  TransformPosedImages(model_from_leveled, &images);
+  const std::vector<GeolocatedCamera> cameras = GeolocateCameras(images, g);
+  WriteCamerasCsv((out / "cameras.csv").string(), cameras);
+  WriteCamerasGeoJson((out / "cameras.geojson").string(), cameras);
+
+  const NadirView nadir = ReadNadirJson((ws / "nadir.json").string());
+  WriteFootprintGeoJson((out / "footprint.geojson").string(), RenderFootprint(nadir, g),
+                        {{"source", nadir.source}, {"epsg", g.epsg}});
+  cv::Mat bgra = cv::imread((ws / "nadir.png").string(), cv::IMREAD_UNCHANGED);
+  if (bgra.empty() || bgra.channels() != 4) {
+    throw BadInput((ws / "nadir.png").string(), "not an RGBA PNG");
+  }
+  cv::Mat rgba_mat;
+  cv::cvtColor(bgra, rgba_mat, cv::COLOR_BGRA2RGBA);
+  ImageU8 rgba(rgba_mat.cols, rgba_mat.rows, 4);
+  std::memcpy(rgba.data.data(), rgba_mat.data, rgba.data.size());
+  WriteOrthoTif((out / "ortho.tif").string(), rgba, nadir, g);
+
+  PointCloud points = lw.points;
+  TransformPointCloud(model_from_leveled, &points, Eigen::Vector3d::Zero());
+  WriteModelGeoPly((out / "model_geo.ply").string(), points, g);
+  ReportProgress(progress, "export", 1, 1);
+  Json f;
+  f["cameras"] = static_cast<int>(cameras.size());
+  f["points"] = static_cast<int64_t>(points.size());
+  return f;
+}
+
+}  // namespace geoalign

@@ -1,0 +1,268 @@
+// The whole pipeline end to end on the `test` synth survey (known truth):
+// run, rerun (every stage skipped), a run killed mid-stage and resumed,
+// batch with a corrupt flight, merge of two overlapping flights.
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <thread>
+
+#include <gtest/gtest.h>
+
+#include "core/json_io.h"
+#include "georef/geodesy.h"
+
+namespace geoalign {
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int code;
+  std::string out;
+};
+
+Result RunCli(const std::string& args) {
+  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args + " 2>&1";
+  FILE* p = popen(cmd.c_str(), "r");
+  std::string out;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
+  const int status = pclose(p);
+  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
+
+struct CsvCamera {
+  std::string image;
+  double lat, lon, alt;
+};
+
+std::vector<CsvCamera> ReadCamerasCsv(const fs::path& p) {
+  std::ifstream in(p);
+  std::string line;
+  std::getline(in, line);
+  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg");
+  std::vector<CsvCamera> cams;
+  while (std::getline(in, line)) {
+    if (line.empty()) continue;
+    std::stringstream ss(line);
+    CsvCamera c;
+    std::string f;
+    std::getline(ss, c.image, ',');
+    std::getline(ss, f, ',');
+    c.lat = std::stod(f);
+    std::getline(ss, f, ',');
+    c.lon = std::stod(f);
+    std::getline(ss, f, ',');
+    c.alt = std::stod(f);
+    cams.push_back(c);
+  }
+  return cams;
+}
+
+// Horizontal camera errors (m) against truth.json, sorted.
+std::vector<double> HorizontalErrors(const fs::path& cameras_csv, const fs::path& truth_json) {
+  const Json truth = ReadJsonFile(truth_json);
+  const LocalEnu enu(truth["origin"]["lat"].get<double>(), truth["origin"]["lon"].get<double>(), 0);
+  std::vector<double> errors;
+  for (const auto& c : ReadCamerasCsv(cameras_csv)) {
+    for (const auto& t : truth["images"]) {
+      if (t["name"] != c.image) continue;
+      const Eigen::Vector3d a = enu.EnuFromWgs84(c.lat, c.lon, 0);
+      const Eigen::Vector3d b = enu.EnuFromWgs84(t["lat"].get<double>(), t["lon"].get<double>(), 0);
+      errors.push_back((a - b).head<2>().norm());
+    }
+  }
+  std::sort(errors.begin(), errors.end());
+  return errors;
+}
+
+class Pipeline : public ::testing::Test {
+ protected:
+  static fs::path Root() { return fs::path(GEOALIGN_TEST_TMP_DIR) / "pipeline"; }
+  static fs::path Survey() { return Root() / "survey"; }
+  static fs::path Ws() { return Root() / "ws"; }
+  static std::string RunArgs(const fs::path& images, const fs::path& ws) {
+    return "run --images " + Q(images) + " --satellite " + Q(Survey() / "satellite.tif") + " --out " + Q(ws);
+  }
+
+  static void SetUpTestSuite() {
+    fs::remove_all(Root());
+    fs::create_directories(Root());
+    synth_ = RunCli("synth --preset test --out " + Q(Survey()));
+    if (synth_.code != 0) return;
+    const auto t0 = std::chrono::steady_clock::now();
+    run_ = RunCli(RunArgs(Survey() / "images", Ws()));
+    run_time_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  }
+
+  void SetUp() override {
+    ASSERT_EQ(synth_.code, 0) << synth_.out;
+  }
+
+  static Result synth_, run_;
+  static double run_time_s_;
+};
+Result Pipeline::synth_, Pipeline::run_;
+double Pipeline::run_time_s_ = 0;
+
+TEST_F(Pipeline, RunGeoreferencesTheTestSurvey) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  for (const char* f : {"cameras.csv", "cameras.geojson", "footprint.geojson", "ortho.tif",
+                        "model_geo.ply", "report.json", "report.html", "overlay.jpg"}) {
+    EXPECT_TRUE(fs::exists(Ws() / "outputs" / f)) << f;
+  }
+  EXPECT_TRUE(fs::exists(Ws() / "georef.json"));
+  const Json truth = ReadJsonFile(Survey() / "truth.json");
+  const size_t num_photos = truth["images"].size();
+  const std::vector<double> err = HorizontalErrors(Ws() / "outputs" / "cameras.csv", Survey() / "truth.json");
+  ASSERT_GE(err.size(), static_cast<size_t>(std::ceil(0.9 * num_photos)));
+  const double median = err[err.size() / 2];
+  const double p90 = err[std::min(err.size() - 1, static_cast<size_t>(0.9 * err.size()))];
+  std::printf("pipeline: %zu/%zu photos georeferenced, horizontal error median %.2f m, p90 %.2f m, max %.2f m, %.0f s\n",
+              err.size(), num_photos, median, p90, err.back(), run_time_s_);
+  EXPECT_LE(median, 2.0);
+  EXPECT_LE(p90, 4.0);
+  const Json report = ReadJsonFile(Ws() / "outputs" / "report.json");
+  EXPECT_EQ(report["status"], "ok");
+  EXPECT_EQ(report["summary"]["photos_georeferenced"].get<int>(), static_cast<int>(err.size()));
+}
+
+TEST_F(Pipeline, RerunSkipsEveryStage) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const auto t0 = std::chrono::steady_clock::now();
+  const Result again = RunCli(RunArgs(Survey() / "images", Ws()));
+  const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_EQ(again.code, 0) << again.out;
+  const Json report = ReadJsonFile(Ws() / "outputs" / "report.json");
+  ASSERT_EQ(report["stages"].size(), 5u);
+  for (const auto& s : report["stages"]) {
+    EXPECT_EQ(s["status"], "skipped (up to date)") << s.dump();
+  }
+  EXPECT_LT(dt, run_time_s_);
+}
+
+TEST_F(Pipeline, KilledStageLeavesNoStaleGeoreferenceAndResumes) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path ws2 = Root() / "ws_killed";
+  fs::remove_all(ws2);
+  fs::copy(Ws(), ws2, fs::copy_options::recursive);
+  // A changed registration option reruns register, georef and export; kill
+  // the run as soon as registration starts.
+  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + RunArgs(Survey() / "images", ws2) +
+                          " --min-confidence 0.45 --json-progress";
+  int fds[2];
+  ASSERT_EQ(pipe(fds), 0);
+  const pid_t pid = fork();
+  if (pid == 0) {
+    dup2(fds[1], 2);
+    close(fds[0]);
+    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), nullptr);
+    _exit(127);
+  }
+  close(fds[1]);
+  FILE* err = fdopen(fds[0], "r");
+  char line[4096];
+  bool killed = false;
+  while (fgets(line, sizeof(line), err)) {
+    if (std::string(line).find("\"stage\":\"register") != std::string::npos ||
+        std::string(line).find("\"stage\":\"search") != std::string::npos) {
+      kill(pid, SIGKILL);
+      killed = true;
+      break;
+    }
+  }
+  fclose(err);
+  int status = 0;
+  waitpid(pid, &status, 0);
+  ASSERT_TRUE(killed) << "never saw the register stage start";
+  EXPECT_FALSE(fs::exists(ws2 / "georef.json")) << "a stale georeference survived the rerun";
+  EXPECT_FALSE(fs::exists(ws2 / "outputs" / "cameras.csv"));
+
+  const Result resumed = RunCli(RunArgs(Survey() / "images", ws2) + " --min-confidence 0.45");
+  ASSERT_EQ(resumed.code, 0) << resumed.out;
+  const Json report = ReadJsonFile(ws2 / "outputs" / "report.json");
+  EXPECT_EQ(report["stages"][0]["status"], "skipped (up to date)");
+  EXPECT_EQ(report["stages"][1]["status"], "skipped (up to date)");
+  EXPECT_EQ(report["stages"][2]["status"], "done");
+  EXPECT_TRUE(fs::exists(ws2 / "outputs" / "cameras.csv"));
+}
+
+TEST_F(Pipeline, BatchWithOneCorruptFlight) {
+  const fs::path survey = Root() / "batch_survey";
+  fs::remove_all(survey);
+  fs::create_directories(survey / "corrupt");
+  fs::create_symlink(Survey() / "images", survey / "good");
+  for (int i = 0; i < 4; ++i) {
+    std::ofstream(survey / "corrupt" / ("IMG_" + std::to_string(i) + ".jpg")) << "\xff\xd8 not really a jpeg";
+  }
+  const fs::path out = Root() / "batch_out";
+  fs::remove_all(out);
+  // The good flight reuses the main workspace's results: copy it in first.
+  fs::create_directories(out);
+  fs::copy(Ws(), out / "good", fs::copy_options::recursive);
+  const Result r = RunCli("batch --survey " + Q(survey) + " --satellite " + Q(Survey() / "satellite.tif") +
+                          " --out " + Q(out));
+  EXPECT_EQ(r.code, 3) << r.out;
+  const Json s = ReadJsonFile(out / "summary.json");
+  ASSERT_EQ(s["flights"].size(), 2u);
+  EXPECT_EQ(s["flights"][0]["name"], "corrupt");
+  EXPECT_EQ(s["flights"][0]["status"], "failed");
+  EXPECT_EQ(s["flights"][0]["exit_code"], 3);
+  EXPECT_FALSE(s["flights"][0]["reason"].get<std::string>().empty());
+  EXPECT_EQ(s["flights"][1]["name"], "good");
+  EXPECT_EQ(s["flights"][1]["status"], "ok") << s.dump(2);
+  EXPECT_TRUE(fs::exists(out / "good" / "outputs" / "cameras.csv"));
+  EXPECT_TRUE(fs::exists(out / "summary.html"));
+}
+
+TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  // Two flights over one world sharing a third of their photos; each is
+  // reconstructed and georeferenced on its own.
+  std::vector<fs::path> photos;
+  for (const auto& e : fs::directory_iterator(Survey() / "images")) photos.push_back(e.path());
+  std::sort(photos.begin(), photos.end());
+  const size_t n = photos.size();
+  const fs::path a = Root() / "flight_a", b = Root() / "flight_b";
+  fs::remove_all(a);
+  fs::remove_all(b);
+  fs::create_directories(a);
+  fs::create_directories(b);
+  for (size_t i = 0; i < n; ++i) {
+    if (i < n * 2 / 3) fs::create_symlink(photos[i], a / photos[i].filename());
+    if (i >= n / 3) fs::create_symlink(photos[i], b / photos[i].filename());
+  }
+  const Result ra = RunCli(RunArgs(a, Root() / "ws_a"));
+  ASSERT_EQ(ra.code, 0) << ra.out;
+  const Result rb = RunCli(RunArgs(b, Root() / "ws_b"));
+  ASSERT_EQ(rb.code, 0) << rb.out;
+  const fs::path out = Root() / "merged";
+  const Result m = RunCli("merge --workspaces " + Q(Root() / "ws_a") + " " + Q(Root() / "ws_b") + " --out " + Q(out));
+  ASSERT_EQ(m.code, 0) << m.out;
+  const Json mj = ReadJsonFile(out / "merge.json");
+  ASSERT_EQ(mj["models"].size(), 2u);
+  ASSERT_FALSE(mj["overlap_residual_m"].is_null()) << mj.dump(2);
+  std::printf("merge: overlap residual %.3f m\n", mj["overlap_residual_m"].get<double>());
+  EXPECT_LT(mj["overlap_residual_m"].get<double>(), 1.0);
+  const auto cams = ReadCamerasCsv(out / "cameras.csv");
+  EXPECT_EQ(static_cast<int>(cams.size()),
+            mj["models"][0]["num_cameras"].get<int>() + mj["models"][1]["num_cameras"].get<int>());
+  const std::vector<double> err = HorizontalErrors(out / "cameras.csv", Survey() / "truth.json");
+  EXPECT_LE(err[err.size() / 2], 2.0);
+  EXPECT_TRUE(fs::exists(out / "points.ply"));
+}
+
+}  // namespace
+}  // namespace geoalign
