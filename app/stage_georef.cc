@@ -67,7 +67,7 @@ Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
   WriteCamerasCsv((out / "cameras.csv").string(), cameras);
   WriteCamerasGeoJson((out / "cameras.geojson").string(), cameras);
 
-  const NadirView nadir = ReadNadirJson((ws / "nadir.json").string());
+  const NadirViewFile nadir = ReadNadirJson((ws / "nadir.json").string());
   WriteFootprintGeoJson((out / "footprint.geojson").string(), RenderFootprint(nadir, g),
                         {{"source", nadir.source}, {"epsg", g.epsg}});
   cv::Mat bgra = cv::imread((ws / "nadir.png").string(), cv::IMREAD_UNCHANGED);

@@ -106,7 +106,7 @@ void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCa
   WriteJsonFileAtomic(path, j);
 }
 
-std::vector<LatLon> RenderFootprint(const NadirView& nadir, const GeorefResult& georef) {
+std::vector<LatLon> RenderFootprint(const NadirViewFile& nadir, const GeorefResult& georef) {
   const double w = nadir.width, h = nadir.height;
   const Eigen::Vector2d corners[4] = {
       {-0.5, -0.5}, {w - 0.5, -0.5}, {w - 0.5, h - 0.5}, {-0.5, h - 0.5}};
@@ -146,7 +146,7 @@ void WriteFootprintGeoJson(const std::string& path, const std::vector<LatLon>& r
   WriteJsonFileAtomic(path, j);
 }
 
-GeoTransform OrthoGeoTransform(const NadirView& nadir, const GeorefResult& georef) {
+GeoTransform OrthoGeoTransform(const NadirViewFile& nadir, const GeorefResult& georef) {
   const Sim3 crs_from_leveled = georef.crs_from_model * georef.leveled_from_model.Inverse();
   auto crs_xy = [&](const Eigen::Vector2d& px) {
     const Eigen::Vector2d xy = Apply(nadir.model_from_pixel, px);
@@ -159,7 +159,7 @@ GeoTransform OrthoGeoTransform(const NadirView& nadir, const GeorefResult& geore
   return {o.x(), dc.x(), dr.x(), o.y(), dc.y(), dr.y()};
 }
 
-void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirView& nadir,
+void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirViewFile& nadir,
                    const GeorefResult& georef, const GeoTiffWriteOptions& options) {
   if (render.width != nadir.width || render.height != nadir.height) {
     throw std::invalid_argument("WriteOrthoTif: the image is " + std::to_string(render.width) +

@@ -64,10 +64,10 @@ Sim3 ReadLevelJson(const std::string& path) {
   });
 }
 
-NadirView ReadNadirJson(const std::string& path) {
+NadirViewFile ReadNadirJson(const std::string& path) {
   const Json j = ReadJsonFile(path);
   return NamingFile(path, [&] {
-    NadirView v;
+    NadirViewFile v;
     const Eigen::MatrixXd c =
         MatrixFromJson(Json::array({RequireField(j, "center")}), 1, 2, "center");
     v.center = c.row(0).transpose();

@@ -35,8 +35,11 @@
 
 namespace geoalign {
 
-// nadir.json (beside a render IMG.png as IMG.json).
-struct NadirView {
+// nadir.json (beside a render IMG.png as IMG.json) as the file states it:
+// georef/ takes model_from_pixel as written, whatever produced the render.
+// (render/view.h's NadirView is the renderer's view geometry; the two should
+// become one core type.)
+struct NadirViewFile {
   Eigen::Vector2d center = Eigen::Vector2d::Zero();
   double gsd = 0;  // model units per pixel
   int width = 0, height = 0;
@@ -65,7 +68,7 @@ struct GpsPrior {
 // Each throws BadInput (exit 3) naming the file for an unreadable, malformed
 // or inconsistent file.
 Sim3 ReadLevelJson(const std::string& path);  // leveled_from_model
-NadirView ReadNadirJson(const std::string& path);
+NadirViewFile ReadNadirJson(const std::string& path);
 RegistrationSummary ReadRegistrationJson(const std::string& path);
 // nullopt when the file has no usable gps_prior (null, or status != "ok").
 std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path);
@@ -85,7 +88,7 @@ struct GeorefOptions {
 
 struct GeorefInputs {
   Sim3 leveled_from_model;
-  NadirView nadir;
+  NadirViewFile nadir;
   RegistrationSummary registration;
   std::optional<GpsPrior> gps_prior;
 };

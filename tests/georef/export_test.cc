@@ -114,7 +114,7 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
   }
   EXPECT_GT(area2, 0);
   // The corners are where the truth puts the render's corners (within 5 cm).
-  const NadirView& v = f.s.nadir;
+  const NadirViewFile& v = f.s.nadir;
   const Eigen::Vector2d first_corner =
       v.model_from_pixel.leftCols<2>() * Eigen::Vector2d(-0.5, -0.5) + v.model_from_pixel.col(2);
   const Eigen::Vector3d t = f.s.TrueWgs84FromLeveled({first_corner.x(), first_corner.y(), 0});
@@ -129,7 +129,7 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
 
 TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
   const Fixture f = Make("ortho");
-  const NadirView& v = f.s.nadir;
+  const NadirViewFile& v = f.s.nadir;
   ImageU8 rgba(v.width, v.height, 4, 0);
   for (int y = 0; y < v.height; ++y) {
     for (int x = 0; x < v.width; ++x) {
@@ -179,7 +179,7 @@ TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
 
 TEST(WriteOrthoTif, NorthUpOptionResamplesOntoANorthUpGrid) {
   const Fixture f = Make("ortho_north_up");
-  const NadirView& v = f.s.nadir;
+  const NadirViewFile& v = f.s.nadir;
   ImageU8 rgba(v.width, v.height, 4, 0);
   for (int y = 0; y < v.height; ++y) {
     for (int x = 0; x < v.width; ++x) {

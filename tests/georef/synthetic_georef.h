@@ -30,7 +30,7 @@ struct SyntheticGeoref {
   std::vector<Eigen::Vector3d> camera_centers_enu;
   std::vector<double> camera_yaw_deg;
   std::vector<PosedImage> images_in_model;
-  NadirView nadir;
+  NadirViewFile nadir;
   // Files.
   std::string satellite_tif, level_json, nadir_json, register_json;
 
@@ -109,7 +109,7 @@ inline SyntheticGeoref MakeSyntheticGeoref(const std::filesystem::path& dir) {
   WriteJsonFileAtomic(s.level_json, level);
 
   // nadir.json: a 320x240 render at 0.2 leveled units (0.5 m) per pixel.
-  NadirView& v = s.nadir;
+  NadirViewFile& v = s.nadir;
   v.center = Eigen::Vector2d(5, -3);
   v.gsd = 0.2;
   v.width = 320;

@@ -1,0 +1,151 @@
+// End-to-end benchmark (issue 8): `geoalign synth` flights over the real
+// rasters of ../shared/data (draped as the ground) and over the procedural
+// world, with noisy GPS and with none, grid and orbit; each one through
+// `geoalign run`. Prints per flight: photos georeferenced, median / p90 / max
+// horizontal camera error (m) against truth.json, the same for the EXIF GPS
+// alone, and the time.
+//
+//   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]]
+#include <sys/wait.h>
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <vector>
+
+#include "core/json_io.h"
+#include "georef/geodesy.h"
+
+namespace fs = std::filesystem;
+using geoalign::Json;
+
+namespace {
+
+struct FlightSpec {
+  std::string name;
+  std::string args;  // for `geoalign synth`
+};
+
+int Run(const std::string& cmd, std::string* out = nullptr) {
+  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
+  std::string text;
+  std::array<char, 4096> buf;
+  size_t n;
+  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) text.append(buf.data(), n);
+  const int status = pclose(p);
+  if (out) *out = text;
+  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+}
+
+struct Stats {
+  size_t n = 0;
+  double median = NAN, p90 = NAN, max = NAN;
+};
+
+Stats StatsOf(std::vector<double> v) {
+  Stats s;
+  s.n = v.size();
+  if (v.empty()) return s;
+  std::sort(v.begin(), v.end());
+  s.median = v[v.size() / 2];
+  s.p90 = v[std::min(v.size() - 1, static_cast<size_t>(0.9 * v.size()))];
+  s.max = v.back();
+  return s;
+}
+
+double Horizontal(const geoalign::LocalEnu& enu, double lat_a, double lon_a, double lat_b, double lon_b) {
+  return (enu.EnuFromWgs84(lat_a, lon_a, 0) - enu.EnuFromWgs84(lat_b, lon_b, 0)).head<2>().norm();
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  fs::path out = "bench-output/pipeline";
+  std::string only;
+  for (int i = 1; i < argc; ++i) {
+    const std::string a = argv[i];
+    if (a == "--out" && i + 1 < argc) out = argv[++i];
+    else if (a == "--only" && i + 1 < argc) only = argv[++i];
+    else {
+      std::fprintf(stderr, "usage: %s [--out DIR] [--only NAME,...]\n", argv[0]);
+      return 2;
+    }
+  }
+  const std::string bin = GEOALIGN_BINARY;
+  const fs::path data = GEOALIGN_SHARED_DATA_DIR;
+  const std::string colorado = (data / "sat_colorado_z18" / "colorado_z18.tif").string();
+  const std::string turku = (data / "sat_turku" / "sat_map_02.tif").string();
+  const std::string base = "--preset test --satellite-gsd 0.5";
+  std::vector<FlightSpec> flights = {
+      {"procedural-grid-gps", base + " --gps noisy"},
+      {"procedural-grid-nogps", base + " --gps none"},
+      {"procedural-orbit-gps", base + " --flight orbit --num-images 16 --tilt-deg 30 --gps noisy"},
+      {"colorado-grid-gps", base + " --gps noisy --texture '" + colorado + "'"},
+      {"colorado-grid-nogps", base + " --gps none --texture '" + colorado + "'"},
+      {"turku-grid-nogps", base + " --gps none --texture '" + turku + "'"},
+  };
+  std::printf("%-24s %9s %8s %7s %7s | %8s %7s | %7s %6s\n", "flight", "georef'd", "median", "p90",
+              "max", "GPS med", "GPS p90", "status", "time");
+  int failures = 0;
+  for (const auto& f : flights) {
+    if (!only.empty() && ("," + only + ",").find("," + f.name + ",") == std::string::npos) continue;
+    if (f.args.find("--texture") != std::string::npos && !fs::exists(data)) {
+      std::printf("%-24s skipped: %s is absent\n", f.name.c_str(), data.c_str());
+      continue;
+    }
+    const fs::path dir = out / f.name;
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+    std::string log;
+    if (Run(bin + " synth --out '" + (dir / "survey").string() + "' " + f.args, &log) != 0) {
+      std::printf("%-24s synth failed: %s\n", f.name.c_str(), log.c_str());
+      ++failures;
+      continue;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    const int code = Run(bin + " run --images '" + (dir / "survey" / "images").string() + "' --satellite '" +
+                             (dir / "survey" / "satellite.tif").string() + "' --out '" + (dir / "ws").string() + "'",
+                         &log);
+    const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    const Json truth = geoalign::ReadJsonFile(dir / "survey" / "truth.json");
+    const geoalign::LocalEnu enu(truth["origin"]["lat"].get<double>(), truth["origin"]["lon"].get<double>(), 0);
+    std::vector<double> err, gps_err;
+    for (const auto& t : truth["images"]) {
+      const Json& g = t["exif_gps"];
+      if (g.is_object() && g.contains("lat")) {
+        gps_err.push_back(Horizontal(enu, g["lat"].get<double>(), g["lon"].get<double>(),
+                                     t["lat"].get<double>(), t["lon"].get<double>()));
+      }
+    }
+    std::ifstream csv(dir / "ws" / "outputs" / "cameras.csv");
+    std::string line;
+    std::getline(csv, line);
+    while (code == 0 && std::getline(csv, line)) {
+      std::stringstream ss(line);
+      std::string name, lat, lon;
+      std::getline(ss, name, ',');
+      std::getline(ss, lat, ',');
+      std::getline(ss, lon, ',');
+      for (const auto& t : truth["images"]) {
+        if (t["name"] == name) {
+          err.push_back(Horizontal(enu, std::stod(lat), std::stod(lon), t["lat"].get<double>(),
+                                   t["lon"].get<double>()));
+        }
+      }
+    }
+    const Stats s = StatsOf(err), g = StatsOf(gps_err);
+    const std::string status = code == 0 ? "ok" : (code == 4 ? "rejected" : "failed(" + std::to_string(code) + ")");
+    std::printf("%-24s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %7s %5.0fs\n", f.name.c_str(), s.n,
+                truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90, status.c_str(), dt);
+    std::fflush(stdout);
+    failures += code != 0;
+  }
+  std::printf("summary: %d flight(s) not georeferenced\n", failures);
+  return 0;
+}
