@@ -53,7 +53,9 @@ cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = cv::INTER_AREA) {
   // Size() with fx = fy = g: OpenCV then maps exactly x_small = (x + 0.5) g - 0.5
   // in both axes (an explicit rounded size would make the scale anisotropic).
   cv::Mat out;
-  cv::resize(img, out, cv::Size(), g, g, g < 1 ? interp : cv::INTER_LINEAR);
+  cv::resize(img, out, cv::Size(), g, g,
+             g < 1 || interp == cv::INTER_NEAREST || interp == cv::INTER_CUBIC ? interp
+                                                                              : cv::INTER_LINEAR);
   return out;
 }
 
@@ -448,17 +450,28 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
                cv::Point(static_cast<int>(std::ceil(x1 + margin)), static_cast<int>(std::ceil(y1 + margin)))) &
       cv::Rect(0, 0, sat_.Width(), sat_.Height());
   if (crop_full.width < 16 || crop_full.height < 16) return r;
-  double f = std::max({1.0, s, std::max(crop_full.width, crop_full.height) / double(o_.fine_max_px)});
-  const int out_w = std::max(1, static_cast<int>(std::lround(crop_full.width / f)));
-  const int out_h = std::max(1, static_cast<int>(std::lround(crop_full.height / f)));
-  f = crop_full.width / double(out_w);  // exact for x; y within a fraction
-  const RasterWindow win = sat_.Read(crop_full.x, crop_full.y, crop_full.width, crop_full.height, out_w, out_h);
-  cv::Mat crop = MatFromImageU8(win.image);
-  cv::Mat crop_mask = win.mask.empty() ? cv::Mat() : MatFromImageU8(win.mask);
+  // Crop pixels per satellite pixel: the query's detail where it is coarser;
+  // a small footprint is upsampled (up to 4x) so that both sides yield enough
+  // keypoints; at most fine_max_px on the longer side.
+  const double footprint = std::max(x1 - x0, y1 - y0);
+  double f = std::max({s, std::min(1.0, footprint / 400.0), 0.25,
+                       std::max(crop_full.width, crop_full.height) / double(o_.fine_max_px)});
+  cv::Mat crop, crop_mask;
+  if (f >= 1.0) {
+    const int out_w = std::max(1, static_cast<int>(std::lround(crop_full.width / f)));
+    const int out_h = std::max(1, static_cast<int>(std::lround(crop_full.height / f)));
+    f = crop_full.width / double(out_w);  // exact for x; y within a fraction of a pixel
+    const RasterWindow win =
+        sat_.Read(crop_full.x, crop_full.y, crop_full.width, crop_full.height, out_w, out_h);
+    crop = MatFromImageU8(win.image);
+    crop_mask = win.mask.empty() ? cv::Mat() : MatFromImageU8(win.mask);
+  } else {
+    const RasterWindow win = sat_.Read(crop_full.x, crop_full.y, crop_full.width,
+                                       crop_full.height, crop_full.width, crop_full.height);
+    crop = ResizeArea(MatFromImageU8(win.image), 1.0 / f, cv::INTER_CUBIC);
+    if (!win.mask.empty()) crop_mask = ResizeArea(MatFromImageU8(win.mask), 1.0 / f, cv::INTER_NEAREST);
+  }
   if (crop.empty()) return r;
-  const double fy = crop_full.height / double(out_h);
-  // full <- crop (anisotropy of the rounding is below a 1/out pixel; use x).
-  (void)fy;
   const Sim2 full_from_crop = FullFromLevel(f, Eigen::Vector2d(crop_full.x, crop_full.y));
   const Sim2 crop_from_full = full_from_crop.Inverse();
   Sim2 crop_from_query = crop_from_full * satellite_from_query;
@@ -540,11 +553,13 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
         d2.push_back(dst[k]);
       }
       if (s2.size() >= 6) {
-        SimilarityFit f2 = FitSimilarityRansac(s2, d2, o_.fine_threshold_px * 1.5,
+        SimilarityFit f2 = FitSimilarityRansac(s2, d2, o_.fine_threshold_px,
                                                o_.ransac_max_trials, o_.seed + 99);
         if (f2.success) {
           const Eigen::Vector2d c = centre_crop;
-          if ((f2.target_from_source * c - fit.target_from_source * c).norm() > 4 * o_.fine_threshold_px) {
+          // Another place inside the window (not a sliver of the same one).
+          if ((f2.target_from_source * c - fit.target_from_source * c).norm() >
+              std::max(4 * o_.fine_threshold_px, 0.5 * r0)) {
             r.second_place_ratio = f2.num_inliers / double(std::max(1, fit.num_inliers));
           }
         }
@@ -681,6 +696,19 @@ RegistrationReport Registrar::Run() {
       RegistrationHypothesis& h = report.hypotheses[c.hypothesis];
       h.verified = true;
       h.verified_inliers = fr.success ? fr.num_inliers : 0;
+      // Two candidates that converge to the same answer are not competitors.
+      if (fr.success && best.success &&
+          SameAnswer(fr.satellite_from_query, best.satellite_from_query, query_center_,
+                     std::max(8.0, 0.05 * fr.satellite_from_query.scale *
+                                       std::hypot(query_bgr_.cols, query_bgr_.rows)))) {
+        if (fr.num_inliers > best.num_inliers) {
+          const double keep = best.second_place_ratio;
+          best = fr;
+          best.second_place_ratio = std::max(keep, fr.second_place_ratio);
+          best_hyp = c.hypothesis;
+        }
+        continue;
+      }
       if (fr.success && (!best.success || fr.num_inliers > best.num_inliers)) {
         if (best.success) second_ratio = std::max(second_ratio, best.num_inliers / double(fr.num_inliers));
         best = fr;
