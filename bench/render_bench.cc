@@ -185,10 +185,10 @@ void BenchTrueOrtho(int threads) {
               static_cast<long long>(rep.num_occlusion_rays),
               static_cast<long long>(rep.num_occluded));
   // The floor: one primary ray per pixel and one occlusion ray per blended
-  // photo (~1 us each on a ~1M-triangle BVH, one core), plus the projection
+  // photo (~0.2 us each: Embree, coherent rays, one core), plus the projection
   // and bilinear sample per photo (~0.1 us).
   const double rays = rep.num_pixels + static_cast<double>(rep.num_occlusion_rays);
-  const double floor_s = (rays * 1e-6 + rep.num_with_data * rep.mean_blended * 1e-7) / threads;
+  const double floor_s = (rays * 2e-7 + rep.num_with_data * rep.mean_blended * 1e-7) / threads;
   std::printf("  floor: %.1f M rays -> %.2f s; measured is %.1fx the floor\n", rays / 1e6, floor_s,
               idle / floor_s);
 }
