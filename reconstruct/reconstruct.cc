@@ -165,6 +165,7 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
                 {"file", "level.json"}};
   if (r.gps_prior) {
     j["gps_prior"] = JsonFromGpsPriorReport(*r.gps_prior);
+    j["gps_prior"]["enu_origin"]["height_datum"] = r.gps_altitude_source;
   } else {
     j["gps_prior"] = nullptr;
   }
@@ -472,6 +473,8 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
       all_alt = all_alt && m->gps->altitude_m.has_value();
       all_rel = all_rel && m->relative_altitude_m.has_value();
     }
+    report.gps_altitude_source =
+        all_rel ? "dji_relative_altitude" : (all_alt ? "exif_gps_altitude" : "none");
     std::vector<Eigen::Vector3d> src, lla;
     for (const auto& im : leveled.images) {
       const ImageMetadata* m = meta.count(im.name) ? meta[im.name] : nullptr;

@@ -99,6 +99,9 @@ struct ReconstructReport {
   int num_points = 0;
   GroundPlaneReport ground;
   std::optional<GpsPriorReport> gps_prior;  // when photos carry GPS
+  // Heights the prior was fitted on: "dji_relative_altitude" (XMP, above
+  // take-off), "exif_gps_altitude" or "none" (0 for all).
+  std::string gps_altitude_source;
   std::vector<std::string> warnings;
   // Seconds: COLMAP's stages and our own steps.
   double colmap_time_s = 0.0;

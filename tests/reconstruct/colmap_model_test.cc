@@ -5,6 +5,7 @@
 
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <regex>
@@ -101,6 +102,19 @@ void ExpectSameModel(const ColmapModel& a, const ColmapModel& b) {
       EXPECT_EQ(a.points[i].track[k].point2D_idx, b.points[i].track[k].point2D_idx);
     }
   }
+}
+
+// The same model with cameras, images and points sorted by id (COLMAP's
+// model_converter writes them in hash-map order, not the .bin's).
+ColmapModel SortedById(ColmapModel m) {
+  std::sort(m.cameras.begin(), m.cameras.end(),
+            [](const Camera& a, const Camera& b) { return a.camera_id < b.camera_id; });
+  std::sort(m.images.begin(), m.images.end(),
+            [](const ColmapImage& a, const ColmapImage& b) { return a.image_id < b.image_id; });
+  std::sort(m.points.begin(), m.points.end(), [](const ColmapPoint3D& a, const ColmapPoint3D& b) {
+    return a.point3D_id < b.point3D_id;
+  });
+  return m;
 }
 
 std::string RunShell(const std::string& cmd, int* code) {
@@ -222,7 +236,8 @@ TEST(ColmapModel, ColmapWrittenModelRoundTripsByteForByte) {
   for (const char* f : {"cameras.bin", "images.bin", "points3D.bin"}) {
     EXPECT_EQ(ReadFileToString(colmap_dir / f), ReadFileToString(out / "bin" / f)) << f;
   }
-  // Text: ours against COLMAP's own model_converter output.
+  // Text: ours against COLMAP's own model_converter output, byte for byte
+  // (in COLMAP's order, which we keep when reading its text), and by value.
   WriteColmapModelText(model, out / "txt");
   fs::create_directories(out / "colmap_txt");
   int code = 0;
@@ -231,17 +246,20 @@ TEST(ColmapModel, ColmapWrittenModelRoundTripsByteForByte) {
                                    " --output_type TXT",
                                &code);
   ASSERT_EQ(code, 0) << conv;
+  const ColmapModel from_colmap_text = ReadColmapModelText(out / "colmap_txt");
+  WriteColmapModelText(from_colmap_text, out / "txt_again");
   for (const char* f : {"cameras.txt", "images.txt", "points3D.txt"}) {
-    EXPECT_EQ(ReadFileToString(out / "colmap_txt" / f), ReadFileToString(out / "txt" / f)) << f;
+    EXPECT_TRUE(ReadFileToString(out / "colmap_txt" / f) == ReadFileToString(out / "txt_again" / f))
+        << f;
   }
-  ExpectSameModel(model, ReadColmapModelText(out / "colmap_txt"));
+  ExpectSameModel(SortedById(model), SortedById(from_colmap_text));
   // COLMAP reads our text back into the original bytes.
   fs::create_directories(out / "colmap_bin");
   RunShell("colmap model_converter --input_path " + Quote(out / "txt") + " --output_path " +
           Quote(out / "colmap_bin") + " --output_type BIN",
       &code);
   ASSERT_EQ(code, 0);
-  ExpectSameModel(model, ReadColmapModelBinary(out / "colmap_bin"));
+  ExpectSameModel(SortedById(model), SortedById(ReadColmapModelBinary(out / "colmap_bin")));
 }
 
 TEST(ColmapModel, CountsAgreeWithColmapModelAnalyzer) {

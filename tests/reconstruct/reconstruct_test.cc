@@ -225,14 +225,15 @@ TEST(ReconstructBrighton, GpsPriorGivesMetricScaleAndHeading) {
   ASSERT_TRUE(g.is_object());
   ASSERT_EQ(g["status"], "ok") << g.dump();
   EXPECT_GE(g["num_inliers"].get<int>(), 14);
-  // The flight is about 40 m above the ground (DJI relative altitude): the
-  // levelled camera heights times the scale must say so.
+  // The flight is about 40 m above its take-off point (DJI relative
+  // altitude); the ground under the flight is not the take-off point, so the
+  // levelled camera heights times the scale must agree within 25%.
   const LeveledWorkspace ws = LoadLeveledWorkspace(Brighton().workspace);
   double mean_h = 0;
   for (const auto& im : ws.images) mean_h += im.cam_from_world.Inverse().translation.z();
   mean_h /= ws.images.size();
   const double scale = g["scale_m_per_unit"].get<double>();
-  EXPECT_NEAR(mean_h * scale, 40.0, 6.0) << "scale " << scale;
+  EXPECT_NEAR(mean_h * scale, 40.0, 10.0) << "scale " << scale;
   EXPECT_LT(g["residuals_m"]["rms"].get<double>(), 3.0);
   EXPECT_LT(g["tilt_deg"].get<double>(), 5.0);
   std::cout << "brighton gps prior: scale " << scale << " m/unit, flight height "

@@ -27,7 +27,7 @@ struct SynthRun {
 };
 
 // Generated and reconstructed once per test binary (cached on disk like the
-// brighton run, keyed also by the geoalign binary that generates the survey).
+// brighton run; the survey is seeded, so the same generator makes the same photos).
 const SynthRun& Synth() {
   static SynthRun run = [] {
     SynthRun r;
@@ -36,9 +36,7 @@ const SynthRun& Synth() {
     r.workspace = root / "ws";
     const int fd = ::open((root / "lock").c_str(), O_CREAT | O_RDWR, 0644);
     ::flock(fd, LOCK_EX);
-    const std::string key =
-        testing::ReconstructCacheKey() + " " +
-        std::to_string(fs::last_write_time(GEOALIGN_BINARY).time_since_epoch().count());
+    const std::string key = testing::ReconstructCacheKey();
     std::string old_key;
     if (std::ifstream s(root / "stamp"); s) std::getline(s, old_key);
     try {

@@ -12,6 +12,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <string>
 
 #include <gtest/gtest.h>
@@ -66,7 +67,7 @@ inline std::string FakeJpeg(int width, int height, bool with_eoi = true) {
 // modification time of the reconstruct/ sources (a rebuilt test alone does
 // not re-run COLMAP; a changed library does).
 inline std::string ReconstructCacheKey() {
-  long long newest = 0;
+  long long newest = std::numeric_limits<long long>::min();  // file_clock counts may be negative
   std::error_code ec;
   for (const auto& e : fs::directory_iterator(fs::path(GEOALIGN_SOURCE_DIR) / "reconstruct", ec)) {
     newest = std::max<long long>(newest, e.last_write_time(ec).time_since_epoch().count());
