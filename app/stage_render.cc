@@ -1,5 +1,6 @@
 // The render stage: the nadir view of the levelled model (WS/nadir.png, RGBA
-// with alpha 0 where there is no data, and WS/nadir.json).
+// with alpha 0 where there is no data, and WS/nadir.json): the true
+// orthophoto from the photos by default, points as splats as the fallback.
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -9,6 +10,7 @@
 #include "reconstruct/workspace.h"
 #include "render/points_to_splats.h"
 #include "render/splat_rasterizer.h"
+#include "render/true_ortho.h"
 #include "render/view.h"
 
 namespace geoalign {
@@ -41,32 +43,63 @@ Json RunRenderStage(const PipelineOptions& o, const fs::path& ws, const Progress
   partial.default_long_side = o.render_long_side;
   partial.margin_fraction = 0.02;
   const NadirView view = CompleteNadirView(partial, lo, hi);
-  ReportProgress(progress, "render", 0, 1, "points as splats");
-
-  PointSplatOptions splat_options;
-  splat_options.min_scale = 0.5 * view.gsd;
-  splat_options.num_threads = o.num_threads;
-  PointSplatReport splat_report;
-  const GaussianSplats splats = SplatsFromPoints(lw.points, splat_options, &splat_report);
-  SplatRenderOptions render_options;
-  render_options.num_threads = o.num_threads;
-  RgbaImageF image;
-  const SplatRenderReport rr = RenderSplats(splats, view, render_options, &image);
-  const ImageU8 rgba = ToRgbaU8(image);
+  Json f;
+  ImageU8 rgba;
+  std::string source;
+  if (o.render_source != "points") {
+    ReportProgress(progress, "render", 0, 1, "true orthophoto");
+    try {
+      TrueOrthoOptions options;
+      options.num_threads = o.num_threads;
+      TrueOrthoReport tr;
+      rgba = TrueOrthoFromReconstruction(lw.points, lw.images, view, HeightFieldOptions(), options, &tr);
+      const double coverage = tr.num_pixels > 0 ? double(tr.num_with_data) / tr.num_pixels : 0.0;
+      f["true_ortho_coverage"] = coverage;
+      f["true_ortho_photos"] = tr.num_photos;
+      f["true_ortho_mean_blended"] = tr.mean_blended;
+      f["true_ortho_s"] = tr.load_s + tr.surface_s + tr.render_s;
+      source = "true_ortho";
+      if (coverage < 0.2) {
+        if (o.render_source == "true_ortho") {
+          throw NoAnswer("true orthophoto covers only " + std::to_string(coverage) + " of the view");
+        }
+        f["fallback"] = "true orthophoto covered " + std::to_string(coverage) + " of the view";
+        source.clear();
+      }
+    } catch (const Error& e) {
+      if (o.render_source == "true_ortho" || e.code() == ExitCode::kBadInput) throw;
+      f["fallback"] = std::string("true orthophoto failed: ") + e.what();
+    } catch (const std::invalid_argument& e) {
+      if (o.render_source == "true_ortho") throw;
+      f["fallback"] = std::string("true orthophoto failed: ") + e.what();
+    }
+  }
+  if (source.empty()) {
+    ReportProgress(progress, "render", 0, 1, "points as splats");
+    PointSplatOptions splat_options;
+    splat_options.min_scale = 0.5 * view.gsd;
+    splat_options.num_threads = o.num_threads;
+    const GaussianSplats splats = SplatsFromPoints(lw.points, splat_options);
+    SplatRenderOptions render_options;
+    render_options.num_threads = o.num_threads;
+    RgbaImageF image;
+    const SplatRenderReport rr = RenderSplats(splats, view, render_options, &image);
+    rgba = ToRgbaU8(image);
+    source = "points";
+    f["splats"] = static_cast<int64_t>(splats.size());
+    f["splat_render_s"] = rr.preprocess_s + rr.binning_s + rr.composite_s;
+  }
   WriteRgbaPng(ws / "nadir.png", rgba);
-  WriteNadirViewJson((ws / "nadir.json").string(), view, "leveled", "points");
+  WriteNadirViewJson((ws / "nadir.json").string(), view, "leveled", source);
   ReportProgress(progress, "render", 1, 1);
 
   size_t covered = 0;
   for (size_t i = 3; i < rgba.data.size(); i += 4) covered += rgba.data[i] > 127;
-  Json f;
-  f["source"] = "points";
+  f["source"] = source;
   f["width"] = view.width;
   f["height"] = view.height;
   f["gsd_model_units"] = view.gsd;
-  f["splats"] = static_cast<int64_t>(splats.size());
   f["coverage"] = static_cast<double>(covered) / (static_cast<double>(view.width) * view.height);
-  f["render_s"] = rr.preprocess_s + rr.binning_s + rr.composite_s;
   return f;
 }
 
