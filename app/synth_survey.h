@@ -5,7 +5,19 @@
 //   OUT/satellite.tif  a GeoTIFF in the site's UTM CRS, several times wider than the flight,
 //                      "another day": other sun, colour, season, blur, changed buildings, JPEG noise
 //   OUT/truth.json     every camera's true pose, the camera, CRS, origin, vertical datum,
-//                      the satellite's geotransform (schema in docs/synth.md)
+//                      the satellite's geotransform; fields: generator, seed, crs {epsg, utm_zone,
+//                      north}, origin {lat, lon, height_m, easting, northing}, world_frame,
+//                      vertical_datum {heights, ground_height_at_origin_m, exif_gps_altitude},
+//                      ground_plane_world [nx, ny, nz, d], camera {model, width, height, params
+//                      (COLMAP convention), focal_length_mm, focal_length_35mm, sensor_width_mm},
+//                      flight {pattern, num_images, altitude_m, half_extent_m, center_world},
+//                      gps {mode, noise_m, vertical_noise_m}, images [{name, cam_from_world (3x4,
+//                      world frame), center_world, center_crs [E, N, h], lat, lon, height_m,
+//                      height_above_ground_m, yaw_deg (compass), grid_yaw_deg, tilt_deg,
+//                      exif_gps {lat, lon, alt_m, error_m} | null}], satellite {path, epsg, width,
+//                      height, gsd_m, geo_transform (GDAL, pixel corners), off_nadir_deg,
+//                      buildings_removed, buildings_added}, world {half_extent_m, num_buildings,
+//                      num_trees, num_ponds, texture}
 //   OUT/synth_options.json  the effective options
 //
 // World frame: x = easting - origin easting, y = northing - origin northing

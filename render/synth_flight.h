@@ -3,6 +3,7 @@
 // (x East, y North, z Up; see synth_world.h) for a lawnmower grid, an orbit,
 // a descending spiral and a single nadir line.
 
+#include <cmath>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -30,8 +31,9 @@ struct SynthCameraOptions {
   bool IsValid(std::string* error) const;
   Camera ToCamera() const;
   double FocalLengthMm() const { return focal_px * sensor_width_mm / width; }
-  // 35 mm equivalent (36 mm film width over the larger image side).
-  double FocalLength35mm() const { return focal_px * 36.0 / std::max(width, height); }
+  // 35 mm equivalent: the film diagonal (43.27 mm) over the image diagonal,
+  // as reconstruct/exif.h reads it back.
+  double FocalLength35mm() const { return focal_px * 43.2666 / std::hypot(width, height); }
 };
 
 struct FlightOptions {
