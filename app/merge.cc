@@ -73,14 +73,32 @@ Cloud::Ptr ToPcl(const PointCloud& c) {
   return out;
 }
 
-// Point-to-plane distances of `a`'s points that overlap `b`.
+// How far apart `b`'s own points are: the median distance to the k-th
+// nearest neighbour (over up to 1000 points).
+double KthNeighbourSpacing(const Cloud& b, const pcl::KdTreeFLANN<pcl::PointXYZ>& tree_b, int k) {
+  std::vector<int> idx;
+  std::vector<float> dist2;
+  std::vector<double> d;
+  const size_t step = std::max<size_t>(1, b.size() / 1000);
+  for (size_t i = 0; i < b.size(); i += step) {
+    if (tree_b.nearestKSearch(b[i], k + 1, idx, dist2) == k + 1) d.push_back(std::sqrt(dist2.back()));
+  }
+  if (d.empty()) return 0.0;
+  std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
+  return d[d.size() / 2];
+}
+
+// Point-to-plane distances of `a`'s points that overlap `b`: those whose k
+// nearest neighbours in `b` lie within the overlap radius, widened to twice
+// b's own neighbour spacing so that a sparse SfM model still counts.
 std::vector<double> SurfaceDistances(const Cloud& a, const Cloud::Ptr& b,
                                      const pcl::KdTreeFLANN<pcl::PointXYZ>& tree_b,
                                      const MergeOptions& o, std::vector<int>* overlapping = nullptr) {
   std::vector<double> d;
   std::vector<int> idx;
   std::vector<float> dist2;
-  const float r2 = static_cast<float>(o.overlap_radius_m * o.overlap_radius_m);
+  const double r = std::max(o.overlap_radius_m, 2.0 * KthNeighbourSpacing(*b, tree_b, o.plane_neighbors));
+  const float r2 = static_cast<float>(r * r);
   for (int i = 0; i < static_cast<int>(a.size()); ++i) {
     if (tree_b.nearestKSearch(a[i], o.plane_neighbors, idx, dist2) < o.plane_neighbors) continue;
     if (dist2.back() > r2) continue;  // b has no surface here

@@ -23,7 +23,8 @@ struct MergeOptions {
   int output_epsg = 0;  // 0 = the first workspace's
   bool refine = false;  // ICP of every model onto the first where they overlap
   // Overlap: a point of model A overlaps model B when B has at least
-  // `plane_neighbors` points within `overlap_radius_m` of it.
+  // `plane_neighbors` points within `overlap_radius_m` of it (or within twice
+  // B's own neighbour spacing, when B is sparser than that).
   double overlap_radius_m = 3.0;
   int plane_neighbors = 8;
   int min_overlap_points = 50;

@@ -135,6 +135,12 @@ std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path) {
     if (o.contains("height_datum") && o["height_datum"].is_string()) {
       p.height_datum = o["height_datum"].get<std::string>();
     }
+    auto vec3 = [&](const char* key) -> std::optional<Eigen::Vector3d> {
+      if (!g.contains(key) || !g[key].is_array() || g[key].size() != 3) return std::nullopt;
+      return Eigen::Vector3d(g[key][0].get<double>(), g[key][1].get<double>(), g[key][2].get<double>());
+    };
+    p.camera_mean_leveled = vec3("camera_mean_leveled");
+    p.camera_mean_enu = vec3("camera_mean_enu");
     return p;
   });
 }
@@ -198,8 +204,15 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
     out.ground_height_m = *options.ground_height_m;
   } else if (in.gps_prior) {
     const GpsPrior& g = *in.gps_prior;
-    const Eigen::Vector3d enu =
+    Eigen::Vector3d enu =
         g.enu_from_leveled * Eigen::Vector3d(center_leveled.x(), center_leveled.y(), 0);
+    if (g.camera_mean_leveled && g.camera_mean_enu && in.nadir.gsd > 0 && in.registration.scale > 0) {
+      // The cameras' mean GPS height less their mean height above the
+      // levelled ground, in metres through the registration's scale (the
+      // prior's own scale and tilt come from noisy GPS and move this by metres).
+      const double metres_per_unit = out.satellite_ground_gsd_m * in.registration.scale / in.nadir.gsd;
+      enu.z() = g.camera_mean_enu->z() - metres_per_unit * g.camera_mean_leveled->z();
+    }
     out.ground_height_m = LocalEnu(g.origin_lat, g.origin_lon, g.origin_h).Wgs84FromEnu(enu).z();
     out.vertical_reference = "gps";
     out.vertical_datum = g.height_datum.empty() ? "GPS altitude" : g.height_datum;

@@ -63,6 +63,8 @@ struct GpsPrior {
   Sim3 enu_from_leveled;
   double origin_lat = 0, origin_lon = 0, origin_h = 0;
   std::string height_datum;
+  // Inlier cameras' mean levelled centre and mean ENU position (when recorded).
+  std::optional<Eigen::Vector3d> camera_mean_leveled, camera_mean_enu;
 };
 
 // Each throws BadInput (exit 3) naming the file for an unreadable, malformed

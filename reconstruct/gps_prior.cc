@@ -4,9 +4,40 @@
 #include <cmath>
 
 #include "core/estimators.h"
+#include "core/umeyama.h"
 #include "core/ransac.h"
 
 namespace geoalign {
+
+namespace {
+
+// enu_from_leveled with the rotation about the vertical only: a 2D
+// similarity on (x, y) (core Umeyama) and the height shift as the mean.
+struct LeveledSim3Estimator {
+  using X = Eigen::Vector3d;
+  using Y = Eigen::Vector3d;
+  using Model = Sim3;
+  static constexpr int kMinNumSamples = 2;
+
+  bool Estimate(const std::vector<X>& x, const std::vector<Y>& y, Model* m) const {
+    std::vector<Eigen::Vector2d> a, b;
+    for (size_t i = 0; i < x.size(); ++i) {
+      a.push_back(x[i].head<2>());
+      b.push_back(y[i].head<2>());
+    }
+    const auto s2 = EstimateSim2Umeyama(a, b, /*estimate_scale=*/true);
+    if (!s2) return false;
+    double tz = 0;
+    for (size_t i = 0; i < x.size(); ++i) tz += y[i].z() - s2->scale * x[i].z();
+    tz /= static_cast<double>(x.size());
+    *m = Sim3(s2->scale, Eigen::Quaterniond(Eigen::AngleAxisd(s2->angle_rad, Eigen::Vector3d::UnitZ())),
+              Eigen::Vector3d(s2->translation.x(), s2->translation.y(), tz));
+    return true;
+  }
+  double Residual(const X& x, const Y& y, const Model& m) const { return (m * x - y).norm(); }
+};
+
+}  // namespace
 
 namespace {
 constexpr double kWgs84A = 6378137.0;
@@ -81,7 +112,10 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
   RansacOptions ransac;
   ransac.max_error = options.inlier_threshold_m;
   ransac.max_num_trials = 2000;
-  const auto result = Ransac<Sim3Estimator>(ransac, src, enu);
+  // The model is levelled: fit scale, heading and shift only, so that noisy
+  // GPS altitudes over a small flight cannot tilt the prior (a tilt of a few
+  // degrees moves the ground height under the render by metres).
+  const auto result = Ransac<LeveledSim3Estimator>(ransac, src, enu);
   const int min_inliers = std::max(
       3, static_cast<int>(std::ceil(options.min_inlier_fraction * static_cast<double>(n))));
   if (!result.success || result.num_inliers < min_inliers) {
@@ -102,17 +136,26 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
     if (result.inlier_mask[i]) {
       inlier_res.push_back(r);
       ss += r * r;
+      report.camera_mean_leveled += src[i];
+      report.camera_mean_enu += enu[i];
     }
   }
   report.rms_residual_m = std::sqrt(ss / inlier_res.size());
+  report.camera_mean_leveled /= static_cast<double>(inlier_res.size());
+  report.camera_mean_enu /= static_cast<double>(inlier_res.size());
   report.max_residual_m = *std::max_element(inlier_res.begin(), inlier_res.end());
   std::nth_element(inlier_res.begin(), inlier_res.begin() + inlier_res.size() / 2,
                    inlier_res.end());
   report.median_residual_m = inlier_res[inlier_res.size() / 2];
   const Eigen::Vector3d y_enu = result.model.rotation * Eigen::Vector3d::UnitY();
   report.heading_deg = WrapDegrees360(DegFromRad(std::atan2(y_enu.x(), y_enu.y())));
-  const Eigen::Vector3d z_enu = result.model.rotation * Eigen::Vector3d::UnitZ();
-  report.tilt_deg = DegFromRad(std::acos(std::clamp(z_enu.z(), -1.0, 1.0)));
+  // Diagnostic only: how far an unconstrained Sim3 would tilt levelled +Z
+  // from up (ground slope, a domed model, or GPS altitude noise).
+  const auto free_fit = Ransac<Sim3Estimator>(ransac, src, enu);
+  if (free_fit.success) {
+    const Eigen::Vector3d z_enu = free_fit.model.rotation * Eigen::Vector3d::UnitZ();
+    report.tilt_deg = DegFromRad(std::acos(std::clamp(z_enu.z(), -1.0, 1.0)));
+  }
   report.success = true;
   return report;
 }
@@ -136,6 +179,9 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
   j["num_cameras"] = r.num_cameras;
   j["num_inliers"] = r.num_inliers;
   j["extent_m"] = r.extent_m;
+  j["camera_mean_leveled"] = {r.camera_mean_leveled.x(), r.camera_mean_leveled.y(),
+                              r.camera_mean_leveled.z()};
+  j["camera_mean_enu"] = {r.camera_mean_enu.x(), r.camera_mean_enu.y(), r.camera_mean_enu.z()};
   j["residuals_m"] = {{"rms", r.rms_residual_m},
                       {"median", r.median_residual_m},
                       {"max", r.max_residual_m}};

@@ -46,9 +46,15 @@ struct GpsPriorReport {
   double rms_residual_m = 0.0, median_residual_m = 0.0, max_residual_m = 0.0;  // inliers
   double scale = 0.0;        // metres per levelled-model unit
   double heading_deg = 0.0;  // compass bearing (clockwise from north) of levelled +Y
-  double tilt_deg = 0.0;     // angle between levelled +Z and ENU up
+  double tilt_deg = 0.0;     // diagnostic: levelled +Z vs ENU up in an unconstrained Sim3 fit
+                             // (the prior itself rotates about the vertical only)
   double extent_m = 0.0;     // horizontal spread of the GPS positions
   std::vector<double> residuals_m;  // per camera (all, in input order)
+  // Means over the inlier cameras: their levelled centres and their ENU
+  // positions; georef/ puts the ground at mean_enu.z - scale * mean_leveled.z
+  // with the registration's (better) scale.
+  Eigen::Vector3d camera_mean_leveled = Eigen::Vector3d::Zero();
+  Eigen::Vector3d camera_mean_enu = Eigen::Vector3d::Zero();
 };
 
 // `leveled_centers[i]` and `lat/lon/alt` of camera i. Altitudes may be of any

@@ -7,23 +7,12 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/app/cli_runner.h"
+
 namespace {
 
-struct Result {
-  int code;
-  std::string out;  // stdout and stderr together
-};
-
-Result RunCli(const std::string& args) {
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = geoalign::CliResult;
+using geoalign::RunCli;
 
 TEST(Cli, HelpListsEverySubcommandOfTheContract) {
   const Result r = RunCli("--help");

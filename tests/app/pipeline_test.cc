@@ -17,6 +17,8 @@
 
 #include <gtest/gtest.h>
 
+#include "tests/app/cli_runner.h"
+
 #include "core/json_io.h"
 #include "georef/geodesy.h"
 
@@ -25,21 +27,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code;
-  std::string out;
-};
-
-Result RunCli(const std::string& args) {
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = CliResult;
 
 std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
 
@@ -249,12 +237,19 @@ TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {
   const Result rb = RunCli(RunArgs(b, Root() / "ws_b"));
   ASSERT_EQ(rb.code, 0) << rb.out;
   const fs::path out = Root() / "merged";
-  const Result m = RunCli("merge --workspaces " + Q(Root() / "ws_a") + " " + Q(Root() / "ws_b") + " --out " + Q(out));
+  // Each flight's heights come from its own noisy GPS altitudes (sigma 3 m a
+  // photo, ~1 m on a flight's mean), so the two differ by a metre or two
+  // before refinement; --refine (ICP) is what brings them under 1 m.
+  const Result m = RunCli("merge --refine --workspaces " + Q(Root() / "ws_a") + " " + Q(Root() / "ws_b") +
+                          " --out " + Q(out));
   ASSERT_EQ(m.code, 0) << m.out;
   const Json mj = ReadJsonFile(out / "merge.json");
   ASSERT_EQ(mj["models"].size(), 2u);
   ASSERT_FALSE(mj["overlap_residual_m"].is_null()) << mj.dump(2);
-  std::printf("merge: overlap residual %.3f m\n", mj["overlap_residual_m"].get<double>());
+  ASSERT_FALSE(mj["overlap_residual_before_refine_m"].is_null()) << mj.dump(2);
+  std::printf("merge: overlap residual %.3f m before ICP, %.3f m after\n",
+              mj["overlap_residual_before_refine_m"].get<double>(), mj["overlap_residual_m"].get<double>());
+  EXPECT_LT(mj["overlap_residual_before_refine_m"].get<double>(), 5.0);
   EXPECT_LT(mj["overlap_residual_m"].get<double>(), 1.0);
   const auto cams = ReadCamerasCsv(out / "cameras.csv");
   EXPECT_EQ(static_cast<int>(cams.size()),

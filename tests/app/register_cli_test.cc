@@ -12,6 +12,8 @@
 #include <string>
 
 #include <gtest/gtest.h>
+
+#include "tests/app/cli_runner.h"
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/json_io.h"
@@ -25,21 +27,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code;
-  std::string out;
-};
-
-Result RunCli(const std::string& args) {
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = CliResult;
 
 fs::path TmpDir(const std::string& name) {
   const fs::path d = fs::path(GEOALIGN_TEST_TMP_DIR) / ("register_cli_" + name);

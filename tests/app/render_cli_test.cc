@@ -1,5 +1,7 @@
 // `geoalign render`: the contract's flags, IMG.png + IMG.json, exit codes.
 #include <gtest/gtest.h>
+
+#include "tests/app/cli_runner.h"
 #include <sys/wait.h>
 
 #include <array>
@@ -17,21 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code;
-  std::string out;
-};
-
-Result RunCli(const std::string& args) {
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args + " 2>&1";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = CliResult;
 
 fs::path TestDir() {
   const fs::path d = fs::path(GEOALIGN_TEST_TMP_DIR) / "render_cli";
