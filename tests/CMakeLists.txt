@@ -23,9 +23,25 @@ function(geoalign_test_suite folder)
     GEOALIGN_BINARY="$<TARGET_FILE:geoalign>"
     GEOALIGN_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   add_dependencies(test_${folder} geoalign)
-  gtest_discover_tests(test_${folder} DISCOVERY_TIMEOUT 60
-                       PROPERTIES LABELS ${folder})
+  # A suite whose test cases share one expensive fixture (SetUpTestSuite)
+  # runs as one ctest test, so that parallel ctest processes neither redo
+  # nor clobber it: SERIAL_SUITES lists them per folder.
+  set(serial_filter "")
+  foreach(suite IN LISTS GEOALIGN_SERIAL_SUITES_${folder})
+    add_test(NAME ${suite}.all COMMAND test_${folder} --gtest_filter=${suite}.*)
+    set_tests_properties(${suite}.all PROPERTIES LABELS ${folder})
+    list(APPEND serial_filter "${suite}.*")
+  endforeach()
+  if(serial_filter)
+    list(JOIN serial_filter ":" joined)
+    gtest_discover_tests(test_${folder} DISCOVERY_TIMEOUT 60 TEST_FILTER "-${joined}"
+                         PROPERTIES LABELS ${folder})
+  else()
+    gtest_discover_tests(test_${folder} DISCOVERY_TIMEOUT 60 PROPERTIES LABELS ${folder})
+  endif()
 endfunction()
+
+set(GEOALIGN_SERIAL_SUITES_app Pipeline)
 
 foreach(folder core reconstruct render register georef app)
   geoalign_test_suite(${folder})

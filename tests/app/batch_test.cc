@@ -18,7 +18,9 @@ namespace fs = std::filesystem;
 class Batch : public ::testing::Test {
  protected:
   void SetUp() override {
-    root_ = fs::path(GEOALIGN_TEST_TMP_DIR) / "batch";
+    // One folder per test: ctest runs test cases in parallel processes.
+    root_ = fs::path(GEOALIGN_TEST_TMP_DIR) / "batch" /
+            ::testing::UnitTest::GetInstance()->current_test_info()->name();
     fs::remove_all(root_);
     survey_ = root_ / "survey";
     for (const char* f : {"a_good", "b_corrupt", "c_rejected", "d good with spaces"}) {

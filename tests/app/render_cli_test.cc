@@ -22,7 +22,8 @@ namespace fs = std::filesystem;
 using Result = CliResult;
 
 fs::path TestDir() {
-  const fs::path d = fs::path(GEOALIGN_TEST_TMP_DIR) / "render_cli";
+  const fs::path d = fs::path(GEOALIGN_TEST_TMP_DIR) / "render_cli" /
+                     ::testing::UnitTest::GetInstance()->current_test_info()->name();
   fs::remove_all(d);
   fs::create_directories(d);
   return d;

@@ -1,6 +1,7 @@
 // report.html and summary.html as a person sees them: loaded in a real
 // headless Chromium, every picture decoded, the numbers on the page.
 #include <sys/wait.h>
+#include <unistd.h>
 
 #include <array>
 #include <cstdio>
@@ -29,7 +30,9 @@ std::string ChromiumPath() {
 
 // The DOM after scripts ran, as Chromium serialises it.
 std::string DumpDom(const fs::path& html) {
-  const fs::path profile = fs::path(GEOALIGN_TEST_TMP_DIR) / "chromium-profile";
+  // A profile per process: parallel test processes must not share one.
+  const fs::path profile =
+      fs::path(GEOALIGN_TEST_TMP_DIR) / ("chromium-profile-" + std::to_string(::getpid()));
   fs::create_directories(profile);
   const std::string cmd = ChromiumPath() +
                           " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
@@ -57,7 +60,8 @@ class ReportHtml : public ::testing::Test {
  protected:
   void SetUp() override {
     if (ChromiumPath().empty()) GTEST_SKIP() << "chromium is not installed (scripts/install-deps.sh installs it)";
-    dir_ = fs::path(GEOALIGN_TEST_TMP_DIR) / "report_html";
+    dir_ = fs::path(GEOALIGN_TEST_TMP_DIR) / "report_html" /
+           ::testing::UnitTest::GetInstance()->current_test_info()->name();
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
