@@ -66,7 +66,6 @@ double RasterUpBearingDeg(const GeoRaster& raster, const Eigen::Vector2d& px) {
 RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, const NadirView& view,
                                  const GeoRaster& raster, Json* notes) {
   RegistrationHints hints;
-  const Eigen::Vector2d query_center((view.width - 1) * 0.5, (view.height - 1) * 0.5);
   if (o.use_gps_prior && fs::exists(ws / "reconstruct.json")) {
     const Json rec = ReadJsonFile(ws / "reconstruct.json");
     const Json& gps = rec.contains("gps_prior") ? rec["gps_prior"] : Json();
@@ -111,7 +110,6 @@ RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, c
     hints.prior_radius_px = o.prior_radius_m / raster.GroundGsdAt(px);
     (*notes)["user_prior"] = {{"lat", *o.prior_lat}, {"lon", *o.prior_lon}, {"radius_m", o.prior_radius_m}};
   }
-  (void)query_center;
   return hints;
 }
 
