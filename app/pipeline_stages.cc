@@ -84,6 +84,11 @@ RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, c
             enu_from_leveled * Eigen::Vector3d(view.center.x(), view.center.y(), 0.0);
         const Eigen::Vector3d lla = enu.Wgs84FromEnu(center_enu);
         const Eigen::Vector2d center_px = raster.PixelFromCrs(raster.CrsFromWgs84({lla.x(), lla.y()}));
+        if (!(center_px.x() >= 0 && center_px.y() >= 0 && center_px.x() < raster.Width() &&
+              center_px.y() < raster.Height())) {
+          throw NoAnswer("the photos' GPS puts the flight at " + std::to_string(lla.x()) + ", " +
+                         std::to_string(lla.y()) + ", outside the satellite raster " + raster.path());
+        }
         const double sat_gsd = raster.GroundGsdAt(center_px);
         const double query_gsd_m = view.gsd * enu_from_leveled.scale;
         const double yaw = gps.at("heading_deg").get<double>();
@@ -98,6 +103,8 @@ RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, c
         (*notes)["gps_prior"] = {{"query_gsd_m", query_gsd_m}, {"satellite_gsd_m", sat_gsd},
                                  {"heading_deg", yaw}, {"center_lat", lla.x()}, {"center_lon", lla.y()},
                                  {"radius_px", hints.prior_radius_px}};
+      } catch (const Error&) {
+        throw;  // a decided answer (e.g. the flight is outside the raster), not a bad prior
       } catch (const std::exception& e) {
         LogWarning((ws / "reconstruct.json").string() + ": GPS prior unusable, searching without it (" +
                    e.what() + ")");
