@@ -50,12 +50,7 @@ std::string CrsTransform::Name() const {
 }
 
 std::string CrsTransform::Wkt() const {
-  char* wkt = nullptr;
-  const char* options[] = {"FORMAT=WKT2_2018", nullptr};
-  impl_->srs.exportToWkt(&wkt, options);
-  std::string out = wkt ? wkt : "";
-  CPLFree(wkt);
-  return out;
+  return Wkt2Of(impl_->srs);
 }
 
 Eigen::Vector2d CrsTransform::CrsFromWgs84(double lat_deg, double lon_deg) const {

@@ -55,4 +55,13 @@ int EpsgOf(const OGRSpatialReference& srs) {
   return std::atoi(code);
 }
 
+std::string Wkt2Of(const OGRSpatialReference& srs) {
+  char* wkt = nullptr;
+  const char* options[] = {"FORMAT=WKT2_2018", nullptr};
+  srs.exportToWkt(&wkt, options);
+  std::string out = wkt ? wkt : "";
+  CPLFree(wkt);
+  return out;
+}
+
 }  // namespace geoalign

@@ -26,4 +26,7 @@ class QuietGdalErrors {
 // The EPSG code of a CRS (auto-identified where the WKT lacks one), 0 if none.
 int EpsgOf(const OGRSpatialReference& srs);
 
+// The CRS as WKT2 (2018); empty when OGR cannot export it.
+std::string Wkt2Of(const OGRSpatialReference& srs);
+
 }  // namespace geoalign

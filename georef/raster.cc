@@ -191,12 +191,7 @@ int GeoRaster::Epsg() const { return impl_->epsg; }
 const GeoTransform& GeoRaster::geo_transform() const { return impl_->gt; }
 
 std::string GeoRaster::CrsWkt() const {
-  char* wkt = nullptr;
-  const char* options[] = {"FORMAT=WKT2_2018", nullptr};
-  impl_->srs.exportToWkt(&wkt, options);
-  std::string out = wkt ? wkt : "";
-  CPLFree(wkt);
-  return out;
+  return Wkt2Of(impl_->srs);
 }
 
 RasterWindow GeoRaster::Read(int x0, int y0, int w, int h, int out_w, int out_h) const {
