@@ -5,7 +5,10 @@
 // horizontal camera error (m) against truth.json, the same for the EXIF GPS
 // alone, and the time.
 //
-//   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]]
+//   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]] [--geoalign BIN]
+//
+// --geoalign runs another geoalign binary (default: the one built beside this
+// bench), e.g. a frozen copy while the build tree is being rebuilt.
 #include <sys/wait.h>
 
 #include <algorithm>
@@ -68,16 +71,17 @@ double Horizontal(const geoalign::LocalEnu& enu, double lat_a, double lon_a, dou
 int main(int argc, char** argv) {
   fs::path out = "bench-output/pipeline";
   std::string only;
+  std::string bin = GEOALIGN_BINARY;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--out" && i + 1 < argc) out = argv[++i];
     else if (a == "--only" && i + 1 < argc) only = argv[++i];
+    else if (a == "--geoalign" && i + 1 < argc) bin = argv[++i];
     else {
-      std::fprintf(stderr, "usage: %s [--out DIR] [--only NAME,...]\n", argv[0]);
+      std::fprintf(stderr, "usage: %s [--out DIR] [--only NAME,...] [--geoalign BIN]\n", argv[0]);
       return 2;
     }
   }
-  const std::string bin = GEOALIGN_BINARY;
   const fs::path data = GEOALIGN_SHARED_DATA_DIR;
   const std::string colorado = (data / "sat_colorado_z18" / "colorado_z18.tif").string();
   const std::string turku = (data / "sat_turku" / "sat_map_02.tif").string();
