@@ -54,7 +54,7 @@ bool ReconstructOptions::IsValid(std::string* error) const {
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1)) {
     return *error = "min_registered_fraction must be in [0, 1]", false;
   }
-  return ground.IsValid(error) && gps.IsValid(error);
+  return ground.IsValid(error) && gravity.IsValid(error) && gps.IsValid(error);
 }
 
 MatcherType ReconstructOptions::ResolveMatcher(int num_images, int num_with_gps) const {
@@ -90,6 +90,14 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
                  {"min_cameras_above_fraction", o.ground.min_cameras_above_fraction},
                  {"max_view_angle_deg", o.ground.max_view_angle_deg},
                  {"max_below_fraction", o.ground.max_below_fraction}};
+  j["level_up"] = LevelUpName(o.level_up);
+  j["gravity"] = {{"gps_inlier_threshold_m", o.gravity.gps_inlier_threshold_m},
+                  {"min_num_cameras", o.gravity.min_num_cameras},
+                  {"max_gps_sigma_deg", o.gravity.max_gps_sigma_deg},
+                  {"min_gimbal_fraction", o.gravity.min_gimbal_fraction},
+                  {"gimbal_outlier_deg", o.gravity.gimbal_outlier_deg},
+                  {"max_gimbal_sigma_deg", o.gravity.max_gimbal_sigma_deg},
+                  {"max_disagreement_deg", o.gravity.max_disagreement_deg}};
   j["fit_gps_prior"] = o.fit_gps_prior;
   j["gps"] = {{"inlier_threshold_m", o.gps.inlier_threshold_m},
               {"min_num_cameras", o.gps.min_num_cameras},
@@ -132,6 +140,17 @@ void FreshDirectory(const fs::path& dir) {
 
 }  // namespace
 
+Json JsonFromLevel(const ReconstructReport& r, const ReconstructOptions& options) {
+  Json j = JsonFromGroundPlaneReport(r.ground, options.ground);
+  // The ground plane's own levelling, for comparison; the frame of
+  // model_leveled is `leveled_from_model`, whose +Z is `leveling.up_source`.
+  j["leveled_from_model_ground_normal"] = j["leveled_from_model"];
+  j["leveled_from_model"] = JsonFromMatrix(r.leveling.leveled_from_model.ToMatrix4());
+  j["leveling"] = JsonFromLevelingReport(r.leveling);
+  j["leveling"]["mode"] = LevelUpName(options.level_up);
+  return j;
+}
+
 Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOptions& options) {
   Json j;
   j["images_dir"] = r.images_dir;
@@ -162,6 +181,8 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
                 {"num_points", r.ground.num_points},
                 {"threshold", r.ground.threshold},
                 {"rms_residual", r.ground.rms_residual},
+                {"up_source", r.leveling.up_source},
+                {"ground_slope_deg", r.leveling.ground_slope_deg},
                 {"file", "level.json"}};
   if (r.gps_prior) {
     j["gps_prior"] = JsonFromGpsPriorReport(*r.gps_prior);
@@ -442,7 +463,7 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
   WriteColmapModelFolderAtomic(model, ws / "model");
   report.model_io_time_s += Seconds(t);
 
-  // 4. Ground plane and levelling.
+  // 4. Ground plane, gravity and levelling.
   t = Clock::now();
   ReportProgress(progress, "level", 0, 1, "ground plane");
   std::vector<Eigen::Vector3d> points, centers, axes;
@@ -453,38 +474,74 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
     axes.push_back(im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
   }
   report.ground = FitGroundPlane(points, centers, axes, options.ground);
-  report.ground_time_s = Seconds(t);
   if (!report.ground.success) {
     throw NoAnswer("no ground plane in the model: " + report.ground.reason);
   }
+  std::map<std::string, const ImageMetadata*> meta;
+  for (const auto& im : report.scan.images) meta[im.name] = &im.metadata;
+  auto metadata_of = [&](const std::string& name) -> const ImageMetadata* {
+    auto it = meta.find(name);
+    return it == meta.end() ? nullptr : it->second;
+  };
+  // The heights of the GPS fixes: DJI's barometric relative altitude (steadier
+  // than GPS height) when every registered photo with GPS has it.
+  bool any_gps = false, all_alt = true, all_rel = true;
+  for (const auto& im : model.images) {
+    const ImageMetadata* m = metadata_of(im.name);
+    if (!m || !m->gps) continue;
+    any_gps = true;
+    all_alt = all_alt && m->gps->altitude_m.has_value();
+    all_rel = all_rel && m->relative_altitude_m.has_value();
+  }
+  report.gps_altitude_source = !any_gps ? "none"
+                               : all_rel ? "dji_relative_altitude"
+                               : all_alt ? "exif_gps_altitude"
+                                         : "none";
+  // Registered cameras with GPS: model centres and (lat, lon, height).
+  std::vector<Eigen::Vector3d> gps_centers_model, gps_lla;
+  std::vector<int> gps_image_index;
+  for (size_t i = 0; i < model.images.size(); ++i) {
+    const ImageMetadata* m = metadata_of(model.images[i].name);
+    if (!m || !m->gps) continue;
+    const double alt = all_rel ? *m->relative_altitude_m : (all_alt ? *m->gps->altitude_m : 0.0);
+    gps_centers_model.push_back(centers[i]);
+    gps_lla.emplace_back(m->gps->latitude_deg, m->gps->longitude_deg, alt);
+    gps_image_index.push_back(static_cast<int>(i));
+  }
+  GravityEstimate gps_gravity;
+  gps_gravity.source = "gps_vertical";
+  if (report.gps_altitude_source == "none") {
+    gps_gravity.reason = any_gps ? "GPS without heights" : "no GPS on the registered photos";
+  } else {
+    gps_gravity = GravityFromGps(gps_centers_model, gps_lla, options.gravity);
+  }
+  std::vector<GimbalObservation> gimbal;
+  for (const auto& im : model.images) {
+    const ImageMetadata* m = metadata_of(im.name);
+    if (!m || !m->gimbal_pitch_deg || !m->gimbal_roll_deg) continue;
+    gimbal.push_back({im.cam_from_world.rotation, *m->gimbal_pitch_deg, *m->gimbal_roll_deg});
+  }
+  const GravityEstimate gimbal_gravity =
+      GravityFromGimbal(gimbal, static_cast<int>(model.images.size()), options.gravity);
+  std::vector<Eigen::Vector3d> ground_points;
+  for (size_t i = 0; i < points.size(); ++i) {
+    if (report.ground.inlier_mask[i]) ground_points.push_back(points[i]);
+  }
+  report.leveling = ChooseLeveling(report.ground, ground_points, gps_gravity, gimbal_gravity,
+                                   options.level_up, options.gravity);
+  report.ground_time_s = Seconds(t);
+  if (!report.leveling.success) throw NoAnswer("no levelled frame: " + report.leveling.reason);
+  for (const auto& w : report.leveling.warnings) Warn(&report, w);
   ColmapModel leveled = model;
-  leveled.Transform(report.ground.leveled_from_model);
-  ReportProgress(progress, "level", 1, 1, "ground plane");
+  leveled.Transform(report.leveling.leveled_from_model);
+  ReportProgress(progress, "level", 1, 1, "up from " + report.leveling.up_source);
 
-  // 5. The GPS prior.
+  // 5. The GPS prior (on the levelled cameras).
   t = Clock::now();
-  if (options.fit_gps_prior && num_with_gps > 0) {
-    std::map<std::string, const ImageMetadata*> meta;
-    for (const auto& im : report.scan.images) meta[im.name] = &im.metadata;
-    bool all_alt = true, all_rel = true;
-    for (const auto& im : leveled.images) {
-      const ImageMetadata* m = meta.count(im.name) ? meta[im.name] : nullptr;
-      if (!m || !m->gps) continue;
-      all_alt = all_alt && m->gps->altitude_m.has_value();
-      all_rel = all_rel && m->relative_altitude_m.has_value();
-    }
-    report.gps_altitude_source =
-        all_rel ? "dji_relative_altitude" : (all_alt ? "exif_gps_altitude" : "none");
-    std::vector<Eigen::Vector3d> src, lla;
-    for (const auto& im : leveled.images) {
-      const ImageMetadata* m = meta.count(im.name) ? meta[im.name] : nullptr;
-      if (!m || !m->gps) continue;
-      // The relative altitude (DJI XMP, barometric) is steadier than GPS height.
-      const double alt = all_rel ? *m->relative_altitude_m : (all_alt ? *m->gps->altitude_m : 0.0);
-      src.push_back(im.ProjectionCenter());
-      lla.emplace_back(m->gps->latitude_deg, m->gps->longitude_deg, alt);
-    }
-    GpsPriorReport gps = FitGpsPrior(src, lla, options.gps);
+  if (options.fit_gps_prior && !gps_lla.empty()) {
+    std::vector<Eigen::Vector3d> src;
+    for (int i : gps_image_index) src.push_back(leveled.images[i].ProjectionCenter());
+    GpsPriorReport gps = FitGpsPrior(src, gps_lla, options.gps);
     if (!gps.success) Warn(&report, "no GPS prior: " + gps.reason);
     report.gps_prior = gps;
   }
@@ -495,8 +552,7 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
   t = Clock::now();
   WriteColmapModelFolderAtomic(leveled, ws / "model_leveled");
   report.model_io_time_s += Seconds(t);
-  WriteJsonFileAtomic(ws / "level.json",
-                      JsonFromGroundPlaneReport(report.ground, options.ground));
+  WriteJsonFileAtomic(ws / "level.json", JsonFromLevel(report, options));
   report.total_time_s = Seconds(t_start);
   WriteJsonFileAtomic(ws / "reconstruct.json", JsonFromReconstructReport(report, options));
   return report;

@@ -8,7 +8,8 @@
 //   WS/colmap/image_list*.txt             the photos COLMAP was shown
 //   WS/model/                             the largest model, binary, SfM frame
 //   WS/model_leveled/                     the same in the levelled frame
-//   WS/level.json                         leveled_from_model, plane, inliers
+//   WS/level.json                         leveled_from_model, plane, inliers,
+//                                         leveling (up source, gravity estimates)
 //   WS/reconstruct.json                   ReconstructReport + effective options
 
 #include <filesystem>
@@ -21,6 +22,7 @@
 #include "reconstruct/colmap_driver.h"
 #include "reconstruct/ground_plane.h"
 #include "reconstruct/gps_prior.h"
+#include "reconstruct/gravity.h"
 #include "reconstruct/image_scan.h"
 
 namespace geoalign {
@@ -67,6 +69,11 @@ struct ReconstructOptions {
   // reconstruction (exit 4); fewer than 3 always is.
   double min_registered_fraction = 0.5;
   GroundPlaneOptions ground;
+  // The levelled +Z: gravity (GPS vertical, then the DJI gimbal) when the
+  // photos give it precisely enough, else the ground plane's normal
+  // (reconstruct/gravity.h). The ground passes through Z = 0 either way.
+  LevelUp level_up = LevelUp::kAuto;
+  GravityOptions gravity;
   bool fit_gps_prior = true;
   GpsPriorOptions gps;
 
@@ -98,6 +105,7 @@ struct ReconstructReport {
   std::vector<std::string> unregistered;  // usable but not in the chosen model
   int num_points = 0;
   GroundPlaneReport ground;
+  LevelingReport leveling;  // the up direction chosen, leveled_from_model
   std::optional<GpsPriorReport> gps_prior;  // when photos carry GPS
   // Heights the prior was fitted on: "dji_relative_altitude" (XMP, above
   // take-off), "exif_gps_altitude" or "none" (0 for all).
@@ -112,6 +120,9 @@ struct ReconstructReport {
 
 Json JsonFromReconstructReport(const ReconstructReport& report,
                                const ReconstructOptions& options);
+
+// level.json: the ground plane, leveled_from_model and how up was chosen.
+Json JsonFromLevel(const ReconstructReport& report, const ReconstructOptions& options);
 
 // Runs everything and writes the workspace files listed above. Throws
 // Error(kBadInput) for unusable input (naming the file or folder),

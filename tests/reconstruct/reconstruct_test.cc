@@ -2,12 +2,14 @@
 // (reconstructed once per test binary, see test_support.h).
 #include "reconstruct/reconstruct.h"
 
+#include <cstdio>
 #include <fstream>
 
 #include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "reconstruct/colmap_model.h"
+#include "reconstruct/exif_write.h"
 #include "reconstruct/workspace.h"
 #include "test_support.h"
 
@@ -158,6 +160,68 @@ TEST(ReconstructOptionsTest, MatcherByDatasetSize) {
   EXPECT_THROW(MatcherTypeFromName("vocab"), std::invalid_argument);
 }
 
+// 300 photos (issue 4: "scale sensibly to 300 photos, no exhaustive
+// matching there"): the arguments RunReconstruction gives COLMAP, recorded by
+// a stand-in that fails at the mapper. With GPS on a 15 x 20 grid: spatial
+// matching on the GPS positions; without GPS: sequential with quadratic overlap.
+std::vector<std::string> MatcherArgvFor300Photos(bool with_gps, const std::string& tag) {
+  const fs::path root = testing::FreshTmp("scaling_" + tag);
+  fs::create_directories(root / "in");
+  for (int i = 0; i < 300; ++i) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "IMG_%03d.jpg", i);
+    const fs::path path = root / "in" / name;
+    WriteBytes(path, FakeJpeg(64, 48));
+    if (with_gps) {
+      ExifWriteData d;
+      d.width = 64, d.height = 48;
+      d.gps = ExifGps{46.84 + (i % 20) * 20.0 / 111200.0, -91.99 + (i / 20) * 20.0 / 76000.0, 240.0};
+      WriteExif(path.string(), d);
+    }
+  }
+  const fs::path fake = root / "fake colmap";
+  const fs::path args = root / "args.txt";
+  std::ofstream(fake) << "#!/bin/sh\necho \"$@\" >> '" << args.string()
+                      << "'\nif [ \"$1\" = mapper ]; then echo \"mapper stops here\" >&2; exit 3; fi\n"
+                      << "exit 0\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  ReconstructOptions o;
+  o.colmap_executable = fake.string();
+  try {
+    RunReconstruction(o, root / "in", root / "ws");
+    ADD_FAILURE() << "the stand-in's mapper fails";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kNoAnswer);
+    ExpectMentions(e, "mapper stops here");
+  }
+  std::vector<std::string> lines;
+  std::ifstream in(args);
+  for (std::string line; std::getline(in, line);) lines.push_back(line);
+  return lines;
+}
+
+TEST(ReconstructScaling, ThreeHundredPhotosWithGpsUseSpatialMatching) {
+  const auto lines = MatcherArgvFor300Photos(true, "gps");
+  ASSERT_EQ(lines.size(), 3u);  // extract, match, map
+  EXPECT_EQ(lines[0].rfind("feature_extractor", 0), 0u) << lines[0];
+  const std::string& match = lines[1];
+  EXPECT_EQ(match.rfind("spatial_matcher", 0), 0u) << match;
+  EXPECT_NE(match.find("--SpatialMatching.is_gps 1"), std::string::npos) << match;
+  EXPECT_NE(match.find("--SpatialMatching.ignore_z 1"), std::string::npos) << match;
+  EXPECT_NE(match.find("--SpatialMatching.max_num_neighbors 20"), std::string::npos) << match;
+  EXPECT_NE(match.find("--SiftMatching.use_gpu 0"), std::string::npos) << match;
+  EXPECT_EQ(lines[2].rfind("mapper", 0), 0u) << lines[2];
+}
+
+TEST(ReconstructScaling, ThreeHundredPhotosWithoutGpsUseSequentialMatching) {
+  const auto lines = MatcherArgvFor300Photos(false, "nogps");
+  ASSERT_EQ(lines.size(), 3u);
+  const std::string& match = lines[1];
+  EXPECT_EQ(match.rfind("sequential_matcher", 0), 0u) << match;
+  EXPECT_NE(match.find("--SequentialMatching.overlap 10"), std::string::npos) << match;
+  EXPECT_NE(match.find("--SequentialMatching.quadratic_overlap 1"), std::string::npos) << match;
+}
+
 // ------------------------------------------------------------- brighton
 
 TEST(ReconstructBrighton, RegistersAtLeast16AndSkipsTheBadFiles) {
@@ -201,22 +265,33 @@ TEST(ReconstructBrighton, LevelledCamerasFlyLevel) {
   const double horizontal = (hi - lo).head<2>().norm();
   const double height_range = hi.z() - lo.z();
   EXPECT_GT(lo.z(), 0.0) << "cameras above the ground";
-  // Issue 4 asks for < 3%; measured 4.19% (see
-  // DISABLED_CameraHeightsVaryUnder3PercentOfExtent below). Here: the
-  // levelling is at least within the 3.5 degrees the GPS prior says the
-  // ground plane is off true vertical (tan 3.5 deg ~ 6%).
-  EXPECT_LT(height_range, 0.06 * horizontal)
-      << "height range " << height_range << " vs extent " << horizontal;
   std::cout << "brighton levelled: camera height range " << height_range << " = "
             << 100.0 * height_range / horizontal << "% of the horizontal extent " << horizontal
             << "\n";
-  // level.json and the points.
+  // Levelled on gravity: the photos carry DJI barometric altitudes, whose
+  // GPS vertical is precise; the ground under the flight slopes towards the
+  // lake by about 3.5 degrees (the ground plane's normal is that far from the
+  // GPS vertical, from the gimbal's gravity too), so the ground-normal
+  // levelling tilted the flight by 4.2% of its extent.
   const Json level = ReadJsonFile(Brighton().workspace / "level.json");
+  const Json& leveling = level["leveling"];
+  EXPECT_EQ(leveling["up_source"], "gps_vertical") << leveling.dump();
+  EXPECT_LT(leveling["gravity"]["gps_vertical"]["sigma_deg"].get<double>(), 0.3);
+  EXPECT_EQ(leveling["gravity"]["gimbal"]["status"], "ok") << leveling.dump();
+  EXPECT_LT(leveling["gravity"]["disagreement_deg"].get<double>(), 2.0);
+  EXPECT_GT(leveling["ground_slope_deg"].get<double>(), 2.0);
+  EXPECT_LT(leveling["ground_slope_deg"].get<double>(), 5.0);
+  std::cout << "brighton leveling: up from " << leveling["up_source"] << ", ground slope "
+            << leveling["ground_slope_deg"] << " deg, gps sigma "
+            << leveling["gravity"]["gps_vertical"]["sigma_deg"] << " deg, gimbal vs gps "
+            << leveling["gravity"]["disagreement_deg"] << " deg\n";
+  // level.json and the points.
   EXPECT_GT(level["num_inliers"].get<int>(), 0.3 * level["num_points"].get<int>());
   EXPECT_EQ(ws.points.size(), ws.points.colors.size());
   EXPECT_EQ(ws.points.size(), ws.points.track_lengths.size());
   EXPECT_TRUE(fs::exists(ws.images[0].path)) << ws.images[0].path;
-  // Ground at Z = 0: the median point height is near 0 relative to the flight height.
+  // Ground at Z = 0 (through the ground's centroid; it slopes): the median
+  // point height is near 0 relative to the flight height.
   std::vector<double> z;
   for (const auto& p : ws.points.positions) z.push_back(p.z());
   std::nth_element(z.begin(), z.begin() + z.size() / 2, z.end());
@@ -239,7 +314,8 @@ TEST(ReconstructBrighton, GpsPriorGivesMetricScaleAndHeading) {
   const double scale = g["scale_m_per_unit"].get<double>();
   EXPECT_NEAR(mean_h * scale, 40.0, 10.0) << "scale " << scale;
   EXPECT_LT(g["residuals_m"]["rms"].get<double>(), 3.0);
-  EXPECT_LT(g["tilt_deg"].get<double>(), 5.0);
+  // Levelled on the GPS vertical, an unconstrained fit finds no tilt left.
+  EXPECT_LT(g["tilt_deg"].get<double>(), 1.0);
   std::cout << "brighton gps prior: scale " << scale << " m/unit, flight height "
             << mean_h * scale << " m, heading " << g["heading_deg"] << ", rms "
             << g["residuals_m"]["rms"] << " m\n";
@@ -275,12 +351,10 @@ TEST(ReconstructBrighton, WorkspaceFilesAreComplete) {
 namespace geoalign {
 namespace {
 
-// Known failure, kept visible rather than deleted: issue 4's criterion. The
-// levelled camera heights vary by 4.19% of the flight's extent, because the
-// model is levelled on the ground plane and the ground under the flight
-// slopes (the GPS prior puts levelled +Z 3.5 degrees off true vertical), or
-// the SIMPLE_RADIAL model domes it. Enable with --gtest_also_run_disabled_tests.
-TEST(ReconstructBrighton, DISABLED_CameraHeightsVaryUnder3PercentOfExtent) {
+// Issue 4's criterion: the drone flew level (DJI relative altitudes 39.8 to
+// 40.2 m), so in the levelled frame the camera heights vary by under 3% of
+// the flight's horizontal extent. Levelled on the ground normal it was 4.19%.
+TEST(ReconstructBrighton, CameraHeightsVaryUnder3PercentOfExtent) {
   GEOALIGN_REQUIRE_BRIGHTON();
   const LeveledWorkspace ws = LoadLeveledWorkspace(Brighton().workspace);
   Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;

@@ -114,7 +114,10 @@ TEST(ReconstructSynth, LevelledGroundNormalWithinOneDegreeOfTruth) {
   const double angle =
       DegFromRad(std::acos(std::clamp(leveled_up_in_world.dot(true_normal), -1.0, 1.0)));
   EXPECT_LT(angle, 1.0);
-  std::cout << "synth test: levelled normal is " << angle << " deg from the true ground normal\n";
+  const Json leveling = ReadJsonFile(Synth().workspace / "level.json")["leveling"];
+  std::cout << "synth test: levelled normal is " << angle
+            << " deg from the true ground normal; up from " << leveling["up_source"]
+            << " (gps vertical: " << leveling["gravity"]["gps_vertical"]["reason"] << ")\n";
 }
 
 TEST(ReconstructSynth, GpsPriorScaleWithinFivePercent) {

@@ -1,0 +1,240 @@
+// Up from gravity (GPS vertical, DJI gimbal) against generated flights with
+// known truth: a level flight over ground sloping 4 degrees (the Brighton
+// case), noisy EXIF altitudes over a small flight (the synth `test` case),
+// gimbal-only photos, and a collinear flight.
+#include "reconstruct/gravity.h"
+
+#include <random>
+
+#include <gtest/gtest.h>
+
+#include "reconstruct/gps_prior.h"
+
+namespace geoalign {
+namespace {
+
+double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  return DegFromRad(std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)));
+}
+
+Eigen::Matrix3d Rx(double deg) { return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitX()).toRotationMatrix(); }
+Eigen::Matrix3d Ry(double deg) { return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitY()).toRotationMatrix(); }
+Eigen::Matrix3d Rz(double deg) { return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
+
+TEST(Gravity, DownInCameraFromGimbalAngles) {
+  EXPECT_LT((DownInCameraFromGimbal(-90, 0) - Eigen::Vector3d(0, 0, 1)).norm(), 1e-12);  // nadir
+  EXPECT_LT((DownInCameraFromGimbal(0, 0) - Eigen::Vector3d(0, 1, 0)).norm(), 1e-12);    // horizon
+  EXPECT_LT((DownInCameraFromGimbal(0, 90) - Eigen::Vector3d(1, 0, 0)).norm(), 1e-12);   // rolled right
+  // Against the rotation itself: NED_from_gimbal = Rz(yaw) Ry(pitch) Rx(roll),
+  // camera axes (x right, y down, z forward) = gimbal (y, z, x).
+  Eigen::Matrix3d gimbal_from_camera;
+  gimbal_from_camera << 0, 0, 1, 1, 0, 0, 0, 1, 0;
+  std::mt19937_64 rng(3);
+  std::uniform_real_distribution<double> yaw(-180, 180), pitch(-90, 30), roll(-30, 30);
+  for (int i = 0; i < 50; ++i) {
+    const double y = yaw(rng), p = pitch(rng), r = roll(rng);
+    const Eigen::Matrix3d ned_from_camera = Rz(y) * Ry(p) * Rx(r) * gimbal_from_camera;
+    const Eigen::Vector3d down_camera = ned_from_camera.transpose() * Eigen::Vector3d(0, 0, 1);
+    EXPECT_LT((DownInCameraFromGimbal(p, r) - down_camera).norm(), 1e-12) << p << " " << r;
+  }
+}
+
+// A flight in ENU metres at the origin below: camera centres, their GPS
+// fixes, rotations and the ground's points, then all of it in an arbitrary
+// SfM frame (model_from_enu).
+struct Flight {
+  std::vector<Eigen::Vector3d> points_model, centers_model, axes_model, lla;
+  std::vector<GimbalObservation> gimbal;
+  Sim3 model_from_enu;
+  Eigen::Vector3d up_model;  // truth
+};
+
+struct FlightSpec {
+  int strips = 3, per_strip = 6;
+  double strip_spacing_m = 40.0, shot_spacing_m = 22.0, height_m = 40.0;
+  double slope_deg = 4.0, downhill_azimuth_deg = 140.0;
+  double gps_noise_m = 1.5, altitude_noise_m = 0.1, attitude_noise_deg = 1.0;
+  uint64_t seed = 1;
+};
+
+constexpr double kLat0 = 46.8426, kLon0 = -91.994;
+
+Flight MakeFlight(const FlightSpec& spec) {
+  std::mt19937_64 rng(spec.seed);
+  std::normal_distribution<double> n01(0, 1);
+  Flight f;
+  f.model_from_enu = Sim3(0.12, Eigen::Quaterniond(Eigen::AngleAxisd(2.0, Eigen::Vector3d(0.3, -1, 0.6).normalized())),
+                          Eigen::Vector3d(4, -2, 9));
+  f.up_model = f.model_from_enu.rotation * Eigen::Vector3d::UnitZ();
+  const Rigid3 enu_from_ecef = EnuFromEcef(kLat0, kLon0, 0.0);
+  const double az = RadFromDeg(spec.downhill_azimuth_deg);
+  const Eigen::Vector2d downhill(std::sin(az), std::cos(az));
+  auto ground_z = [&](const Eigen::Vector2d& xy) {
+    return -std::tan(RadFromDeg(spec.slope_deg)) * downhill.dot(xy);
+  };
+  // Photos on strips (GPS fixes in degrees: ~ metres / 111 km).
+  const double m_per_deg_lat = 111200.0, m_per_deg_lon = 111200.0 * std::cos(RadFromDeg(kLat0));
+  for (int s = 0; s < spec.strips; ++s) {
+    for (int k = 0; k < spec.per_strip; ++k) {
+      const double east = (s - (spec.strips - 1) / 2.0) * spec.strip_spacing_m;
+      const double north = (k - (spec.per_strip - 1) / 2.0) * spec.shot_spacing_m;
+      const double lat = kLat0 + north / m_per_deg_lat, lon = kLon0 + east / m_per_deg_lon;
+      const Eigen::Vector3d c = enu_from_ecef * EcefFromLla(lat, lon, spec.height_m);
+      f.lla.emplace_back(lat + spec.gps_noise_m * n01(rng) / m_per_deg_lat,
+                         lon + spec.gps_noise_m * n01(rng) / m_per_deg_lon,
+                         spec.height_m + spec.altitude_noise_m * n01(rng));
+      f.centers_model.push_back(f.model_from_enu * c);
+      // Looking down (camera z = -Up), image top towards north, then the
+      // gimbal's small error.
+      Eigen::Matrix3d enu_from_camera;
+      enu_from_camera.col(0) = Eigen::Vector3d(1, 0, 0);
+      enu_from_camera.col(1) = Eigen::Vector3d(0, -1, 0);
+      enu_from_camera.col(2) = Eigen::Vector3d(0, 0, -1);
+      const Eigen::Matrix3d noise = Rx(spec.attitude_noise_deg * n01(rng)) *
+                                    Ry(spec.attitude_noise_deg * n01(rng));
+      enu_from_camera = noise * enu_from_camera;
+      const Eigen::Quaterniond cam_from_model(
+          (f.model_from_enu.rotation.toRotationMatrix() * enu_from_camera).transpose());
+      f.axes_model.push_back(cam_from_model.conjugate() * Eigen::Vector3d::UnitZ());
+      f.gimbal.push_back({cam_from_model, -90.0, 0.0});  // what the DJI XMP says
+    }
+  }
+  std::uniform_real_distribution<double> u(-70, 70);
+  for (int i = 0; i < 3000; ++i) {
+    const Eigen::Vector2d xy(u(rng), u(rng));
+    f.points_model.push_back(f.model_from_enu *
+                             Eigen::Vector3d(xy.x(), xy.y(), ground_z(xy) + 0.05 * n01(rng)));
+  }
+  return f;
+}
+
+// Levelled camera heights: range over horizontal extent.
+double HeightRangeOverExtent(const Flight& f, const Sim3& leveled_from_model) {
+  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
+  for (const auto& c : f.centers_model) {
+    lo = lo.cwiseMin(leveled_from_model * c);
+    hi = hi.cwiseMax(leveled_from_model * c);
+  }
+  return (hi.z() - lo.z()) / (hi - lo).head<2>().norm();
+}
+
+std::vector<Eigen::Vector3d> Inliers(const GroundPlaneReport& g, const std::vector<Eigen::Vector3d>& p) {
+  std::vector<Eigen::Vector3d> in;
+  for (size_t i = 0; i < p.size(); ++i) {
+    if (g.inlier_mask[i]) in.push_back(p[i]);
+  }
+  return in;
+}
+
+TEST(Gravity, LevelFlightOverSlopingGroundIsLevelledOnTheGpsVertical) {
+  const Flight f = MakeFlight({});
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success) << ground.reason;
+  EXPECT_NEAR(AngleDeg(ground.plane.head<3>(), f.up_model), 4.0, 0.2);  // the slope
+
+  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla);
+  ASSERT_TRUE(gps.success) << gps.reason;
+  EXPECT_LT(AngleDeg(gps.up_model, f.up_model), 0.2);
+  EXPECT_LT(gps.sigma_deg, 0.2);
+  EXPECT_GT(gps.sigma_deg, 0.0);
+  EXPECT_EQ(gps.num_cameras, 18);
+
+  const GravityEstimate none = GravityFromGimbal({}, 18);
+  EXPECT_FALSE(none.success);
+  const LevelingReport level =
+      ChooseLeveling(ground, Inliers(ground, f.points_model), gps, none, LevelUp::kAuto);
+  ASSERT_TRUE(level.success) << level.reason;
+  EXPECT_EQ(level.up_source, "gps_vertical");
+  const Sim3& l = level.leveled_from_model;
+  EXPECT_LT(AngleDeg(l.rotation * f.up_model, Eigen::Vector3d::UnitZ()), 0.2);
+  EXPECT_LT(HeightRangeOverExtent(f, l), 0.01);
+  EXPECT_NEAR(level.ground_slope_deg, 4.0, 0.3);
+  // The ground falls towards azimuth 140 deg: the levelled downhill direction
+  // back in ENU.
+  const Eigen::Vector3d downhill_enu =
+      (f.model_from_enu.rotation.conjugate() * l.rotation.conjugate()) *
+      Eigen::Vector3d(level.ground_downhill_leveled.x(), level.ground_downhill_leveled.y(), 0);
+  EXPECT_NEAR(WrapDegrees360(DegFromRad(std::atan2(downhill_enu.x(), downhill_enu.y()))), 140.0, 5.0);
+  // Ground through Z = 0 at its centroid, cameras 40 m (x 0.12) above it.
+  double mean_z = 0;
+  for (const auto& p : f.points_model) mean_z += (l * p).z();
+  EXPECT_NEAR(mean_z / f.points_model.size(), 0.0, 0.05 * 0.12 * 40);
+  for (const auto& c : f.centers_model) EXPECT_NEAR((l * c).z(), 0.12 * 40, 0.12 * 6);
+
+  // Levelled on the ground normal instead, the flight is tilted by the slope.
+  const LevelingReport on_ground =
+      ChooseLeveling(ground, Inliers(ground, f.points_model), gps, none, LevelUp::kGroundNormal);
+  EXPECT_EQ(on_ground.up_source, "ground_normal");
+  EXPECT_GT(HeightRangeOverExtent(f, on_ground.leveled_from_model), 0.05);
+  EXPECT_LT(on_ground.ground_slope_deg, 1e-6);
+}
+
+TEST(Gravity, NoisyAltitudesOverASmallFlightFallBackToTheGroundNormal) {
+  FlightSpec spec;  // like the synth `test` preset: EXIF altitudes +- 3 m
+  spec.strips = 3, spec.per_strip = 5, spec.strip_spacing_m = 27, spec.shot_spacing_m = 14;
+  spec.altitude_noise_m = 3.0, spec.gps_noise_m = 2.0, spec.slope_deg = 0.0, spec.seed = 5;
+  const Flight f = MakeFlight(spec);
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success) << ground.reason;
+  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla);
+  EXPECT_FALSE(gps.success);
+  EXPECT_GT(gps.sigma_deg, 0.5);
+  EXPECT_NE(gps.reason.find("uncertain"), std::string::npos) << gps.reason;
+  const LevelingReport level = ChooseLeveling(ground, Inliers(ground, f.points_model), gps,
+                                              GravityFromGimbal({}, 15), LevelUp::kAuto);
+  ASSERT_TRUE(level.success);
+  EXPECT_EQ(level.up_source, "ground_normal");
+  EXPECT_LT(AngleDeg(level.leveled_from_model.rotation * f.up_model, Eigen::Vector3d::UnitZ()), 0.3);
+}
+
+TEST(Gravity, GimbalGivesUpWhenGpsCannot) {
+  FlightSpec spec;
+  spec.seed = 9;
+  const Flight f = MakeFlight(spec);
+  const GravityEstimate gimbal = GravityFromGimbal(f.gimbal, 18);
+  ASSERT_TRUE(gimbal.success) << gimbal.reason;
+  EXPECT_LT(AngleDeg(gimbal.up_model, f.up_model), 0.8);  // 1 deg per photo, 18 photos
+  EXPECT_NEAR(gimbal.rms_residual, 1.4, 0.7);             // two axes of 1 deg
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success);
+  GravityEstimate no_gps;
+  no_gps.reason = "no GPS";
+  const LevelingReport level =
+      ChooseLeveling(ground, Inliers(ground, f.points_model), no_gps, gimbal, LevelUp::kAuto);
+  EXPECT_EQ(level.up_source, "gimbal");
+  EXPECT_LT(HeightRangeOverExtent(f, level.leveled_from_model), 0.02);
+  // Both: GPS first, their disagreement reported.
+  const LevelingReport both = ChooseLeveling(ground, Inliers(ground, f.points_model),
+                                             GravityFromGps(f.centers_model, f.lla), gimbal,
+                                             LevelUp::kAuto);
+  EXPECT_EQ(both.up_source, "gps_vertical");
+  EXPECT_GE(both.gravity_disagreement_deg, 0.0);
+  EXPECT_LT(both.gravity_disagreement_deg, 1.0);
+  // Too few photos with gimbal data.
+  std::vector<GimbalObservation> few(f.gimbal.begin(), f.gimbal.begin() + 10);
+  EXPECT_FALSE(GravityFromGimbal(few, 18).success);
+}
+
+TEST(Gravity, CollinearFlightHasNoGpsVertical) {
+  FlightSpec spec;
+  // One strip: GPS noise of 0.3 m is all the width there is.
+  spec.strips = 1, spec.per_strip = 12, spec.gps_noise_m = 0.3, spec.seed = 4;
+  const Flight f = MakeFlight(spec);
+  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla);
+  EXPECT_FALSE(gps.success);
+  EXPECT_GT(gps.sigma_deg, 0.5) << gps.reason;
+}
+
+TEST(Gravity, LevelUpNamesAndOptions) {
+  EXPECT_EQ(LevelUpFromName("auto"), LevelUp::kAuto);
+  EXPECT_EQ(LevelUpFromName(LevelUpName(LevelUp::kGroundNormal)), LevelUp::kGroundNormal);
+  EXPECT_THROW(LevelUpFromName("up"), std::invalid_argument);
+  GravityOptions o;
+  std::string error;
+  EXPECT_TRUE(o.IsValid(&error)) << error;
+  o.max_gps_sigma_deg = 0;
+  EXPECT_FALSE(o.IsValid(&error));
+}
+
+}  // namespace
+}  // namespace geoalign
