@@ -2,7 +2,8 @@
 // 1M splats / 2048x2048 (targets on 2 cores: <= 0.3 s and <= 2 s), its
 // memory per splat, and the true orthophoto of the demo survey at
 // 2048x2048 (target <= 10 s). Prints figures and the floor of the work; not
-// a test. Usage: bench_render [--threads N] [--repeat R] [--quick]
+// a test. Usage: bench_render [--threads N] [--repeat R] [--quick] [--baseline]
+// (--baseline: the x86-64 baseline compositor instead of the AVX2+FMA one).
 
 #include <time.h>
 
@@ -68,7 +69,7 @@ size_t SplatBytes(const GaussianSplats& s) {
                           s.log_scales.size() + s.rotations.size());
 }
 
-void BenchSplats(int n, int size, double target_s, int threads, int repeat) {
+void BenchSplats(int n, int size, double target_s, int threads, int repeat, bool dispatch) {
   const GaussianSplats s = SiteSplats(n, 42);
   NadirView view;
   view.center = Eigen::Vector2d(50, 50);
@@ -76,6 +77,7 @@ void BenchSplats(int n, int size, double target_s, int threads, int repeat) {
   view.width = view.height = size;
   SplatRenderOptions options;
   options.num_threads = threads;
+  options.cpu_dispatch = dispatch;
   RgbaImageF img;
   double best = 1e30, best_cpu = 1e30;
   SplatRenderReport best_rep;
@@ -100,15 +102,15 @@ void BenchSplats(int n, int size, double target_s, int threads, int repeat) {
   // threads is what the render takes on idle cores.
   const double idle = best_cpu / threads;
   std::printf(
-      "splats %d at %dx%d (SH 3, %d threads): wall %.3f s, cpu %.3f s -> %.3f s on %d "
-      "idle cores (target %.1f s) %s\n",
-      n, size, size, threads, best, best_cpu, idle, threads, target_s,
+      "splats %d at %dx%d (SH 3, %d threads, %s compositor): wall %.3f s, cpu %.3f s -> "
+      "%.3f s on %d idle cores (target %.1f s) %s\n",
+      n, size, size, threads, best_rep.kernel.c_str(), best, best_cpu, idle, threads, target_s,
       idle <= target_s ? "ok" : "OVER");
   std::printf(
-      "  project %.3f s, bin %.3f s, sort+composite %.3f s; visible %lld, tile entries "
+      "  project %.3f s, sort %.3f s, bin %.3f s, composite %.3f s; visible %lld, tile entries "
       "%lld (%.1f per splat), evaluations %lld, blended %lld (%.1f per pixel), mean alpha "
       "%.3f\n",
-      best_rep.preprocess_s, best_rep.binning_s, best_rep.composite_s,
+      best_rep.preprocess_s, best_rep.sort_s, best_rep.binning_s, best_rep.composite_s,
       static_cast<long long>(best_rep.num_visible),
       static_cast<long long>(best_rep.num_tile_entries),
       static_cast<double>(best_rep.num_tile_entries) / std::max(1, n),
@@ -120,16 +122,22 @@ void BenchSplats(int n, int size, double target_s, int threads, int repeat) {
       "float RGBA)\n",
       splat_bytes, work_bytes, image_bytes / 1e6);
   // The floor: read every splat once (at ~10 GB/s), ~400 flops per splat
-  // (EWA + SH 3) and ~20 flops + one exp per blended (pixel, splat) pair,
-  // on `threads` cores at ~2 Gflop/s scalar each.
+  // (EWA + SH 3) and ~30 flops (one exp) per blended (pixel, splat) pair, on
+  // `threads` cores at ~2 Gflop/s scalar each; the SIMD floor does the
+  // per-pixel flops 8 to a vector (16 Gflop/s a core), the rest as before.
   const double read_s = splat_bytes * n / 10e9;
   const double splat_s = 400.0 * n / (2e9 * threads);
   const double pixel_s = 30.0 * best_rep.num_blended / (2e9 * threads);
+  const double floor_s = read_s + splat_s + pixel_s;
+  const double simd_floor_s = read_s + splat_s + pixel_s / 8;
   std::printf(
       "  floor: read %.0f MB %.3f s + per-splat %.3f s + per-pixel %.3f s = %.3f s; "
       "measured is %.1fx the floor\n",
-      splat_bytes * n / 1e6, read_s, splat_s, pixel_s, read_s + splat_s + pixel_s,
-      idle / (read_s + splat_s + pixel_s));
+      splat_bytes * n / 1e6, read_s, splat_s, pixel_s, floor_s, idle / floor_s);
+  std::printf(
+      "  SIMD floor (per-pixel work 8 lanes wide): %.3f s + %.3f s + %.3f s = %.3f s; "
+      "measured is %.1fx it\n",
+      read_s, splat_s, pixel_s / 8, simd_floor_s, idle / simd_floor_s);
 }
 
 // The demo survey's flight (samples/demo.json: 30 photos of 1000x750,
@@ -198,7 +206,7 @@ void BenchTrueOrtho(int threads) {
 
 int main(int argc, char** argv) {
   int threads = 2, repeat = 3;
-  bool quick = false;
+  bool quick = false, dispatch = true;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--threads") && i + 1 < argc)
       threads = std::atoi(argv[++i]);
@@ -206,10 +214,12 @@ int main(int argc, char** argv) {
       repeat = std::atoi(argv[++i]);
     else if (!std::strcmp(argv[i], "--quick"))
       quick = true;
+    else if (!std::strcmp(argv[i], "--baseline"))
+      dispatch = false;  // the x86-64 baseline compositor, not the AVX2 one
   }
   std::printf("render bench, load average %s\n", geoalign::LoadAverage().c_str());
-  geoalign::BenchSplats(200000, 1024, 0.3, threads, repeat);
-  if (!quick) geoalign::BenchSplats(1000000, 2048, 2.0, threads, repeat);
+  geoalign::BenchSplats(200000, 1024, 0.3, threads, repeat, dispatch);
+  if (!quick) geoalign::BenchSplats(1000000, 2048, 2.0, threads, repeat, dispatch);
   if (!quick) geoalign::BenchTrueOrtho(threads);
   std::printf("load average after: %s\n", geoalign::LoadAverage().c_str());
   return 0;

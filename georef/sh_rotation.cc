@@ -5,18 +5,11 @@
 #include <stdexcept>
 #include <vector>
 
+#include "core/sh_basis.h"
+
 namespace geoalign {
 
 namespace {
-
-// The reference implementation's constants (utils/sh_utils.py).
-constexpr double kC0 = 0.28209479177387814;
-constexpr double kC1 = 0.4886025119029199;
-constexpr double kC2[5] = {1.0925484305920792, -1.0925484305920792, 0.31539156525252005,
-                           -1.0925484305920792, 0.5462742152960396};
-constexpr double kC3[7] = {-0.5900435899266435, 2.890611442640554,   -0.4570457994644658,
-                           0.3731763325901154,  -0.4570457994644658, 1.445305721320277,
-                           -0.5900435899266435};
 
 // Fixed, well-spread unit directions (Fibonacci sphere).
 const std::vector<Eigen::Vector3d>& SampleDirections() {
@@ -50,37 +43,14 @@ Eigen::MatrixXd BasisOfDegree(int l, const std::vector<Eigen::Vector3d>& dirs) {
 
 void EvaluateShBasis(int degree, const Eigen::Vector3d& d, double* out) {
   if (degree < 0 || degree > 3) throw std::invalid_argument("SH degree must be 0..3");
-  const double x = d.x(), y = d.y(), z = d.z();
-  out[0] = kC0;
-  if (degree < 1) return;
-  out[1] = -kC1 * y;
-  out[2] = kC1 * z;
-  out[3] = -kC1 * x;
-  if (degree < 2) return;
-  const double xx = x * x, yy = y * y, zz = z * z, xy = x * y, yz = y * z, xz = x * z;
-  out[4] = kC2[0] * xy;
-  out[5] = kC2[1] * yz;
-  out[6] = kC2[2] * (2.0 * zz - xx - yy);
-  out[7] = kC2[3] * xz;
-  out[8] = kC2[4] * (xx - yy);
-  if (degree < 3) return;
-  out[9] = kC3[0] * y * (3 * xx - yy);
-  out[10] = kC3[1] * xy * z;
-  out[11] = kC3[2] * y * (4 * zz - xx - yy);
-  out[12] = kC3[3] * z * (2 * zz - 3 * xx - 3 * yy);
-  out[13] = kC3[4] * x * (4 * zz - xx - yy);
-  out[14] = kC3[5] * z * (xx - yy);
-  out[15] = kC3[6] * x * (xx - 3 * yy);
+  ShBasis(degree, d.x(), d.y(), d.z(), out);
 }
 
 Eigen::Vector3d EvaluateSh(int degree, const float* sh, const Eigen::Vector3d& dir) {
   double y[16];
   EvaluateShBasis(degree, dir.normalized(), y);
-  Eigen::Vector3d c = Eigen::Vector3d::Zero();
-  const int k_count = (degree + 1) * (degree + 1);
-  for (int k = 0; k < k_count; ++k) {
-    for (int ch = 0; ch < 3; ++ch) c[ch] += y[k] * sh[k * 3 + ch];
-  }
+  Eigen::Vector3d c;
+  ShDot(degree, y, sh, c.data());
   return c;
 }
 

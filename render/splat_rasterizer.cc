@@ -6,8 +6,10 @@
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
+#include <string>
 
 #include "core/parallel.h"
+#include "core/sh_basis.h"
 
 namespace geoalign {
 namespace {
@@ -17,25 +19,20 @@ constexpr float kMinAlpha = 1.0f / 255.0f;
 constexpr float kMaxAlpha = 0.99f;
 constexpr float kMinTransmittance = 1e-4f;
 
-// The reference implementation's real spherical-harmonics constants.
-constexpr float kShC0 = 0.28209479177387814f;
-constexpr float kShC1 = 0.4886025119029199f;
-constexpr float kShC2[5] = {1.0925484305920792f, -1.0925484305920792f, 0.31539156525252005f,
-                            -1.0925484305920792f, 0.5462742152960396f};
-constexpr float kShC3[7] = {-0.5900435899266435f, 2.890611442640554f,   -0.4570457994644658f,
-                            0.3731763325901154f,  -0.4570457994644658f, 1.445305721320277f,
-                            -0.5900435899266435f};
-
-// One projected Gaussian: what the compositor needs (52 bytes).
-struct Projected {
+// One projected Gaussian, one cache line: what binning and the compositor
+// read. Everything a tile needs per splat is precomputed here, once.
+struct alignas(64) Projected {
   float u, v;               // mean, pixel coordinates (pixel centres at integers)
   float ca, cb, cc;         // conic: inverse of the 2D covariance [[a, b], [b, c]]
   float opacity;            // sigmoid(opacity logit)
   float rgb[3];             // colour, clamped at 0
+  float power_cut;          // -ln(255 opacity): alpha >= 1/255 <=> power >= power_cut
+  float r2;                 // the pixel spans: the ellipse q <= r2 (a little over -2 power_cut)
+  float inv_ca;             // 1 / ca
   float depth;              // front to back = ascending
   uint16_t x0, y0, x1, y1;  // inclusive pixel box where alpha can reach 1/255; x0 > x1: culled
 };
-static_assert(sizeof(Projected) == 48, "Projected layout");
+static_assert(sizeof(Projected) == 64, "Projected layout");
 
 // Orders floats as unsigned integers (ascending).
 inline uint32_t SortableBits(float f) {
@@ -109,129 +106,266 @@ void ProjectSplats(const GaussianSplats& s, const Projection& proj, int width, i
   out->resize(static_cast<size_t>(n));
   const double low_pass = options.low_pass_px2;
   ParallelFor(
-      0, n,
-      [&](int64_t i, int) {
-        Projected& o = (*out)[i];
-        o.x0 = 1;
-        o.x1 = 0;  // culled unless set below
-        const float* pf = &s.positions[3 * i];
-        const Eigen::Vector3d p(pf[0], pf[1], pf[2]);
-        double u, v;
-        Eigen::Matrix<double, 2, 3> jw;
-        Eigen::Vector3f dir;
-        if (!proj.Map(p, &u, &v, &o.depth, &jw, &dir)) return;
-        const double opacity = 1.0 / (1.0 + std::exp(-static_cast<double>(s.opacity_logit[i])));
-        if (!(opacity >= kMinAlpha)) return;
+      0, (n + 255) / 256,
+      [&](int64_t block, int) {
+        const int64_t end = std::min(n, (block + 1) * 256);
+        for (int64_t i = block * 256; i < end; ++i) {
+          Projected& o = (*out)[i];
+          o.x0 = 1;
+          o.x1 = 0;  // culled unless set below
+          const float* pf = &s.positions[3 * i];
+          const Eigen::Vector3d p(pf[0], pf[1], pf[2]);
+          double u, v;
+          Eigen::Matrix<double, 2, 3> jw;
+          Eigen::Vector3f dir;
+          if (!proj.Map(p, &u, &v, &o.depth, &jw, &dir)) continue;
+          const double opacity = 1.0 / (1.0 + std::exp(-static_cast<double>(s.opacity_logit[i])));
+          if (!(opacity >= kMinAlpha)) continue;
 
-        const float* q = &s.rotations[4 * i];
-        const Eigen::Matrix3d rot =
-            Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
-        const float* ls = &s.log_scales[3 * i];
-        const Eigen::Vector3d s2(std::exp(2.0 * ls[0]), std::exp(2.0 * ls[1]),
-                                 std::exp(2.0 * ls[2]));
-        const Eigen::Matrix<double, 2, 3> m = jw * rot;  // J W R
-        const Eigen::Matrix2d cov = m * s2.asDiagonal() * m.transpose();
-        const double a = cov(0, 0) + low_pass, b = cov(0, 1), c = cov(1, 1) + low_pass;
-        const double det = a * c - b * b;
-        if (!(det > 0) || !std::isfinite(det)) return;
+          const float* q = &s.rotations[4 * i];
+          const Eigen::Matrix3d rot =
+              Eigen::Quaterniond(q[0], q[1], q[2], q[3]).normalized().toRotationMatrix();
+          const float* ls = &s.log_scales[3 * i];
+          const Eigen::Vector3d s2(std::exp(2.0 * ls[0]), std::exp(2.0 * ls[1]),
+                                   std::exp(2.0 * ls[2]));
+          const Eigen::Matrix<double, 2, 3> m = jw * rot;  // J W R
+          const Eigen::Matrix2d cov = m * s2.asDiagonal() * m.transpose();
+          const double a = cov(0, 0) + low_pass, b = cov(0, 1), c = cov(1, 1) + low_pass;
+          const double det = a * c - b * b;
+          if (!(det > 0) || !std::isfinite(det)) continue;
 
-        // Where opacity * exp(-q / 2) >= 1/255: q <= r2.
-        const double r2 = 2.0 * std::log(255.0 * opacity) * (1.0 + 1e-4) + 1e-4;
-        const double hx = std::sqrt(r2 * a), hy = std::sqrt(r2 * c);
-        const double bx0 = std::max(0.0, std::ceil(u - hx));
-        const double bx1 = std::min(width - 1.0, std::floor(u + hx));
-        const double by0 = std::max(0.0, std::ceil(v - hy));
-        const double by1 = std::min(height - 1.0, std::floor(v + hy));
-        if (!(bx0 <= bx1 && by0 <= by1)) return;  // also catches NaN
+          // Where opacity * exp(-q / 2) >= 1/255: q <= r2.
+          const double r2 = 2.0 * std::log(255.0 * opacity) * (1.0 + 1e-4) + 1e-4;
+          const double hx = std::sqrt(r2 * a), hy = std::sqrt(r2 * c);
+          const double bx0 = std::max(0.0, std::ceil(u - hx));
+          const double bx1 = std::min(width - 1.0, std::floor(u + hx));
+          const double by0 = std::max(0.0, std::ceil(v - hy));
+          const double by1 = std::min(height - 1.0, std::floor(v + hy));
+          if (!(bx0 <= bx1 && by0 <= by1)) continue;  // also catches NaN
 
-        const Eigen::Vector3f col = EvalShColor(s.sh_degree, &s.sh[i * k * 3], dir);
-        o.u = static_cast<float>(u);
-        o.v = static_cast<float>(v);
-        o.ca = static_cast<float>(c / det);
-        o.cb = static_cast<float>(-b / det);
-        o.cc = static_cast<float>(a / det);
-        o.opacity = static_cast<float>(opacity);
-        for (int ch = 0; ch < 3; ++ch) o.rgb[ch] = std::max(0.0f, col[ch]);
-        o.x0 = static_cast<uint16_t>(bx0);
-        o.x1 = static_cast<uint16_t>(bx1);
-        o.y0 = static_cast<uint16_t>(by0);
-        o.y1 = static_cast<uint16_t>(by1);
+          const Eigen::Vector3f col = EvalShColor(s.sh_degree, &s.sh[i * k * 3], dir);
+          o.u = static_cast<float>(u);
+          o.v = static_cast<float>(v);
+          o.ca = static_cast<float>(c / det);
+          o.cb = static_cast<float>(-b / det);
+          o.cc = static_cast<float>(a / det);
+          o.opacity = static_cast<float>(opacity);
+          for (int ch = 0; ch < 3; ++ch) o.rgb[ch] = std::max(0.0f, col[ch]);
+          o.power_cut = -std::log(255.0f * o.opacity);
+          o.r2 = -2.0f * o.power_cut * (1.0f + 1e-3f) + 1e-3f;
+          o.inv_ca = 1.0f / o.ca;
+          o.x0 = static_cast<uint16_t>(bx0);
+          o.x1 = static_cast<uint16_t>(bx1);
+          o.y0 = static_cast<uint16_t>(by0);
+          o.y1 = static_cast<uint16_t>(by1);
+        }
       },
-      options.num_threads, 1024);
+      options.num_threads, 4);
 }
 
-// Composites one tile (pure function of its sorted keys).
+// Calls f(tile index) for every 16x16 tile holding a pixel of the splat's
+// box inside its ellipse q <= r2 (the compositor's spans), tile row by tile
+// row: the ellipse's x extent over the tile row's band of pixel rows is exact
+// (the left edge of an ellipse is convex in y, the right edge concave), so
+// only the corners of the box that the ellipse misses are skipped. In double,
+// with a 1e-3 px margin: never drops a pixel the compositor would blend.
+template <typename F>
+inline void ForEachTile(const Projected& s, int ntx, F&& f) {
+  const double ca = s.ca, cb = s.cb, cc = s.cc, r2 = s.r2;
+  const double det = ca * cc - cb * cb;
+  const int ty0 = s.y0 / kTile, ty1 = s.y1 / kTile;
+  if (!(det > 0) || s.x1 / kTile == s.x0 / kTile) {
+    for (int ty = ty0; ty <= ty1; ++ty) {
+      for (int tx = s.x0 / kTile; tx <= s.x1 / kTile; ++tx) f(ty * ntx + tx);
+    }
+    return;
+  }
+  const double hx = std::sqrt(r2 * cc / det), hy = std::sqrt(r2 * ca / det);
+  // cb dx + cc dy = 0 at the x extremes: dy = cb hx / cc at dx = -hx.
+  const double dy_left = cb * hx / cc, dy_right = -dy_left;
+  auto half = [&](double dy) {
+    return std::sqrt(std::max(0.0, cb * cb * dy * dy - ca * (cc * dy * dy - r2))) / ca;
+  };
+  for (int ty = ty0; ty <= ty1; ++ty) {
+    const int ra = std::max<int>(s.y0, ty * kTile), rb = std::min<int>(s.y1, ty * kTile + kTile - 1);
+    const double lo = std::max(ra - static_cast<double>(s.v), -hy);
+    const double hi = std::min(rb - static_cast<double>(s.v), hy);
+    if (lo > hi) continue;
+    const double hlo = half(lo), hhi = half(hi);
+    const double mlo = -cb * lo / ca, mhi = -cb * hi / ca;
+    const double xl = (lo <= dy_left && dy_left <= hi) ? -hx : std::min(mlo - hlo, mhi - hhi);
+    const double xr = (lo <= dy_right && dy_right <= hi) ? hx : std::max(mlo + hlo, mhi + hhi);
+    const int c0 = std::max<int>(s.x0, static_cast<int>(std::ceil(s.u + xl - 1e-3)));
+    const int c1 = std::min<int>(s.x1, static_cast<int>(std::floor(s.u + xr + 1e-3)));
+    for (int tx = c0 / kTile; c0 <= c1 && tx <= c1 / kTile; ++tx) f(ty * ntx + tx);
+  }
+}
+
+// ---------------------------------------------------------------------------
+// The compositor. One source, GCC vector extensions over 8 pixels of a tile
+// row; compiled twice: for the x86-64 baseline (SSE2, two halves) and, for
+// CPUs that have them (checked at run time), AVX2 + FMA. No -march flag, so
+// the binary runs anywhere; the same code on both paths.
+
+// Only always-inlined helpers take or return vectors, so the ABI note GCC
+// gives for 32-byte vectors in baseline code (reported at the end of the
+// file, hence not push/pop) does not apply.
+#pragma GCC diagnostic ignored "-Wpsabi"
+using V8f = float __attribute__((vector_size(32)));
+using V8i = int32_t __attribute__((vector_size(32)));
+#define GEOALIGN_INLINE inline __attribute__((always_inline))
+
+GEOALIGN_INLINE V8f Splat8(float x) { return V8f{x, x, x, x, x, x, x, x}; }
+GEOALIGN_INLINE V8i Splat8i(int32_t x) { return V8i{x, x, x, x, x, x, x, x}; }
+
+// exp(x) for x <= 0 (Cephes expf: x = n ln2 + r, |r| <= ln2 / 2, degree-7
+// polynomial, 2^n into the exponent): within 2 ulp of exp for x >= -87;
+// under that it returns about 0 (only lanes far below the 1/255 cut).
+GEOALIGN_INLINE V8f ExpNonPositive(V8f x) {
+  x = x < Splat8(-87.0f) ? Splat8(-87.0f) : x;
+  const V8f magic = Splat8(12582912.0f);  // 1.5 * 2^23: adding it rounds to an integer
+  const V8f t = x * Splat8(1.44269504088896341f) + magic;
+  const V8f n = t - magic;
+  const V8i ni = (V8i)t - (V8i)magic;  // vector casts reinterpret the bits
+  V8f r = x - n * Splat8(0.693359375f);
+  r = r - n * Splat8(-2.12194440e-4f);
+  V8f p = Splat8(1.9875691500e-4f);
+  p = p * r + Splat8(1.3981999507e-3f);
+  p = p * r + Splat8(8.3334519073e-3f);
+  p = p * r + Splat8(4.1665795894e-2f);
+  p = p * r + Splat8(1.6666665459e-1f);
+  p = p * r + Splat8(5.0000001201e-1f);
+  p = p * (r * r) + r + Splat8(1.0f);
+  return (V8f)((V8i)p + (ni << 23));
+}
+
+GEOALIGN_INLINE int32_t Sum8(V8i v) {
+  int32_t s = 0;
+  for (int i = 0; i < 8; ++i) s += v[i];
+  return s;
+}
+
 struct TileCounters {
   int64_t evaluations = 0;
   int64_t blended = 0;
   char pad[48];  // one cache line per thread
 };
 
-void CompositeTile(const std::vector<Projected>& proj, const uint64_t* keys, size_t num_keys,
-                   int tx0, int ty0, int tw, int th, const Eigen::Vector3f& background,
-                   RgbaImageF* image, TileCounters* counters) {
-  int64_t evaluations = 0, blended = 0;
-  float trans[kTile * kTile];
-  float color[kTile * kTile][3];
-  bool done[kTile * kTile];
-  for (int p = 0; p < kTile * kTile; ++p) {
-    trans[p] = 1.0f;
-    color[p][0] = color[p][1] = color[p][2] = 0.0f;
-    done[p] = false;
+// Composites one tile from its splat indices in depth order (a pure
+// function of them): for each splat, for each of its pixel rows in the tile,
+// the row's span of the ellipse, then 8 pixels at a time:
+//   alpha = min(0.99, opacity exp(power)) where power >= power_cut (and
+//   alpha >= 1/255); a pixel whose transmittance would fall under 1e-4 ends
+//   (that splat not added); else C += rgb alpha T, T *= 1 - alpha.
+GEOALIGN_INLINE void CompositeTileImpl(const Projected* proj, const uint32_t* ids, size_t num_ids,
+                                       int tx0, int ty0, int tw, int th, const float background[3],
+                                       RgbaImageF* image, TileCounters* counters) {
+  constexpr int kChunks = kTile * kTile / 8;  // two 8-pixel chunks per tile row
+  V8f trans[kChunks], red[kChunks], green[kChunks], blue[kChunks];
+  V8i done[kChunks];
+  for (int c = 0; c < kChunks; ++c) {
+    trans[c] = Splat8(1.0f);
+    red[c] = green[c] = blue[c] = Splat8(0.0f);
+    done[c] = Splat8i(0);
   }
+  V8i evaluations = Splat8i(0), blended = Splat8i(0);
+  const V8i lane_i = {0, 1, 2, 3, 4, 5, 6, 7};
+  const V8f lane_f = {0, 1, 2, 3, 4, 5, 6, 7};
   int remaining = tw * th;
   const int tx1 = tx0 + tw - 1, ty1 = ty0 + th - 1;
-  for (size_t e = 0; e < num_keys && remaining > 0; ++e) {
-    const Projected& s = proj[static_cast<uint32_t>(keys[e])];
+  constexpr size_t kPrefetch = 8;
+  for (size_t e = 0; e < num_ids && remaining > 0; ++e) {
+    if (e + kPrefetch < num_ids) __builtin_prefetch(&proj[ids[e + kPrefetch]]);
+    const Projected& s = proj[ids[e]];
     const int bx0 = std::max<int>(s.x0, tx0), bx1 = std::min<int>(s.x1, tx1);
     const int y0 = std::max<int>(s.y0, ty0), y1 = std::min<int>(s.y1, ty1);
-    // alpha >= 1/255  <=>  power >= power_cut  <=>  q = -2 power <= r2.
-    const float power_cut = -std::log(255.0f * s.opacity);
-    const float r2 = -2.0f * power_cut * (1.0f + 1e-3f) + 1e-3f;
-    const float inv_ca = 1.0f / s.ca;
+    const V8f cut = Splat8(s.power_cut), opacity = Splat8(s.opacity);
+    const V8f half_ca = Splat8(-0.5f * s.ca);
+    const V8f sr = Splat8(s.rgb[0]), sg = Splat8(s.rgb[1]), sb = Splat8(s.rgb[2]);
+    V8i ended = Splat8i(0);
     for (int y = y0; y <= y1; ++y) {
       const float dy = static_cast<float>(y) - s.v;
       // The row's span of the ellipse q <= r2: ca dx^2 + 2 cb dy dx + cc dy^2 <= r2.
-      const float disc = s.cb * s.cb * dy * dy - s.ca * (s.cc * dy * dy - r2);
+      const float disc = s.cb * s.cb * dy * dy - s.ca * (s.cc * dy * dy - s.r2);
       if (disc < 0.0f) continue;
-      const float half = std::sqrt(disc) * inv_ca, mid = s.u - s.cb * dy * inv_ca;
-      const int x0 = std::max(bx0, static_cast<int>(std::ceil(mid - half)));
-      const int x1 = std::min(bx1, static_cast<int>(std::floor(mid + half)));
-      const int row = (y - ty0) * kTile - tx0;
-      for (int x = x0; x <= x1; ++x) {
-        const int p = row + x;
-        if (done[p]) continue;
-        const float dx = static_cast<float>(x) - s.u;
-        const float power = -0.5f * (s.ca * dx * dx + s.cc * dy * dy) - s.cb * dx * dy;
-        if (power < power_cut) continue;  // alpha < 1/255 without the exp
-        ++evaluations;
-        const float alpha = std::min(kMaxAlpha, s.opacity * std::exp(power));
-        if (alpha < kMinAlpha) continue;
-        const float test_t = trans[p] * (1.0f - alpha);
-        if (test_t < kMinTransmittance) {
-          done[p] = true;
-          --remaining;
-          continue;
-        }
-        ++blended;
-        const float w = alpha * trans[p];
-        color[p][0] += s.rgb[0] * w;
-        color[p][1] += s.rgb[1] * w;
-        color[p][2] += s.rgb[2] * w;
-        trans[p] = test_t;
+      const float half = std::sqrt(disc) * s.inv_ca, mid = s.u - s.cb * dy * s.inv_ca;
+      const int x0 = std::max(bx0, static_cast<int>(std::ceil(mid - half))) - tx0;
+      const int x1 = std::min(bx1, static_cast<int>(std::floor(mid + half))) - tx0;
+      if (x0 > x1) continue;
+      // power = -0.5 (ca dx^2 + cc dy^2) - cb dx dy = (-0.5 ca dx - cb dy) dx - 0.5 cc dy^2.
+      const V8f row_b = Splat8(-s.cb * dy), row_c = Splat8(-0.5f * s.cc * dy * dy);
+      const int row = (y - ty0) * 2;
+      for (int h = x0 >> 3; h <= (x1 >> 3); ++h) {
+        const int c = row + h;
+        const V8i lx = lane_i + Splat8i(h * 8);
+        V8i m = (lx >= Splat8i(x0)) & (lx <= Splat8i(x1)) & ~done[c];
+        const V8f dx = lane_f + Splat8(static_cast<float>(tx0 + h * 8) - s.u);
+        const V8f power = (half_ca * dx + row_b) * dx + row_c;
+        m &= power >= cut;  // alpha < 1/255 without the exp
+        evaluations -= m;
+        const V8f g = opacity * ExpNonPositive(power);
+        const V8f alpha = g < Splat8(kMaxAlpha) ? g : Splat8(kMaxAlpha);
+        m &= alpha >= Splat8(kMinAlpha);
+        const V8f t = trans[c];
+        const V8f test_t = t * (Splat8(1.0f) - alpha);
+        const V8i end = m & (test_t < Splat8(kMinTransmittance));
+        const V8i blend = m & ~end;
+        done[c] |= end;
+        ended -= end;
+        blended -= blend;
+        const V8f w = blend ? alpha * t : Splat8(0.0f);
+        red[c] += sr * w;
+        green[c] += sg * w;
+        blue[c] += sb * w;
+        trans[c] = blend ? test_t : t;
       }
     }
+    remaining -= Sum8(ended);
   }
   for (int y = 0; y < th; ++y) {
+    float* out = image->Pixel(tx0, ty0 + y);
     for (int x = 0; x < tw; ++x) {
-      const int p = y * kTile + x;
-      float* out = image->Pixel(tx0 + x, ty0 + y);
-      for (int ch = 0; ch < 3; ++ch) out[ch] = color[p][ch] + trans[p] * background[ch];
-      out[3] = 1.0f - trans[p];
+      const int c = y * 2 + (x >> 3), l = x & 7;
+      const float t = trans[c][l];
+      out[4 * x + 0] = red[c][l] + t * background[0];
+      out[4 * x + 1] = green[c][l] + t * background[1];
+      out[4 * x + 2] = blue[c][l] + t * background[2];
+      out[4 * x + 3] = 1.0f - t;
     }
   }
-  counters->evaluations += evaluations;
-  counters->blended += blended;
+  counters->evaluations += Sum8(evaluations);
+  counters->blended += Sum8(blended);
+}
+
+using CompositeTileFn = void (*)(const Projected*, const uint32_t*, size_t, int, int, int, int,
+                                 const float*, RgbaImageF*, TileCounters*);
+
+void CompositeTileBaseline(const Projected* proj, const uint32_t* ids, size_t num_ids, int tx0,
+                           int ty0, int tw, int th, const float background[3], RgbaImageF* image,
+                           TileCounters* counters) {
+  CompositeTileImpl(proj, ids, num_ids, tx0, ty0, tw, th, background, image, counters);
+}
+
+#if defined(__GNUC__) && (defined(__x86_64__) || defined(__i386__))
+#define GEOALIGN_HAVE_AVX2_KERNEL 1
+__attribute__((target("avx2,fma"))) void CompositeTileAvx2(
+    const Projected* proj, const uint32_t* ids, size_t num_ids, int tx0, int ty0, int tw, int th,
+    const float background[3], RgbaImageF* image, TileCounters* counters) {
+  CompositeTileImpl(proj, ids, num_ids, tx0, ty0, tw, th, background, image, counters);
+}
+#endif
+
+// The kernel for this CPU (or the baseline one when asked).
+CompositeTileFn ChooseKernel(bool allow_cpu_dispatch, std::string* name) {
+#ifdef GEOALIGN_HAVE_AVX2_KERNEL
+  static const bool has_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  if (allow_cpu_dispatch && has_avx2) {
+    *name = "avx2+fma";
+    return CompositeTileAvx2;
+  }
+#endif
+  *name = "baseline";
+  return CompositeTileBaseline;
 }
 
 template <typename Projection>
@@ -240,37 +374,60 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   using Clock = std::chrono::steady_clock;
   SplatRenderReport report;
   report.num_splats = static_cast<int64_t>(splats.size());
+  const CompositeTileFn composite = ChooseKernel(options.cpu_dispatch, &report.kernel);
+  const int num_threads = EffectiveNumThreads(options.num_threads);
   const auto t0 = Clock::now();
   std::vector<Projected> proj;
   ProjectSplats(splats, projection, width, height, options, &proj);
   const auto t1 = Clock::now();
 
-  // Binning: per chunk of splats, per tile counts; then cursors; then keys.
-  // Deterministic: within a tile the keys come in splat order, then sorted.
+  // One global depth order (ties by splat index): sort (depth | index) keys
+  // of the visible splats, in parts on the threads, then merged.
+  const int64_t n = static_cast<int64_t>(proj.size());
+  std::vector<uint64_t> order;
+  order.reserve(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    if (proj[i].x0 > proj[i].x1) continue;
+    order.push_back((static_cast<uint64_t>(SortableBits(proj[i].depth)) << 32) |
+                    static_cast<uint64_t>(i));
+  }
+  const int64_t nv = static_cast<int64_t>(order.size());
+  {
+    const int64_t parts = std::clamp<int64_t>(nv / 65536, 1, num_threads);
+    std::vector<int64_t> bound(parts + 1);
+    for (int64_t p = 0; p <= parts; ++p) bound[p] = nv * p / parts;
+    ParallelFor(
+        0, parts, [&](int64_t p, int) { std::sort(&order[bound[p]], &order[0] + bound[p + 1]); },
+        options.num_threads);
+    for (int64_t step = 1; step < parts; step *= 2) {
+      for (int64_t p = 0; p + step < parts; p += 2 * step) {
+        const int64_t end = bound[std::min(parts, p + 2 * step)];
+        std::inplace_merge(&order[0] + bound[p], &order[0] + bound[p + step], &order[0] + end);
+      }
+    }
+  }
+  const auto t2 = Clock::now();
+
+  // Binning in depth order: per chunk of the order, per tile counts; then
+  // cursors; then the splat indices. Each tile's list comes out in depth
+  // order, so tiles need no sort.
   const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
   const size_t ntiles = static_cast<size_t>(ntx) * nty;
-  const int64_t n = static_cast<int64_t>(proj.size());
-  const int64_t nchunks = std::clamp<int64_t>(n / 16384, 1, 64);
-  const int64_t chunk = (n + nchunks - 1) / std::max<int64_t>(1, nchunks);
+  const int64_t nchunks = std::clamp<int64_t>(nv / 16384, 1, 64);
+  const int64_t chunk = (nv + nchunks - 1) / nchunks;
   std::vector<uint32_t> cursor(static_cast<size_t>(nchunks) * ntiles, 0);
-  std::vector<int64_t> visible(nchunks, 0);
   ParallelFor(
       0, nchunks,
       [&](int64_t c, int) {
         uint32_t* counts = &cursor[static_cast<size_t>(c) * ntiles];
-        const int64_t end = std::min(n, (c + 1) * chunk);
-        for (int64_t i = c * chunk; i < end; ++i) {
-          const Projected& s = proj[i];
-          if (s.x0 > s.x1) continue;
-          ++visible[c];
-          for (int ty = s.y0 / kTile; ty <= s.y1 / kTile; ++ty) {
-            for (int tx = s.x0 / kTile; tx <= s.x1 / kTile; ++tx) ++counts[ty * ntx + tx];
-          }
+        const int64_t end = std::min(nv, (c + 1) * chunk);
+        for (int64_t r = c * chunk; r < end; ++r) {
+          ForEachTile(proj[static_cast<uint32_t>(order[r])], ntx, [&](int t) { ++counts[t]; });
         }
       },
       options.num_threads);
-  // Cursors: tile t's keys start at tile_start[t]; chunk c's at the sum of
-  // the counts of the chunks before it (all loops run over memory in order).
+  // Cursors: tile t's entries start at tile_start[t]; chunk c's at the sum
+  // of the counts of the chunks before it.
   std::vector<uint64_t> tile_start(ntiles + 1, 0);
   for (int64_t c = 0; c < nchunks; ++c) {
     const uint32_t* counts = &cursor[static_cast<size_t>(c) * ntiles];
@@ -290,56 +447,52 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
       }
     }
   }
-  std::vector<uint64_t> keys(total);
+  std::vector<uint32_t> entries(total);
   ParallelFor(
       0, nchunks,
       [&](int64_t c, int) {
         uint32_t* cur = &cursor[static_cast<size_t>(c) * ntiles];
-        const int64_t end = std::min(n, (c + 1) * chunk);
-        for (int64_t i = c * chunk; i < end; ++i) {
-          const Projected& s = proj[i];
-          if (s.x0 > s.x1) continue;
-          const uint64_t key =
-              (static_cast<uint64_t>(SortableBits(s.depth)) << 32) | static_cast<uint64_t>(i);
-          for (int ty = s.y0 / kTile; ty <= s.y1 / kTile; ++ty) {
-            for (int tx = s.x0 / kTile; tx <= s.x1 / kTile; ++tx) keys[cur[ty * ntx + tx]++] = key;
-          }
+        const int64_t end = std::min(nv, (c + 1) * chunk);
+        for (int64_t r = c * chunk; r < end; ++r) {
+          const uint32_t i = static_cast<uint32_t>(order[r]);
+          ForEachTile(proj[i], ntx, [&](int t) { entries[cur[t]++] = i; });
         }
       },
       options.num_threads);
-  const auto t2 = Clock::now();
+  const auto t3 = Clock::now();
 
   image->width = width;
   image->height = height;
-  image->data.assign(static_cast<size_t>(width) * height * 4, 0.0f);
-  std::vector<TileCounters> counters(EffectiveNumThreads(options.num_threads));
+  image->data.resize(static_cast<size_t>(width) * height * 4);  // every pixel is written
+  std::vector<TileCounters> counters(num_threads);
+  const float background[3] = {options.background[0], options.background[1],
+                               options.background[2]};
   ParallelFor(
       0, static_cast<int64_t>(ntiles),
       [&](int64_t t, int thread) {
-        uint64_t* begin = keys.data() + tile_start[t];
-        uint64_t* end = keys.data() + tile_start[t + 1];
-        std::sort(begin, end);
         const int tx = static_cast<int>(t % ntx), ty = static_cast<int>(t / ntx);
         const int x0 = tx * kTile, y0 = ty * kTile;
-        CompositeTile(proj, begin, static_cast<size_t>(end - begin), x0, y0,
-                      std::min(kTile, width - x0), std::min(kTile, height - y0), options.background,
-                      image, &counters[thread]);
+        composite(proj.data(), entries.data() + tile_start[t], tile_start[t + 1] - tile_start[t],
+                  x0, y0, std::min(kTile, width - x0), std::min(kTile, height - y0), background,
+                  image, &counters[thread]);
       },
       options.num_threads, 4);
-  const auto t3 = Clock::now();
+  const auto t4 = Clock::now();
 
-  for (int64_t v : visible) report.num_visible += v;
+  report.num_visible = nv;
   for (const TileCounters& c : counters) {
     report.num_evaluations += c.evaluations;
     report.num_blended += c.blended;
   }
   report.num_tile_entries = static_cast<int64_t>(total);
   report.preprocess_s = Seconds(t0, t1);
-  report.binning_s = Seconds(t1, t2);
-  report.composite_s = Seconds(t2, t3);
+  report.sort_s = Seconds(t1, t2);
+  report.binning_s = Seconds(t2, t3);
+  report.composite_s = Seconds(t3, t4);
   report.work_bytes =
-      static_cast<int64_t>(proj.size() * sizeof(Projected) + keys.size() * sizeof(uint64_t) +
-                           cursor.size() * sizeof(uint32_t) + tile_start.size() * sizeof(uint64_t));
+      static_cast<int64_t>(proj.size() * sizeof(Projected) + order.size() * sizeof(uint64_t) +
+                           entries.size() * sizeof(uint32_t) + cursor.size() * sizeof(uint32_t) +
+                           tile_start.size() * sizeof(uint64_t));
   return report;
 }
 
@@ -359,27 +512,10 @@ bool SplatRenderOptions::IsValid(std::string* error) const {
 }
 
 Eigen::Vector3f EvalShColor(int degree, const float* sh, const Eigen::Vector3f& dir) {
-  auto coef = [sh](int k) { return Eigen::Vector3f(sh[3 * k], sh[3 * k + 1], sh[3 * k + 2]); };
-  Eigen::Vector3f result = kShC0 * coef(0);
-  if (degree > 0) {
-    const float x = dir.x(), y = dir.y(), z = dir.z();
-    result = result - kShC1 * y * coef(1) + kShC1 * z * coef(2) - kShC1 * x * coef(3);
-    if (degree > 1) {
-      const float xx = x * x, yy = y * y, zz = z * z;
-      const float xy = x * y, yz = y * z, xz = x * z;
-      result = result + kShC2[0] * xy * coef(4) + kShC2[1] * yz * coef(5) +
-               kShC2[2] * (2.0f * zz - xx - yy) * coef(6) + kShC2[3] * xz * coef(7) +
-               kShC2[4] * (xx - yy) * coef(8);
-      if (degree > 2) {
-        result = result + kShC3[0] * y * (3.0f * xx - yy) * coef(9) + kShC3[1] * xy * z * coef(10) +
-                 kShC3[2] * y * (4.0f * zz - xx - yy) * coef(11) +
-                 kShC3[3] * z * (2.0f * zz - 3.0f * xx - 3.0f * yy) * coef(12) +
-                 kShC3[4] * x * (4.0f * zz - xx - yy) * coef(13) +
-                 kShC3[5] * z * (xx - yy) * coef(14) + kShC3[6] * x * (xx - 3.0f * yy) * coef(15);
-      }
-    }
-  }
-  return result + Eigen::Vector3f::Constant(0.5f);
+  float basis[16], rgb[3];
+  ShBasis(std::clamp(degree, 0, 3), dir.x(), dir.y(), dir.z(), basis);
+  ShDot(std::clamp(degree, 0, 3), basis, sh, rgb);
+  return Eigen::Vector3f(rgb[0] + 0.5f, rgb[1] + 0.5f, rgb[2] + 0.5f);
 }
 
 ImageU8 ToRgbaU8(const RgbaImageF& image) {

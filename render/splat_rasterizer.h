@@ -21,10 +21,15 @@
 // 1/255 cut (the ellipse d^T S2^-1 d <= 2 ln(255 sigmoid(opacity))), so the
 // image equals the per-pixel formula evaluated with every Gaussian.
 //
-// Work: a parallel projection pass over the splats (48 bytes each), a
-// deterministic two-pass binning into 16x16 tiles (8-byte depth|index keys),
-// then tiles in parallel (core ParallelFor): each sorts its keys and
-// composites with per-thread state on the stack (no per-pixel heap use).
+// Work (projection, binning and tiles parallel on core ParallelFor; no
+// per-pixel heap use):
+// project every splat (one 64-byte record each), sort the visible ones once
+// by (depth, index), bin them in that order into 16x16 tiles (each splat only
+// into the tiles its ellipse reaches, 4-byte entries), so every tile's list
+// is already front to back; then tiles in parallel, 8 pixels of a row at a
+// time (GCC vector extensions with a polynomial exp within 2 ulp of
+// std::exp; an AVX2+FMA build of the same code chosen at run time when the
+// CPU has it, else the x86-64 baseline build).
 
 #include <Eigen/Core>
 #include <cstdint>
@@ -53,6 +58,10 @@ struct SplatRenderOptions {
   Eigen::Vector3f background = Eigen::Vector3f::Zero();  // 0..1 RGB
   float low_pass_px2 = 0.3f;  // added to the 2D covariance's diagonal (contract)
   int num_threads = 0;        // 0 = all cores
+  // Use the AVX2+FMA compositor when the CPU has it; false: always the
+  // baseline (x86-64 SSE2) build of the same code. The images agree to
+  // float rounding.
+  bool cpu_dispatch = true;
   bool IsValid(std::string* error) const;
 };
 
@@ -62,8 +71,10 @@ struct SplatRenderReport {
   int64_t num_tile_entries = 0;  // (splat, tile) pairs composited
   int64_t num_evaluations = 0;   // (pixel, splat) Gaussian evaluations (exp calls)
   int64_t num_blended = 0;       // of which passed the 1/255 cut and were blended
-  double preprocess_s = 0;
-  double binning_s = 0;
+  std::string kernel;            // the compositor used: "avx2+fma" or "baseline"
+  double preprocess_s = 0;       // projection (EWA, SH colour)
+  double sort_s = 0;             // the global depth sort
+  double binning_s = 0;          // tile lists
   double composite_s = 0;
   int64_t work_bytes = 0;  // the rasterizer's own buffers (not the image, not the splats)
 };

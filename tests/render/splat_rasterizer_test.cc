@@ -230,18 +230,40 @@ TEST(SplatRasterizer, MatchesTheFloat64PerPixelReference) {
   for (int degree : {0, 3}) {
     const GaussianSplats s = RandomScene(1500, degree, 11 + degree);
     for (const ViewCase& vc : {ViewCase{"whole", whole}, ViewCase{"crop", crop}}) {
-      RgbaImageF img;
-      const SplatRenderReport rep = RenderSplats(s, vc.view, options, &img);
-      ASSERT_EQ(img.width, vc.view.width);
-      ASSERT_EQ(img.height, vc.view.height);
-      const double psnr =
-          Psnr(img, RefRender(s, RefNadir(vc.view), vc.view.width, vc.view.height, bg));
-      RecordProperty(std::string("psnr_deg") + std::to_string(degree) + "_" + vc.name,
-                     std::to_string(psnr));
-      std::printf("[ psnr ] degree %d %-5s %.1f dB (%lld visible, %lld tile entries)\n", degree,
-                  vc.name, psnr, static_cast<long long>(rep.num_visible),
-                  static_cast<long long>(rep.num_tile_entries));
-      EXPECT_GE(psnr, 35.0) << "degree " << degree << " " << vc.name;
+      const std::vector<double> ref =
+          RefRender(s, RefNadir(vc.view), vc.view.width, vc.view.height, bg);
+      // Both builds of the compositor: the one this CPU gets and the
+      // x86-64 baseline one (the same on a CPU without AVX2).
+      RgbaImageF images[2];
+      for (int baseline = 0; baseline < 2; ++baseline) {
+        SplatRenderOptions o = options;
+        o.cpu_dispatch = baseline == 0;
+        RgbaImageF& img = images[baseline];
+        const SplatRenderReport rep = RenderSplats(s, vc.view, o, &img);
+        ASSERT_EQ(img.width, vc.view.width);
+        ASSERT_EQ(img.height, vc.view.height);
+        const double psnr = Psnr(img, ref);
+        RecordProperty(std::string("psnr_deg") + std::to_string(degree) + "_" + vc.name + "_" +
+                           rep.kernel,
+                       std::to_string(psnr));
+        std::printf("[ psnr ] degree %d %-5s %-8s %.1f dB (%lld visible, %lld tile entries)\n",
+                    degree, vc.name, rep.kernel.c_str(), psnr,
+                    static_cast<long long>(rep.num_visible),
+                    static_cast<long long>(rep.num_tile_entries));
+        EXPECT_GE(psnr, 35.0) << "degree " << degree << " " << vc.name << " " << rep.kernel;
+      }
+      // They differ by float rounding (FMA or not); a pixel may flip at the
+      // 1/255 cut (at most alpha T <= 1/255 of a difference there).
+      double max_diff = 0, se = 0;
+      for (size_t i = 0; i < images[0].data.size(); ++i) {
+        const double d = images[0].data[i] - images[1].data[i];
+        max_diff = std::max(max_diff, std::abs(d));
+        se += d * d;
+      }
+      EXPECT_LT(max_diff, 0.01) << "the two compositor builds disagree";
+      const double mse = se / images[0].data.size();
+      EXPECT_GT(mse <= 0 ? 200.0 : 10 * std::log10(1.0 / mse), 100.0)
+          << "the two compositor builds disagree";
     }
   }
 }
