@@ -257,6 +257,7 @@ struct Config {
   bool heading = true, baseline = true;
   int timing = 0;
   int threads = 0;
+  bool verbose = false;  // per case: the verified hypotheses and the gate terms
   std::vector<std::string> tiers;
 };
 
@@ -290,6 +291,7 @@ int main(int argc, char** argv) {
     else if (a == "--no-baseline") cfg.baseline = false;
     else if (a == "--timing") cfg.timing = std::stoi(next());
     else if (a == "--threads") cfg.threads = std::stoi(next());
+    else if (a == "--verbose") cfg.verbose = true;
     else { std::fprintf(stderr, "error: unknown flag %s\n", a.c_str()); return 2; }
   }
   std::stringstream ss(tiers_arg);
@@ -475,6 +477,26 @@ int main(int argc, char** argv) {
                   cfg.heading ? (std::string(" | heading: ") + rh.status + (c.genuine ? (succ_h ? " right" : (rh.ok() ? " WRONG" : "")) : "")).c_str() : "",
                   cfg.baseline ? (std::string(" | baseline: ") + (base_acc ? (c.genuine ? (base_succ ? "right" : "WRONG") : "ACCEPTED") : "none")).c_str() : "");
       if (!r.ok() && !r.reason.empty()) std::printf("           reason: %s\n", r.reason.c_str());
+      if (cfg.verbose) {
+        auto describe = [&](const char* what, const RegistrationReport& rr) {
+          const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
+          const Eigen::Vector2d tc = c.truth * qc;
+          std::printf("           %s: truth centre (%.1f %.1f) rot %.1f scale %.3f; terms", what, tc.x(), tc.y(),
+                      WrapDegrees360(-DegFromRad(c.truth.angle_rad)), c.truth.scale);
+          for (const auto& [k, v] : rr.confidence_terms) std::printf(" %s=%.2f", k.c_str(), v);
+          std::printf(" second %.2f\n", rr.second_best_ratio);
+          for (const RegistrationHypothesis& h : rr.hypotheses) {
+            if (!h.verified) continue;
+            const Eigen::Vector2d hc = h.satellite_from_query * qc;
+            std::printf("             %-12s s_hyp %.3f sector %5.1f: coarse %3d/%4d -> verified %3d dense %.3f  centre off %.1f px rot %.1f scale %.3f%s\n",
+                        h.stage.c_str(), h.scale_hypothesis, h.sector_deg, h.num_inliers, h.num_matches,
+                        h.verified_inliers, h.dense_score, (hc - tc).norm(), h.rotation_deg, h.scale,
+                        c.genuine && Judge(h.satellite_from_query, c.truth, q, q) ? " (truth)" : "");
+          }
+        };
+        describe("no hints", r);
+        if (cfg.heading) describe("heading", rh);
+      }
       std::fflush(stdout);
     }
     // One table per tier.

@@ -73,6 +73,37 @@ cv::Mat NormalizeForMatching(const cv::Mat& image, const cv::Mat& mask, double c
   return grey;
 }
 
+double GradientAgreement(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask,
+                         double sigma_px) {
+  if (grey_a.empty() || grey_a.size() != grey_b.size()) return 0;
+  auto doubled = [&](const cv::Mat& g, cv::Mat* c2, cv::Mat* s2, cv::Mat* mag) {
+    cv::Mat f;
+    g.convertTo(f, CV_32F);
+    if (sigma_px > 0) cv::GaussianBlur(f, f, cv::Size(0, 0), sigma_px);
+    cv::Mat gx, gy;
+    cv::Sobel(f, gx, CV_32F, 1, 0, 3);
+    cv::Sobel(f, gy, CV_32F, 0, 1, 3);
+    cv::magnitude(gx, gy, *mag);
+    // m^2 (cos 2t, sin 2t) = (gx^2 - gy^2, 2 gx gy); divided by m: m (cos 2t, sin 2t).
+    cv::Mat inv = 1.0 / (*mag + 1e-6f);
+    *c2 = (gx.mul(gx) - gy.mul(gy)).mul(inv);
+    *s2 = (2 * gx.mul(gy)).mul(inv);
+  };
+  cv::Mat ca, sa, ma, cb, sb, mb;
+  doubled(grey_a, &ca, &sa, &ma);
+  doubled(grey_b, &cb, &sb, &mb);
+  cv::Mat valid = mask.empty() ? cv::Mat(grey_a.size(), CV_8U, cv::Scalar(255)) : mask;
+  // Away from the mask's edge (the fill there makes edges of its own).
+  cv::erode(valid, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(5, 5)));
+  cv::Mat num = ca.mul(cb) + sa.mul(sb);  // m_a m_b cos 2(ta - tb)
+  cv::Mat den = ma.mul(mb);
+  const cv::Mat invalid = valid == 0;
+  num.setTo(0, invalid);
+  den.setTo(0, invalid);
+  const double d = cv::sum(den)[0];
+  return d > 0 ? cv::sum(num)[0] / d : 0.0;
+}
+
 QueryImage LoadQueryImage(const std::string& path) {
   cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
   if (raw.empty()) throw BadInput(path, "cannot read the image (missing, corrupt or unsupported)");

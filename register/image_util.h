@@ -20,6 +20,14 @@ ImageU8 ImageU8FromMat(const cv::Mat& mat);
 cv::Mat NormalizeForMatching(const cv::Mat& bgr_or_grey, const cv::Mat& mask, double clip_limit,
                              int tile_px);
 
+// Dense agreement of two aligned grey images inside `mask`: the magnitude-
+// weighted mean of cos(2 x the difference of their gradient directions), after
+// a Gaussian blur of `sigma_px`. 1 = every edge parallel, about 0 for unrelated
+// images. The doubled angle makes it invariant to contrast inversion (NIR vs
+// RGB, another season), and it does not depend on tones at all.
+double GradientAgreement(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask,
+                         double sigma_px = 1.0);
+
 struct QueryImage {
   ImageU8 image;  // RGB
   ImageU8 mask;   // 255 valid; empty = all valid

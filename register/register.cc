@@ -90,6 +90,11 @@ bool SameAnswer(const Sim2& a, const Sim2& b, const Eigen::Vector2d& query_cente
   return r < 1.25 && r > 0.8;
 }
 
+// Ranking score of a verified hypothesis: inliers weighted by the dense agreement.
+double HypothesisScore(int inliers, double dense, double floor) {
+  return inliers * std::max(dense, floor);
+}
+
 struct QueryLevel {
   double factor = 1;  // working pixels per query pixel
   cv::Mat grey;
@@ -106,7 +111,8 @@ struct FineResult {
   double rms_sat_px = 0;      // satellite pixels (full resolution)
   double rms_crop_px = 0;     // crop pixels
   double crop_factor = 1;     // satellite pixels per crop pixel
-  double second_place_ratio = 0;
+  double second_place_ratio = 0;  // by score (inliers x dense)
+  double dense_score = 0;
   bool dense = false;
   double ecc_correlation = 0;
   std::vector<Correspondence> inliers;
@@ -249,8 +255,19 @@ void Registrar::Search(RegistrationReport* report) {
       int min_level = 0;
       while (area / std::pow(4.0, min_level) > o_.search_max_megapixels * 1e6) ++min_level;
       level = std::max(level, min_level);
+      // A small footprint may go one level finer than the budget allows (4x
+      // the pixels), so that the query keeps enough satellite pixels.
+      if (min_level > 0 && level == min_level &&
+          s * max_dim / std::pow(2.0, level) < o_.min_search_footprint_px) {
+        level = min_level - 1;
+      }
     }
     level = std::clamp(level, 0, index_.MaxLevel());
+    if (!hints_.scale && !hints_.satellite_from_query_prior &&
+        s * std::min(query_bgr_.cols, query_bgr_.rows) >
+            o_.max_footprint_over_raster * std::max(sat_.Width(), sat_.Height())) {
+      continue;  // the query would cover far more than the whole raster
+    }
     const double f = std::pow(2.0, level);
     double qf = std::min(1.0, s / f);
     if (qf * max_dim < 48) continue;  // the query would cover too few satellite pixels
@@ -396,6 +413,7 @@ void Registrar::Search(RegistrationReport* report) {
         const Sim2 model = full_from_level * full.target_from_source * work_from_query;
         const double rot_off = std::abs(WrapDeg180(RotationDegOf(model) - centre));
         if (!PlausibleScale(model.scale) || rot_off > half_width || !InsidePrior(model, 3 * f)) continue;
+        if (!hints_.scale && std::abs(std::log2(model.scale / s)) > o_.max_scale_octaves_from_level) continue;
         bool dup = false;
         for (Fitted& g : fitted) {
           if (SameAnswer(g.model, model, query_center_, std::max(3 * f, 0.1 * model.scale * max_dim))) {
@@ -519,6 +537,11 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   std::vector<Match> matches;
   std::vector<Eigen::Vector2d> src, dst;
   const double r0 = radius_sat_px / f;
+  // The in-window second place (another place inside the window), if any:
+  // its correction (crop <- warped query) and inliers.
+  std::optional<Sim2> second_correction;
+  int second_inliers = 0;
+  const Sim2 crop_from_query_initial = crop_from_query;  // the warp of wq_features
   for (int pass = 0; pass < 3; ++pass) {
     std::vector<Eigen::Vector2d> predicted(wq_features.size());
     std::vector<double> radius(wq_features.size());
@@ -560,7 +583,8 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
           // Another place inside the window (not a sliver of the same one).
           if ((f2.target_from_source * c - fit.target_from_source * c).norm() >
               std::max(4 * o_.fine_threshold_px, 0.5 * r0)) {
-            r.second_place_ratio = f2.num_inliers / double(std::max(1, fit.num_inliers));
+            second_correction = f2.target_from_source;
+            second_inliers = f2.num_inliers;
           }
         }
       }
@@ -570,6 +594,19 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   timings_["verify_match_fit"] += Seconds(t1);
   crop_from_query = correction * crop_from_query;
   r.rms_crop_px = fit.rms_px;
+
+  // Dense agreement of a warp (crop <- query) with the crop, at most ~800 px.
+  const double kd = std::min(1.0, 800.0 / std::max(crop.cols, crop.rows));
+  const cv::Mat sat_small = kd < 1 ? ResizeArea(sat_grey, kd) : sat_grey;
+  auto dense_of = [&](const Sim2& c_from_q) {
+    cv::Mat g, m;
+    warp_query(c_from_q, &g, &m);
+    if (kd < 1) {
+      g = ResizeArea(g, kd);
+      m = ResizeArea(m, kd, cv::INTER_NEAREST);
+    }
+    return GradientAgreement(g, sat_small, m, 1.0);
+  };
 
   // Dense refinement (ECC) on the overlap.
   if (o_.dense_refine) {
@@ -611,6 +648,17 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
     timings_["dense"] += Seconds(t2);
   }
 
+  {
+    const auto t3 = Clock::now();
+    r.dense_score = dense_of(crop_from_query);
+    if (second_correction) {
+      // The second place's warp: its correction applied to the initial warp.
+      const double d2 = dense_of(*second_correction * crop_from_query_initial);
+      r.second_place_ratio = HypothesisScore(second_inliers, d2, o_.dense_floor) /
+                             std::max(1e-9, HypothesisScore(fit.num_inliers, r.dense_score, o_.dense_floor));
+    }
+    timings_["dense_score"] += Seconds(t3);
+  }
   r.satellite_from_query = full_from_crop * crop_from_query;
   r.num_matches = static_cast<int>(matches.size());
   r.num_inliers = fit.num_inliers;
@@ -661,6 +709,7 @@ RegistrationReport Registrar::Run() {
     h.num_inliers = best.num_inliers;
     h.verified = true;
     h.verified_inliers = best.num_inliers;
+    h.dense_score = best.dense_score;
     report.hypotheses.push_back(h);
     best_hyp = 0;
     second_ratio = best.second_place_ratio;
@@ -680,44 +729,43 @@ RegistrationReport Registrar::Run() {
       if (!dup) distinct.push_back(c);
     }
     ReportProgress(progress_, "register", 1, 2, "verifying");
-    double best_coarse = distinct.empty() ? 0 : distinct[0].inliers;
-    double unverified_ratio = 0;
-    for (size_t k = 0; k < distinct.size(); ++k) {
+    const double best_coarse = distinct.empty() ? 0 : distinct[0].inliers;
+    // Verify the strongest distinct candidates at full detail, then rank the
+    // verified ones by score (inliers x dense agreement).
+    std::vector<std::pair<FineResult, int>> verified;  // result, hypothesis index
+    for (size_t k = 0; k < distinct.size() && static_cast<int>(k) < o_.max_verified; ++k) {
       const Candidate& c = distinct[k];
-      const bool verify = k == 0 || (k < 3 && c.inliers >= o_.verify_runner_up_ratio * best_coarse &&
-                                     c.inliers >= 6);
-      if (!verify) {
-        unverified_ratio = std::max(unverified_ratio, c.inliers / std::max(1.0, best_coarse));
-        continue;
-      }
+      if (k > 0 && (c.inliers < o_.verify_runner_up_ratio * best_coarse || c.inliers < 4)) break;
       const double radius = std::clamp(3.0 * c.rms_level_px * c.level_factor + 3 * c.level_factor,
                                        6.0, 40.0 * c.level_factor);
       FineResult fr = Verify(c.model, radius, RadFromDeg(0.5));
       RegistrationHypothesis& h = report.hypotheses[c.hypothesis];
       h.verified = true;
       h.verified_inliers = fr.success ? fr.num_inliers : 0;
-      // Two candidates that converge to the same answer are not competitors.
-      if (fr.success && best.success &&
-          SameAnswer(fr.satellite_from_query, best.satellite_from_query, query_center_,
-                     std::max(8.0, 0.05 * fr.satellite_from_query.scale *
-                                       std::hypot(query_bgr_.cols, query_bgr_.rows)))) {
-        if (fr.num_inliers > best.num_inliers) {
-          const double keep = best.second_place_ratio;
-          best = fr;
-          best.second_place_ratio = std::max(keep, fr.second_place_ratio);
-          best_hyp = c.hypothesis;
+      h.dense_score = fr.success ? fr.dense_score : 0;
+      if (fr.success) verified.emplace_back(std::move(fr), c.hypothesis);
+    }
+    auto score = [&](const FineResult& f) {
+      return HypothesisScore(f.num_inliers, f.dense_score, o_.dense_floor);
+    };
+    std::sort(verified.begin(), verified.end(),
+              [&](const auto& x, const auto& y) { return score(x.first) > score(y.first); });
+    if (!verified.empty()) {
+      best = verified[0].first;
+      best_hyp = verified[0].second;
+      const double best_score = std::max(1e-9, score(best));
+      second_ratio = best.second_place_ratio;
+      for (size_t k = 1; k < verified.size(); ++k) {
+        const FineResult& fr = verified[k].first;
+        // Two candidates that converge to the same answer are not competitors.
+        if (SameAnswer(fr.satellite_from_query, best.satellite_from_query, query_center_,
+                       std::max(8.0, 0.05 * fr.satellite_from_query.scale *
+                                         std::hypot(query_bgr_.cols, query_bgr_.rows)))) {
+          continue;
         }
-        continue;
-      }
-      if (fr.success && (!best.success || fr.num_inliers > best.num_inliers)) {
-        if (best.success) second_ratio = std::max(second_ratio, best.num_inliers / double(fr.num_inliers));
-        best = fr;
-        best_hyp = c.hypothesis;
-      } else if (fr.success) {
-        second_ratio = std::max(second_ratio, fr.num_inliers / double(std::max(1, best.num_inliers)));
+        second_ratio = std::max(second_ratio, score(fr) / best_score);
       }
     }
-    if (best.success) second_ratio = std::max({second_ratio, unverified_ratio, best.second_place_ratio});
   }
   report.timings_s = timings_;
   if (!best.success) {
@@ -739,6 +787,7 @@ RegistrationReport Registrar::Run() {
   report.dense_refined = best.dense;
   report.ecc_correlation = best.ecc_correlation;
   report.second_best_ratio = second_ratio;
+  report.dense_score = best.dense_score;
   std::vector<Eigen::Vector2d> qpts;
   for (const auto& c : best.inliers) qpts.push_back(c.query);
   report.coverage = valid_area_ > 0 ? std::min(1.0, ConvexHullArea(qpts) / valid_area_) : 0;
@@ -774,6 +823,14 @@ bool RegisterOptions::IsValid(std::string* error) const {
   if (min_coverage < 0 || min_coverage >= 1) return fail("min_coverage must be in [0, 1)");
   if (!(max_second_ratio > 0 && max_second_ratio < 1)) return fail("max_second_ratio must be in (0, 1)");
   if (!(max_residual_px > 0)) return fail("max_residual_px must be > 0");
+  if (!(min_dense_score >= 0 && min_dense_score < 1)) return fail("min_dense_score must be in [0, 1)");
+  if (!(dense_floor > 0 && dense_floor <= 1)) return fail("dense_floor must be in (0, 1]");
+  if (max_verified < 1) return fail("max_verified must be >= 1");
+  if (!(verify_runner_up_ratio >= 0 && verify_runner_up_ratio <= 1)) {
+    return fail("verify_runner_up_ratio must be in [0, 1]");
+  }
+  if (!(max_scale_octaves_from_level > 0)) return fail("max_scale_octaves_from_level must be > 0");
+  if (!(max_footprint_over_raster > 0)) return fail("max_footprint_over_raster must be > 0");
   if (min_confidence < 0 || min_confidence > 1) return fail("min_confidence must be in [0, 1]");
   return true;
 }
@@ -804,6 +861,7 @@ void ApplyConfidenceGate(const RegisterOptions& o, const RegistrationHints& hint
   terms["coverage"] = above(r->coverage, o.min_coverage);
   terms["margin"] = above(1.0 - r->second_best_ratio, 1.0 - o.max_second_ratio);
   terms["residual"] = below(level_residual, o.max_residual_px);
+  terms["dense"] = above(r->dense_score, o.min_dense_score);
   double s_lo = o.min_scale / 1.5, s_hi = o.max_scale * 1.5;
   if (hints.scale) {
     s_lo = *hints.scale / (1 + hints.scale_tolerance) / 1.05;
@@ -838,6 +896,9 @@ void ApplyConfidenceGate(const RegisterOptions& o, const RegistrationHints& hint
   } else if (worst == "margin") {
     why << "ambiguous: a distinct hypothesis has " << r->second_best_ratio
         << " of the best's inliers (> " << o.max_second_ratio << ")";
+  } else if (worst == "dense") {
+    why << "the warped query does not look like the satellite there (dense agreement "
+        << r->dense_score << " < " << o.min_dense_score << ")";
   } else if (worst == "residual") {
     why << "residual " << level_residual << " px over " << o.max_residual_px << " px";
   } else {

@@ -46,6 +46,9 @@ struct RegisterOptions {
   // megapixels (whole raster, or the prior window); detail comes back in the
   // verification at full resolution.
   double search_max_megapixels = 2.0;
+  // ... except that a query covering fewer level pixels than this (longer
+  // side) is searched one level finer (at most 4x those megapixels).
+  double min_search_footprint_px = 160;
   // Scale range searched without a scale hint: satellite pixels per query pixel.
   double min_scale = 1.0 / 8.0;
   double max_scale = 8.0;
@@ -61,9 +64,16 @@ struct RegisterOptions {
   // (of the scale's matches) and at least early_exit_min_inliers inliers.
   double early_exit_inlier_ratio = 0.15;
   int early_exit_min_inliers = 40;
-  // A runner-up is verified at full detail when its inliers reach this share
-  // of the best's.
-  double verify_runner_up_ratio = 0.4;
+  // Runners-up are verified at full detail when their inliers reach this share
+  // of the best's; at most max_verified distinct candidates in all.
+  double verify_runner_up_ratio = 0.25;
+  int max_verified = 4;
+  // A search fit is kept only when its scale is within this many octaves of
+  // the scale level that found it (each level has its own chance); and a level
+  // is not tried when the query would cover more than this many times the
+  // raster's longer side.
+  double max_scale_octaves_from_level = 1.0;
+  double max_footprint_over_raster = 1.5;
 
   // Verification / refinement at full detail.
   int fine_max_px = 1024;          // the satellite crop's longer side at most
@@ -81,6 +91,11 @@ struct RegisterOptions {
   double min_coverage = 0.12;      // inliers' convex hull / valid query area
   double max_second_ratio = 0.65;  // second distinct hypothesis / best
   double max_residual_px = 2.5;    // RMS, satellite pixels at the crop's level
+  // Dense agreement of the warped query with the satellite (GradientAgreement):
+  // a wrong place scores about 0. Hypotheses are ranked, and the margin is
+  // measured, by inliers x max(dense, dense_floor).
+  double min_dense_score = 0.15;
+  double dense_floor = 0.02;
   double min_confidence = 0.5;
 
   int num_threads = 0;  // 0 = all cores
@@ -119,6 +134,7 @@ struct RegistrationHypothesis {
   Sim2 satellite_from_query;
   bool verified = false;  // checked at full detail
   int verified_inliers = 0;
+  double dense_score = 0;  // GradientAgreement after verification
 };
 
 struct Correspondence {
@@ -139,7 +155,8 @@ struct RegistrationReport {
   double confidence = 0;
   double residual_px = 0;  // RMS of inliers, satellite pixels
   double coverage = 0;
-  double second_best_ratio = 0;
+  double second_best_ratio = 0;  // score (inliers x dense) of the second distinct answer / best
+  double dense_score = 0;        // GradientAgreement of the answer
   bool dense_refined = false;
   double ecc_correlation = 0;
   Eigen::Vector2d query_center_px = Eigen::Vector2d::Zero();  // query centre

@@ -188,7 +188,9 @@ TEST(Register, RealForestCropWithRotationAndBlur) {
   const Sim2 away = Truth(0.55, 10.0, Eigen::Vector2d(1900, 1800), q, q);
   CutQuery(full, away, q, q, &img, &mask);
   r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
-  EXPECT_EQ(r.status, "rejected") << "accepted an impostor at " << r.center_px.transpose();
+  EXPECT_EQ(r.status, "rejected") << "accepted an impostor at " << r.center_px.transpose()
+                                  << ": inliers " << r.num_inliers << " of " << r.num_matches
+                                  << ", dense " << r.dense_score << ", second " << r.second_best_ratio;
 }
 
 TEST(ConfidenceGate, TermsAreHalfAtTheirThresholds) {
@@ -199,10 +201,22 @@ TEST(ConfidenceGate, TermsAreHalfAtTheirThresholds) {
   r.coverage = 0.9;
   r.second_best_ratio = 0.0;
   r.residual_px = 0.1;
+  r.dense_score = 0.9;
   r.scale = 1.0;
   ApplyConfidenceGate(o, {}, &r);
   EXPECT_NEAR(r.confidence_terms["inliers"], 0.5, 1e-12);
   EXPECT_NEAR(r.confidence, 0.5, 1e-12);
+  {
+    RegistrationReport d = r;
+    d.num_inliers = 200;
+    d.dense_score = o.min_dense_score;  // the warped query does not look like the satellite
+    ApplyConfidenceGate(o, {}, &d);
+    EXPECT_NEAR(d.confidence_terms["dense"], 0.5, 1e-12);
+    d.dense_score = 0.5 * o.min_dense_score;
+    ApplyConfidenceGate(o, {}, &d);
+    EXPECT_EQ(d.status, "rejected");
+    EXPECT_NE(d.reason.find("dense agreement"), std::string::npos) << d.reason;
+  }
   r.num_inliers = 200;
   r.second_best_ratio = o.max_second_ratio + 0.01;  // ambiguous
   ApplyConfidenceGate(o, {}, &r);
