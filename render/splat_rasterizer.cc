@@ -397,19 +397,35 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
     std::vector<int64_t> bound(parts + 1);
     for (int64_t p = 0; p <= parts; ++p) bound[p] = nv * p / parts;
     ParallelFor(
-        0, parts, [&](int64_t p, int) { std::sort(&order[bound[p]], &order[0] + bound[p + 1]); },
+        0, parts,
+        [&](int64_t p, int) { std::sort(order.data() + bound[p], order.data() + bound[p + 1]); },
         options.num_threads);
     for (int64_t step = 1; step < parts; step *= 2) {
       for (int64_t p = 0; p + step < parts; p += 2 * step) {
         const int64_t end = bound[std::min(parts, p + 2 * step)];
-        std::inplace_merge(&order[0] + bound[p], &order[0] + bound[p + step], &order[0] + end);
+        std::inplace_merge(order.data() + bound[p], order.data() + bound[p + step],
+                           order.data() + end);
       }
     }
   }
+  // The records in that order (one pass of random reads), so that binning
+  // reads them in sequence; tile entries are then ranks in it.
+  std::vector<Projected> sorted(static_cast<size_t>(nv));
+  ParallelFor(
+      0, (nv + 4095) / 4096,
+      [&](int64_t b, int) {
+        const int64_t end = std::min(nv, (b + 1) * 4096);
+        for (int64_t r = b * 4096; r < end; ++r) sorted[r] = proj[static_cast<uint32_t>(order[r])];
+      },
+      options.num_threads);
+  const int64_t peak_sort_bytes = static_cast<int64_t>(
+      (proj.size() + sorted.size()) * sizeof(Projected) + order.size() * sizeof(uint64_t));
+  std::vector<Projected>().swap(proj);
+  std::vector<uint64_t>().swap(order);
   const auto t2 = Clock::now();
 
   // Binning in depth order: per chunk of the order, per tile counts; then
-  // cursors; then the splat indices. Each tile's list comes out in depth
+  // cursors; then the ranks. Each tile's list comes out in depth
   // order, so tiles need no sort.
   const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
   const size_t ntiles = static_cast<size_t>(ntx) * nty;
@@ -422,7 +438,7 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
         uint32_t* counts = &cursor[static_cast<size_t>(c) * ntiles];
         const int64_t end = std::min(nv, (c + 1) * chunk);
         for (int64_t r = c * chunk; r < end; ++r) {
-          ForEachTile(proj[static_cast<uint32_t>(order[r])], ntx, [&](int t) { ++counts[t]; });
+          ForEachTile(sorted[r], ntx, [&](int t) { ++counts[t]; });
         }
       },
       options.num_threads);
@@ -454,8 +470,8 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
         uint32_t* cur = &cursor[static_cast<size_t>(c) * ntiles];
         const int64_t end = std::min(nv, (c + 1) * chunk);
         for (int64_t r = c * chunk; r < end; ++r) {
-          const uint32_t i = static_cast<uint32_t>(order[r]);
-          ForEachTile(proj[i], ntx, [&](int t) { entries[cur[t]++] = i; });
+          const uint32_t rank = static_cast<uint32_t>(r);
+          ForEachTile(sorted[r], ntx, [&](int t) { entries[cur[t]++] = rank; });
         }
       },
       options.num_threads);
@@ -472,7 +488,7 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
       [&](int64_t t, int thread) {
         const int tx = static_cast<int>(t % ntx), ty = static_cast<int>(t / ntx);
         const int x0 = tx * kTile, y0 = ty * kTile;
-        composite(proj.data(), entries.data() + tile_start[t], tile_start[t + 1] - tile_start[t],
+        composite(sorted.data(), entries.data() + tile_start[t], tile_start[t + 1] - tile_start[t],
                   x0, y0, std::min(kTile, width - x0), std::min(kTile, height - y0), background,
                   image, &counters[thread]);
       },
@@ -489,10 +505,12 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   report.sort_s = Seconds(t1, t2);
   report.binning_s = Seconds(t2, t3);
   report.composite_s = Seconds(t3, t4);
-  report.work_bytes =
-      static_cast<int64_t>(proj.size() * sizeof(Projected) + order.size() * sizeof(uint64_t) +
-                           entries.size() * sizeof(uint32_t) + cursor.size() * sizeof(uint32_t) +
-                           tile_start.size() * sizeof(uint64_t));
+  // The peak of the rasterizer's own buffers: during the reordering, or
+  // while the tiles are composited.
+  report.work_bytes = std::max<int64_t>(
+      peak_sort_bytes,
+      static_cast<int64_t>(sorted.size() * sizeof(Projected) + entries.size() * sizeof(uint32_t) +
+                           cursor.size() * sizeof(uint32_t) + tile_start.size() * sizeof(uint64_t)));
   return report;
 }
 
