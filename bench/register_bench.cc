@@ -257,7 +257,8 @@ struct Config {
   bool heading = true, baseline = true;
   int timing = 0;
   int threads = 0;
-  bool verbose = false;  // per case: the verified hypotheses and the gate terms
+  bool verbose = false;
+  bool ecc = true;      // --no-ecc: without the dense (ECC) refinement  // per case: the verified hypotheses and the gate terms
   std::vector<std::string> tiers;
 };
 
@@ -292,6 +293,7 @@ int main(int argc, char** argv) {
     else if (a == "--timing") cfg.timing = std::stoi(next());
     else if (a == "--threads") cfg.threads = std::stoi(next());
     else if (a == "--verbose") cfg.verbose = true;
+    else if (a == "--no-ecc") cfg.ecc = false;
     else { std::fprintf(stderr, "error: unknown flag %s\n", a.c_str()); return 2; }
   }
   std::stringstream ss(tiers_arg);
@@ -327,6 +329,7 @@ int main(int argc, char** argv) {
   RegisterOptions options;
   options.num_threads = cfg.threads;
   options.features.num_threads = cfg.threads;
+  options.dense_refine = cfg.ecc;
   std::map<std::string, TierStats> stats;
   const int q = cfg.query_px;
 
@@ -484,7 +487,14 @@ int main(int argc, char** argv) {
           std::printf("           %s: truth centre (%.1f %.1f) rot %.1f scale %.3f; terms", what, tc.x(), tc.y(),
                       WrapDegrees360(-DegFromRad(c.truth.angle_rad)), c.truth.scale);
           for (const auto& [k, v] : rr.confidence_terms) std::printf(" %s=%.2f", k.c_str(), v);
-          std::printf(" second %.2f\n", rr.second_best_ratio);
+          std::printf(" second %.2f", rr.second_best_ratio);
+          if (rr.ok()) {
+            const Sim2& fm = rr.satellite_from_query;
+            std::printf(" | answer: centre off %.2f px, rotation off %.2f deg, scale off %.2f%%, dense %.3f, ecc %d",
+                        (fm * qc - tc).norm(), std::abs(std::remainder(DegFromRad(fm.angle_rad - c.truth.angle_rad), 360.0)),
+                        100 * std::abs(fm.scale / c.truth.scale - 1), rr.dense_score, rr.dense_refined ? 1 : 0);
+          }
+          std::printf("\n");
           for (const RegistrationHypothesis& h : rr.hypotheses) {
             if (!h.verified) continue;
             const Eigen::Vector2d hc = h.satellite_from_query * qc;
