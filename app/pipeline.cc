@@ -11,6 +11,7 @@
 #include "app/pipeline_stages.h"
 #include "app/report.h"
 #include "core/log.h"
+#include "georef/dem.h"
 
 namespace geoalign {
 
@@ -37,6 +38,13 @@ bool PipelineOptions::IsValid(std::string* error) const {
   }
   if (!(prior_radius_m > 0)) return *error = "--prior-radius-m must be > 0", false;
   if (epsg < 0) return *error = "--epsg must be a positive EPSG code", false;
+  if (!dem.empty() && ground_height_m) {
+    return *error = "--ground-height and --dem are two vertical references: give one", false;
+  }
+  DemOptions dem_options;
+  dem_options.vertical = dem_vertical;
+  std::string why;
+  if (!dem_options.IsValid(&why)) return *error = "--dem-vertical: " + why, false;
   return true;
 }
 
@@ -141,7 +149,8 @@ void RunGeorefStages(const PipelineOptions& o, const fs::path& satellite, const 
               [&] { return RunRenderStage(o, ws, progress); });
   runner->Run("register", FingerprintOfFiles({satellite}) + fs::absolute(satellite).string(),
               RegisterStageOptionsJson(o), [&] { return RunRegisterStage(o, satellite, ws, progress); });
-  runner->Run("georef", "", GeorefStageOptionsJson(o),
+  runner->Run("georef", o.dem.empty() ? "" : FingerprintOfFiles({o.dem}) + fs::absolute(o.dem).string(),
+              GeorefStageOptionsJson(o),
               [&] { return RunGeorefStage(o, satellite, ws, progress); });
 }
 
@@ -162,7 +171,18 @@ PipelineResult Finish(const PipelineOptions& o, const fs::path& satellite, const
     WriteRunReport(ws / "outputs", *report);
     result.report_html = ws / "outputs" / "report.html";
   } catch (const std::exception& e) {
-    LogWarning(std::string("could not write the report: ") + e.what());
+    // A report that cannot be written (a full disk) must not leave the last
+    // run's report behind as if it were this one's; the stages' own outputs
+    // are complete (each was written atomically), and a rerun skips to the report.
+    std::error_code ec;
+    for (const char* f : {"report.html", "report.json"}) fs::remove(ws / "outputs" / f, ec);
+    if (result.code == ExitCode::kOk) {
+      result.code = ExitCode::kBadInput;
+      result.status = "failed";
+      result.reason = std::string("cannot write the report: ") + e.what();
+    } else {
+      LogWarning(std::string("could not write the report: ") + e.what());
+    }
   }
   return result;
 }

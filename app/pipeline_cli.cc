@@ -2,6 +2,7 @@
 
 #include <cstdio>
 
+#include "app/cli.h"
 #include "core/error.h"
 
 namespace geoalign {
@@ -33,7 +34,13 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
   app->add_option("--epsg", o->epsg, "Output CRS (default: the site's UTM zone)");
   app->add_option("--ground-height", f->ground_height,
                   "Ground height above the WGS84 ellipsoid (m), the vertical reference");
-  app->add_option("--dem", o->dem, "DEM raster for the vertical reference");
+  app->add_option("--dem", o->dem,
+                  "DEM raster (heights in metres, any CRS) for the vertical reference: the ground "
+                  "is put at its median height under the render");
+  app->add_option("--dem-vertical", o->dem_vertical,
+                  "What the DEM's heights are when its CRS names no vertical datum: auto (EGM96, "
+                  "warned), ellipsoid, or EPSG:NNNN (a vertical CRS)")
+      ->capture_default_str();
   app->add_flag("--force", o->force, "Redo every stage");
 }
 
@@ -55,6 +62,7 @@ void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads
     o->prior_lon = f.prior_lon;
   }
   if (app.count("--ground-height")) o->ground_height_m = f.ground_height;
+  if (!o->dem.empty()) RequireReadableFile(o->dem, "--dem");
   o->num_threads = threads;
   o->reconstruct.num_threads = threads;
   o->registration.num_threads = threads;

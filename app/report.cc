@@ -1,5 +1,8 @@
 #include "app/report.h"
 
+#include <cerrno>
+#include <cstring>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -108,8 +111,11 @@ void WriteRunReport(const fs::path& dir, const RunReport& report) {
     AtomicOutput out(dir / (f.name + ".jpg"));
     cv::Mat bgr = f.image;
     if (bgr.channels() == 4) cv::cvtColor(f.image, bgr, cv::COLOR_BGRA2BGR);
+    errno = 0;
     if (!cv::imwrite(out.temp_path().string(), bgr, {cv::IMWRITE_JPEG_QUALITY, 90})) {
-      throw Error(ExitCode::kBadInput, (dir / (f.name + ".jpg")).string() + ": cannot write");
+      const int err = errno;
+      throw BadInput((dir / (f.name + ".jpg")).string(),
+                     std::string("cannot write") + (err ? std::string(": ") + std::strerror(err) : ""));
     }
     out.Commit();
   }

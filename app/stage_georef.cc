@@ -19,16 +19,21 @@ namespace fs = std::filesystem;
 Json GeorefStageOptionsJson(const PipelineOptions& o) {
   return {{"epsg", o.epsg},
           {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
-          {"dem", o.dem}};
+          {"dem", o.dem},
+          {"dem_vertical", o.dem_vertical}};
 }
 
 Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                     const ProgressCallback& progress) {
-  if (!o.dem.empty()) throw Error(ExitCode::kInternal, "not implemented yet: --dem");
   const auto raster = GeoRaster::Open(satellite.string());
-  const GeorefInputs inputs =
+  GeorefInputs inputs =
       ReadGeorefInputs((ws / "level.json").string(), (ws / "nadir.json").string(),
                        (ws / "register.json").string(), (ws / "reconstruct.json").string());
+  if (!o.dem.empty()) {
+    DemOptions dem_options;
+    dem_options.vertical = o.dem_vertical;
+    inputs.dem = DemRaster::Open(o.dem, dem_options);
+  }
   GeorefOptions options;
   options.output_epsg = o.epsg;
   options.ground_height_m = o.ground_height_m;
@@ -44,6 +49,7 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
   f["ground_gsd_m"] = r.ground_gsd_m;
   f["render_yaw_deg"] = r.render_yaw_deg;
   f["vertical_reference"] = r.vertical_reference;
+  f["ground_height_m"] = r.ground_height_m;
   f["crs_fit_residual_m"] = r.crs_fit_residual_m;
   return f;
 }

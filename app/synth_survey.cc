@@ -12,6 +12,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
+#include "georef/dem.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/exif_write.h"
@@ -395,6 +396,23 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, cons
   report.time_satellite_s = Seconds(t_sat);
   ReportProgress(progress, "satellite", 1, 1, sat_path.string());
 
+  // The bare terrain as a DEM (ellipsoidal heights, the world's CRS) at the
+  // terrain grid's spacing: the vertical reference a user would bring (`--dem`).
+  const double dem_spacing = world_options.terrain_spacing_m;
+  const int dem_n = static_cast<int>(std::floor(2 * world_options.half_extent_m / dem_spacing));
+  std::vector<float> dem_heights(static_cast<size_t>(dem_n) * dem_n);
+  const double dem_x0 = -0.5 * dem_n * dem_spacing, dem_y1 = 0.5 * dem_n * dem_spacing;
+  for (int r = 0; r < dem_n; ++r) {
+    for (int c = 0; c < dem_n; ++c) {
+      dem_heights[static_cast<size_t>(r) * dem_n + c] = static_cast<float>(
+          options.origin_height_m +
+          world.TerrainHeight(dem_x0 + (c + 0.5) * dem_spacing, dem_y1 - (r + 0.5) * dem_spacing));
+    }
+  }
+  const GeoTransform dem_gt = {origin_en.x() + dem_x0, dem_spacing, 0.0, origin_en.y() + dem_y1, 0.0, -dem_spacing};
+  WriteDemGeoTiff((out / "dem.tif").string(), dem_heights, dem_n, dem_n, dem_gt,
+                  "EPSG:" + std::to_string(zone.Epsg()));
+
   // Truth.
   const Eigen::Vector4d plane = FitGroundPlane(world, options.flight.center, flight_half);
   Json truth;
@@ -409,6 +427,8 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, cons
   truth["vertical_datum"] = {{"heights", "WGS84 ellipsoidal metres"},
                              {"ground_height_at_origin_m", options.origin_height_m + world.TerrainHeight(0, 0)},
                              {"exif_gps_altitude", "ellipsoidal"}};
+  truth["dem"] = {{"path", "dem.tif"}, {"heights", "WGS84 ellipsoidal metres of the bare terrain"},
+                  {"spacing_m", dem_spacing}, {"epsg", zone.Epsg()}};
   truth["ground_plane_world"] = {plane[0], plane[1], plane[2], plane[3]};
   truth["camera"] = {{"model", CameraModelName(camera.model)}, {"width", camera.width}, {"height", camera.height},
                      {"params", camera.params}, {"pixel_convention", "colmap (top-left pixel centre at 0.5, 0.5)"},

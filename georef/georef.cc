@@ -157,6 +157,7 @@ bool GeorefOptions::IsValid(std::string* error) const {
     return fail("ground_height_m out of range");
   if (grid_samples < 3 || grid_samples > 101) return fail("grid_samples must be in 3..101");
   if (!(max_fit_residual_m > 0)) return fail("max_fit_residual_m must be positive");
+  if (!(min_dem_coverage > 0 && min_dem_coverage <= 1)) return fail("min_dem_coverage must be in (0, 1]");
   return true;
 }
 
@@ -199,9 +200,47 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
 
   // Vertical reference: given ground height > GPS heights > 0 with a warning.
   const Eigen::Vector2d center_leveled = Apply(leveled_from_pixel, center_px);
+  const int n = options.grid_samples;
+  auto GridPixel = [&](int a, int b) {
+    return Eigen::Vector2d(-0.5 + in.nadir.width * (a / (n - 1.0)), -0.5 + in.nadir.height * (b / (n - 1.0)));
+  };
   if (options.ground_height_m) {
     out.vertical_reference = "ground_height";
     out.ground_height_m = *options.ground_height_m;
+  } else if (in.dem) {
+    // The median DEM height over the render's footprint: the levelled ground
+    // plane is the flight's dominant ground, not one spot of it.
+    std::vector<double> heights;
+    for (int a = 0; a < n; ++a) {
+      for (int b = 0; b < n; ++b) {
+        const LatLon ll = LatLonOfRenderPixel(GridPixel(a, b));
+        if (const auto h = in.dem->EllipsoidalHeightAt(ll.lat, ll.lon)) heights.push_back(*h);
+      }
+    }
+    if (heights.size() < options.min_dem_coverage * n * n || heights.empty()) {
+      throw BadInput(in.dem->path(), "covers " + std::to_string(heights.size()) + " of " +
+                                         std::to_string(n * n) + " points under the render (centre " +
+                                         FormatDouble(center_ll.lat, 6) + ", " +
+                                         FormatDouble(center_ll.lon, 6) + "): not the flight's area");
+    }
+    std::sort(heights.begin(), heights.end());
+    auto Percentile = [&](double q) { return heights[static_cast<size_t>(q * (heights.size() - 1) + 0.5)]; };
+    out.ground_height_m = Percentile(0.5);
+    out.dem_height_p10_m = Percentile(0.1);
+    out.dem_height_p90_m = Percentile(0.9);
+    out.dem_samples = static_cast<int>(heights.size());
+    out.dem_path = in.dem->path();
+    out.vertical_reference = "dem";
+    out.vertical_datum = "WGS84 ellipsoid, from DEM heights in " + in.dem->vertical_datum();
+    if (in.dem->assumed_datum()) {
+      out.warnings.push_back("the DEM names no vertical datum: its heights were taken as EGM96 (" +
+                             in.dem->vertical_datum() + "); say otherwise with --dem-vertical");
+    }
+    if (out.dem_height_p90_m - out.dem_height_p10_m > 5) {
+      out.warnings.push_back("the ground under the render spans " +
+                             FormatDouble(out.dem_height_p90_m - out.dem_height_p10_m, 1) +
+                             " m (DEM, 10th-90th percentile); the levelled ground is put at the median");
+    }
   } else if (in.gps_prior) {
     const GpsPrior& g = *in.gps_prior;
     Eigen::Vector3d enu =
@@ -229,12 +268,10 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   const LocalEnu enu(out.origin_lat, out.origin_lon, out.origin_h);
 
   // The exact chain on a grid over the render, fitted by a 2D similarity.
-  const int n = options.grid_samples;
   std::vector<Eigen::Vector2d> leveled_xy, enu_xy;
   for (int a = 0; a < n; ++a) {
     for (int b = 0; b < n; ++b) {
-      const Eigen::Vector2d px(-0.5 + in.nadir.width * (a / (n - 1.0)),
-                               -0.5 + in.nadir.height * (b / (n - 1.0)));
+      const Eigen::Vector2d px = GridPixel(a, b);
       const LatLon ll = LatLonOfRenderPixel(px);
       const Eigen::Vector3d e = enu.EnuFromWgs84(ll.lat, ll.lon, out.origin_h);
       leveled_xy.push_back(Apply(leveled_from_pixel, px));
@@ -408,6 +445,12 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
   j["vertical_reference"] = {{"source", g.vertical_reference},
                              {"ground_height_m", g.ground_height_m},
                              {"datum", g.vertical_datum}};
+  if (g.vertical_reference == "dem") {
+    j["vertical_reference"]["dem"] = {{"path", g.dem_path},
+                                      {"samples", g.dem_samples},
+                                      {"height_p10_m", g.dem_height_p10_m},
+                                      {"height_p90_m", g.dem_height_p90_m}};
+  }
   j["model_geo_offset"] = {g.crs_offset.x(), g.crs_offset.y(), g.crs_offset.z()};
   j["scale_m_per_unit"] = g.scale_m_per_unit;
   j["ground_gsd_m"] = g.ground_gsd_m;
@@ -445,6 +488,13 @@ GeorefResult GeorefResultFromJson(const Json& j) {
     if (v.contains("datum") && v["datum"].is_string())
       g.vertical_datum = v["datum"].get<std::string>();
     g.ground_height_m = OptionalNumber(v, "ground_height_m", g.origin_h);
+    if (v.contains("dem") && v["dem"].is_object()) {
+      const Json& d = v["dem"];
+      if (d.contains("path") && d["path"].is_string()) g.dem_path = d["path"].get<std::string>();
+      g.dem_samples = static_cast<int>(OptionalNumber(d, "samples", 0));
+      g.dem_height_p10_m = OptionalNumber(d, "height_p10_m", 0);
+      g.dem_height_p90_m = OptionalNumber(d, "height_p90_m", 0);
+    }
   }
   if (j.contains("model_geo_offset")) {
     g.crs_offset = Vector3FromJson(j["model_geo_offset"], "model_geo_offset");

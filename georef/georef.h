@@ -24,12 +24,14 @@
 // enu_from_model and LocalEnu, not through crs_from_model.
 
 #include <Eigen/Core>
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
 #include "core/json_io.h"
 #include "core/transforms.h"
+#include "georef/dem.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 
@@ -78,8 +80,10 @@ std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path);
 struct GeorefOptions {
   // Output CRS (a projected CRS in metres); 0 = the site's UTM zone.
   int output_epsg = 0;
-  // Ellipsoidal height (m) of the leveled ground Z = 0; overrides GPS heights.
+  // Ellipsoidal height (m) of the leveled ground Z = 0; overrides a DEM and GPS heights.
   std::optional<double> ground_height_m;
+  // With a DEM: the least share of the render's sample grid it must cover.
+  double min_dem_coverage = 0.25;
   // Grid (per side) over the render on which the exact chain is sampled.
   int grid_samples = 9;
   // Warn when the exact chain departs from a similarity by more than this (m RMS).
@@ -93,6 +97,8 @@ struct GeorefInputs {
   NadirViewFile nadir;
   RegistrationSummary registration;
   std::optional<GpsPrior> gps_prior;
+  // The vertical reference from a DEM (`--dem`), when given.
+  std::shared_ptr<const DemRaster> dem;
 };
 
 struct GeorefResult {
@@ -104,10 +110,16 @@ struct GeorefResult {
   std::string crs_name;
   // Local ENU origin: the render centre on the ground.
   double origin_lat = 0, origin_lon = 0, origin_h = 0;
-  // "ground_height" (given), "gps" (reconstruct.json gps_prior) or "none" (0, warned).
+  // "ground_height" (given), "dem" (the median DEM height under the render),
+  // "gps" (reconstruct.json gps_prior) or "none" (0, warned), in that order.
   std::string vertical_reference = "none";
   std::string vertical_datum = "WGS84 ellipsoid";
   double ground_height_m = 0;
+  // With a DEM: its file, the samples of the render's grid it covered, and the
+  // spread (10th to 90th percentile) of the ground heights under the render.
+  std::string dem_path;
+  int dem_samples = 0;
+  double dem_height_p10_m = 0, dem_height_p90_m = 0;
   double scale_m_per_unit = 0;        // ENU metres per leveled-model unit
   double ground_gsd_m = 0;            // ground metres per render pixel
   double render_yaw_deg = 0;          // compass bearing of the render's top edge (leveled +Y)

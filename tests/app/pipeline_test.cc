@@ -10,6 +10,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -264,6 +265,104 @@ TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {
 
 namespace geoalign {
 namespace {
+
+// The DEM that `geoalign synth` writes (the bare terrain, ellipsoidal heights)
+// as the vertical reference: only georef and export rerun, and the ground is
+// put at the DEM's height under the render, not at the GPS altitudes'.
+TEST_F(Pipeline, DemIsTheVerticalReference) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path ws = Root() / "ws_dem";
+  fs::remove_all(ws);
+  fs::copy(Ws(), ws, fs::copy_options::recursive);
+  const Result r = RunCli(RunArgs(Survey() / "images", ws) + " --dem " + Q(Survey() / "dem.tif") +
+                          " --dem-vertical ellipsoid");
+  ASSERT_EQ(r.code, 0) << r.out;
+  const Json report = ReadJsonFile(ws / "outputs" / "report.json");
+  for (int i = 0; i < 3; ++i) EXPECT_EQ(report["stages"][i]["status"], "skipped (up to date)") << i;
+  EXPECT_EQ(report["stages"][3]["stage"], "georef");
+  EXPECT_EQ(report["stages"][3]["status"], "done");
+  const Json georef = ReadJsonFile(ws / "georef.json");
+  const Json& v = georef["vertical_reference"];
+  EXPECT_EQ(v["source"], "dem") << v.dump();
+  EXPECT_EQ(v["dem"]["samples"].get<int>(), 81);
+  // The ground under the flight: the true terrain at the flight's centre
+  // (truth.json), within the terrain's own relief under the render (the
+  // median of the DEM over the footprint is not one spot of it).
+  const Json truth = ReadJsonFile(Survey() / "truth.json");
+  const double ground_truth = truth["vertical_datum"]["ground_height_at_origin_m"].get<double>();
+  const double relief = v["dem"]["height_p90_m"].get<double>() - v["dem"]["height_p10_m"].get<double>();
+  std::printf("dem: ground %.2f m (truth at the centre %.2f m, relief p10-p90 %.2f m)\n",
+              v["ground_height_m"].get<double>(), ground_truth, relief);
+  EXPECT_NEAR(v["ground_height_m"].get<double>(), ground_truth, std::max(1.0, relief));
+  // Horizontal positions do not depend on the vertical reference.
+  const std::vector<double> err = HorizontalErrors(ws / "outputs" / "cameras.csv", Survey() / "truth.json");
+  ASSERT_FALSE(err.empty());
+  EXPECT_LE(err[err.size() / 2], 2.0);
+  // A raster that is no DEM (three bands) is bad input naming it, and leaves no georeference.
+  const Result wrong = RunCli(RunArgs(Survey() / "images", ws) + " --dem " + Q(Survey() / "satellite.tif"));
+  EXPECT_EQ(wrong.code, 3) << wrong.out;
+  EXPECT_NE(wrong.out.find("satellite.tif"), std::string::npos) << wrong.out;
+  EXPECT_FALSE(fs::exists(ws / "georef.json"));
+  const Result both = RunCli(RunArgs(Survey() / "images", ws) + " --dem " + Q(Survey() / "dem.tif") +
+                             " --ground-height 10");
+  EXPECT_EQ(both.code, 2) << both.out;
+}
+
+// A disk that fills in the middle of a stage: exit 3 naming the file, no
+// temporary or half-written file left, the finished stages' outputs intact,
+// no report of an earlier run passed off as this one's; once there is room,
+// a rerun finishes the job from the failed stage on.
+TEST_F(Pipeline, FullDiskFailsCleanlyAndARerunFinishes) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  if (geteuid() != 0) GTEST_SKIP() << "needs root to mount a small tmpfs as the full disk";
+  const fs::path mnt = Root() / "full_disk";
+  fs::create_directories(mnt);
+  std::system(("umount " + Q(mnt) + " 2>/dev/null").c_str());
+  if (std::system(("mount -t tmpfs -o size=24m tmpfs " + Q(mnt)).c_str()) != 0) {
+    GTEST_SKIP() << "cannot mount a tmpfs here";
+  }
+  struct Unmount {
+    fs::path dir;
+    ~Unmount() { std::system(("umount '" + dir.string() + "'").c_str()); }
+  } unmount{mnt};
+  const fs::path ws = mnt / "ws";
+  fs::copy(Ws(), ws, fs::copy_options::recursive);
+  // Fill the disk, then leave 1 MB: the render at twice the size needs more
+  // than the outputs it replaces free.
+  const fs::path filler = mnt / "filler";
+  {
+    std::ofstream f(filler, std::ios::binary);
+    const std::string block(1 << 16, 'x');
+    while (f.write(block.data(), block.size())) {
+    }
+  }
+  fs::resize_file(filler, fs::file_size(filler) - (1 << 20));
+
+  const Result full = RunCli(RunArgs(Survey() / "images", ws) + " --render-size 3200");
+  EXPECT_EQ(full.code, 3) << full.out;
+  EXPECT_NE(full.out.find("error: "), std::string::npos) << full.out;
+  EXPECT_NE(full.out.find(ws.string()), std::string::npos) << "the message names no file: " << full.out;
+  EXPECT_NE(full.out.find("No space left on device"), std::string::npos) << full.out;
+  for (const auto& e : fs::recursive_directory_iterator(ws)) {
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
+  }
+  // The reconstruction survived; nothing downstream of the failed stage is left.
+  EXPECT_TRUE(fs::exists(ws / "level.json"));
+  EXPECT_TRUE(fs::exists(ws / "model_leveled" / "points3D.bin"));
+  EXPECT_FALSE(fs::exists(ws / "georef.json"));
+  EXPECT_FALSE(fs::exists(ws / "outputs" / "cameras.csv"));
+  if (fs::exists(ws / "outputs" / "report.json")) {
+    EXPECT_EQ(ReadJsonFile(ws / "outputs" / "report.json")["status"], "failed");
+  }
+
+  fs::remove(filler);
+  const Result rerun = RunCli(RunArgs(Survey() / "images", ws) + " --render-size 3200");
+  ASSERT_EQ(rerun.code, 0) << rerun.out;
+  const Json report = ReadJsonFile(ws / "outputs" / "report.json");
+  EXPECT_EQ(report["stages"][0]["status"], "skipped (up to date)");
+  EXPECT_EQ(report["stages"][1]["status"], "done");
+  EXPECT_TRUE(fs::exists(ws / "outputs" / "cameras.csv"));
+}
 
 TEST_F(Pipeline, SatelliteThatDoesNotCoverTheFlightIsRejectedWithTheReason) {
   ASSERT_EQ(run_.code, 0) << run_.out;
