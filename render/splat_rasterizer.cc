@@ -187,7 +187,8 @@ inline void ForEachTile(const Projected& s, int ntx, F&& f) {
     return std::sqrt(std::max(0.0, cb * cb * dy * dy - ca * (cc * dy * dy - r2))) / ca;
   };
   for (int ty = ty0; ty <= ty1; ++ty) {
-    const int ra = std::max<int>(s.y0, ty * kTile), rb = std::min<int>(s.y1, ty * kTile + kTile - 1);
+    const int ra = std::max<int>(s.y0, ty * kTile),
+              rb = std::min<int>(s.y1, ty * kTile + kTile - 1);
     const double lo = std::max(ra - static_cast<double>(s.v), -hy);
     const double hi = std::min(rb - static_cast<double>(s.v), hy);
     if (lo > hi) continue;
@@ -481,8 +482,7 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   image->height = height;
   image->data.resize(static_cast<size_t>(width) * height * 4);  // every pixel is written
   std::vector<TileCounters> counters(num_threads);
-  const float background[3] = {options.background[0], options.background[1],
-                               options.background[2]};
+  const float background[3] = {options.background[0], options.background[1], options.background[2]};
   ParallelFor(
       0, static_cast<int64_t>(ntiles),
       [&](int64_t t, int thread) {
@@ -510,7 +510,8 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   report.work_bytes = std::max<int64_t>(
       peak_sort_bytes,
       static_cast<int64_t>(sorted.size() * sizeof(Projected) + entries.size() * sizeof(uint32_t) +
-                           cursor.size() * sizeof(uint32_t) + tile_start.size() * sizeof(uint64_t)));
+                           cursor.size() * sizeof(uint32_t) +
+                           tile_start.size() * sizeof(uint64_t)));
   return report;
 }
 

@@ -243,9 +243,9 @@ TEST(SplatRasterizer, MatchesTheFloat64PerPixelReference) {
         ASSERT_EQ(img.width, vc.view.width);
         ASSERT_EQ(img.height, vc.view.height);
         const double psnr = Psnr(img, ref);
-        RecordProperty(std::string("psnr_deg") + std::to_string(degree) + "_" + vc.name + "_" +
-                           rep.kernel,
-                       std::to_string(psnr));
+        RecordProperty(
+            std::string("psnr_deg") + std::to_string(degree) + "_" + vc.name + "_" + rep.kernel,
+            std::to_string(psnr));
         std::printf("[ psnr ] degree %d %-5s %-8s %.1f dB (%lld visible, %lld tile entries)\n",
                     degree, vc.name, rep.kernel.c_str(), psnr,
                     static_cast<long long>(rep.num_visible),
