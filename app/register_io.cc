@@ -84,11 +84,11 @@ bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& 
                                                 report.ok());
   if (img.empty()) return false;
   if (!path.parent_path().empty()) std::filesystem::create_directories(path.parent_path());
-  AtomicOutput out(path);
-  if (!cv::imwrite(out.temp_path().string(), img, {cv::IMWRITE_JPEG_QUALITY, 90})) {
-    throw BadInput(path.string(), "cannot write the overlay image");
+  std::vector<uint8_t> jpeg;
+  if (!cv::imencode(".jpg", img, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90})) {
+    throw BadInput(path.string(), "cannot encode the overlay image");
   }
-  out.Commit();
+  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(jpeg.data()), jpeg.size()));
   return true;
 }
 

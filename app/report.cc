@@ -1,7 +1,7 @@
 #include "app/report.h"
 
-#include <cerrno>
-#include <cstring>
+#include <string_view>
+#include <vector>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -108,16 +108,14 @@ std::string RunReportToHtml(const RunReport& report) {
 void WriteRunReport(const fs::path& dir, const RunReport& report) {
   for (const auto& f : report.figures) {
     if (f.image.empty()) continue;
-    AtomicOutput out(dir / (f.name + ".jpg"));
     cv::Mat bgr = f.image;
     if (bgr.channels() == 4) cv::cvtColor(f.image, bgr, cv::COLOR_BGRA2BGR);
-    errno = 0;
-    if (!cv::imwrite(out.temp_path().string(), bgr, {cv::IMWRITE_JPEG_QUALITY, 90})) {
-      const int err = errno;
-      throw BadInput((dir / (f.name + ".jpg")).string(),
-                     std::string("cannot write") + (err ? std::string(": ") + std::strerror(err) : ""));
+    std::vector<uint8_t> jpeg;
+    if (!cv::imencode(".jpg", bgr, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90})) {
+      throw BadInput((dir / (f.name + ".jpg")).string(), "cannot encode the figure");
     }
-    out.Commit();
+    WriteFileAtomic(dir / (f.name + ".jpg"),
+                    std::string_view(reinterpret_cast<const char*>(jpeg.data()), jpeg.size()));
   }
   WriteJsonFileAtomic(dir / "report.json", RunReportToJson(report));
   WriteFileAtomic(dir / "report.html", RunReportToHtml(report));

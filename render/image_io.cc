@@ -3,6 +3,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <filesystem>
+#include <string_view>
+#include <vector>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -25,15 +28,18 @@ void WriteImageAtomic(const std::string& path, const ImageU8& image, int jpeg_qu
     cv::cvtColor(mat, out, cv::COLOR_RGBA2BGRA);
   else
     out = mat;
-  AtomicOutput atomic(path);
+  // Encoded in memory, then written through core's atomic writer, so a full
+  // disk is one error naming the file and its cause (and no codec prints).
+  std::vector<uint8_t> bytes;
   bool ok = false;
   try {
-    ok = cv::imwrite(atomic.temp_path().string(), out, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
+    ok = cv::imencode(std::filesystem::path(path).extension().string(), out, bytes,
+                      {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
   } catch (const cv::Exception& e) {
-    throw BadInput(path, std::string("cannot write image: ") + e.what());
+    throw BadInput(path, std::string("cannot encode image: ") + e.what());
   }
-  if (!ok) throw BadInput(path, "cannot write image");
-  atomic.Commit();
+  if (!ok) throw BadInput(path, "cannot encode image (unknown extension?)");
+  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 ImageU8 ReadPhotoScaled(const std::string& path, double scale) {

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "render/image_io.h"
 #include "render/synth_noise.h"
 
 namespace geoalign {
@@ -142,15 +143,7 @@ void WriteImageFile(const std::string& path, const ImageU8& image, int jpeg_qual
   if (image.empty() || (image.channels != 1 && image.channels != 3)) {
     throw std::invalid_argument("WriteImageFile: need a 1- or 3-channel image");
   }
-  cv::Mat mat = MatFromImage(image);
-  if (image.channels == 3) cv::cvtColor(mat, mat, cv::COLOR_RGB2BGR);
-  bool ok = false;
-  try {
-    ok = cv::imwrite(path, mat, {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
-  } catch (const cv::Exception& e) {
-    throw BadInput(path, std::string("cannot write image: ") + e.what());
-  }
-  if (!ok) throw BadInput(path, "cannot write image");
+  WriteImageAtomic(path, image, jpeg_quality);
 }
 
 ImageU8 ReadImageFile(const std::string& path) {
