@@ -10,7 +10,7 @@ int RunReconstruct(int argc, char** argv) {
   CLI::App app("COLMAP structure from motion on the CPU, ground plane and levelling", "reconstruct");
   CommonFlags common;
   AddCommonFlags(&app, &common);
-  std::string images, workspace, matcher = "auto", mixed = "split";
+  std::string images, workspace, matcher = "auto", mixed = "split", level_up = "auto";
   ReconstructOptions o;
   app.add_option("--images", images, "Folder of photos")->required();
   app.add_option("--workspace", workspace, "Workspace folder")->required();
@@ -31,10 +31,13 @@ int RunReconstruct(int argc, char** argv) {
   app.add_option("--colmap", o.colmap_executable, "COLMAP executable")->capture_default_str();
   app.add_option("--ground-threshold", o.ground.threshold_fraction,
                  "Plane inlier threshold, fraction of the scene scale")->capture_default_str();
+  app.add_option("--level-up", level_up, "Levelled +Z: auto (gravity from GPS heights or the gimbal when they are precise, else the ground normal) or ground (always the ground normal)")
+      ->check(CLI::IsMember({"auto", "ground"}))->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   RequireDirectory(images, "--images");
   o.num_threads = common.threads;
   o.matcher = MatcherTypeFromName(matcher);
+  o.level_up = LevelUpFromName(level_up);
   o.mixed_sizes = mixed == "error" ? MixedSizes::kError : MixedSizes::kSplitCameras;
   CliSession session(common);
   InstallInterruptHandlers();

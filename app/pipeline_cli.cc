@@ -17,6 +17,8 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
         ->capture_default_str();
     app->add_option("--matcher", f->matcher, "auto, exhaustive, sequential or spatial")
         ->capture_default_str();
+    app->add_option("--level-up", f->level_up, "Levelled +Z: auto (gravity from GPS heights or the gimbal when they are precise, else the ground normal) or ground (always the ground normal)")
+        ->check(CLI::IsMember({"auto", "ground"}))->capture_default_str();
   }
   app->add_option("--render-size", o->render_long_side, "Nadir render: longer side in pixels")
       ->capture_default_str();
@@ -47,6 +49,7 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
 void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads, PipelineOptions* o) {
   try {
     o->reconstruct.matcher = MatcherTypeFromName(f.matcher);
+    o->reconstruct.level_up = LevelUpFromName(f.level_up);
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--matcher: ") + e.what());
   }

@@ -9,6 +9,7 @@ namespace geoalign {
 
 struct PipelineFlags {
   std::string matcher = "auto";
+  std::string level_up = "auto";
   std::string features = "rootsift";
   bool no_gps_prior = false;
   double prior_lat = 0, prior_lon = 0;

@@ -40,6 +40,15 @@ TEST(Cli, MissingRequiredFlagIsUsageError) {
   EXPECT_NE(r.out.find("--satellite"), std::string::npos) << r.out;
 }
 
+TEST(Cli, LevelUpTakesAutoOrGround) {
+  for (const char* cmd : {"reconstruct --images /tmp --workspace /tmp/x", "run --images /tmp --satellite s.tif --out /tmp/x"}) {
+    const Result r = RunCli(std::string(cmd) + " --level-up sideways");
+    EXPECT_EQ(r.code, 2) << cmd;
+    EXPECT_NE(r.out.find("--level-up"), std::string::npos) << r.out;
+  }
+  EXPECT_NE(RunCli("reconstruct --help").out.find("--level-up"), std::string::npos);
+}
+
 TEST(Cli, UnknownSubcommandIsUsageError) {
   EXPECT_EQ(RunCli("frobnicate").code, 2);
   EXPECT_EQ(RunCli("").code, 2);
