@@ -9,10 +9,8 @@
 //
 // --geoalign runs another geoalign binary (default: the one built beside this
 // bench), e.g. a frozen copy while the build tree is being rebuilt.
-#include <sys/wait.h>
 
 #include <algorithm>
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -24,6 +22,7 @@
 
 #include "core/json_io.h"
 #include "georef/geodesy.h"
+#include "tests/shell_run.h"
 
 namespace fs = std::filesystem;
 using geoalign::Json;
@@ -36,14 +35,9 @@ struct FlightSpec {
 };
 
 int Run(const std::string& cmd, std::string* out = nullptr) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  std::string text;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) text.append(buf.data(), n);
-  const int status = pclose(p);
-  if (out) *out = text;
-  return WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  const geoalign::testing::ShellResult r = geoalign::testing::RunShell(cmd);
+  if (out) *out = r.out;
+  return r.code;
 }
 
 struct Stats {

@@ -2,9 +2,7 @@
 // CRS and corners, poses), and COLMAP reconstructs the `test` preset.
 #include "app/synth_survey.h"
 
-#include <sys/wait.h>
 
-#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -14,6 +12,7 @@
 #include <gtest/gtest.h>
 
 #include "core/json_io.h"
+#include "tests/shell_run.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/exif.h"
@@ -22,20 +21,8 @@ namespace geoalign {
 namespace {
 namespace fs = std::filesystem;
 
-struct Result {
-  int code;
-  std::string out;
-};
-
-Result RunShell(const std::string& cmd) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using Result = testing::ShellResult;
+using testing::RunShell;
 
 SynthSurveyOptions TinySurvey(const std::string& name) {
   SynthSurveyOptions o;

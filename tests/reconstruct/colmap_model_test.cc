@@ -3,10 +3,8 @@
 // model_analyzer.
 #include "reconstruct/colmap_model.h"
 
-#include <sys/wait.h>
 
 #include <algorithm>
-#include <array>
 #include <cstdio>
 #include <regex>
 
@@ -15,6 +13,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "test_support.h"
+#include "tests/shell_run.h"
 
 namespace geoalign {
 namespace {
@@ -118,14 +117,9 @@ ColmapModel SortedById(ColmapModel m) {
 }
 
 std::string RunShell(const std::string& cmd, int* code) {
-  FILE* p = popen((cmd + " 2>&1").c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  const int status = pclose(p);
-  *code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return out;
+  const testing::ShellResult r = testing::RunShell(cmd);
+  *code = r.code;
+  return r.out;
 }
 
 std::string Quote(const fs::path& p) { return "'" + p.string() + "'"; }

@@ -34,37 +34,27 @@ const SynthRun& Synth() {
     const fs::path root = testing::TestTmp("synth");
     r.survey = root / "survey";
     r.workspace = root / "ws";
-    const int fd = ::open((root / "lock").c_str(), O_CREAT | O_RDWR, 0644);
-    ::flock(fd, LOCK_EX);
-    const std::string key = testing::ReconstructCacheKey();
-    std::string old_key;
-    if (std::ifstream s(root / "stamp"); s) std::getline(s, old_key);
     try {
-      if (old_key != key || !fs::exists(r.workspace / "reconstruct.json")) {
-        fs::remove(root / "stamp");
-        fs::remove_all(r.survey);
-        const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" +
-                                r.survey.string() + "' > '" + (root / "synth.log").string() + "' 2>&1";
-        const int status = std::system(cmd.c_str());
-        if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-          throw std::runtime_error("geoalign synth failed: see " + (root / "synth.log").string());
-        }
-        const auto t0 = std::chrono::steady_clock::now();
-        RunReconstruction(ReconstructOptions(), r.survey / "images", r.workspace);
-        const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::ofstream(root / "stamp") << key << "\n" << t << "\n";
-      }
-      std::ifstream s(root / "stamp");
-      std::getline(s, old_key);
-      s >> r.time_s;
-      r.truth = ReadJsonFile(r.survey / "truth.json");
-      r.report = ReadJsonFile(r.workspace / "reconstruct.json");
+      r.time_s = testing::CachedReconstruction(
+          root, r.workspace,
+          [&] {
+            fs::remove_all(r.survey);
+            const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" +
+                                    r.survey.string() + "' > '" + (root / "synth.log").string() + "' 2>&1";
+            const int status = std::system(cmd.c_str());
+            if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+              throw std::runtime_error("geoalign synth failed: see " + (root / "synth.log").string());
+            }
+            return testing::TimedReconstruction(r.survey / "images", r.workspace);
+          },
+          [&] {
+            r.truth = ReadJsonFile(r.survey / "truth.json");
+            r.report = ReadJsonFile(r.workspace / "reconstruct.json");
+          });
       r.ok = true;
     } catch (const std::exception& e) {
       r.error = e.what();
     }
-    ::flock(fd, LOCK_UN);
-    ::close(fd);
     return r;
   }();
   return run;

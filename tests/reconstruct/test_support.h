@@ -12,6 +12,7 @@
 #include <chrono>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <limits>
 #include <string>
 
@@ -103,6 +104,46 @@ inline fs::path MakeBrightonTestFolder(const fs::path& root) {
   return dir;
 }
 
+// A reconstruction made once per build and shared by every test process:
+// under a file lock in `root`, `make` runs (and returns the seconds it wants
+// reported) when `root/stamp` is missing, holds another ReconstructCacheKey,
+// or `workspace` has no reconstruct.json; then `load` reads the result, still
+// under the lock. Returns the reported seconds; throws what `make` or `load` throw.
+inline double CachedReconstruction(const fs::path& root, const fs::path& workspace,
+                                   const std::function<double()>& make, const std::function<void()>& load) {
+  const int fd = ::open((root / "lock").c_str(), O_CREAT | O_RDWR, 0644);
+  ::flock(fd, LOCK_EX);
+  struct Unlock {
+    int fd;
+    ~Unlock() {
+      ::flock(fd, LOCK_UN);
+      ::close(fd);
+    }
+  } unlock{fd};
+  const std::string key = ReconstructCacheKey();
+  const fs::path stamp = root / "stamp";
+  std::string old_key;
+  if (std::ifstream s(stamp); s) std::getline(s, old_key);
+  if (old_key != key || !fs::exists(workspace / "reconstruct.json")) {
+    fs::remove(stamp);
+    const double t = make();
+    std::ofstream(stamp) << key << "\n" << t << "\n";
+  }
+  std::ifstream s(stamp);
+  std::getline(s, old_key);
+  double time_s = 0;
+  s >> time_s;
+  load();
+  return time_s;
+}
+
+// RunReconstruction with the default options, timed (seconds).
+inline double TimedReconstruction(const fs::path& images, const fs::path& workspace) {
+  const auto t0 = std::chrono::steady_clock::now();
+  RunReconstruction(ReconstructOptions(), images, workspace);
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+
 inline const BrightonRun& Brighton() {
   static BrightonRun run = [] {
     BrightonRun r;
@@ -113,33 +154,18 @@ inline const BrightonRun& Brighton() {
     const fs::path root = TestTmp("brighton");
     r.images = root / "brighton photos (with spaces)";
     r.workspace = root / "work space";
-    const fs::path lock_path = root / "lock";
-    const int fd = ::open(lock_path.c_str(), O_CREAT | O_RDWR, 0644);
-    ::flock(fd, LOCK_EX);
-    const std::string key = ReconstructCacheKey();
-    const fs::path stamp = root / "stamp";
-    std::string old_key;
-    if (std::ifstream s(stamp); s) std::getline(s, old_key);
     try {
-      if (old_key != key || !fs::exists(r.workspace / "reconstruct.json")) {
-        fs::remove(stamp);
-        MakeBrightonTestFolder(root);
-        const auto t0 = std::chrono::steady_clock::now();
-        RunReconstruction(ReconstructOptions(), r.images, r.workspace);
-        const double t =
-            std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::ofstream(stamp) << key << "\n" << t << "\n";
-      }
-      std::ifstream s(stamp);
-      std::getline(s, old_key);
-      s >> r.time_s;
-      r.report = ReadJsonFile(r.workspace / "reconstruct.json");
+      r.time_s = CachedReconstruction(
+          root, r.workspace,
+          [&] {
+            MakeBrightonTestFolder(root);
+            return TimedReconstruction(r.images, r.workspace);
+          },
+          [&] { r.report = ReadJsonFile(r.workspace / "reconstruct.json"); });
       r.ok = true;
     } catch (const std::exception& e) {
       r.error = e.what();
     }
-    ::flock(fd, LOCK_UN);
-    ::close(fd);
     return r;
   }();
   return run;
