@@ -49,9 +49,13 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
 void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads, PipelineOptions* o) {
   try {
     o->reconstruct.matcher = MatcherTypeFromName(f.matcher);
-    o->reconstruct.level_up = LevelUpFromName(f.level_up);
   } catch (const std::invalid_argument& e) {
     throw UsageError(std::string("--matcher: ") + e.what());
+  }
+  try {
+    o->reconstruct.level_up = LevelUpFromName(f.level_up);
+  } catch (const std::invalid_argument& e) {
+    throw UsageError(std::string("--level-up: ") + e.what());
   }
   if (!ParseFeatureType(f.features, &o->registration.features.type)) {
     throw UsageError("--features: unknown feature type '" + f.features + "'");
