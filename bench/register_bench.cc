@@ -481,6 +481,12 @@ int main(int argc, char** argv) {
                   cfg.baseline ? (std::string(" | baseline: ") + (base_acc ? (c.genuine ? (base_succ ? "right" : "WRONG") : "ACCEPTED") : "none")).c_str() : "");
       if (!r.ok() && !r.reason.empty()) std::printf("           reason: %s\n", r.reason.c_str());
       if (cfg.verbose) {
+        std::printf("           method: %s%s; timings", r.method.c_str(),
+                    cfg.heading ? (" | heading: " + rh.method).c_str() : "");
+        for (const auto& [k, v] : r.timings_s) std::printf(" %s=%.2f", k.c_str(), v);
+        std::printf("\n");
+      }
+      if (cfg.verbose) {
         auto describe = [&](const char* what, const RegistrationReport& rr) {
           const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
           const Eigen::Vector2d tc = c.truth * qc;
@@ -498,9 +504,9 @@ int main(int argc, char** argv) {
           for (const RegistrationHypothesis& h : rr.hypotheses) {
             if (!h.verified) continue;
             const Eigen::Vector2d hc = h.satellite_from_query * qc;
-            std::printf("             %-12s s_hyp %.3f sector %5.1f: coarse %3d/%4d -> verified %3d dense %.3f  centre off %.1f px rot %.1f scale %.3f%s\n",
+            std::printf("             %-12s s_hyp %.3f sector %5.1f: coarse %3d/%4d -> verified %3d dense %.3f sig %.1f  centre off %.1f px rot %.1f scale %.3f%s\n",
                         h.stage.c_str(), h.scale_hypothesis, h.sector_deg, h.num_inliers, h.num_matches,
-                        h.verified_inliers, h.dense_score, (hc - tc).norm(), h.rotation_deg, h.scale,
+                        h.verified_inliers, h.dense_score, h.significance, (hc - tc).norm(), h.rotation_deg, h.scale,
                         c.genuine && Judge(h.satellite_from_query, c.truth, q, q) ? " (truth)" : "");
           }
         };

@@ -9,6 +9,8 @@
 
 namespace geoalign {
 
+static_assert(cv::INTER_AREA == 3, "image_util.h's ResizeArea default");
+
 cv::Mat MatFromImageU8(const ImageU8& image) {
   if (image.empty()) return cv::Mat();
   const int type = CV_8UC(image.channels);
@@ -71,6 +73,30 @@ cv::Mat NormalizeForMatching(const cv::Mat& image, const cv::Mat& mask, double c
     return out;
   }
   return grey;
+}
+
+Sim2 FullFromLevel(double f, const Eigen::Vector2d& origin_full) {
+  return Sim2(f, 0.0, origin_full + Eigen::Vector2d::Constant(0.5 * f - 0.5));
+}
+
+Sim2 ResizedFromFull(double g) { return Sim2(g, 0.0, Eigen::Vector2d::Constant(0.5 * g - 0.5)); }
+
+cv::Mat ResizeArea(const cv::Mat& img, double g, int interp) {
+  if (std::abs(g - 1.0) < 1e-9) return img.clone();
+  // Size() with fx = fy = g: OpenCV then maps exactly x_small = (x + 0.5) g - 0.5
+  // in both axes (an explicit rounded size would make the scale anisotropic).
+  cv::Mat out;
+  cv::resize(img, out, cv::Size(), g, g,
+             g < 1 || interp == cv::INTER_NEAREST || interp == cv::INTER_CUBIC ? interp
+                                                                              : cv::INTER_LINEAR);
+  return out;
+}
+
+cv::Mat ErodeMask(const cv::Mat& mask, int px) {
+  if (mask.empty() || px <= 0) return mask;
+  cv::Mat out;
+  cv::erode(mask, out, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * px + 1, 2 * px + 1)));
+  return out;
 }
 
 double GradientAgreement(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask,

@@ -7,6 +7,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/image.h"
+#include "core/transforms.h"
 
 namespace geoalign {
 
@@ -27,6 +28,18 @@ cv::Mat NormalizeForMatching(const cv::Mat& bgr_or_grey, const cv::Mat& mask, do
 // RGB, another season), and it does not depend on tones at all.
 double GradientAgreement(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask,
                          double sigma_px = 1.0);
+
+// Pixel-centre conventions of resampled images. A level of factor f (full
+// pixels per level pixel) whose window starts at full pixel `origin_full`:
+// x_full = x0 + (x_level + 0.5) f - 0.5.
+Sim2 FullFromLevel(double f, const Eigen::Vector2d& origin_full);
+// An image resized by g (small pixels per full pixel): x_small = (x + 0.5) g - 0.5.
+Sim2 ResizedFromFull(double g);
+// Resize by g in both axes (area average when shrinking; `interp` otherwise),
+// exactly as ResizedFromFull(g) maps pixels. A copy when g is 1.
+cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = 3 /* cv::INTER_AREA */);
+// Erosion of a mask by `px` pixels (a square); the mask itself when empty or px <= 0.
+cv::Mat ErodeMask(const cv::Mat& mask, int px);
 
 struct QueryImage {
   ImageU8 image;  // RGB

@@ -37,35 +37,6 @@ double WrapDeg180(double d) {
 // rotation_deg (CCW on screen) of a pixel-frame similarity (y down).
 double RotationDegOf(const Sim2& s) { return WrapDegrees360(-DegFromRad(s.angle_rad)); }
 
-// Pixel-centre convention: level pixel (i) covers full-resolution pixels
-// [i*f, (i+1)*f) of the window starting at x0; centres map as below.
-Sim2 FullFromLevel(double f, const Eigen::Vector2d& origin_full) {
-  // x_full = x0 + (x_level + 0.5) * f - 0.5
-  return Sim2(f, 0.0, origin_full + Eigen::Vector2d::Constant(0.5 * f - 0.5));
-}
-
-Sim2 ResizedFromFull(double g) {  // x_small = (x + 0.5) * g - 0.5
-  return Sim2(g, 0.0, Eigen::Vector2d::Constant(0.5 * g - 0.5));
-}
-
-cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = cv::INTER_AREA) {
-  if (std::abs(g - 1.0) < 1e-9) return img.clone();
-  // Size() with fx = fy = g: OpenCV then maps exactly x_small = (x + 0.5) g - 0.5
-  // in both axes (an explicit rounded size would make the scale anisotropic).
-  cv::Mat out;
-  cv::resize(img, out, cv::Size(), g, g,
-             g < 1 || interp == cv::INTER_NEAREST || interp == cv::INTER_CUBIC ? interp
-                                                                              : cv::INTER_LINEAR);
-  return out;
-}
-
-cv::Mat ErodeMask(const cv::Mat& mask, int px) {
-  if (mask.empty() || px <= 0) return mask;
-  cv::Mat out;
-  cv::erode(mask, out, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * px + 1, 2 * px + 1)));
-  return out;
-}
-
 cv::Mat ToCvMatAffine(const Sim2& s) {
   const Eigen::Matrix<double, 2, 3> m = s.ToMatrix2x3();
   cv::Mat out(2, 3, CV_64F);
@@ -127,6 +98,11 @@ class Registrar {
     cv::Mat q = MatFromImageU8(query);
     if (q.channels() == 4) cv::cvtColor(q, q, cv::COLOR_BGRA2BGR);
     query_bgr_ = q;
+    if (q.channels() == 1) {
+      query_grey_ = q;
+    } else {
+      cv::cvtColor(q, query_grey_, cv::COLOR_BGR2GRAY);
+    }
     if (!query_mask.empty()) {
       query_mask_ = MatFromImageU8(query_mask);
       if (query_mask_.channels() != 1) cv::cvtColor(query_mask_, query_mask_, cv::COLOR_BGR2GRAY);
@@ -147,6 +123,7 @@ class Registrar {
   bool PlausibleScale(double s) const;
   bool InsidePrior(const Sim2& m, double slack_px) const;
   void Search(RegistrationReport* report);
+  void DenseStage(RegistrationReport* report);
   FineResult Verify(const Sim2& satellite_from_query, double radius_sat_px,
                     double angular_tolerance_rad);
 
@@ -155,7 +132,7 @@ class Registrar {
   const RegistrationHints& hints_;
   const RegisterOptions& o_;
   const ProgressCallback& progress_;
-  cv::Mat query_bgr_, query_mask_;
+  cv::Mat query_bgr_, query_grey_, query_mask_;
   Eigen::Vector2d query_center_;
   double valid_area_ = 0;
   std::map<long, QueryLevel> query_levels_;
@@ -767,39 +744,218 @@ RegistrationReport Registrar::Run() {
       }
     }
   }
-  report.timings_s = timings_;
   if (!best.success) {
     report.status = "rejected";
     report.reason = report.hypotheses.empty() ? "no features to match"
                                               : "no hypothesis survived verification at full detail";
-    report.time_s = Seconds(t_start);
-    report.timings_s["total"] = report.time_s;
-    return report;
+  } else {
+    report.method = "features";
+    report.satellite_from_query = best.satellite_from_query;
+    report.scale = best.satellite_from_query.scale;
+    report.rotation_deg = RotationDegOf(best.satellite_from_query);
+    report.num_matches = best.num_matches;
+    report.num_inliers = best.num_inliers;
+    report.inlier_ratio = best.num_matches ? best.num_inliers / double(best.num_matches) : 0;
+    report.residual_px = best.rms_sat_px;
+    report.dense_refined = best.dense;
+    report.ecc_correlation = best.ecc_correlation;
+    report.second_best_ratio = second_ratio;
+    report.dense_score = best.dense_score;
+    std::vector<Eigen::Vector2d> qpts;
+    for (const auto& c : best.inliers) qpts.push_back(c.query);
+    report.coverage = valid_area_ > 0 ? std::min(1.0, ConvexHullArea(qpts) / valid_area_) : 0;
+    report.inliers = best.inliers;
+    report.center_px = best.satellite_from_query * query_center_;
+    // The residual is judged at the crop's level (in satellite pixels it grows
+    // with the crop factor).
+    report.confidence_terms["residual_level_px"] = best.rms_crop_px;
+    ApplyConfidenceGate(o_, hints_, &report);
+    if (report.ok() && o_.dense_polish) {
+      const auto t0 = Clock::now();
+      const DenseRefinement p = RefineDense(query_grey_, query_mask_, sat_, report.satellite_from_query, 512,
+                                            1.5, FieldAlignOptions());
+      if (p.success && p.significance >= o_.min_dense_significance &&
+          PlausibleScale(p.satellite_from_query.scale)) {
+        report.confidence_terms["dense_polish_shift_px"] =
+            (p.satellite_from_query * query_center_ - report.center_px).norm();
+        report.satellite_from_query = p.satellite_from_query;
+        report.scale = p.satellite_from_query.scale;
+        report.rotation_deg = RotationDegOf(p.satellite_from_query);
+        report.center_px = p.satellite_from_query * query_center_;
+        report.field_agreement = p.agreement;
+        report.dense_refined = true;
+      }
+      report.confidence_terms["dense_polish_significance"] = p.significance;
+      timings_["dense_polish"] += Seconds(t0);
+    }
   }
   (void)best_hyp;
-  report.satellite_from_query = best.satellite_from_query;
-  report.scale = best.satellite_from_query.scale;
-  report.rotation_deg = RotationDegOf(best.satellite_from_query);
-  report.num_matches = best.num_matches;
-  report.num_inliers = best.num_inliers;
-  report.inlier_ratio = best.num_matches ? best.num_inliers / double(best.num_matches) : 0;
-  report.residual_px = best.rms_sat_px;
-  report.dense_refined = best.dense;
-  report.ecc_correlation = best.ecc_correlation;
-  report.second_best_ratio = second_ratio;
-  report.dense_score = best.dense_score;
-  std::vector<Eigen::Vector2d> qpts;
-  for (const auto& c : best.inliers) qpts.push_back(c.query);
-  report.coverage = valid_area_ > 0 ? std::min(1.0, ConvexHullArea(qpts) / valid_area_) : 0;
-  report.inliers = best.inliers;
-  report.center_px = best.satellite_from_query * query_center_;
-  // The residual is judged at the crop's level (in satellite pixels it grows
-  // with the crop factor).
-  report.confidence_terms["residual_level_px"] = best.rms_crop_px;
-  ApplyConfidenceGate(o_, hints_, &report);
+  if (!report.ok() && o_.dense_search) DenseStage(&report);
+  report.timings_s = timings_;
   report.time_s = Seconds(t_start);
   report.timings_s["total"] = report.time_s;
   return report;
+}
+
+void Registrar::DenseStage(RegistrationReport* report) {
+  const auto t0 = Clock::now();
+  const int qw = query_bgr_.cols, qh = query_bgr_.rows;
+  const std::optional<Sim2>& prior = hints_.satellite_from_query_prior;
+  // Scales, rotations and region, as narrowed by the hints.
+  double lo = o_.min_scale, hi = o_.max_scale;
+  if (hints_.scale) {
+    lo = *hints_.scale / (1 + hints_.scale_tolerance);
+    hi = *hints_.scale * (1 + hints_.scale_tolerance);
+  } else if (prior) {
+    lo = prior->scale / 1.25;
+    hi = prior->scale * 1.25;
+  }
+  std::vector<double> scales;
+  for (double v = lo; v <= hi * 1.0001; v *= o_.dense.scale_step) {
+    if (!hints_.scale && !prior &&
+        v * std::min(qw, qh) > o_.max_footprint_over_raster * std::max(sat_.Width(), sat_.Height())) {
+      continue;
+    }
+    scales.push_back(v);
+  }
+  std::optional<double> heading = hints_.rotation_deg;
+  double heading_tol = hints_.rotation_tolerance_deg;
+  if (!heading && prior) {
+    heading = RotationDegOf(*prior);
+    heading_tol = std::max(heading_tol, 10.0);
+  }
+  std::vector<double> rotations;
+  const double step = o_.dense.rotation_step_deg;
+  if (heading) {
+    const double half = heading_tol + 0.5 * step;
+    const int n = static_cast<int>(std::ceil(2 * half / step));
+    for (int k = 0; k <= n; ++k) rotations.push_back(WrapDegrees360(*heading - half + 2 * half * k / n));
+  } else {
+    for (double d = 0; d < 360 - 1e-9; d += step) rotations.push_back(d);
+  }
+  cv::Rect region;  // empty: the whole raster
+  std::optional<Eigen::Vector2d> centre = hints_.prior_center_px;
+  double radius = hints_.prior_radius_px;
+  if (!centre && prior) {
+    centre = *prior * query_center_;
+    radius = hints_.prior_radius_px > 0 ? hints_.prior_radius_px : o_.default_prior_radius_px;
+  }
+  if (centre) {
+    const double reach = radius + hi * 0.625 * std::hypot(qw, qh) + 32;
+    region = cv::Rect(cv::Point(static_cast<int>(std::floor(centre->x() - reach)),
+                                static_cast<int>(std::floor(centre->y() - reach))),
+                      cv::Point(static_cast<int>(std::ceil(centre->x() + reach)),
+                                static_cast<int>(std::ceil(centre->y() + reach)))) &
+             cv::Rect(0, 0, sat_.Width(), sat_.Height());
+    if (region.empty()) return;
+  }
+  ReportProgress(progress_, "register", 1, 2, "dense search");
+  const std::vector<DenseCandidate> candidates =
+      DenseSearch(query_grey_, query_mask_, sat_, region, scales, rotations, o_.dense, &index_.dense());
+  timings_["dense_search"] += Seconds(t0);
+
+  // Refinement of each candidate, coarse then fine.
+  const auto t1 = Clock::now();
+  struct Refined {
+    DenseRefinement r;
+    double search_score;
+  };
+  std::vector<Refined> refined;
+  const FieldAlignOptions fa;
+  for (const DenseCandidate& c : candidates) {
+    DenseRefinement a = RefineDense(query_grey_, query_mask_, sat_, c.satellite_from_query, 160, 2.0, fa);
+    DenseRefinement b;
+    if (a.success) b = RefineDense(query_grey_, query_mask_, sat_, a.satellite_from_query, 512, 1.5, fa);
+    const DenseRefinement& r = b.success ? b : a;
+    RegistrationHypothesis h;
+    h.stage = "dense";
+    h.scale_hypothesis = c.scale;
+    h.sector_deg = c.rotation_deg;
+    h.satellite_from_query = r.success ? r.satellite_from_query : c.satellite_from_query;
+    h.rotation_deg = RotationDegOf(h.satellite_from_query);
+    h.scale = h.satellite_from_query.scale;
+    h.num_matches = r.num_samples;
+    h.num_inliers = r.num_agreeing;
+    h.verified = r.success;
+    h.verified_inliers = r.num_agreeing;
+    h.dense_score = r.agreement;
+    h.significance = r.significance;
+    report->hypotheses.push_back(h);
+    if (!r.success || !PlausibleScale(r.satellite_from_query.scale) ||
+        !InsidePrior(r.satellite_from_query, 3 * r.level_factor)) {
+      continue;
+    }
+    refined.push_back({r, c.score});
+  }
+  timings_["dense_refine"] += Seconds(t1);
+  const std::string feature_reason = report->reason;
+  if (refined.empty()) {
+    report->reason = feature_reason + "; dense stage: no pose survived refinement";
+    return;
+  }
+  std::stable_sort(refined.begin(), refined.end(),
+                   [](const Refined& a, const Refined& b) { return a.r.significance > b.r.significance; });
+  const DenseRefinement& best = refined[0].r;
+  double second = 0;
+  const double tol = std::max(8.0, 0.05 * best.satellite_from_query.scale * std::hypot(qw, qh));
+  for (size_t k = 1; k < refined.size(); ++k) {
+    if (SameAnswer(refined[k].r.satellite_from_query, best.satellite_from_query, query_center_, tol)) continue;
+    second = std::max(second, refined[k].r.significance);
+  }
+  const double second_ratio = best.significance > 0 ? second / best.significance : 1.0;
+  // The dense gate (same form as the feature gate: each term 0.5 at its threshold).
+  auto above = [](double v, double t) { return v <= 0 ? 0.0 : v / (v + t); };
+  std::map<std::string, double> terms;
+  terms["significance"] = above(best.significance, o_.min_dense_significance);
+  terms["margin"] = above(1.0 - second_ratio, 1.0 - o_.max_dense_second_ratio);
+  double conf = 1.0;
+  std::string worst;
+  for (const auto& [k, v] : terms) {
+    if (v < conf) {
+      conf = v;
+      worst = k;
+    }
+  }
+  report->confidence_terms.clear();
+  for (const auto& [k, v] : terms) report->confidence_terms[k] = v;
+  report->confidence_terms["dense_second_ratio"] = second_ratio;
+  report->confidence_terms["dense_agreement"] = best.agreement;
+  report->confidence_terms["dense_significance"] = best.significance;
+  report->confidence_terms["dense_search_score"] = refined[0].search_score;
+  report->method = "dense";
+  report->satellite_from_query = best.satellite_from_query;
+  report->scale = best.satellite_from_query.scale;
+  report->rotation_deg = RotationDegOf(best.satellite_from_query);
+  report->num_matches = best.num_samples;
+  report->num_inliers = best.num_agreeing;
+  report->inlier_ratio = best.num_samples ? best.num_agreeing / double(best.num_samples) : 0;
+  report->residual_px = 0;
+  report->coverage = 0;
+  report->inliers.clear();
+  report->second_best_ratio = second_ratio;
+  report->field_agreement = best.agreement;
+  report->dense_score = best.agreement;
+  report->dense_refined = true;
+  report->center_px = best.satellite_from_query * query_center_;
+  report->confidence = conf;
+  if (conf >= o_.min_confidence) {
+    report->status = "ok";
+    report->reason.clear();
+    return;
+  }
+  report->status = "rejected";
+  std::ostringstream why;
+  why.precision(3);
+  why << feature_reason << "; dense stage: ";
+  if (worst == "margin") {
+    why << "ambiguous: a distinct pose has " << second_ratio << " of the best's significance (> "
+        << o_.max_dense_second_ratio << ")";
+  } else {
+    why << "significance " << best.significance << " under " << o_.min_dense_significance
+        << " (field agreement " << best.agreement << ")";
+  }
+  why << "; confidence " << conf << " < " << o_.min_confidence;
+  report->reason = why.str();
 }
 
 }  // namespace
@@ -832,6 +988,11 @@ bool RegisterOptions::IsValid(std::string* error) const {
   if (!(max_scale_octaves_from_level > 0)) return fail("max_scale_octaves_from_level must be > 0");
   if (!(max_footprint_over_raster > 0)) return fail("max_footprint_over_raster must be > 0");
   if (min_confidence < 0 || min_confidence > 1) return fail("min_confidence must be in [0, 1]");
+  if (dense_search && !dense.IsValid(error)) return false;
+  if (!(min_dense_significance > 0)) return fail("min_dense_significance must be > 0");
+  if (!(max_dense_second_ratio > 0 && max_dense_second_ratio < 1)) {
+    return fail("max_dense_second_ratio must be in (0, 1)");
+  }
   return true;
 }
 
@@ -909,7 +1070,7 @@ void ApplyConfidenceGate(const RegisterOptions& o, const RegistrationHints& hint
 }
 
 SatelliteIndex::SatelliteIndex(const RasterSource& satellite, const RegisterOptions& options)
-    : satellite_(satellite), options_(options) {}
+    : satellite_(satellite), options_(options), dense_(satellite) {}
 SatelliteIndex::~SatelliteIndex() = default;
 
 int SatelliteIndex::MaxLevel() const {

@@ -26,6 +26,7 @@
 #include "core/image.h"
 #include "core/progress.h"
 #include "core/transforms.h"
+#include "register/dense_search.h"
 #include "register/features.h"
 
 namespace geoalign {
@@ -98,6 +99,20 @@ struct RegisterOptions {
   double dense_floor = 0.02;
   double min_confidence = 0.5;
 
+  // The dense stage (register/dense_search.h): when the features give no
+  // answer that passes the gate, orientation-field correlation over rotation x
+  // scale x translation, then dense refinement (Ceres) of the strongest
+  // distinct poses. Its own gate: the field agreement of the answer, and its
+  // margin over the second distinct pose.
+  bool dense_search = true;
+  DenseSearchOptions dense;
+  double min_dense_significance = 9.0;  // DenseRefinement::significance; 0.5 at this
+  double max_dense_second_ratio = 0.7;  // second distinct pose's significance / best's
+  // An answer of the features is polished by the dense refinement (when it
+  // converges with this significance), which is sub-pixel across sources
+  // where the feature positions are not.
+  bool dense_polish = true;
+
   int num_threads = 0;  // 0 = all cores
   uint64_t seed = 42;
 
@@ -124,7 +139,7 @@ struct RegistrationHints {
 };
 
 struct RegistrationHypothesis {
-  std::string stage;           // "search", "second-place", "prior"
+  std::string stage;           // "search", "second-place", "prior", "dense"
   double scale_hypothesis = 0;  // the scale level tried (satellite px per query px)
   double sector_deg = 0;       // centre of the rotation sector tried (CCW)
   int num_matches = 0;
@@ -134,7 +149,8 @@ struct RegistrationHypothesis {
   Sim2 satellite_from_query;
   bool verified = false;  // checked at full detail
   int verified_inliers = 0;
-  double dense_score = 0;  // GradientAgreement after verification
+  double dense_score = 0;  // GradientAgreement after verification (dense stage: field agreement)
+  double significance = 0;  // dense stage: DenseRefinement::significance
 };
 
 struct Correspondence {
@@ -145,7 +161,8 @@ struct Correspondence {
 struct RegistrationReport {
   std::string status = "rejected";  // "ok" or "rejected"
   std::string reason;
-  std::string mode;  // "search" or "prior"
+  std::string mode;    // "search" or "prior"
+  std::string method;  // "features" or "dense": which stage found the answer
   Sim2 satellite_from_query;
   double scale = 0;
   double rotation_deg = 0;  // CCW on screen
@@ -157,6 +174,7 @@ struct RegistrationReport {
   double coverage = 0;
   double second_best_ratio = 0;  // score (inliers x dense) of the second distinct answer / best
   double dense_score = 0;        // GradientAgreement of the answer
+  double field_agreement = 0;    // orientation-field agreement (dense stage)
   bool dense_refined = false;
   double ecc_correlation = 0;
   Eigen::Vector2d query_center_px = Eigen::Vector2d::Zero();  // query centre
@@ -178,6 +196,7 @@ class SatelliteIndex {
   SatelliteIndex(const RasterSource& satellite, const RegisterOptions& options);
   ~SatelliteIndex();
   const RasterSource& raster() const { return satellite_; }
+  DenseLevelCache& dense() { return dense_; }
   int MaxLevel() const;
   struct Level {
     int level = 0;
@@ -193,6 +212,7 @@ class SatelliteIndex {
   const RasterSource& satellite_;
   RegisterOptions options_;
   std::map<std::tuple<int, int, int, int, int>, std::unique_ptr<Level>> cache_;
+  DenseLevelCache dense_;
 };
 
 // The whole registration. `query` is RGB or grey; `query_mask` 1 channel

@@ -1,0 +1,220 @@
+#include "register/dense_search.h"
+
+#include <algorithm>
+#include <cmath>
+
+#include <opencv2/imgproc.hpp>
+
+#include "register/image_util.h"
+
+namespace geoalign {
+
+namespace {
+
+cv::Mat GreyOf(const cv::Mat& img) {
+  if (img.channels() == 1) return img;
+  cv::Mat g;
+  cv::cvtColor(img, g, img.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+  return g;
+}
+
+double WrapDeg180(double d) {
+  d = std::fmod(d + 180.0, 360.0);
+  if (d < 0) d += 360.0;
+  return d - 180.0;
+}
+
+// The satellite window `crop_full` at factor f (an integer power of two):
+// grey and validity mask.
+void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Mat* grey, cv::Mat* mask) {
+  const int w = std::max(1, crop_full.width / f), h = std::max(1, crop_full.height / f);
+  const RasterWindow win = sat.Read(crop_full.x, crop_full.y, w * f, h * f, w, h);
+  *grey = GreyOf(MatFromImageU8(win.image));
+  *mask = win.mask.empty() ? cv::Mat() : MatFromImageU8(win.mask);
+  if (!mask->empty()) cv::threshold(*mask, *mask, 127, 255, cv::THRESH_BINARY);
+}
+
+}  // namespace
+
+bool DenseSearchOptions::IsValid(std::string* error) const {
+  auto fail = [&](const std::string& e) { return *error = "dense search: " + e, false; };
+  if (!(rotation_step_deg > 0 && rotation_step_deg <= 90)) return fail("rotation_step_deg must be in (0, 90]");
+  if (!(scale_step > 1.0 && scale_step <= 2.0)) return fail("scale_step must be in (1, 2]");
+  if (!(template_px >= 16 && template_px <= 512)) return fail("template_px must be in [16, 512]");
+  if (!(max_megapixels > 0)) return fail("max_megapixels must be > 0");
+  if (!(tensor_sigma_px >= 0)) return fail("tensor_sigma_px must be >= 0");
+  if (peaks_per_hypothesis < 1 || candidates < 1) return fail("peaks_per_hypothesis and candidates must be >= 1");
+  return true;
+}
+
+const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& region_in,
+                                                   double tensor_sigma_px, int max_template_px) {
+  const cv::Rect all(0, 0, satellite_.Width(), satellite_.Height());
+  const cv::Rect region = region_in.empty() ? all : (region_in & all);
+  const auto key = std::make_tuple(level, region.x, region.y, region.width, region.height,
+                                   static_cast<int>(std::lround(tensor_sigma_px * 100)), max_template_px);
+  std::lock_guard<std::mutex> lock(mu_);
+  auto it = levels_.find(key);
+  if (it != levels_.end()) return *it->second;
+  auto lv = std::make_unique<Level>();
+  lv->level = level;
+  lv->region_full = region;
+  const int f = 1 << level;
+  cv::Rect crop(region.x, region.y, (region.width + f - 1) / f * f, (region.height + f - 1) / f * f);
+  cv::Mat grey, mask;
+  ReadLevel(satellite_, crop, f, &grey, &mask);
+  lv->field = ComputeOrientationField(grey, mask, 1.0, tensor_sigma_px);
+  lv->correlator = std::make_unique<FieldCorrelator>(lv->field, cv::Size(max_template_px, max_template_px));
+  return *levels_.emplace(key, std::move(lv)).first->second;
+}
+
+std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::Mat& query_mask,
+                                        const RasterSource& sat, const cv::Rect& region_in,
+                                        const std::vector<double>& scales,
+                                        const std::vector<double>& rotations_deg,
+                                        const DenseSearchOptions& o, DenseLevelCache* cache) {
+  const cv::Mat query_grey = GreyOf(query_grey_in);
+  const cv::Rect all(0, 0, sat.Width(), sat.Height());
+  const cv::Rect region = region_in.empty() ? all : (region_in & all);
+  std::vector<DenseCandidate> found;
+  if (region.empty()) return found;
+  const double qd = std::min(query_grey.cols, query_grey.rows);  // inscribed disc, query px
+  const int max_template = static_cast<int>(2 * o.template_px) + 8;
+  int min_level = 0;
+  while (double(region.width) * region.height / std::pow(4.0, min_level) > o.max_megapixels * 1e6) ++min_level;
+  std::mutex mu;
+  for (double s : scales) {
+    int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
+    level = std::max({level, min_level, 0});
+    const int f = 1 << level;
+    if (region.width / f < 16 || region.height / f < 16) continue;
+    const double qf = s / f;  // work (level-resolution query) px per query px
+    const double diameter = qd * qf;
+    if (diameter < 0.5 * o.template_px || diameter > max_template - 6) continue;
+    const DenseLevelCache::Level& lv = cache->Get(level, region, o.tensor_sigma_px, max_template);
+    const cv::Mat work = ResizeArea(query_grey, qf);  // area average, or linear when enlarging
+    const cv::Mat work_mask =
+        ResizeArea(query_mask.empty() ? cv::Mat(query_grey.size(), CV_8U, cv::Scalar(255)) : query_mask, qf,
+                   cv::INTER_NEAREST);
+    const Eigen::Vector2d wc((work.cols - 1) / 2.0, (work.rows - 1) / 2.0);
+    const double radius = diameter / 2.0;
+    const int rc = static_cast<int>(std::ceil(radius)) + 1;
+    const int side = 2 * rc + 1;
+    cv::Mat disc = cv::Mat::zeros(side, side, CV_8U);
+    cv::circle(disc, cv::Point(rc, rc), static_cast<int>(std::floor(radius)), cv::Scalar(255), cv::FILLED);
+    const Sim2 full_from_level = FullFromLevel(f, Eigen::Vector2d(lv.region_full.x, lv.region_full.y));
+    const Sim2 work_from_query = ResizedFromFull(qf);
+    cv::parallel_for_(cv::Range(0, static_cast<int>(rotations_deg.size())), [&](const cv::Range& range) {
+      for (int k = range.start; k < range.end; ++k) {
+        const double rot = rotations_deg[k];
+        const double a = RadFromDeg(-rot);  // pixel-frame angle of satellite_from_query
+        const double ca = std::cos(a), sa = std::sin(a);
+        // template = R(a) (work - wc) + (rc, rc)
+        cv::Mat M = (cv::Mat_<double>(2, 3) << ca, -sa, rc - (ca * wc.x() - sa * wc.y()), sa, ca,
+                     rc - (sa * wc.x() + ca * wc.y()));
+        cv::Mat tg, tm;
+        cv::warpAffine(work, tg, M, cv::Size(side, side), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+        cv::warpAffine(work_mask, tm, M, cv::Size(side, side), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                       cv::Scalar(0));
+        cv::bitwise_and(tm, disc, tm);
+        if (cv::countNonZero(tm) < 0.3 * M_PI * radius * radius) continue;
+        const cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
+        const cv::Mat score = lv.correlator->Correlate(field, cv::Point2d(rc, rc), radius);
+        const std::vector<FieldPeak> peaks = FindFieldPeaks(score, o.peaks_per_hypothesis, 0.5 * radius);
+        std::lock_guard<std::mutex> lock(mu);
+        for (const FieldPeak& p : peaks) {
+          DenseCandidate c;
+          const Eigen::Vector2d at(p.location.x, p.location.y);
+          const Sim2 rotation(1.0, a, Eigen::Vector2d::Zero());
+          const Sim2 level_from_work(1.0, a, at - rotation * wc);
+          c.satellite_from_query = full_from_level * level_from_work * work_from_query;
+          c.score = p.score;
+          c.significance = p.score * radius / (2.0 * std::max(0.5, o.tensor_sigma_px));
+          c.level = level;
+          c.rotation_deg = rot;
+          c.scale = s;
+          found.push_back(c);
+        }
+      }
+    });
+  }
+  std::sort(found.begin(), found.end(), [](const DenseCandidate& a, const DenseCandidate& b) {
+    if (a.significance != b.significance) return a.significance > b.significance;
+    return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic
+  });
+  // Distinct poses: another place, rotation or scale.
+  const Eigen::Vector2d qc((query_grey.cols - 1) / 2.0, (query_grey.rows - 1) / 2.0);
+  std::vector<DenseCandidate> distinct;
+  for (const DenseCandidate& c : found) {
+    bool dup = false;
+    for (const DenseCandidate& d : distinct) {
+      const double tol = std::max(2.0 * (1 << d.level), 0.15 * d.satellite_from_query.scale * qd);
+      const double ratio = c.satellite_from_query.scale / d.satellite_from_query.scale;
+      if ((c.satellite_from_query * qc - d.satellite_from_query * qc).norm() <= tol &&
+          std::abs(WrapDeg180(c.rotation_deg - d.rotation_deg)) <= 1.5 * o.rotation_step_deg &&
+          ratio < o.scale_step * o.scale_step && ratio > 1.0 / (o.scale_step * o.scale_step)) {
+        dup = true;
+        break;
+      }
+    }
+    if (!dup) distinct.push_back(c);
+    if (static_cast<int>(distinct.size()) >= o.candidates) break;
+  }
+  return distinct;
+}
+
+DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_mask, const RasterSource& sat,
+                            const Sim2& initial, double target_diameter_px, double tensor_sigma_px,
+                            const FieldAlignOptions& options) {
+  DenseRefinement out;
+  const cv::Mat query_grey = GreyOf(query_grey_in);
+  const int qw = query_grey.cols, qh = query_grey.rows;
+  const double s = initial.scale;
+  const double qd = std::min(qw, qh);
+  int level = std::max(0, static_cast<int>(std::floor(std::log2(s * qd / target_diameter_px))));
+  while (s / (1 << level) > 1.0001) ++level;  // never finer than the query's detail
+  // Footprint.
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const Eigen::Vector2d& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
+                                   Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
+    const Eigen::Vector2d p = initial * c;
+    x0 = std::min(x0, p.x());
+    y0 = std::min(y0, p.y());
+    x1 = std::max(x1, p.x());
+    y1 = std::max(y1, p.y());
+  }
+  const double margin = 0.1 * std::max(x1 - x0, y1 - y0) + 8.0 * (1 << level);
+  while (std::max(x1 - x0, y1 - y0) + 2 * margin > 1400.0 * (1 << level)) ++level;  // crop <= ~1400 px
+  const int f = 1 << level;
+  const cv::Rect all(0, 0, sat.Width(), sat.Height());
+  cv::Rect crop = cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)), static_cast<int>(std::floor(y0 - margin))),
+                           cv::Point(static_cast<int>(std::ceil(x1 + margin)), static_cast<int>(std::ceil(y1 + margin)))) &
+                  all;
+  if (crop.width < 16 * f || crop.height < 16 * f) return out;
+  crop.width = crop.width / f * f;
+  crop.height = crop.height / f * f;
+  cv::Mat sg, sm;
+  ReadLevel(sat, crop, f, &sg, &sm);
+  const cv::Mat ref = ComputeOrientationField(sg, sm, 1.0, tensor_sigma_px);
+  const double qf = s / f;
+  cv::Mat work = ResizeArea(query_grey, qf);
+  cv::Mat work_mask = query_mask.empty() ? cv::Mat() : ResizeArea(query_mask, qf, cv::INTER_NEAREST);
+  const cv::Mat templ = ComputeOrientationField(work, work_mask, 1.0, tensor_sigma_px);
+  const Sim2 full_from_crop = FullFromLevel(f, Eigen::Vector2d(crop.x, crop.y));
+  const Sim2 work_from_query = ResizedFromFull(qf);
+  const Sim2 init = full_from_crop.Inverse() * initial * work_from_query.Inverse();
+  const FieldAlignment a = AlignFields(templ, ref, init, options);
+  if (!a.success) return out;
+  out.success = true;
+  out.satellite_from_query = full_from_crop * a.reference_from_template * work_from_query;
+  out.agreement = a.agreement;
+  out.significance =
+      a.agreement * std::sqrt(std::max(0, a.num_samples) / (4 * M_PI * std::max(0.5, tensor_sigma_px) * std::max(0.5, tensor_sigma_px)));
+  out.num_samples = a.num_samples;
+  out.num_agreeing = a.num_agreeing;
+  out.rms = a.rms;
+  out.level_factor = f;
+  return out;
+}
+
+}  // namespace geoalign

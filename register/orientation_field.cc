@@ -1,0 +1,278 @@
+#include "register/orientation_field.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <memory>
+#include <mutex>
+
+#include <ceres/ceres.h>
+#include <ceres/cubic_interpolation.h>
+#include <opencv2/imgproc.hpp>
+
+namespace geoalign {
+
+cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double gradient_sigma_px,
+                                double tensor_sigma_px) {
+  cv::Mat f;
+  grey.convertTo(f, CV_32F);
+  if (f.channels() != 1) cv::cvtColor(f, f, cv::COLOR_BGR2GRAY);
+  if (gradient_sigma_px > 0) cv::GaussianBlur(f, f, cv::Size(0, 0), gradient_sigma_px);
+  cv::Mat gx, gy;
+  cv::Sobel(f, gx, CV_32F, 1, 0, 3, 0.125);
+  cv::Sobel(f, gy, CV_32F, 0, 1, 3, 0.125);
+  cv::Mat valid;
+  if (!mask.empty()) {
+    const int r = 2 + static_cast<int>(std::ceil(gradient_sigma_px));
+    cv::erode(mask, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
+  }
+  cv::Mat a = gx.mul(gx) - gy.mul(gy), b = 2 * gx.mul(gy), e = gx.mul(gx) + gy.mul(gy);
+  if (!valid.empty()) {
+    const cv::Mat invalid = valid == 0;
+    a.setTo(0, invalid);
+    b.setTo(0, invalid);
+    e.setTo(0, invalid);
+  }
+  if (tensor_sigma_px > 0) {
+    const cv::Size k(0, 0);
+    cv::GaussianBlur(a, a, k, tensor_sigma_px);
+    cv::GaussianBlur(b, b, k, tensor_sigma_px);
+    cv::GaussianBlur(e, e, k, tensor_sigma_px);
+  }
+  // A floor on the energy: flat areas (water, fills) get short vectors rather
+  // than amplified noise.
+  const double mean_e = valid.empty() ? cv::mean(e)[0] : cv::mean(e, valid)[0];
+  const float eps = static_cast<float>(1e-2 * mean_e + 1e-6);
+  cv::Mat inv = 1.0f / (e + eps);
+  cv::Mat planes[2] = {a.mul(inv), b.mul(inv)};
+  if (!valid.empty()) {
+    const cv::Mat invalid = valid == 0;
+    planes[0].setTo(0, invalid);
+    planes[1].setTo(0, invalid);
+  }
+  cv::Mat out;
+  cv::merge(planes, 2, out);
+  return out;
+}
+
+// ---- FFT correlation --------------------------------------------------------
+
+FieldCorrelator::FieldCorrelator(const cv::Mat& reference_field, cv::Size max_template) {
+  CV_Assert(reference_field.type() == CV_32FC2);
+  ref_size_ = reference_field.size();
+  dft_size_ = cv::Size(cv::getOptimalDFTSize(ref_size_.width + max_template.width),
+                       cv::getOptimalDFTSize(ref_size_.height + max_template.height));
+  cv::Mat padded = cv::Mat::zeros(dft_size_, CV_32FC2);
+  reference_field.copyTo(padded(cv::Rect(cv::Point(0, 0), ref_size_)));
+  cv::dft(padded, ref_spectrum_, cv::DFT_COMPLEX_OUTPUT);
+  std::vector<cv::Mat> p;
+  cv::split(reference_field, p);
+  cv::Mat e = p[0].mul(p[0]) + p[1].mul(p[1]);
+  mean_energy_ = cv::mean(e)[0];
+  cv::Mat e_pad = cv::Mat::zeros(dft_size_, CV_32FC2);
+  cv::Mat e2;
+  cv::Mat zero = cv::Mat::zeros(e.size(), CV_32F);
+  cv::Mat ez[2] = {e, zero};
+  cv::merge(ez, 2, e2);
+  e2.copyTo(e_pad(cv::Rect(cv::Point(0, 0), ref_size_)));
+  cv::dft(e_pad, energy_spectrum_, cv::DFT_COMPLEX_OUTPUT);
+}
+
+// Energy of the reference under a disc of `radius_px` centred on each pixel.
+cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
+  const long key = std::lround(radius_px * 4);
+  std::lock_guard<std::mutex> lock(energy_mu_);
+  auto it = energy_maps_.find(key);
+  if (it != energy_maps_.end()) return it->second;
+  // A disc centred at the origin (wrapped), so that index x sums x + d.
+  cv::Mat disc = cv::Mat::zeros(dft_size_, CV_32FC2);
+  const int r = static_cast<int>(std::ceil(radius_px));
+  for (int dy = -r; dy <= r; ++dy) {
+    for (int dx = -r; dx <= r; ++dx) {
+      if (dx * dx + dy * dy > radius_px * radius_px) continue;
+      const int x = (dx + dft_size_.width) % dft_size_.width, y = (dy + dft_size_.height) % dft_size_.height;
+      disc.at<cv::Vec2f>(y, x)[0] = 1.0f;
+    }
+  }
+  cv::Mat ds, prod, out;
+  cv::dft(disc, ds, cv::DFT_COMPLEX_OUTPUT);
+  cv::mulSpectrums(energy_spectrum_, ds, prod, 0, true);
+  cv::idft(prod, out, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
+  cv::Mat e = out(cv::Rect(cv::Point(0, 0), ref_size_)).clone();
+  energy_maps_[key] = e;
+  return e;
+}
+
+cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& centre, double radius_px) const {
+  CV_Assert(templ.type() == CV_32FC2);
+  cv::Mat tp = cv::Mat::zeros(dft_size_, CV_32FC2);
+  const cv::Rect tr(0, 0, std::min(templ.cols, dft_size_.width), std::min(templ.rows, dft_size_.height));
+  templ(tr).copyTo(tp(tr));
+  cv::Mat ts, prod, corr;
+  cv::dft(tp, ts, cv::DFT_COMPLEX_OUTPUT);
+  cv::mulSpectrums(ref_spectrum_, ts, prod, 0, true);
+  cv::idft(prod, corr, cv::DFT_SCALE);
+  std::vector<cv::Mat> tpl_planes;
+  cv::split(templ, tpl_planes);
+  const double e_t = cv::sum(tpl_planes[0].mul(tpl_planes[0]) + tpl_planes[1].mul(tpl_planes[1]))[0];
+  cv::Mat score = cv::Mat::zeros(ref_size_, CV_32F);
+  if (e_t <= 0) return score;
+  const cv::Mat e_r = EnergyUnderDisc(radius_px);
+  const double floor_e = 0.25 * M_PI * radius_px * radius_px * mean_energy_;
+  const int cx = static_cast<int>(std::lround(centre.x)), cy = static_cast<int>(std::lround(centre.y));
+  const int nw = dft_size_.width, nh = dft_size_.height;
+  for (int y = 0; y < ref_size_.height; ++y) {
+    const int ty = ((y - cy) % nh + nh) % nh;
+    const cv::Vec2f* crow = corr.ptr<cv::Vec2f>(ty);
+    const float* erow = e_r.ptr<float>(y);
+    float* srow = score.ptr<float>(y);
+    for (int x = 0; x < ref_size_.width; ++x) {
+      const int tx = ((x - cx) % nw + nw) % nw;
+      const double er = std::max<double>(erow[x], floor_e);
+      srow[x] = static_cast<float>(crow[tx][0] / std::sqrt(e_t * er));
+    }
+  }
+  return score;
+}
+
+std::vector<FieldPeak> FindFieldPeaks(const cv::Mat& score, int count, double min_distance_px) {
+  std::vector<FieldPeak> peaks;
+  cv::Mat s = score.clone();
+  for (int k = 0; k < count; ++k) {
+    double mx;
+    cv::Point loc;
+    cv::minMaxLoc(s, nullptr, &mx, nullptr, &loc);
+    if (!(mx > -1e30)) break;
+    peaks.push_back({loc, mx});
+    cv::circle(s, loc, static_cast<int>(std::ceil(min_distance_px)), cv::Scalar(-1e38), cv::FILLED);
+  }
+  return peaks;
+}
+
+// ---- dense agreement and alignment ------------------------------------------
+
+namespace {
+
+inline bool SampleBilinear(const cv::Mat& f, double x, double y, double* c, double* s) {
+  if (x < 0 || y < 0 || x > f.cols - 1.001 || y > f.rows - 1.001) return false;
+  const int x0 = static_cast<int>(x), y0 = static_cast<int>(y);
+  const double ax = x - x0, ay = y - y0;
+  const cv::Vec2f* r0 = f.ptr<cv::Vec2f>(y0);
+  const cv::Vec2f* r1 = f.ptr<cv::Vec2f>(y0 + 1);
+  const double w00 = (1 - ax) * (1 - ay), w10 = ax * (1 - ay), w01 = (1 - ax) * ay, w11 = ax * ay;
+  *c = w00 * r0[x0][0] + w10 * r0[x0 + 1][0] + w01 * r1[x0][0] + w11 * r1[x0 + 1][0];
+  *s = w00 * r0[x0][1] + w10 * r0[x0 + 1][1] + w01 * r1[x0][1] + w11 * r1[x0 + 1][1];
+  return true;
+}
+
+struct FieldResidual {
+  FieldResidual(const ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>* interp, double x, double y,
+                double c, double s)
+      : interp_(interp), x_(x), y_(y), c_(c), s_(s) {}
+  template <typename T>
+  bool operator()(const T* p, T* r) const {
+    // reference = [a -b; b a] template + (tx, ty)
+    const T X = p[0] * x_ - p[1] * y_ + p[2];
+    const T Y = p[1] * x_ + p[0] * y_ + p[3];
+    T f[2];
+    interp_->Evaluate(Y, X, f);
+    const T n2 = p[0] * p[0] + p[1] * p[1];
+    const T c2 = (p[0] * p[0] - p[1] * p[1]) / n2;  // cos 2 angle
+    const T s2 = T(2.0) * p[0] * p[1] / n2;           // sin 2 angle
+    r[0] = f[0] - (c2 * c_ - s2 * s_);
+    r[1] = f[1] - (s2 * c_ + c2 * s_);
+    return true;
+  }
+  const ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>* interp_;
+  double x_, y_, c_, s_;
+};
+
+}  // namespace
+
+double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2& m, int* num_samples,
+                      int* num_agreeing) {
+  const int stride = std::max(1, static_cast<int>(std::sqrt(templ.total() / 60000.0)));
+  const Eigen::Matrix2d A = m.LinearPart();
+  const double c2 = std::cos(2 * m.angle_rad), s2 = std::sin(2 * m.angle_rad);
+  const double cos_agree = std::cos(2 * 25.0 * M_PI / 180.0);
+  double num = 0, et = 0, er = 0;
+  int n = 0, agree = 0;
+  for (int y = 0; y < templ.rows; y += stride) {
+    const cv::Vec2f* row = templ.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < templ.cols; x += stride) {
+      const double tc0 = row[x][0], ts0 = row[x][1];
+      const double tm2 = tc0 * tc0 + ts0 * ts0;
+      if (tm2 <= 1e-8) continue;
+      const Eigen::Vector2d X = A * Eigen::Vector2d(x, y) + m.translation;
+      double rc, rs;
+      if (!SampleBilinear(reference, X.x(), X.y(), &rc, &rs)) continue;
+      const double tc = c2 * tc0 - s2 * ts0, ts = s2 * tc0 + c2 * ts0;
+      const double dot = rc * tc + rs * ts;
+      num += dot;
+      et += tm2;
+      const double rm2 = rc * rc + rs * rs;
+      er += rm2;
+      if (tm2 > 0.04 && rm2 > 0.04) {
+        ++n;
+        if (dot > cos_agree * std::sqrt(tm2 * rm2)) ++agree;
+      }
+    }
+  }
+  // Counts of template pixels (the stride's samples stand for stride^2 each).
+  if (num_samples) *num_samples = n * stride * stride;
+  if (num_agreeing) *num_agreeing = agree * stride * stride;
+  return et > 0 && er > 0 ? num / std::sqrt(et * er) : 0.0;
+}
+
+FieldAlignment AlignFields(const cv::Mat& templ, const cv::Mat& reference, const Sim2& initial,
+                           const FieldAlignOptions& o) {
+  FieldAlignment out;
+  CV_Assert(templ.type() == CV_32FC2 && reference.type() == CV_32FC2 && reference.isContinuous());
+  // Samples: coherent template pixels on a regular grid (spatially even).
+  const double min_m2 = o.min_coherence * o.min_coherence;
+  int eligible = 0;
+  for (int y = 0; y < templ.rows; ++y) {
+    const cv::Vec2f* row = templ.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < templ.cols; ++x) eligible += row[x][0] * row[x][0] + row[x][1] * row[x][1] >= min_m2;
+  }
+  if (eligible < 50) return out;
+  const int stride = std::max(1, static_cast<int>(std::ceil(std::sqrt(eligible / double(o.max_samples)))));
+  ceres::Grid2D<float, 2> grid(reference.ptr<float>(), 0, reference.rows, 0, reference.cols);
+  ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>> interp(grid);
+  const Eigen::Matrix2d A = initial.LinearPart();
+  double p[4] = {A(0, 0), A(1, 0), initial.translation.x(), initial.translation.y()};
+  ceres::Problem::Options po;
+  po.loss_function_ownership = ceres::DO_NOT_TAKE_OWNERSHIP;
+  ceres::Problem problem(po);
+  ceres::HuberLoss loss(o.huber);
+  int n = 0;
+  for (int y = 0; y < templ.rows; y += stride) {
+    const cv::Vec2f* row = templ.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < templ.cols; x += stride) {
+      if (row[x][0] * row[x][0] + row[x][1] * row[x][1] < min_m2) continue;
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<FieldResidual, 2, 4>(
+                                   new FieldResidual(&interp, x, y, row[x][0], row[x][1])),
+                               &loss, p);
+      ++n;
+    }
+  }
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_NORMAL_CHOLESKY;
+  so.max_num_iterations = o.max_iterations;
+  so.num_threads = 1;
+  so.logging_type = ceres::SILENT;
+  so.minimizer_progress_to_stdout = false;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  const double scale = std::hypot(p[0], p[1]);
+  if (!summary.IsSolutionUsable() || !(scale > 0) || !std::isfinite(p[2]) || !std::isfinite(p[3])) return out;
+  out.reference_from_template = Sim2(scale, std::atan2(p[1], p[0]), Eigen::Vector2d(p[2], p[3]));
+  out.agreement = FieldAgreement(templ, reference, out.reference_from_template, &out.num_samples,
+                                 &out.num_agreeing);
+  out.rms = n ? std::sqrt(2.0 * summary.final_cost / n) : 0;
+  out.success = true;
+  return out;
+}
+
+}  // namespace geoalign
