@@ -21,6 +21,7 @@ int RunRegister(int argc, char** argv) {
   double yaw_tolerance_deg = 10.0;
   RegisterOptions options;
   bool no_dense = false;
+  bool no_dense_search = false;
   app.add_option("--query", query, "Nadir image (photo or render; PNG alpha = valid pixels)")->required();
   app.add_option("--satellite", satellite, "Georeferenced raster (GeoTIFF, world file, ...)")->required();
   app.add_option("--out", out, "REG.json (the overlay REG.overlay.jpg is written beside it)")->required();
@@ -33,7 +34,9 @@ int RunRegister(int argc, char** argv) {
   app.add_option("--feature", feature, "rootsift, sift, akaze or orb")->capture_default_str();
   app.add_option("--rotation-steps", options.rotation_steps, "Rotation sectors of the sweep")->capture_default_str();
   app.add_option("--min-confidence", options.min_confidence, "The gate")->capture_default_str();
-  app.add_flag("--no-dense", no_dense, "Skip the dense (ECC) refinement");
+  app.add_flag("--no-dense", no_dense, "Skip the dense (orientation-field) refinement of a feature answer");
+  app.add_flag("--no-dense-search", no_dense_search,
+               "Features only: no orientation-field search when the features find no answer");
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   if (!ParseFeatureType(feature, &options.features.type)) throw UsageError("--feature: unknown '" + feature + "'");
   if (prior_lat.has_value() != prior_lon.has_value()) throw UsageError("--prior-lat and --prior-lon go together");
@@ -42,6 +45,7 @@ int RunRegister(int argc, char** argv) {
   RequireReadableFile(satellite, "--satellite");
   CliSession session(common);
   options.dense_refine = !no_dense;
+  options.dense_search = !no_dense_search;
   options.num_threads = common.threads;
   options.features.num_threads = common.threads;
   std::string error;
@@ -85,6 +89,7 @@ int RunRegister(int argc, char** argv) {
   json["options"] = {{"feature", FeatureTypeName(options.features.type)},
                      {"rotation_steps", options.rotation_steps},
                      {"dense_refine", options.dense_refine},
+                     {"dense_search", options.dense_search},
                      {"min_confidence", options.min_confidence}};
   WriteJsonFileAtomic(out, json);
   if (!report.ok()) throw NoAnswer("registration rejected: " + report.reason);

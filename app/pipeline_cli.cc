@@ -33,6 +33,8 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
   app->add_option("--prior-radius-m", o->prior_radius_m, "Radius of that position hint (m)")
       ->capture_default_str();
   app->add_flag("--no-gps-prior", f->no_gps_prior, "Ignore the photos' EXIF GPS for registration");
+  app->add_flag("--no-dense-search", f->no_dense_search,
+                "Registration by features only: no orientation-field search when they find no answer");
   app->add_option("--epsg", o->epsg, "Output CRS (default: the site's UTM zone)");
   app->add_option("--ground-height", f->ground_height,
                   "Ground height above the WGS84 ellipsoid (m), the vertical reference");
@@ -61,6 +63,7 @@ void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads
     throw UsageError("--features: unknown feature type '" + f.features + "'");
   }
   o->use_gps_prior = !f.no_gps_prior;
+  o->registration.dense_search = !f.no_dense_search;
   if (app.count("--prior-lat") || app.count("--prior-lon")) {
     if (!app.count("--prior-lat") || !app.count("--prior-lon")) {
       throw UsageError("--prior-lat and --prior-lon go together");

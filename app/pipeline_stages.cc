@@ -41,6 +41,7 @@ Json RegisterStageOptionsJson(const PipelineOptions& o) {
   j["max_scale"] = r.max_scale;
   j["min_confidence"] = r.min_confidence;
   j["dense_refine"] = r.dense_refine;
+  j["dense_search"] = r.dense_search;
   j["seed"] = r.seed;
   j["use_gps_prior"] = o.use_gps_prior;
   j["prior_lat"] = o.prior_lat ? Json(*o.prior_lat) : Json();

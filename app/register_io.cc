@@ -50,17 +50,20 @@ Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& sate
                     {"scale", h.scale},
                     {"num_matches", h.num_matches},
                     {"verified", h.verified},
-                    {"verified_inliers", h.verified_inliers}});
+                    {"verified_inliers", h.verified_inliers},
+                    {"dense_score", h.dense_score},
+                    {"significance", h.significance}});
   }
   j["hypotheses"] = hyps;
   j["time_s"] = r.time_s;
   // Diagnostics beyond the contract.
   j["yaw_deg"] = ok ? Json(WrapDegrees360(-r.rotation_deg)) : Json(nullptr);
   j["mode"] = r.mode;
+  j["method"] = r.method;
+  j["field_agreement"] = r.field_agreement;
   j["coverage"] = r.coverage;
   j["second_best_ratio"] = r.second_best_ratio;
   j["dense_refined"] = r.dense_refined;
-  j["ecc_correlation"] = r.ecc_correlation;
   Json terms = Json::object();
   for (const auto& [k, v] : r.confidence_terms) terms[k] = v;
   j["confidence_terms"] = terms;

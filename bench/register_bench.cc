@@ -12,6 +12,7 @@
 //
 //   bench_register [--cases N] [--query-px P] [--seed S] [--tiers a,b,...]
 //                  [--no-heading] [--no-baseline] [--timing N] [--threads T]
+//                  [--no-dense-search] [--no-dense-refine] [--verbose]
 #include <time.h>
 
 #include <algorithm>
@@ -258,7 +259,8 @@ struct Config {
   int timing = 0;
   int threads = 0;
   bool verbose = false;
-  bool ecc = true;      // --no-ecc: without the dense (ECC) refinement  // per case: the verified hypotheses and the gate terms
+  bool dense_refine = true;   // --no-dense-refine: without the orientation-field polish of feature answers
+  bool dense_search = true;   // --no-dense-search: features only
   std::vector<std::string> tiers;
 };
 
@@ -293,7 +295,8 @@ int main(int argc, char** argv) {
     else if (a == "--timing") cfg.timing = std::stoi(next());
     else if (a == "--threads") cfg.threads = std::stoi(next());
     else if (a == "--verbose") cfg.verbose = true;
-    else if (a == "--no-ecc") cfg.ecc = false;
+    else if (a == "--no-dense-refine") cfg.dense_refine = false;
+    else if (a == "--no-dense-search") cfg.dense_search = false;
     else { std::fprintf(stderr, "error: unknown flag %s\n", a.c_str()); return 2; }
   }
   std::stringstream ss(tiers_arg);
@@ -329,7 +332,8 @@ int main(int argc, char** argv) {
   RegisterOptions options;
   options.num_threads = cfg.threads;
   options.features.num_threads = cfg.threads;
-  options.dense_refine = cfg.ecc;
+  options.dense_refine = cfg.dense_refine;
+  options.dense_search = cfg.dense_search;
   std::map<std::string, TierStats> stats;
   const int q = cfg.query_px;
 
@@ -496,7 +500,7 @@ int main(int argc, char** argv) {
           std::printf(" second %.2f", rr.second_best_ratio);
           if (rr.ok()) {
             const Sim2& fm = rr.satellite_from_query;
-            std::printf(" | answer: centre off %.2f px, rotation off %.2f deg, scale off %.2f%%, dense %.3f, ecc %d",
+            std::printf(" | answer: centre off %.2f px, rotation off %.2f deg, scale off %.2f%%, dense %.3f, polished %d",
                         (fm * qc - tc).norm(), std::abs(std::remainder(DegFromRad(fm.angle_rad - c.truth.angle_rad), 360.0)),
                         100 * std::abs(fm.scale / c.truth.scale - 1), rr.dense_score, rr.dense_refined ? 1 : 0);
           }
@@ -569,7 +573,15 @@ int main(int argc, char** argv) {
       w.push_back(WallSeconds() - w0);
       c.push_back(CpuSeconds() - c0);
       good += r.ok() && Judge(r.satellite_from_query, t, 1024, 1024);
-      std::printf("  timing %d: %s %.1fs wall, %.1fs cpu\n", k, r.status.c_str(), w.back(), c.back());
+      std::printf("  timing %d: %s (%s) %.1fs wall, %.1fs cpu;", k, r.status.c_str(), r.method.c_str(), w.back(),
+                  c.back());
+      for (const auto& [name, v] : r.timings_s) std::printf(" %s=%.2f", name.c_str(), v);
+      std::printf("\n");
+      if (cfg.verbose) {
+        for (const RegistrationHypothesis& h : r.hypotheses) {
+          if (h.verified) std::printf("      verified %s coarse %d -> %d dense %.2f\n", h.stage.c_str(), h.num_inliers, h.verified_inliers, h.dense_score);
+        }
+      }
     }
     std::printf("TIMING 1024x1024 vs colorado 2560x2560, cold: median %.2fs wall, %.2fs cpu (cpu/2 = %.2fs), %d/%d right; uptime %s\n",
                 Median(w), Median(c), Median(c) / 2, good, cfg.timing, Uptime().c_str());

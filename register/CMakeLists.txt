@@ -3,5 +3,4 @@ geoalign_library(register
   SOURCES ${REGISTER_SOURCES}
   DEPS core
   PUBLIC_LIBS opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d opencv_calib3d
-              opencv_video
   PRIVATE_LIBS Ceres::ceres)

@@ -84,8 +84,6 @@ struct FineResult {
   double crop_factor = 1;     // satellite pixels per crop pixel
   double second_place_ratio = 0;  // by score (inliers x dense)
   double dense_score = 0;
-  bool dense = false;
-  double ecc_correlation = 0;
   std::vector<Correspondence> inliers;
 };
 
@@ -585,46 +583,6 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
     return GradientAgreement(g, sat_small, m, 1.0);
   };
 
-  // Dense refinement (ECC) on the overlap.
-  if (o_.dense_refine) {
-    const auto t2 = Clock::now();
-    cv::Mat g2, m2;
-    warp_query(crop_from_query, &g2, &m2);
-    Sim2 e;
-    double cc = 0;
-    // ECC at most ~600 px (sub-pixel at that level is enough; cost grows with area).
-    const double k = std::min(1.0, 800.0 / std::max(g2.cols, g2.rows));
-    cv::Mat g2s = g2, sats = sat_grey, m2s = m2;
-    if (k < 1) {
-      g2s = ResizeArea(g2, k);
-      sats = ResizeArea(sat_grey, k);
-      m2s = ResizeArea(m2, k, cv::INTER_NEAREST);
-    }
-    Sim2 es;
-    if (cv::countNonZero(m2s) > 2000 && RefineEcc(g2s, sats, m2s, 2.0 * k, 1.0, &es, &cc) &&
-        cc > 0.3) {
-      // Back to crop pixels: crop <- small is ResizedFromFull(k)^-1.
-      e = ResizedFromFull(k).Inverse() * es * ResizedFromFull(k);
-      // The feature inliers must still agree.
-      const Sim2 c2 = e * correction;
-      double ss = 0;
-      int n = 0;
-      for (size_t k = 0; k < src.size(); ++k) {
-        if (!fit.inlier_mask[k]) continue;
-        ss += (c2 * src[k] - dst[k]).squaredNorm();
-        ++n;
-      }
-      const double rms_after = n ? std::sqrt(ss / n) : 0;
-      if (rms_after <= std::max(1.5 * fit.rms_px, fit.rms_px + 0.5)) {
-        r.rms_crop_px = rms_after;
-        crop_from_query = e * crop_from_query;
-        r.dense = true;
-        r.ecc_correlation = cc;
-      }
-    }
-    timings_["dense"] += Seconds(t2);
-  }
-
   {
     const auto t3 = Clock::now();
     r.dense_score = dense_of(crop_from_query);
@@ -642,9 +600,7 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   r.crop_factor = f;
   r.rms_sat_px = fit.rms_px * f;
   // Correspondences in full-resolution frames.
-  const Sim2 query_from_wq = (correction.Inverse() * crop_from_query).Inverse();
-  (void)query_from_wq;
-  const Sim2 query_from_crop_wq = (crop_from_query.Inverse()) * correction;  // query <- warped-query crop
+  const Sim2 query_from_crop_wq = crop_from_query_initial.Inverse();  // query <- warped-query crop
   for (size_t k = 0; k < src.size(); ++k) {
     if (!fit.inlier_mask[k]) continue;
     r.inliers.push_back({query_from_crop_wq * src[k], full_from_crop * dst[k]});
@@ -720,7 +676,12 @@ RegistrationReport Registrar::Run() {
       h.verified = true;
       h.verified_inliers = fr.success ? fr.num_inliers : 0;
       h.dense_score = fr.success ? fr.dense_score : 0;
+      const bool clear = k == 0 && fr.success && fr.num_inliers >= o_.clear_verified_inliers &&
+                         fr.dense_score >= 2 * o_.min_dense_score &&
+                         fr.second_place_ratio < 1.0 - o_.max_second_ratio;
       if (fr.success) verified.emplace_back(std::move(fr), c.hypothesis);
+      // Clearly good, and no runner-up close enough to compete: stop.
+      if (clear && (distinct.size() < 2 || distinct[1].inliers < o_.clear_runner_up_ratio * best_coarse)) break;
     }
     auto score = [&](const FineResult& f) {
       return HypothesisScore(f.num_inliers, f.dense_score, o_.dense_floor);
@@ -757,8 +718,6 @@ RegistrationReport Registrar::Run() {
     report.num_inliers = best.num_inliers;
     report.inlier_ratio = best.num_matches ? best.num_inliers / double(best.num_matches) : 0;
     report.residual_px = best.rms_sat_px;
-    report.dense_refined = best.dense;
-    report.ecc_correlation = best.ecc_correlation;
     report.second_best_ratio = second_ratio;
     report.dense_score = best.dense_score;
     std::vector<Eigen::Vector2d> qpts;
@@ -770,7 +729,7 @@ RegistrationReport Registrar::Run() {
     // with the crop factor).
     report.confidence_terms["residual_level_px"] = best.rms_crop_px;
     ApplyConfidenceGate(o_, hints_, &report);
-    if (report.ok() && o_.dense_polish) {
+    if (report.ok() && o_.dense_refine) {
       const auto t0 = Clock::now();
       const DenseRefinement p = RefineDense(query_grey_, query_mask_, sat_, report.satellite_from_query, 512,
                                             1.5, FieldAlignOptions());
@@ -982,6 +941,8 @@ bool RegisterOptions::IsValid(std::string* error) const {
   if (!(min_dense_score >= 0 && min_dense_score < 1)) return fail("min_dense_score must be in [0, 1)");
   if (!(dense_floor > 0 && dense_floor <= 1)) return fail("dense_floor must be in (0, 1]");
   if (max_verified < 1) return fail("max_verified must be >= 1");
+  if (clear_verified_inliers < min_inliers) return fail("clear_verified_inliers must be >= min_inliers");
+  if (!(clear_runner_up_ratio >= 0 && clear_runner_up_ratio <= 1)) return fail("clear_runner_up_ratio must be in [0, 1]");
   if (!(verify_runner_up_ratio >= 0 && verify_runner_up_ratio <= 1)) {
     return fail("verify_runner_up_ratio must be in [0, 1]");
   }

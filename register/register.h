@@ -13,7 +13,11 @@
 // the best hypotheses verified by guided matching at full detail inside a
 // small window around each point's predicted landing point (the prior mode of
 // the GNSS-correction paper, which is also used directly when a prior is
-// given), Ceres (Huber) refinement, optional ECC; then a confidence gate.
+// given), Ceres (Huber) refinement; then a confidence gate; the answer
+// polished by dense alignment of orientation fields. When the features give
+// no answer that passes the gate, the dense stage (register/dense_search.h)
+// searches rotation x scale x translation by correlating orientation fields,
+// with a gate of its own.
 
 #include <map>
 #include <memory>
@@ -69,6 +73,11 @@ struct RegisterOptions {
   // of the best's; at most max_verified distinct candidates in all.
   double verify_runner_up_ratio = 0.25;
   int max_verified = 4;
+  // ... but none after the first when it is clearly good (this many verified
+  // inliers, twice the dense threshold, no second place in its window) and the
+  // runner-up found under this share of its search inliers.
+  int clear_verified_inliers = 100;
+  double clear_runner_up_ratio = 0.5;
   // A search fit is kept only when its scale is within this many octaves of
   // the scale level that found it (each level has its own chance); and a level
   // is not tried when the query would cover more than this many times the
@@ -81,7 +90,11 @@ struct RegisterOptions {
   double fine_threshold_px = 2.0;  // inlier threshold, crop pixels
   bool ceres_refine = true;
   double huber_px = 1.0;
-  bool dense_refine = true;  // ECC on the overlap
+  // An answer of the features is polished by the dense refinement of the
+  // orientation fields (register/dense_search.h RefineDense), when that
+  // converges with at least min_dense_significance: sub-pixel, and across
+  // sources, where feature positions are not.
+  bool dense_refine = true;
   // Window of the prior mode when a full prior similarity is given without a
   // radius: pixels of the satellite.
   double default_prior_radius_px = 60;
@@ -108,10 +121,6 @@ struct RegisterOptions {
   DenseSearchOptions dense;
   double min_dense_significance = 9.0;  // DenseRefinement::significance; 0.5 at this
   double max_dense_second_ratio = 0.7;  // second distinct pose's significance / best's
-  // An answer of the features is polished by the dense refinement (when it
-  // converges with this significance), which is sub-pixel across sources
-  // where the feature positions are not.
-  bool dense_polish = true;
 
   int num_threads = 0;  // 0 = all cores
   uint64_t seed = 42;
@@ -175,8 +184,7 @@ struct RegistrationReport {
   double second_best_ratio = 0;  // score (inliers x dense) of the second distinct answer / best
   double dense_score = 0;        // GradientAgreement of the answer
   double field_agreement = 0;    // orientation-field agreement (dense stage)
-  bool dense_refined = false;
-  double ecc_correlation = 0;
+  bool dense_refined = false;  // polished (features) or found (dense) by the orientation fields
   Eigen::Vector2d query_center_px = Eigen::Vector2d::Zero();  // query centre
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();        // its satellite position
   std::map<std::string, double> confidence_terms;

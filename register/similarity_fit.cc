@@ -5,7 +5,6 @@
 #include <ceres/ceres.h>
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/video/tracking.hpp>
 
 #include "core/umeyama.h"
 
@@ -170,34 +169,6 @@ SimilarityFit FitSimilarityHuber(const std::vector<Eigen::Vector2d>& source,
   Relabel(source, target, threshold_px, &fit);
   fit.success = fit.num_inliers >= 3;
   return fit;
-}
-
-bool RefineEcc(const cv::Mat& templ, const cv::Mat& input, const cv::Mat& mask,
-               double max_shift_px, double max_rotation_deg, Sim2* input_from_template,
-               double* correlation) {
-  cv::Mat warp = cv::Mat::eye(2, 3, CV_32F);
-  try {
-    // Affine, then the closest similarity (Euclidean ECC cannot fix the scale).
-    const double cc = cv::findTransformECC(
-        templ, input, warp, cv::MOTION_AFFINE,
-        cv::TermCriteria(cv::TermCriteria::COUNT + cv::TermCriteria::EPS, 50, 1e-5), mask, 3);
-    if (correlation) *correlation = cc;
-  } catch (const cv::Exception&) {
-    return false;
-  }
-  const double a = 0.5 * (warp.at<float>(0, 0) + warp.at<float>(1, 1));
-  const double b = 0.5 * (warp.at<float>(1, 0) - warp.at<float>(0, 1));
-  const double angle = std::atan2(b, a);
-  const double scale = std::hypot(a, b);
-  if (!(std::abs(scale - 1.0) < 0.02)) return false;
-  const Eigen::Vector2d t(warp.at<float>(0, 2), warp.at<float>(1, 2));
-  // The correction about the template centre must be small.
-  const Eigen::Vector2d c(templ.cols / 2.0, templ.rows / 2.0);
-  const Sim2 e(scale, angle, t);
-  if ((e * c - c).norm() > max_shift_px) return false;
-  if (std::abs(DegFromRad(angle)) > max_rotation_deg) return false;
-  *input_from_template = e;
-  return true;
 }
 
 }  // namespace geoalign

@@ -1,7 +1,6 @@
 #pragma once
 // Robust 4-DoF similarity fits between point sets: RANSAC (OpenCV's
-// estimateAffinePartial2D), refinement of the inliers with Ceres (Huber loss),
-// and dense photometric refinement (ECC) of an alignment.
+// estimateAffinePartial2D) and refinement of the inliers with Ceres (Huber loss).
 
 #include <cstdint>
 #include <vector>
@@ -40,12 +39,5 @@ bool RefineSimilarityCeres(const std::vector<Eigen::Vector2d>& source,
 SimilarityFit FitSimilarityHuber(const std::vector<Eigen::Vector2d>& source,
                                  const std::vector<Eigen::Vector2d>& target, const Sim2& initial,
                                  double huber_px, double threshold_px, bool fix_scale);
-
-// ECC: finds the similarity correction (affine ECC, projected) `input_from_template` (near identity)
-// maximising the correlation of `input` warped onto `templ` inside `mask`.
-// Returns false when ECC does not converge or the correction is not small.
-bool RefineEcc(const cv::Mat& templ, const cv::Mat& input, const cv::Mat& mask,
-               double max_shift_px, double max_rotation_deg, Sim2* input_from_template,
-               double* correlation);
 
 }  // namespace geoalign

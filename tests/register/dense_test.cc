@@ -1,0 +1,194 @@
+// The dense stage against known truth: orientation fields, their FFT
+// correlation and Ceres alignment on generated images, and whole
+// registrations across a contrast inversion (generated) and across NAIP
+// years and bands (real, skipped when ../shared/data is absent).
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "register/dense_search.h"
+#include "register/image_util.h"
+#include "register/memory_raster.h"
+#include "register/orientation_field.h"
+#include "register/register.h"
+
+namespace geoalign {
+namespace {
+
+Sim2 Truth(double scale, double rotation_deg_ccw, const Eigen::Vector2d& centre, int qw, int qh) {
+  Sim2 s(scale, RadFromDeg(-rotation_deg_ccw), Eigen::Vector2d::Zero());
+  s.translation = centre - s * Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0);
+  return s;
+}
+
+double MaxCornerError(const Sim2& a, const Sim2& b, int qw, int qh) {
+  double e = 0;
+  for (const Eigen::Vector2d& p : {Eigen::Vector2d(0, 0), Eigen::Vector2d(qw - 1, 0),
+                                   Eigen::Vector2d(0, qh - 1), Eigen::Vector2d(qw - 1, qh - 1)}) {
+    e = std::max(e, (a * p - b * p).norm());
+  }
+  return e;
+}
+
+cv::Mat Grey(const cv::Mat& bgr) {
+  cv::Mat g;
+  cv::cvtColor(bgr, g, cv::COLOR_BGR2GRAY);
+  return g;
+}
+
+const cv::Mat& Texture() {
+  static const cv::Mat t = ProceduralTexture(768, 768, 11);
+  return t;
+}
+
+TEST(OrientationField, IgnoresContrastPolarityAndTones) {
+  const cv::Mat g = Grey(Texture());
+  const cv::Mat f = ComputeOrientationField(g, cv::Mat(), 1.0, 2.0);
+  cv::Mat inverted = 255 - g, toned;
+  g.convertTo(toned, CV_8U, 0.5, 60);
+  const cv::Mat fi = ComputeOrientationField(inverted, cv::Mat(), 1.0, 2.0);
+  const cv::Mat ft = ComputeOrientationField(toned, cv::Mat(), 1.0, 2.0);
+  EXPECT_LT(cv::norm(f, fi, cv::NORM_INF), 1e-4);
+  // A tone change only moves the energy floor of flat areas.
+  EXPECT_GT(FieldAgreement(f, ft, Sim2()), 0.98);
+  EXPECT_GT(FieldAgreement(f, fi, Sim2()), 0.999);
+  // Vectors lie in the unit disc; masked pixels are zero.
+  std::vector<cv::Mat> p;
+  cv::split(f, p);
+  cv::Mat m2 = p[0].mul(p[0]) + p[1].mul(p[1]);
+  double mx;
+  cv::minMaxLoc(m2, nullptr, &mx);
+  EXPECT_LE(mx, 1.0 + 1e-5);
+  cv::Mat mask(g.size(), CV_8U, cv::Scalar(255));
+  mask(cv::Rect(0, 0, 300, 768)).setTo(0);
+  const cv::Mat fm = ComputeOrientationField(g, mask, 1.0, 2.0);
+  EXPECT_EQ(cv::norm(fm(cv::Rect(0, 0, 300, 768)), cv::NORM_INF), 0.0);
+  // Unrelated structure agrees about 0.
+  const cv::Mat other = ComputeOrientationField(Grey(ProceduralTexture(768, 768, 12)), cv::Mat(), 1.0, 2.0);
+  EXPECT_LT(std::abs(FieldAgreement(f, other, Sim2())), 0.1);
+}
+
+TEST(FieldCorrelator, FindsAnInvertedTemplateAtItsPlace) {
+  const cv::Mat g = Grey(Texture());
+  const cv::Mat ref = ComputeOrientationField(g, cv::Mat(), 1.0, 1.5);
+  // A disc of radius 40 around (500, 260), contrast-inverted.
+  const int r = 40, side = 2 * r + 3, c = r + 1;
+  cv::Mat patch = 255 - g(cv::Rect(500 - c, 260 - c, side, side));
+  cv::Mat disc = cv::Mat::zeros(side, side, CV_8U);
+  cv::circle(disc, cv::Point(c, c), r, cv::Scalar(255), cv::FILLED);
+  const cv::Mat templ = ComputeOrientationField(patch, disc, 1.0, 1.5);
+  const FieldCorrelator corr(ref, cv::Size(side, side));
+  const cv::Mat score = corr.Correlate(templ, cv::Point2d(c, c), r);
+  const std::vector<FieldPeak> peaks = FindFieldPeaks(score, 2, r / 2.0);
+  ASSERT_EQ(peaks.size(), 2u);
+  EXPECT_EQ(peaks[0].location, cv::Point(500, 260));
+  EXPECT_GT(peaks[0].score, 0.7);
+  EXPECT_LT(peaks[1].score, 0.6 * peaks[0].score);
+}
+
+TEST(AlignFields, RecoversAKnownSimilarityToATenthOfAPixel) {
+  const cv::Mat g = Grey(Texture());
+  const cv::Mat ref = ComputeOrientationField(g, cv::Mat(), 1.0, 1.5);
+  // template(x) = reference(truth * x), cut with bilinear interpolation, toned.
+  const int tw = 300, th = 260;
+  const Sim2 truth = Truth(1.04, 3.0, Eigen::Vector2d(380.4, 402.7), tw, th);
+  cv::Mat q, m;
+  CutQuery(Texture(), truth, tw, th, &q, &m);
+  cv::Mat tg = 255 - Grey(q);
+  const cv::Mat templ = ComputeOrientationField(tg, m, 1.0, 1.5);
+  // Start 2.5 px, 2 degrees and 3% away.
+  const Sim2 start = Sim2(1.04 * 1.03, truth.angle_rad + RadFromDeg(2.0), truth.translation + Eigen::Vector2d(2.5, -1.5));
+  const FieldAlignment a = AlignFields(templ, ref, start, FieldAlignOptions());
+  ASSERT_TRUE(a.success);
+  EXPECT_LT(MaxCornerError(a.reference_from_template, truth, tw, th), 0.1);
+  EXPECT_GT(a.agreement, 0.9);
+  EXPECT_GT(a.num_agreeing, 0.8 * a.num_samples);
+}
+
+// Features do not match across a contrast inversion with a rotation; the
+// dense stage does, to a fraction of a pixel, and says which stage answered.
+TEST(DenseStage, RegistersAnInvertedRotatedQuery) {
+  const int q = 360;
+  const Sim2 truth = Truth(0.62, 137.0, Eigen::Vector2d(402.0, 371.0), q, q);
+  cv::Mat img, mask;
+  CutQuery(Texture(), truth, q, q, &img, &mask);
+  img = cv::Scalar::all(255) - img;
+  const MemoryRaster raster(Texture());
+  RegisterOptions features_only;
+  features_only.dense_search = false;
+  const RegistrationReport f = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, features_only);
+  EXPECT_EQ(f.status, "rejected") << "features matched an inverted query: the test no longer tests the dense stage";
+  const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_EQ(r.method, "dense");
+  EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, q, q), 0.5)
+      << "centre " << (r.center_px - Eigen::Vector2d(402, 371)).transpose() << " rotation " << r.rotation_deg
+      << " scale " << r.scale;
+  {
+    const DenseRefinement d = RefineDense(Grey(img), mask, raster, truth, 512, 1.5, FieldAlignOptions());
+    EXPECT_LT(MaxCornerError(d.satellite_from_query, truth, q, q), 0.5) << "from the truth";
+  }
+  EXPECT_GT(r.confidence_terms.at("dense_significance"), 9.0);
+  EXPECT_LT(r.second_best_ratio, 0.7);
+  bool listed = false;
+  for (const RegistrationHypothesis& h : r.hypotheses) listed |= h.stage == "dense";
+  EXPECT_TRUE(listed);
+}
+
+TEST(DenseStage, AQueryFromElsewhereIsRejectedByBothStages) {
+  cv::Mat img, mask;
+  const int q = 360;
+  CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q, q, &img, &mask);
+  const MemoryRaster raster(Texture());
+  const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
+  EXPECT_EQ(r.status, "rejected") << "method " << r.method << " at " << r.center_px.transpose();
+  EXPECT_NE(r.reason.find("dense stage"), std::string::npos) << r.reason;
+}
+
+// Real cross-source pairs: NAIP 2009 NIR and 2020 RGB against 2014 RGB.
+TEST(DenseStage, NaipAcrossYearsAndBands) {
+  const std::string dir = std::string(GEOALIGN_SHARED_DATA_DIR) + "/naip_minnesota/";
+  if (!std::filesystem::exists(dir + "naip_20140720.tif")) GTEST_SKIP() << "no shared data at " << dir;
+  // 5 m grids in EPSG:26914 with origins (485900, 5209247) for 2009 and
+  // (485900, 5209245) for 2014 (gdalinfo): 2014 pixel = 2009 pixel - (0, 0.4).
+  const cv::Mat sat = cv::imread(dir + "naip_20140720.tif", cv::IMREAD_COLOR);
+  const cv::Mat y2009 = cv::imread(dir + "naip_20090818.tif", cv::IMREAD_UNCHANGED);
+  ASSERT_FALSE(sat.empty());
+  ASSERT_EQ(y2009.channels(), 4);
+  cv::Mat nir;
+  cv::extractChannel(y2009, nir, 3);
+  cv::cvtColor(nir, nir, cv::COLOR_GRAY2BGR);
+  const MemoryRaster raster(sat);
+  const int q = 512;
+  const Sim2 truth = Truth(0.45, 212.0, Eigen::Vector2d(470, 350), q, q);
+  cv::Mat img, mask;
+  CutQuery(nir, truth, q, q, &img, &mask);
+  const Sim2 truth_2014 = Sim2(1.0, 0.0, Eigen::Vector2d(0, -0.4)) * truth;
+  const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
+  ASSERT_TRUE(r.ok()) << r.reason;
+  const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
+  EXPECT_LT((r.satellite_from_query * qc - truth_2014 * qc).norm(), 3.0);
+  EXPECT_NEAR(r.rotation_deg, 212.0, 2.0);
+  EXPECT_NEAR(r.scale / truth.scale, 1.0, 0.03);
+}
+
+TEST(DenseStage, OptionsAreValidated) {
+  DenseSearchOptions o;
+  std::string e;
+  EXPECT_TRUE(o.IsValid(&e)) << e;
+  o.scale_step = 1.0;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("scale_step"), std::string::npos);
+  RegisterOptions ro;
+  ro.dense.rotation_step_deg = 0;
+  EXPECT_FALSE(ro.IsValid(&e));
+  ro = RegisterOptions();
+  ro.max_dense_second_ratio = 1.0;
+  EXPECT_FALSE(ro.IsValid(&e));
+}
+
+}  // namespace
+}  // namespace geoalign
