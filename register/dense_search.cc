@@ -173,16 +173,8 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
   const double qd = std::min(qw, qh);
   int level = std::max(0, static_cast<int>(std::floor(std::log2(s * qd / target_diameter_px))));
   while (s / (1 << level) > 1.0001) ++level;  // never finer than the query's detail
-  // Footprint.
-  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-  for (const Eigen::Vector2d& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
-                                   Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
-    const Eigen::Vector2d p = initial * c;
-    x0 = std::min(x0, p.x());
-    y0 = std::min(y0, p.y());
-    x1 = std::max(x1, p.x());
-    y1 = std::max(y1, p.y());
-  }
+  const cv::Rect2d fp = FootprintBounds(initial, qw, qh);
+  const double x0 = fp.x, y0 = fp.y, x1 = fp.x + fp.width, y1 = fp.y + fp.height;
   const double margin = 0.1 * std::max(x1 - x0, y1 - y0) + 8.0 * (1 << level);
   while (std::max(x1 - x0, y1 - y0) + 2 * margin > 1400.0 * (1 << level)) ++level;  // crop <= ~1400 px
   const int f = 1 << level;

@@ -3,6 +3,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
 #include <cstring>
 
 #include "core/error.h"
@@ -97,6 +98,19 @@ cv::Mat ErodeMask(const cv::Mat& mask, int px) {
   cv::Mat out;
   cv::erode(mask, out, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * px + 1, 2 * px + 1)));
   return out;
+}
+
+cv::Rect2d FootprintBounds(const Sim2& m, int qw, int qh) {
+  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
+  for (const Eigen::Vector2d& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
+                                   Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
+    const Eigen::Vector2d p = m * c;
+    x0 = std::min(x0, p.x());
+    y0 = std::min(y0, p.y());
+    x1 = std::max(x1, p.x());
+    y1 = std::max(y1, p.y());
+  }
+  return cv::Rect2d(x0, y0, x1 - x0, y1 - y0);
 }
 
 double GradientAgreement(const cv::Mat& grey_a, const cv::Mat& grey_b, const cv::Mat& mask,

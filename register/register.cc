@@ -66,6 +66,27 @@ double HypothesisScore(int inliers, double dense, double floor) {
   return inliers * std::max(dense, floor);
 }
 
+// The gate's verdict from its terms (each 0.5 at its threshold): the least
+// term is the confidence, and the answer is ok when it reaches min_confidence.
+// Writes the terms, confidence and status (clearing the reason when ok);
+// returns the least term's name, for the reason.
+std::string GateVerdict(const std::map<std::string, double>& terms, double min_confidence,
+                        RegistrationReport* r) {
+  double conf = 1.0;
+  std::string worst;
+  for (const auto& [k, v] : terms) {
+    if (v < conf) {
+      conf = v;
+      worst = k;
+    }
+  }
+  r->confidence = conf;
+  for (const auto& [k, v] : terms) r->confidence_terms[k] = v;
+  r->status = conf >= min_confidence ? "ok" : "rejected";
+  if (r->ok()) r->reason.clear();
+  return worst;
+}
+
 struct QueryLevel {
   double factor = 1;  // working pixels per query pixel
   cv::Mat grey;
@@ -427,16 +448,8 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   const auto t0 = Clock::now();
   const double s = satellite_from_query.scale;
   const int qw = query_bgr_.cols, qh = query_bgr_.rows;
-  // Footprint.
-  double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-  for (const Eigen::Vector2d& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
-                                   Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
-    const Eigen::Vector2d p = satellite_from_query * c;
-    x0 = std::min(x0, p.x());
-    y0 = std::min(y0, p.y());
-    x1 = std::max(x1, p.x());
-    y1 = std::max(y1, p.y());
-  }
+  const cv::Rect2d fp = FootprintBounds(satellite_from_query, qw, qh);
+  const double x0 = fp.x, y0 = fp.y, x1 = fp.x + fp.width, y1 = fp.y + fp.height;
   const double margin = 0.08 * std::max(x1 - x0, y1 - y0) + radius_sat_px + 8;
   const cv::Rect crop_full =
       cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)), static_cast<int>(std::floor(y0 - margin))),
@@ -867,16 +880,7 @@ void Registrar::DenseStage(RegistrationReport* report) {
   std::map<std::string, double> terms;
   terms["significance"] = above(best.significance, o_.min_dense_significance);
   terms["margin"] = above(1.0 - second_ratio, 1.0 - o_.max_dense_second_ratio);
-  double conf = 1.0;
-  std::string worst;
-  for (const auto& [k, v] : terms) {
-    if (v < conf) {
-      conf = v;
-      worst = k;
-    }
-  }
   report->confidence_terms.clear();
-  for (const auto& [k, v] : terms) report->confidence_terms[k] = v;
   report->confidence_terms["dense_second_ratio"] = second_ratio;
   report->confidence_terms["dense_agreement"] = best.agreement;
   report->confidence_terms["dense_significance"] = best.significance;
@@ -896,13 +900,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
   report->dense_score = best.agreement;
   report->dense_refined = true;
   report->center_px = best.satellite_from_query * query_center_;
-  report->confidence = conf;
-  if (conf >= o_.min_confidence) {
-    report->status = "ok";
-    report->reason.clear();
-    return;
-  }
-  report->status = "rejected";
+  const std::string worst = GateVerdict(terms, o_.min_confidence, report);
+  if (report->ok()) return;
   std::ostringstream why;
   why.precision(3);
   why << feature_reason << "; dense stage: ";
@@ -913,7 +912,7 @@ void Registrar::DenseStage(RegistrationReport* report) {
     why << "significance " << best.significance << " under " << o_.min_dense_significance
         << " (field agreement " << best.agreement << ")";
   }
-  why << "; confidence " << conf << " < " << o_.min_confidence;
+  why << "; confidence " << report->confidence << " < " << o_.min_confidence;
   report->reason = why.str();
 }
 
@@ -990,23 +989,10 @@ void ApplyConfidenceGate(const RegisterOptions& o, const RegistrationHints& hint
     s_hi = *hints.scale * (1 + hints.scale_tolerance) * 1.05;
   }
   terms["scale"] = (r->scale >= s_lo && r->scale <= s_hi) ? 1.0 : 0.0;
-  double conf = 1.0;
-  std::string worst;
-  for (const auto& [k, v] : terms) {
-    if (v < conf) {
-      conf = v;
-      worst = k;
-    }
-  }
-  r->confidence = conf;
-  for (const auto& [k, v] : terms) r->confidence_terms[k] = v;
+  const std::string worst = GateVerdict(terms, o.min_confidence, r);
+  const double conf = r->confidence;
   r->confidence_terms["residual_level_px"] = level_residual;
-  if (conf >= o.min_confidence) {
-    r->status = "ok";
-    r->reason.clear();
-    return;
-  }
-  r->status = "rejected";
+  if (r->ok()) return;
   std::ostringstream why;
   why.precision(3);
   if (worst == "inliers") {

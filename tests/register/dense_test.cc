@@ -14,24 +14,10 @@
 #include "register/memory_raster.h"
 #include "register/orientation_field.h"
 #include "register/register.h"
+#include "tests/register/test_support.h"
 
 namespace geoalign {
 namespace {
-
-Sim2 Truth(double scale, double rotation_deg_ccw, const Eigen::Vector2d& centre, int qw, int qh) {
-  Sim2 s(scale, RadFromDeg(-rotation_deg_ccw), Eigen::Vector2d::Zero());
-  s.translation = centre - s * Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0);
-  return s;
-}
-
-double MaxCornerError(const Sim2& a, const Sim2& b, int qw, int qh) {
-  double e = 0;
-  for (const Eigen::Vector2d& p : {Eigen::Vector2d(0, 0), Eigen::Vector2d(qw - 1, 0),
-                                   Eigen::Vector2d(0, qh - 1), Eigen::Vector2d(qw - 1, qh - 1)}) {
-    e = std::max(e, (a * p - b * p).norm());
-  }
-  return e;
-}
 
 cv::Mat Grey(const cv::Mat& bgr) {
   cv::Mat g;
