@@ -118,7 +118,15 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
                        cv::Scalar(0));
         cv::bitwise_and(tm, disc, tm);
         if (cv::countNonZero(tm) < 0.3 * M_PI * radius * radius) continue;
-        const cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
+        cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
+        // Zero mean inside the disc: a dominant orientation (one sun's
+        // shadows, crop rows) then correlates with nothing in particular.
+        {
+          cv::Mat valid;  // where ComputeOrientationField left the field (the mask eroded by 3 px)
+          cv::erode(tm, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
+          const cv::Scalar mean = cv::mean(field, valid);
+          cv::subtract(field, cv::Scalar(mean[0], mean[1]), field, valid);
+        }
         const cv::Mat score = lv.correlator->Correlate(field, cv::Point2d(rc, rc), radius);
         const std::vector<FieldPeak> peaks = FindFieldPeaks(score, o.peaks_per_hypothesis, 0.5 * radius);
         std::lock_guard<std::mutex> lock(mu);

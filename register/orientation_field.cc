@@ -196,8 +196,11 @@ double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2
   const Eigen::Matrix2d A = m.LinearPart();
   const double c2 = std::cos(2 * m.angle_rad), s2 = std::sin(2 * m.angle_rad);
   const double cos_agree = std::cos(2 * 25.0 * M_PI / 180.0);
-  double num = 0, et = 0, er = 0;
-  int n = 0, agree = 0;
+  // Sums for the correlation about the means: a dominant orientation shared
+  // by both sides (shadows of one sun, crop rows, canopy) agrees at any
+  // place, and must not count.
+  double num = 0, et = 0, er = 0, tcs = 0, tss = 0, rcs = 0, rss = 0;
+  int count = 0, n = 0, agree = 0;
   for (int y = 0; y < templ.rows; y += stride) {
     const cv::Vec2f* row = templ.ptr<cv::Vec2f>(y);
     for (int x = 0; x < templ.cols; x += stride) {
@@ -209,10 +212,15 @@ double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2
       if (!SampleBilinear(reference, X.x(), X.y(), &rc, &rs)) continue;
       const double tc = c2 * tc0 - s2 * ts0, ts = s2 * tc0 + c2 * ts0;
       const double dot = rc * tc + rs * ts;
+      const double rm2 = rc * rc + rs * rs;
       num += dot;
       et += tm2;
-      const double rm2 = rc * rc + rs * rs;
       er += rm2;
+      tcs += tc;
+      tss += ts;
+      rcs += rc;
+      rss += rs;
+      ++count;
       if (tm2 > 0.04 && rm2 > 0.04) {
         ++n;
         if (dot > cos_agree * std::sqrt(tm2 * rm2)) ++agree;
@@ -222,7 +230,10 @@ double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2
   // Counts of template pixels (the stride's samples stand for stride^2 each).
   if (num_samples) *num_samples = n * stride * stride;
   if (num_agreeing) *num_agreeing = agree * stride * stride;
-  return et > 0 && er > 0 ? num / std::sqrt(et * er) : 0.0;
+  if (count < 2) return 0.0;
+  const double cov = num - (tcs * rcs + tss * rss) / count;
+  const double vt = et - (tcs * tcs + tss * tss) / count, vr = er - (rcs * rcs + rss * rss) / count;
+  return vt > 0 && vr > 0 ? cov / std::sqrt(vt * vr) : 0.0;
 }
 
 FieldAlignment AlignFields(const cv::Mat& templ, const cv::Mat& reference, const Sim2& initial,

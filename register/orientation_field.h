@@ -80,9 +80,10 @@ struct FieldAlignment {
   double rms = 0;        // RMS field difference of the samples
 };
 
-// Agreement of two fields under `reference_from_template`: the normalised
-// correlation over the template's coherent pixels whose image lies inside the
-// reference (about 0 for unrelated structure, 1 for identical fields).
+// Agreement of two fields under `reference_from_template`: the correlation
+// coefficient (about the means, so a dominant orientation shared by both sides
+// does not count) over the template's pixels whose image lies inside the
+// reference: about 0 for unrelated structure, 1 for identical fields.
 // `num_samples`: template pixels where both fields are coherent (> 0.2);
 // `num_agreeing`: those whose orientations agree within 25 degrees.
 double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2& reference_from_template,

@@ -744,8 +744,13 @@ RegistrationReport Registrar::Run() {
     ApplyConfidenceGate(o_, hints_, &report);
     if (report.ok() && o_.dense_refine) {
       const auto t0 = Clock::now();
-      const DenseRefinement p = RefineDense(query_grey_, query_mask_, sat_, report.satellite_from_query, 512,
-                                            1.5, FieldAlignOptions());
+      // Coarse then fine, as the dense stage refines: the coarse level's wider
+      // basin corrects a feature fit that is off in scale or rotation.
+      const DenseRefinement c = RefineDense(query_grey_, query_mask_, sat_, report.satellite_from_query, 160,
+                                            2.0, FieldAlignOptions());
+      const DenseRefinement p =
+          RefineDense(query_grey_, query_mask_, sat_, c.success ? c.satellite_from_query : report.satellite_from_query,
+                      512, 1.5, FieldAlignOptions());
       if (p.success && p.significance >= o_.min_dense_significance &&
           PlausibleScale(p.satellite_from_query.scale)) {
         report.confidence_terms["dense_polish_shift_px"] =
