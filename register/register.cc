@@ -751,10 +751,30 @@ RegistrationReport Registrar::Run() {
       const DenseRefinement p =
           RefineDense(query_grey_, query_mask_, sat_, c.success ? c.satellite_from_query : report.satellite_from_query,
                       512, 1.5, FieldAlignOptions());
-      if (p.success && p.significance >= o_.min_dense_significance &&
-          PlausibleScale(p.satellite_from_query.scale)) {
-        report.confidence_terms["dense_polish_shift_px"] =
-            (p.satellite_from_query * query_center_ - report.center_px).norm();
+      // How far the polish moves the answer: the most at the corners and centre.
+      double shift = 0;
+      if (p.success) {
+        const int qw = query_bgr_.cols, qh = query_bgr_.rows;
+        for (const Eigen::Vector2d& q : {query_center_, Eigen::Vector2d(0, 0), Eigen::Vector2d(qw - 1, 0),
+                                         Eigen::Vector2d(0, qh - 1), Eigen::Vector2d(qw - 1, qh - 1)}) {
+          shift = std::max(shift, (p.satellite_from_query * q - report.satellite_from_query * q).norm());
+        }
+        report.confidence_terms["dense_polish_shift_px"] = shift;
+      }
+      const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * report.scale);
+      if (p.success && p.significance >= o_.min_dense_significance && shift > max_shift) {
+        // Two independent fits of one place disagree (shadows of another sun,
+        // a biased set of feature matches): which is right is not known.
+        std::ostringstream why;
+        why.precision(3);
+        why << "the feature fit and the orientation-field fit disagree by " << shift
+            << " satellite px (> " << max_shift << ")";
+        report.status = "rejected";
+        report.reason = why.str();
+        report.confidence_terms["polish_agreement"] = 0.5 * max_shift / shift;
+        report.confidence = std::min(report.confidence, 0.5 * max_shift / shift);
+      } else if (p.success && p.significance >= o_.min_dense_significance &&
+                 PlausibleScale(p.satellite_from_query.scale)) {
         report.satellite_from_query = p.satellite_from_query;
         report.scale = p.satellite_from_query.scale;
         report.rotation_deg = RotationDegOf(p.satellite_from_query);
@@ -955,6 +975,7 @@ bool RegisterOptions::IsValid(std::string* error) const {
   if (min_confidence < 0 || min_confidence > 1) return fail("min_confidence must be in [0, 1]");
   if (dense_search && !dense.IsValid(error)) return false;
   if (!(min_dense_significance > 0)) return fail("min_dense_significance must be > 0");
+  if (!(max_polish_shift_px > 0)) return fail("max_polish_shift_px must be > 0");
   if (!(max_dense_second_ratio > 0 && max_dense_second_ratio < 1)) {
     return fail("max_dense_second_ratio must be in (0, 1)");
   }

@@ -95,6 +95,10 @@ struct RegisterOptions {
   // converges with at least min_dense_significance: sub-pixel, and across
   // sources, where feature positions are not.
   bool dense_refine = true;
+  // When the polish would move the answer by more than this (satellite px,
+  // the most at the corners and centre; at least 1.5 query px), the two fits
+  // disagree and the answer is rejected.
+  double max_polish_shift_px = 3.0;
   // Window of the prior mode when a full prior similarity is given without a
   // radius: pixels of the satellite.
   double default_prior_radius_px = 60;
@@ -119,7 +123,7 @@ struct RegisterOptions {
   // margin over the second distinct pose.
   bool dense_search = true;
   DenseSearchOptions dense;
-  double min_dense_significance = 9.0;  // DenseRefinement::significance; 0.5 at this
+  double min_dense_significance = 6.0;  // DenseRefinement::significance; 0.5 at this
   double max_dense_second_ratio = 0.7;  // second distinct pose's significance / best's
 
   int num_threads = 0;  // 0 = all cores

@@ -117,7 +117,7 @@ TEST(DenseStage, RegistersAnInvertedRotatedQuery) {
     const DenseRefinement d = RefineDense(Grey(img), mask, raster, truth, 512, 1.5, FieldAlignOptions());
     EXPECT_LT(MaxCornerError(d.satellite_from_query, truth, q, q), 0.5) << "from the truth";
   }
-  EXPECT_GT(r.confidence_terms.at("dense_significance"), 9.0);
+  EXPECT_GT(r.confidence_terms.at("dense_significance"), 1.5 * RegisterOptions().min_dense_significance);
   EXPECT_LT(r.second_best_ratio, 0.7);
   bool listed = false;
   for (const RegistrationHypothesis& h : r.hypotheses) listed |= h.stage == "dense";
