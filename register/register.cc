@@ -787,7 +787,11 @@ RegistrationReport Registrar::Run() {
     }
   }
   (void)best_hyp;
-  if (!report.ok() && o_.dense_search) DenseStage(&report);
+  // A feature answer refused because the field alignment disagrees with it
+  // is not searched again by the fields: they would find their own pose.
+  if (!report.ok() && o_.dense_search && !report.confidence_terms.count("polish_agreement")) {
+    DenseStage(&report);
+  }
   report.timings_s = timings_;
   report.time_s = Seconds(t_start);
   report.timings_s["total"] = report.time_s;

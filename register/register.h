@@ -124,7 +124,7 @@ struct RegisterOptions {
   bool dense_search = true;
   DenseSearchOptions dense;
   double min_dense_significance = 6.0;  // DenseRefinement::significance; 0.5 at this
-  double max_dense_second_ratio = 0.7;  // second distinct pose's significance / best's
+  double max_dense_second_ratio = 0.65;  // second distinct pose's significance / best's
 
   int num_threads = 0;  // 0 = all cores
   uint64_t seed = 42;
