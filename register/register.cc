@@ -787,11 +787,13 @@ RegistrationReport Registrar::Run() {
     }
   }
   (void)best_hyp;
-  // A feature answer refused because the field alignment disagrees with it
-  // is not searched again by the fields: they would find their own pose.
-  if (!report.ok() && o_.dense_search && !report.confidence_terms.count("polish_agreement")) {
-    DenseStage(&report);
-  }
+  // When the field alignment disagrees with a strong feature fit, the fields
+  // are not asked again (they would find their own pose: a shadow moved by
+  // another sun); a weak feature fit (a few matches across sources, often
+  // biased) is left to the dense stage.
+  const bool strong_disagreement = report.confidence_terms.count("polish_agreement") &&
+                                   best.num_inliers >= o_.trusted_feature_inliers;
+  if (!report.ok() && o_.dense_search && !strong_disagreement) DenseStage(&report);
   report.timings_s = timings_;
   report.time_s = Seconds(t_start);
   report.timings_s["total"] = report.time_s;
@@ -980,6 +982,7 @@ bool RegisterOptions::IsValid(std::string* error) const {
   if (dense_search && !dense.IsValid(error)) return false;
   if (!(min_dense_significance > 0)) return fail("min_dense_significance must be > 0");
   if (!(max_polish_shift_px > 0)) return fail("max_polish_shift_px must be > 0");
+  if (trusted_feature_inliers < min_inliers) return fail("trusted_feature_inliers must be >= min_inliers");
   if (!(max_dense_second_ratio > 0 && max_dense_second_ratio < 1)) {
     return fail("max_dense_second_ratio must be in (0, 1)");
   }

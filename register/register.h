@@ -99,6 +99,9 @@ struct RegisterOptions {
   // the most at the corners and centre; at least 1.5 query px), the two fits
   // disagree and the answer is rejected.
   double max_polish_shift_px = 3.0;
+  // ... and then the dense stage searches again only when the feature fit had
+  // fewer verified inliers than this (a weak fit, which the fields overrule).
+  int trusted_feature_inliers = 60;
   // Window of the prior mode when a full prior similarity is given without a
   // radius: pixels of the satellite.
   double default_prior_radius_px = 60;
