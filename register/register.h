@@ -126,7 +126,7 @@ struct RegisterOptions {
   // margin over the second distinct pose.
   bool dense_search = true;
   DenseSearchOptions dense;
-  double min_dense_significance = 6.0;  // DenseRefinement::significance; 0.5 at this
+  double min_dense_significance = 7.0;  // DenseRefinement::significance; 0.5 at this
   double max_dense_second_ratio = 0.65;  // second distinct pose's significance / best's
 
   int num_threads = 0;  // 0 = all cores
