@@ -68,7 +68,6 @@ struct FieldAlignOptions {
   int max_iterations = 40;
   int max_samples = 5000;       // template pixels used, the most coherent first
   double min_coherence = 0.2;   // template pixels below this are not samples
-  bool fix_scale = false;
 };
 
 struct FieldAlignment {
