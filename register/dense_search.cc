@@ -18,12 +18,6 @@ cv::Mat GreyOf(const cv::Mat& img) {
   return g;
 }
 
-double WrapDeg180(double d) {
-  d = std::fmod(d + 180.0, 360.0);
-  if (d < 0) d += 360.0;
-  return d - 180.0;
-}
-
 // The satellite window `crop_full` at factor f (an integer power of two):
 // grey and validity mask.
 void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Mat* grey, cv::Mat* mask) {

@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <cmath>
 #include <cstring>
 
 #include "core/error.h"
@@ -98,6 +99,12 @@ cv::Mat ErodeMask(const cv::Mat& mask, int px) {
   cv::Mat out;
   cv::erode(mask, out, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * px + 1, 2 * px + 1)));
   return out;
+}
+
+double WrapDeg180(double d) {
+  d = std::fmod(d + 180.0, 360.0);
+  if (d < 0) d += 360.0;
+  return d - 180.0;
 }
 
 cv::Rect2d FootprintBounds(const Sim2& m, int qw, int qh) {

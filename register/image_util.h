@@ -41,6 +41,9 @@ cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = 3 /* cv::INTER_ARE
 // Erosion of a mask by `px` pixels (a square); the mask itself when empty or px <= 0.
 cv::Mat ErodeMask(const cv::Mat& mask, int px);
 
+// An angle difference in degrees wrapped to [-180, 180).
+double WrapDeg180(double d);
+
 // Bounding box (satellite pixels) of a qw x qh query's pixel area under
 // satellite_from_query.
 cv::Rect2d FootprintBounds(const Sim2& satellite_from_query, int qw, int qh);

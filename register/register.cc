@@ -28,12 +28,6 @@ double Seconds(Clock::time_point a) {
 // (rotation_deg counter-clockwise). Checked per detector by the tests.
 double AngleSign(FeatureType t) { return -1.0; }
 
-double WrapDeg180(double d) {
-  d = std::fmod(d + 180.0, 360.0);
-  if (d < 0) d += 360.0;
-  return d - 180.0;
-}
-
 // rotation_deg (CCW on screen) of a pixel-frame similarity (y down).
 double RotationDegOf(const Sim2& s) { return WrapDegrees360(-DegFromRad(s.angle_rad)); }
 
