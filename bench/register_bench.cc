@@ -12,7 +12,7 @@
 //
 //   bench_register [--cases N] [--query-px P] [--seed S] [--tiers a,b,...]
 //                  [--no-heading] [--no-baseline] [--timing N] [--threads T]
-//                  [--no-dense-search] [--no-dense-refine] [--verbose]
+//                  [--no-dense-search] [--no-dense-refine] [--fields-dark F] [--verbose]
 #include <time.h>
 
 #include <algorithm>
@@ -83,7 +83,11 @@ void Photometric(cv::Mat* img, std::mt19937_64& rng) {
   const double blur = 2.0 * u(rng);
   if (blur > 0.3) cv::GaussianBlur(*img, *img, cv::Size(0, 0), blur);
   cv::Mat noise(img->size(), CV_16SC3);
-  cv::randn(noise, 0, 8 * u(rng));
+  // A generator of the case's own: OpenCV's per-thread one carries the state
+  // the previous registration left, which would make a case depend on the
+  // ones before it.
+  cv::RNG noise_rng(rng());
+  noise_rng.fill(noise, cv::RNG::NORMAL, 0, 8 * u(rng));
   cv::Mat i16;
   img->convertTo(i16, CV_16SC3);
   i16 += noise;
@@ -227,6 +231,7 @@ struct Baseline {
     }
     if (a.size() < 3) return false;
     cv::Mat inl;
+    cv::theRNG().state = 1;  // reproducible, whatever ran before
     cv::Mat M = cv::estimateAffinePartial2D(a, b, inl, cv::RANSAC, 3.0);
     if (M.empty() || cv::countNonZero(inl) < 10) return false;
     const double s = std::hypot(M.at<double>(0, 0), M.at<double>(1, 0));
@@ -260,6 +265,7 @@ struct Config {
   int threads = 0;
   bool verbose = false;
   bool dense_refine = true;   // --no-dense-refine: without the orientation-field polish of feature answers
+  double fields_dark = -1;    // --fields-dark F: RegisterOptions::fields_dark_fraction (default: the tool's)
   bool dense_search = true;   // --no-dense-search: features only
   std::vector<std::string> tiers;
 };
@@ -296,6 +302,7 @@ int main(int argc, char** argv) {
     else if (a == "--threads") cfg.threads = std::stoi(next());
     else if (a == "--verbose") cfg.verbose = true;
     else if (a == "--no-dense-refine") cfg.dense_refine = false;
+    else if (a == "--fields-dark") cfg.fields_dark = std::stod(next());
     else if (a == "--no-dense-search") cfg.dense_search = false;
     else { std::fprintf(stderr, "error: unknown flag %s\n", a.c_str()); return 2; }
   }
@@ -333,6 +340,7 @@ int main(int argc, char** argv) {
   options.num_threads = cfg.threads;
   options.features.num_threads = cfg.threads;
   options.dense_refine = cfg.dense_refine;
+  if (cfg.fields_dark >= 0) options.fields_dark_fraction = cfg.fields_dark;
   options.dense_search = cfg.dense_search;
   std::map<std::string, TierStats> stats;
   const int q = cfg.query_px;

@@ -132,4 +132,6 @@ double WrapDegrees360(double deg) {
   return d;
 }
 
+double WrapDegrees180(double deg) { return WrapDegrees360(deg + 180.0) - 180.0; }
+
 }  // namespace geoalign

@@ -80,6 +80,8 @@ struct Sim2 {
 double WrapAngleRad(double a);
 // Wraps degrees to [0, 360).
 double WrapDegrees360(double deg);
+// Wraps degrees (an angle difference) to [-180, 180).
+double WrapDegrees180(double deg);
 
 inline double DegFromRad(double r) { return r * 57.29577951308232; }
 inline double RadFromDeg(double d) { return d * 0.017453292519943295; }

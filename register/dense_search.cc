@@ -11,13 +11,6 @@ namespace geoalign {
 
 namespace {
 
-cv::Mat GreyOf(const cv::Mat& img) {
-  if (img.channels() == 1) return img;
-  cv::Mat g;
-  cv::cvtColor(img, g, img.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
-  return g;
-}
-
 // The satellite window `crop_full` at factor f (an integer power of two):
 // grey and validity mask.
 void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Mat* grey, cv::Mat* mask) {
@@ -144,23 +137,40 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
     if (a.significance != b.significance) return a.significance > b.significance;
     return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic
   });
-  // Distinct poses: another place, rotation or scale.
+  // Distinct poses: another place, rotation or scale hypothesis. Peaks of one
+  // place at neighbouring scale hypotheses stay apart: the search level
+  // changes between them, and the significance's radius factor with it, so
+  // the best-ranked of them is not always the one nearest the true scale, and
+  // the refinement's basin does not reach a scale 10-20% off.
   const Eigen::Vector2d qc((query_grey.cols - 1) / 2.0, (query_grey.rows - 1) / 2.0);
+  const double same_scale = std::sqrt(o.scale_step);
+  auto duplicates = [&](const DenseCandidate& c, const DenseCandidate& d) {
+    const double tol = std::max(2.0 * (1 << d.level), 0.15 * d.satellite_from_query.scale * qd);
+    const double ratio = c.scale / d.scale;
+    return (c.satellite_from_query * qc - d.satellite_from_query * qc).norm() <= tol &&
+           std::abs(WrapDegrees180(c.rotation_deg - d.rotation_deg)) <= 1.5 * o.rotation_step_deg &&
+           ratio < same_scale && ratio > 1.0 / same_scale;
+  };
   std::vector<DenseCandidate> distinct;
-  for (const DenseCandidate& c : found) {
+  std::vector<bool> taken(found.size(), false);
+  for (size_t i = 0; i < found.size() && static_cast<int>(distinct.size()) < o.candidates; ++i) {
     bool dup = false;
-    for (const DenseCandidate& d : distinct) {
-      const double tol = std::max(2.0 * (1 << d.level), 0.15 * d.satellite_from_query.scale * qd);
-      const double ratio = c.satellite_from_query.scale / d.satellite_from_query.scale;
-      if ((c.satellite_from_query * qc - d.satellite_from_query * qc).norm() <= tol &&
-          std::abs(WrapDeg180(c.rotation_deg - d.rotation_deg)) <= 1.5 * o.rotation_step_deg &&
-          ratio < o.scale_step * o.scale_step && ratio > 1.0 / (o.scale_step * o.scale_step)) {
-        dup = true;
-        break;
-      }
+    for (const DenseCandidate& d : distinct) dup = dup || duplicates(found[i], d);
+    if (!dup) {
+      distinct.push_back(found[i]);
+      taken[i] = true;
     }
-    if (!dup) distinct.push_back(c);
-    if (static_cast<int>(distinct.size()) >= o.candidates) break;
+  }
+  // Every octave of scale keeps its best pose: small footprints have small
+  // templates, whose significance is lower at the right place than that of
+  // larger wrong ones; the refinement at full detail decides.
+  std::map<int, bool> octave_has;
+  for (const DenseCandidate& d : distinct) octave_has[static_cast<int>(std::floor(std::log2(d.scale)))] = true;
+  for (size_t i = 0; i < found.size(); ++i) {
+    const int octave = static_cast<int>(std::floor(std::log2(found[i].scale)));
+    if (taken[i] || octave_has[octave]) continue;
+    octave_has[octave] = true;
+    distinct.push_back(found[i]);
   }
   return distinct;
 }
@@ -209,6 +219,15 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
   out.rms = a.rms;
   out.level_factor = f;
   return out;
+}
+
+DenseRefinement RefineDenseCoarseToFine(const cv::Mat& query_grey, const cv::Mat& query_mask,
+                                        const RasterSource& sat, const Sim2& initial,
+                                        const FieldAlignOptions& options) {
+  const DenseRefinement coarse = RefineDense(query_grey, query_mask, sat, initial, 160, 2.0, options);
+  const DenseRefinement fine = RefineDense(query_grey, query_mask, sat,
+                                           coarse.success ? coarse.satellite_from_query : initial, 512, 1.5, options);
+  return fine.success ? fine : coarse;
 }
 
 }  // namespace geoalign

@@ -33,7 +33,9 @@ struct DenseSearchOptions {
   double max_megapixels = 0.35;  // the satellite level searched at most this large
   double tensor_sigma_px = 1.5;  // the fields' smoothing at the search level
   int peaks_per_hypothesis = 2;
-  int candidates = 10;  // distinct poses kept for refinement
+  // Distinct poses kept for refinement, plus the best of each octave of scale
+  // that has none among them.
+  int candidates = 12;
 
   bool IsValid(std::string* error) const;
 };
@@ -72,7 +74,8 @@ class DenseLevelCache {
 // The search. `query_grey` CV_8U at full resolution, `query_mask` (empty = all
 // valid); `region_full` the satellite pixels searched (empty = all); the
 // scale and rotation hypotheses (satellite px per query px; degrees CCW).
-// Candidates best first, at most options.candidates, distinct.
+// Candidates best first, distinct (options.candidates, then one for each
+// octave of scale not yet represented).
 std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey, const cv::Mat& query_mask,
                                         const RasterSource& satellite, const cv::Rect& region_full,
                                         const std::vector<double>& scales,
@@ -100,5 +103,14 @@ DenseRefinement RefineDense(const cv::Mat& query_grey, const cv::Mat& query_mask
                             const RasterSource& satellite, const Sim2& initial,
                             double target_diameter_px, double tensor_sigma_px,
                             const FieldAlignOptions& options);
+
+// RefineDense coarse then fine, as both the dense stage and the polish of a
+// feature answer refine: first where the disc spans ~160 px (sigma 2), whose
+// wider basin corrects a pose off in scale or rotation, then ~512 px (sigma
+// 1.5) from there (from `initial` when the coarse pass failed). The fine
+// result, or the coarse one when the fine pass failed.
+DenseRefinement RefineDenseCoarseToFine(const cv::Mat& query_grey, const cv::Mat& query_mask,
+                                        const RasterSource& satellite, const Sim2& initial,
+                                        const FieldAlignOptions& options);
 
 }  // namespace geoalign

@@ -50,16 +50,16 @@ ImageU8 ImageU8FromMat(const cv::Mat& mat) {
   return out;
 }
 
+cv::Mat GreyOf(const cv::Mat& image) {
+  if (image.channels() == 1) return image;
+  cv::Mat grey;
+  cv::cvtColor(image, grey, image.channels() == 4 ? cv::COLOR_BGRA2GRAY : cv::COLOR_BGR2GRAY);
+  return grey;
+}
+
 cv::Mat NormalizeForMatching(const cv::Mat& image, const cv::Mat& mask, double clip_limit,
                              int tile_px) {
-  cv::Mat grey;
-  if (image.channels() == 3) {
-    cv::cvtColor(image, grey, cv::COLOR_BGR2GRAY);
-  } else if (image.channels() == 4) {
-    cv::cvtColor(image, grey, cv::COLOR_BGRA2GRAY);
-  } else {
-    grey = image.clone();
-  }
+  cv::Mat grey = image.channels() == 1 ? image.clone() : GreyOf(image);
   if (!mask.empty()) {
     const cv::Scalar mean = cv::mean(grey, mask);
     cv::Mat invalid;
@@ -101,10 +101,29 @@ cv::Mat ErodeMask(const cv::Mat& mask, int px) {
   return out;
 }
 
-double WrapDeg180(double d) {
-  d = std::fmod(d + 180.0, 360.0);
-  if (d < 0) d += 360.0;
-  return d - 180.0;
+cv::Mat WithoutDarkest(const cv::Mat& grey_in, const cv::Mat& mask, double dark_fraction) {
+  if (dark_fraction <= 0) return mask;
+  cv::Mat grey;
+  cv::GaussianBlur(GreyOf(grey_in), grey, cv::Size(0, 0), 1.0);
+  const cv::Mat valid = mask.empty() ? cv::Mat(grey.size(), CV_8U, cv::Scalar(255)) : mask;
+  int hist[256] = {0};
+  int total = 0;
+  for (int y = 0; y < grey.rows; ++y) {
+    const uint8_t* g = grey.ptr<uint8_t>(y);
+    const uint8_t* m = valid.ptr<uint8_t>(y);
+    for (int x = 0; x < grey.cols; ++x) {
+      if (m[x]) ++hist[g[x]], ++total;
+    }
+  }
+  const double want = dark_fraction * total;
+  int threshold = 0, below = 0;
+  while (threshold < 255 && below + hist[threshold] <= want) below += hist[threshold++];
+  cv::Mat dark;
+  cv::compare(grey, threshold, dark, cv::CMP_LT);
+  cv::morphologyEx(dark, dark, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  cv::Mat out;
+  cv::bitwise_and(valid, ~dark, out);
+  return out;
 }
 
 cv::Rect2d FootprintBounds(const Sim2& m, int qw, int qh) {

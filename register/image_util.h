@@ -15,6 +15,9 @@ namespace geoalign {
 cv::Mat MatFromImageU8(const ImageU8& image);
 ImageU8 ImageU8FromMat(const cv::Mat& mat);
 
+// Grey (BT.601) of a BGR, BGRA or grey image (a grey image is returned as is, not copied).
+cv::Mat GreyOf(const cv::Mat& bgr_or_grey);
+
 // Grey (BT.601), then CLAHE (clip `clip_limit`, tiles of about `tile_px`).
 // Pixels outside `mask` (when given) do not influence the histogram tiles
 // much: they are filled with the mean of the valid pixels first.
@@ -41,8 +44,11 @@ cv::Mat ResizeArea(const cv::Mat& img, double g, int interp = 3 /* cv::INTER_ARE
 // Erosion of a mask by `px` pixels (a square); the mask itself when empty or px <= 0.
 cv::Mat ErodeMask(const cv::Mat& mask, int px);
 
-// An angle difference in degrees wrapped to [-180, 180).
-double WrapDeg180(double d);
+// `mask` (empty = all valid) without the darkest `dark_fraction` of its valid
+// pixels (of the grey image smoothed by 1 px; specks under 3 px kept): where a
+// render or photo has its own shadows, which another acquisition's sun puts
+// elsewhere. `mask` itself when dark_fraction <= 0.
+cv::Mat WithoutDarkest(const cv::Mat& grey, const cv::Mat& mask, double dark_fraction);
 
 // Bounding box (satellite pixels) of a qw x qh query's pixel area under
 // satellite_from_query.

@@ -50,7 +50,7 @@ double ConvexHullArea(const std::vector<Eigen::Vector2d>& pts) {
 // Are two hypotheses the same answer (same place, rotation and scale)?
 bool SameAnswer(const Sim2& a, const Sim2& b, const Eigen::Vector2d& query_center, double tol_px) {
   if ((a * query_center - b * query_center).norm() > tol_px) return false;
-  if (std::abs(WrapDeg180(DegFromRad(a.angle_rad - b.angle_rad))) > 12) return false;
+  if (std::abs(WrapDegrees180(DegFromRad(a.angle_rad - b.angle_rad))) > 12) return false;
   const double r = a.scale / b.scale;
   return r < 1.25 && r > 0.8;
 }
@@ -111,14 +111,9 @@ class Registrar {
     cv::Mat q = MatFromImageU8(query);
     if (q.channels() == 4) cv::cvtColor(q, q, cv::COLOR_BGRA2BGR);
     query_bgr_ = q;
-    if (q.channels() == 1) {
-      query_grey_ = q;
-    } else {
-      cv::cvtColor(q, query_grey_, cv::COLOR_BGR2GRAY);
-    }
+    query_grey_ = GreyOf(q);
     if (!query_mask.empty()) {
-      query_mask_ = MatFromImageU8(query_mask);
-      if (query_mask_.channels() != 1) cv::cvtColor(query_mask_, query_mask_, cv::COLOR_BGR2GRAY);
+      query_mask_ = GreyOf(MatFromImageU8(query_mask));
       cv::threshold(query_mask_, query_mask_, 127, 255, cv::THRESH_BINARY);
     }
     query_center_ = Eigen::Vector2d((q.cols - 1) / 2.0, (q.rows - 1) / 2.0);
@@ -130,6 +125,8 @@ class Registrar {
 
  private:
   const QueryLevel& QueryAt(double factor);
+  // The query's mask without its darkest o_.fields_dark_fraction (computed once).
+  const cv::Mat& LitMask();
   std::vector<double> ScaleHypotheses() const;
   std::vector<double> SectorCentres() const;
   double SectorHalfWidth() const;
@@ -146,6 +143,7 @@ class Registrar {
   const RegisterOptions& o_;
   const ProgressCallback& progress_;
   cv::Mat query_bgr_, query_grey_, query_mask_;
+  std::optional<cv::Mat> lit_mask_;
   Eigen::Vector2d query_center_;
   double valid_area_ = 0;
   std::map<long, QueryLevel> query_levels_;
@@ -178,6 +176,11 @@ const QueryLevel& Registrar::QueryAt(double factor) {
   ql.features = DetectFeatures(ql.grey, ql.mask, o_.features);
   timings_["query_features"] += Seconds(t0);
   return query_levels_.emplace(key, std::move(ql)).first->second;
+}
+
+const cv::Mat& Registrar::LitMask() {
+  if (!lit_mask_) lit_mask_ = WithoutDarkest(query_grey_, query_mask_, o_.fields_dark_fraction);
+  return *lit_mask_;
 }
 
 std::vector<double> Registrar::ScaleHypotheses() const {
@@ -321,7 +324,7 @@ void Registrar::Search(RegistrationReport* report) {
       h.sector_deg = centre;
       std::vector<int> in_sector;
       for (int k = 0; k < static_cast<int>(votes.size()); ++k) {
-        if (std::abs(WrapDeg180(-votes[k].angle_deg - centre)) <= half_width) in_sector.push_back(k);
+        if (std::abs(WrapDegrees180(-votes[k].angle_deg - centre)) <= half_width) in_sector.push_back(k);
       }
       h.num_matches = static_cast<int>(in_sector.size());
       // Vote grid (centre cell x 30-degree angle bin).
@@ -401,7 +404,7 @@ void Registrar::Search(RegistrationReport* report) {
           full.rms_px = n ? std::sqrt(ss / n) : 0;
         }
         const Sim2 model = full_from_level * full.target_from_source * work_from_query;
-        const double rot_off = std::abs(WrapDeg180(RotationDegOf(model) - centre));
+        const double rot_off = std::abs(WrapDegrees180(RotationDegOf(model) - centre));
         if (!PlausibleScale(model.scale) || rot_off > half_width || !InsidePrior(model, 3 * f)) continue;
         if (!hints_.scale && std::abs(std::log2(model.scale / s)) > o_.max_scale_octaves_from_level) continue;
         bool dup = false;
@@ -738,13 +741,9 @@ RegistrationReport Registrar::Run() {
     ApplyConfidenceGate(o_, hints_, &report);
     if (report.ok() && o_.dense_refine) {
       const auto t0 = Clock::now();
-      // Coarse then fine, as the dense stage refines: the coarse level's wider
-      // basin corrects a feature fit that is off in scale or rotation.
-      const DenseRefinement c = RefineDense(query_grey_, query_mask_, sat_, report.satellite_from_query, 160,
-                                            2.0, FieldAlignOptions());
+      // The coarse pass's wider basin corrects a feature fit off in scale or rotation.
       const DenseRefinement p =
-          RefineDense(query_grey_, query_mask_, sat_, c.success ? c.satellite_from_query : report.satellite_from_query,
-                      512, 1.5, FieldAlignOptions());
+          RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, report.satellite_from_query, FieldAlignOptions());
       // How far the polish moves the answer: the most at the corners and centre.
       double shift = 0;
       if (p.success) {
@@ -860,10 +859,7 @@ void Registrar::DenseStage(RegistrationReport* report) {
   std::vector<Refined> refined;
   const FieldAlignOptions fa;
   for (const DenseCandidate& c : candidates) {
-    DenseRefinement a = RefineDense(query_grey_, query_mask_, sat_, c.satellite_from_query, 160, 2.0, fa);
-    DenseRefinement b;
-    if (a.success) b = RefineDense(query_grey_, query_mask_, sat_, a.satellite_from_query, 512, 1.5, fa);
-    const DenseRefinement& r = b.success ? b : a;
+    const DenseRefinement r = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, c.satellite_from_query, fa);
     RegistrationHypothesis h;
     h.stage = "dense";
     h.scale_hypothesis = c.scale;
@@ -976,6 +972,9 @@ bool RegisterOptions::IsValid(std::string* error) const {
   if (dense_search && !dense.IsValid(error)) return false;
   if (!(min_dense_significance > 0)) return fail("min_dense_significance must be > 0");
   if (!(max_polish_shift_px > 0)) return fail("max_polish_shift_px must be > 0");
+  if (!(fields_dark_fraction >= 0 && fields_dark_fraction < 0.9)) {
+    return fail("fields_dark_fraction must be in [0, 0.9)");
+  }
   if (trusted_feature_inliers < min_inliers) return fail("trusted_feature_inliers must be >= min_inliers");
   if (!(max_dense_second_ratio > 0 && max_dense_second_ratio < 1)) {
     return fail("max_dense_second_ratio must be in (0, 1)");

@@ -94,6 +94,10 @@ TEST(Angles, Wrapping) {
   EXPECT_DOUBLE_EQ(WrapDegrees360(-90), 270);
   EXPECT_DOUBLE_EQ(WrapDegrees360(720), 0);
   EXPECT_DOUBLE_EQ(WrapDegrees360(359.5), 359.5);
+  EXPECT_DOUBLE_EQ(WrapDegrees180(190), -170);
+  EXPECT_DOUBLE_EQ(WrapDegrees180(-190), 170);
+  EXPECT_DOUBLE_EQ(WrapDegrees180(180), -180);
+  EXPECT_DOUBLE_EQ(WrapDegrees180(-45), -45);
 }
 
 }  // namespace
