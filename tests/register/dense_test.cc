@@ -161,6 +161,70 @@ TEST(DenseStage, NaipAcrossYearsAndBands) {
   EXPECT_NEAR(r.scale / truth.scale, 1.0, 0.03);
 }
 
+TEST(WithoutDarkest, LeavesOutTheDarkestShareOfTheValidPixels) {
+  // A horizontal ramp 0..255: the darkest quarter is the left quarter.
+  cv::Mat ramp(200, 256, CV_8U);
+  for (int y = 0; y < ramp.rows; ++y)
+    for (int x = 0; x < ramp.cols; ++x) ramp.at<uint8_t>(y, x) = static_cast<uint8_t>(x);
+  const cv::Mat lit = WithoutDarkest(ramp, cv::Mat(), 0.25);
+  EXPECT_NEAR(cv::countNonZero(lit) / double(ramp.total()), 0.75, 0.02);
+  EXPECT_EQ(lit.at<uint8_t>(100, 10), 0);
+  EXPECT_EQ(lit.at<uint8_t>(100, 200), 255);
+  // The share is of the valid pixels; invalid ones stay out.
+  cv::Mat mask(ramp.size(), CV_8U, cv::Scalar(255));
+  mask(cv::Rect(128, 0, 128, 200)).setTo(0);  // only 0..127 valid
+  const cv::Mat lit_half = WithoutDarkest(ramp, mask, 0.25);
+  EXPECT_NEAR(cv::countNonZero(lit_half) / (128.0 * 200), 0.75, 0.03);
+  EXPECT_EQ(cv::countNonZero(lit_half(cv::Rect(128, 0, 128, 200))), 0);
+  EXPECT_EQ(lit_half.at<uint8_t>(100, 20), 0);
+  // Nothing left out at 0: the mask itself.
+  EXPECT_EQ(cv::countNonZero(WithoutDarkest(ramp, mask, 0.0) != mask), 0);
+}
+
+// A query whose shadows fell elsewhere (another sun), as the benchmark's
+// "shadows" tier makes it: the shadows at their place brightened, a copy
+// moved by 12 query px darkened. The orientation fields of the whole query
+// follow the moved copy; without its darkest quarter the fit is on the
+// crowns and the lit ground, where the satellite is.
+TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
+  const std::string path = std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  const cv::Mat full = cv::imread(path, cv::IMREAD_COLOR);
+  ASSERT_FALSE(full.empty());
+  const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
+  const int q = 512;
+  const Sim2 truth = Truth(0.8, 63.0, Eigen::Vector2d(610, 570), q, q);
+  cv::Mat img, mask;
+  CutQuery(sat, truth, q, q, &img, &mask);
+  cv::Mat grey = Grey(img), shadow;
+  cv::Mat sorted = grey.reshape(1, 1).clone();
+  cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+  cv::threshold(grey, shadow, sorted.at<uint8_t>(sorted.cols / 4), 1.0, cv::THRESH_BINARY_INV);
+  shadow.convertTo(shadow, CV_32F);
+  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 2.0);
+  cv::Mat moved;
+  const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 12 * 0.8, 0, 1, 12 * 0.6);
+  cv::warpAffine(shadow, moved, shift, shadow.size());
+  cv::Mat f;
+  img.convertTo(f, CV_32FC3);
+  std::vector<cv::Mat> ch;
+  cv::split(f, ch);
+  for (cv::Mat& c : ch) c = c.mul(1.0 + 0.8 * shadow).mul(1.0 - 0.55 * moved);
+  cv::merge(ch, f);
+  f.convertTo(img, CV_8UC3);
+  const MemoryRaster raster(sat);
+  const cv::Mat g = Grey(img);
+  const DenseRefinement whole = RefineDenseCoarseToFine(g, mask, raster, truth, FieldAlignOptions());
+  const DenseRefinement lit =
+      RefineDenseCoarseToFine(g, WithoutDarkest(g, mask, 0.25), raster, truth, FieldAlignOptions());
+  ASSERT_TRUE(whole.success && lit.success);
+  const double whole_err = MaxCornerError(whole.satellite_from_query, truth, q, q);
+  const double lit_err = MaxCornerError(lit.satellite_from_query, truth, q, q);
+  EXPECT_GT(whole_err, 2.0) << "the moved shadows no longer pull the whole query's fit: the test tests nothing";
+  EXPECT_LT(lit_err, 1.0) << "whole query " << whole_err;
+  EXPECT_GT(lit.significance, RegisterOptions().min_dense_significance);
+}
+
 TEST(DenseStage, OptionsAreValidated) {
   DenseSearchOptions o;
   std::string e;
@@ -174,6 +238,10 @@ TEST(DenseStage, OptionsAreValidated) {
   ro = RegisterOptions();
   ro.max_dense_second_ratio = 1.0;
   EXPECT_FALSE(ro.IsValid(&e));
+  ro = RegisterOptions();
+  ro.fields_dark_fraction = 0.95;
+  EXPECT_FALSE(ro.IsValid(&e));
+  EXPECT_NE(e.find("fields_dark_fraction"), std::string::npos);
 }
 
 }  // namespace
