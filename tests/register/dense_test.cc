@@ -187,10 +187,10 @@ TEST(WithoutDarkest, LeavesOutTheDarkestShareOfTheValidPixels) {
 // follow the moved copy; without its darkest quarter the fit is on the
 // crowns and the lit ground, where the satellite is.
 TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
-  const std::string path = std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
+  std::string path;
+  const cv::Mat full = SharedColorado(&path);
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  const cv::Mat full = cv::imread(path, cv::IMREAD_COLOR);
-  ASSERT_FALSE(full.empty());
+  ASSERT_FALSE(full.empty()) << "unreadable: " << path;
   const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
   const int q = 512;
   const Sim2 truth = Truth(0.8, 63.0, Eigen::Vector2d(610, 570), q, q);

@@ -152,10 +152,10 @@ TEST(Register, EveryDetectorFindsARotatedQuery) {
 }
 
 TEST(Register, RealForestCropWithRotationAndBlur) {
-  const std::string path = std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
+  std::string path;
+  const cv::Mat full = SharedColorado(&path);
   if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  cv::Mat full = cv::imread(path, cv::IMREAD_COLOR);
-  ASSERT_FALSE(full.empty());
+  ASSERT_FALSE(full.empty()) << "unreadable: " << path;
   const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
   const int q = 512;
   const Sim2 truth = Truth(0.55, 251.0, Eigen::Vector2d(640, 585), q, q);

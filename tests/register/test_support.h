@@ -1,8 +1,11 @@
 #pragma once
 // Shared by the register tests: known-truth similarities and their errors.
 #include <algorithm>
+#include <filesystem>
+#include <string>
 
 #include <Eigen/Core>
+#include <opencv2/imgcodecs.hpp>
 
 #include "core/transforms.h"
 
@@ -24,6 +27,14 @@ inline double MaxCornerError(const Sim2& a, const Sim2& b, int qw, int qh) {
     e = std::max(e, (a * p - b * p).norm());
   }
   return e;
+}
+
+// The shared Colorado forest raster (0.46 m, 2560 x 2560) as BGR, and in
+// *path where it is; empty when it is absent (../shared/data not beside).
+inline cv::Mat SharedColorado(std::string* path) {
+  *path = std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
+  if (!std::filesystem::exists(*path)) return cv::Mat();
+  return cv::imread(*path, cv::IMREAD_COLOR);
 }
 
 }  // namespace geoalign
