@@ -55,6 +55,18 @@ bool SameAnswer(const Sim2& a, const Sim2& b, const Eigen::Vector2d& query_cente
   return r < 1.25 && r > 0.8;
 }
 
+// How far b moves a qw x qh query from where a puts it: the most at its
+// corners and centre (satellite px).
+double LargestMove(const Sim2& a, const Sim2& b, int qw, int qh) {
+  double d = 0;
+  for (const Eigen::Vector2d& q : {Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0), Eigen::Vector2d(0, 0),
+                                   Eigen::Vector2d(qw - 1, 0), Eigen::Vector2d(0, qh - 1),
+                                   Eigen::Vector2d(qw - 1, qh - 1)}) {
+    d = std::max(d, (a * q - b * q).norm());
+  }
+  return d;
+}
+
 // Ranking score of a verified hypothesis: inliers weighted by the dense agreement.
 double HypothesisScore(int inliers, double dense, double floor) {
   return inliers * std::max(dense, floor);
@@ -744,14 +756,9 @@ RegistrationReport Registrar::Run() {
       // The coarse pass's wider basin corrects a feature fit off in scale or rotation.
       const DenseRefinement p =
           RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, report.satellite_from_query, FieldAlignOptions());
-      // How far the polish moves the answer: the most at the corners and centre.
       double shift = 0;
       if (p.success) {
-        const int qw = query_bgr_.cols, qh = query_bgr_.rows;
-        for (const Eigen::Vector2d& q : {query_center_, Eigen::Vector2d(0, 0), Eigen::Vector2d(qw - 1, 0),
-                                         Eigen::Vector2d(0, qh - 1), Eigen::Vector2d(qw - 1, qh - 1)}) {
-          shift = std::max(shift, (p.satellite_from_query * q - report.satellite_from_query * q).norm());
-        }
+        shift = LargestMove(report.satellite_from_query, p.satellite_from_query, query_bgr_.cols, query_bgr_.rows);
         report.confidence_terms["dense_polish_shift_px"] = shift;
       }
       const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * report.scale);
@@ -859,7 +866,7 @@ void Registrar::DenseStage(RegistrationReport* report) {
   std::vector<Refined> refined;
   const FieldAlignOptions fa;
   for (const DenseCandidate& c : candidates) {
-    const DenseRefinement r = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, c.satellite_from_query, fa);
+    const DenseRefinement r = RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, c.satellite_from_query, fa);
     RegistrationHypothesis h;
     h.stage = "dense";
     h.scale_hypothesis = c.scale;
@@ -921,6 +928,20 @@ void Registrar::DenseStage(RegistrationReport* report) {
   report->dense_score = best.agreement;
   report->dense_refined = true;
   report->center_px = best.satellite_from_query * query_center_;
+  // The fields' fit again without the query's darkest share: when its own
+  // shadows, cast elsewhere by the satellite's sun, carried the fit, the two
+  // disagree (cross-source pairs lose too much without their dark areas
+  // (water, dark fields) to be searched that way from the start).
+  double shadow_move = 0;
+  if (o_.fields_dark_fraction > 0) {
+    const DenseRefinement lit = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, best.satellite_from_query, fa);
+    if (lit.success && lit.significance >= o_.min_dense_significance) {
+      shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
+      report->confidence_terms["dense_lit_shift_px"] = shadow_move;
+    }
+  }
+  const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * best.satellite_from_query.scale);
+  if (shadow_move > max_shift) terms["lit_agreement"] = 0.5 * max_shift / shadow_move;
   const std::string worst = GateVerdict(terms, o_.min_confidence, report);
   if (report->ok()) return;
   std::ostringstream why;
@@ -929,6 +950,9 @@ void Registrar::DenseStage(RegistrationReport* report) {
   if (worst == "margin") {
     why << "ambiguous: a distinct pose has " << second_ratio << " of the best's significance (> "
         << o_.max_dense_second_ratio << ")";
+  } else if (worst == "lit_agreement") {
+    why << "the fit without the query's darkest " << o_.fields_dark_fraction << " (its shadows) moves it "
+        << shadow_move << " satellite px (> " << max_shift << ")";
   } else {
     why << "significance " << best.significance << " under " << o_.min_dense_significance
         << " (field agreement " << best.agreement << ")";

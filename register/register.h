@@ -99,14 +99,15 @@ struct RegisterOptions {
   // the most at the corners and centre; at least 1.5 query px), the two fits
   // disagree and the answer is rejected.
   double max_polish_shift_px = 3.0;
-  // The darkest share of the query that the fits of the orientation fields
-  // (the polish, and the dense stage's refinement) leave out: its own shadows,
-  // which the satellite's sun casts elsewhere, and which otherwise pull the
-  // fit by the shadows' displacement. 0 = none left out.
-  double fields_dark_fraction = 0.25;
   // ... and then the dense stage searches again only when the feature fit had
   // fewer verified inliers than this (a weak fit, which the fields overrule).
   int trusted_feature_inliers = 60;
+  // The darkest share of the query that the polish leaves out: its own
+  // shadows, which the satellite's sun casts elsewhere, and which otherwise
+  // pull the fit by their displacement. A dense-stage answer is fitted again
+  // without it and rejected when the two fits are further apart than
+  // max_polish_shift_px. 0 = none left out, no check.
+  double fields_dark_fraction = 0.25;
   // Window of the prior mode when a full prior similarity is given without a
   // radius: pixels of the satellite.
   double default_prior_radius_px = 60;
