@@ -179,6 +179,10 @@ FeatureIndex::FeatureIndex(const FeatureSet& train) {
                                                   cv::makePtr<cv::flann::SearchParams>(64));
   }
   matcher_->add(std::vector<cv::Mat>{train.descriptors});
+  // FLANN's randomised trees draw from OpenCV's per-thread generator, whose
+  // state is whatever ran before on this thread: seeded, the same
+  // descriptors give the same trees and the same matches.
+  cv::theRNG().state = 0x9E3779B97F4A7C15ULL;
   matcher_->train();
 }
 

@@ -48,6 +48,26 @@ TEST(Register, KnownWarpRecoveredWithinHalfPixel) {
   }
 }
 
+// The same query gives the same answer, whatever ran before it in the
+// process (OpenCV's per-thread generator drives FLANN's randomised trees).
+TEST(Register, TheSameQueryGivesTheSameAnswer) {
+  const int qw = 400, qh = 400;
+  const Sim2 truth = Truth(0.4, 141.0, Eigen::Vector2d(480.0, 520.0), qw, qh);
+  cv::Mat q, m;
+  CutQuery(Texture(), truth, qw, qh, &q, &m);
+  cv::GaussianBlur(q, q, cv::Size(0, 0), 1.5);
+  const MemoryRaster raster(Texture());
+  cv::theRNG().state = 1;
+  const RegistrationReport a = Register(ImageU8FromMat(q), ImageU8FromMat(m), raster, {}, {});
+  cv::theRNG().state = 987654321;
+  const RegistrationReport b = Register(ImageU8FromMat(q), ImageU8FromMat(m), raster, {}, {});
+  ASSERT_TRUE(a.ok() && b.ok()) << a.reason << " / " << b.reason;
+  EXPECT_EQ(a.num_matches, b.num_matches);
+  EXPECT_EQ(a.num_inliers, b.num_inliers);
+  EXPECT_EQ(a.hypotheses.size(), b.hypotheses.size());
+  EXPECT_EQ(a.satellite_from_query.ToMatrix2x3(), b.satellite_from_query.ToMatrix2x3());
+}
+
 TEST(Register, EveryQuadrantRecovered) {
   const int qw = 360, qh = 360;
   for (double rot : {0.0, 90.0, 180.0, 270.0}) {
