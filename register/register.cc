@@ -895,12 +895,37 @@ void Registrar::DenseStage(RegistrationReport* report) {
   }
   std::stable_sort(refined.begin(), refined.end(),
                    [](const Refined& a, const Refined& b) { return a.r.significance > b.r.significance; });
-  const DenseRefinement& best = refined[0].r;
+  DenseRefinement best = refined[0].r;
+  // The fields' fit again without the query's darkest share: when its own
+  // shadows, cast elsewhere by the satellite's sun, carried the fit, the two
+  // disagree (cross-source pairs lose too much without their dark areas
+  // (water, dark fields) to be searched that way from the start). Then the
+  // whole query's fit is restarted from there: a better optimum of it (more
+  // significant) where the lit fit is replaces the one the shadows held.
+  const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * best.satellite_from_query.scale);
+  double shadow_move = 0, restart_significance = 0;
+  if (o_.fields_dark_fraction > 0) {
+    const DenseRefinement lit = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, best.satellite_from_query, fa);
+    if (lit.success && lit.significance >= o_.min_dense_significance) {
+      shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
+      if (shadow_move > max_shift) {
+        const DenseRefinement again =
+            RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, lit.satellite_from_query, fa);
+        if (again.success && again.significance > best.significance &&
+            PlausibleScale(again.satellite_from_query.scale) &&
+            InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
+          restart_significance = again.significance;
+          best = again;
+          shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
+        }
+      }
+    }
+  }
   double second = 0;
   const double tol = std::max(8.0, 0.05 * best.satellite_from_query.scale * std::hypot(qw, qh));
-  for (size_t k = 1; k < refined.size(); ++k) {
-    if (SameAnswer(refined[k].r.satellite_from_query, best.satellite_from_query, query_center_, tol)) continue;
-    second = std::max(second, refined[k].r.significance);
+  for (const Refined& other : refined) {
+    if (SameAnswer(other.r.satellite_from_query, best.satellite_from_query, query_center_, tol)) continue;
+    second = std::max(second, other.r.significance);
   }
   const double second_ratio = best.significance > 0 ? second / best.significance : 1.0;
   // The dense gate (same form as the feature gate: each term 0.5 at its threshold).
@@ -909,6 +934,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
   terms["significance"] = above(best.significance, o_.min_dense_significance);
   terms["margin"] = above(1.0 - second_ratio, 1.0 - o_.max_dense_second_ratio);
   report->confidence_terms.clear();
+  if (restart_significance > 0) report->confidence_terms["dense_restart_from_lit"] = restart_significance;
+  if (shadow_move > 0) report->confidence_terms["dense_lit_shift_px"] = shadow_move;
   report->confidence_terms["dense_second_ratio"] = second_ratio;
   report->confidence_terms["dense_agreement"] = best.agreement;
   report->confidence_terms["dense_significance"] = best.significance;
@@ -928,19 +955,6 @@ void Registrar::DenseStage(RegistrationReport* report) {
   report->dense_score = best.agreement;
   report->dense_refined = true;
   report->center_px = best.satellite_from_query * query_center_;
-  // The fields' fit again without the query's darkest share: when its own
-  // shadows, cast elsewhere by the satellite's sun, carried the fit, the two
-  // disagree (cross-source pairs lose too much without their dark areas
-  // (water, dark fields) to be searched that way from the start).
-  double shadow_move = 0;
-  if (o_.fields_dark_fraction > 0) {
-    const DenseRefinement lit = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, best.satellite_from_query, fa);
-    if (lit.success && lit.significance >= o_.min_dense_significance) {
-      shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
-      report->confidence_terms["dense_lit_shift_px"] = shadow_move;
-    }
-  }
-  const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * best.satellite_from_query.scale);
   if (shadow_move > max_shift) terms["lit_agreement"] = 0.5 * max_shift / shadow_move;
   const std::string worst = GateVerdict(terms, o_.min_confidence, report);
   if (report->ok()) return;
