@@ -900,24 +900,32 @@ void Registrar::DenseStage(RegistrationReport* report) {
   // shadows, cast elsewhere by the satellite's sun, carried the fit, the two
   // disagree (cross-source pairs lose too much without their dark areas
   // (water, dark fields) to be searched that way from the start). Then the
-  // whole query's fit is restarted from there: a better optimum of it (more
-  // significant) where the lit fit is replaces the one the shadows held.
+  // whole query's fit is restarted from there: when it comes back, the lit
+  // fit only lacked the dark areas; when it finds a more significant optimum
+  // there, that replaces the one the shadows held; otherwise the answer is
+  // refused.
   const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * best.satellite_from_query.scale);
-  double shadow_move = 0, restart_significance = 0;
+  double shadow_move = 0, lit_shift = 0, restart_significance = 0;
   if (o_.fields_dark_fraction > 0) {
     const DenseRefinement lit = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, best.satellite_from_query, fa);
     if (lit.success && lit.significance >= o_.min_dense_significance) {
       shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
+      lit_shift = shadow_move;
       if (shadow_move > max_shift) {
         const DenseRefinement again =
             RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, lit.satellite_from_query, fa);
-        if (again.success && again.significance > best.significance &&
-            PlausibleScale(again.satellite_from_query.scale) &&
-            InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
+        if (again.success && LargestMove(again.satellite_from_query, best.satellite_from_query, qw, qh) <= max_shift) {
+          // Back where it was: one optimum, and the fit without the dark areas
+          // only lacked them (water and dark fields across sources).
+          shadow_move = 0;
+        } else if (again.success && again.significance > best.significance &&
+                   PlausibleScale(again.satellite_from_query.scale) &&
+                   InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
           restart_significance = again.significance;
           best = again;
           shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
         }
+        // Otherwise two optima, one the shadows': refused below.
       }
     }
   }
@@ -935,7 +943,7 @@ void Registrar::DenseStage(RegistrationReport* report) {
   terms["margin"] = above(1.0 - second_ratio, 1.0 - o_.max_dense_second_ratio);
   report->confidence_terms.clear();
   if (restart_significance > 0) report->confidence_terms["dense_restart_from_lit"] = restart_significance;
-  if (shadow_move > 0) report->confidence_terms["dense_lit_shift_px"] = shadow_move;
+  if (lit_shift > 0) report->confidence_terms["dense_lit_shift_px"] = lit_shift;
   report->confidence_terms["dense_second_ratio"] = second_ratio;
   report->confidence_terms["dense_agreement"] = best.agreement;
   report->confidence_terms["dense_significance"] = best.significance;
@@ -965,8 +973,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
     why << "ambiguous: a distinct pose has " << second_ratio << " of the best's significance (> "
         << o_.max_dense_second_ratio << ")";
   } else if (worst == "lit_agreement") {
-    why << "the fit without the query's darkest " << o_.fields_dark_fraction << " (its shadows) moves it "
-        << shadow_move << " satellite px (> " << max_shift << ")";
+    why << "two optima: the fit without the query's darkest " << o_.fields_dark_fraction
+        << " (its shadows) lies " << shadow_move << " satellite px away (> " << max_shift << ")";
   } else {
     why << "significance " << best.significance << " under " << o_.min_dense_significance
         << " (field agreement " << best.agreement << ")";

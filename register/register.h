@@ -105,8 +105,9 @@ struct RegisterOptions {
   // The darkest share of the query that the polish leaves out: its own
   // shadows, which the satellite's sun casts elsewhere, and which otherwise
   // pull the fit by their displacement. A dense-stage answer is fitted again
-  // without it and rejected when the two fits are further apart than
-  // max_polish_shift_px. 0 = none left out, no check.
+  // without it; when the two are further apart than max_polish_shift_px, the
+  // whole query's fit restarts from there and the answer is rejected if that
+  // finds a second, less significant optimum. 0 = none left out, no check.
   double fields_dark_fraction = 0.25;
   // Window of the prior mode when a full prior similarity is given without a
   // radius: pixels of the satellite.
