@@ -900,9 +900,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
   // shadows, cast elsewhere by the satellite's sun, carried the fit, the two
   // disagree (cross-source pairs lose too much without their dark areas
   // (water, dark fields) to be searched that way from the start). Then the
-  // whole query's fit is restarted from there: when it comes back, the lit
-  // fit only lacked the dark areas; when it finds a more significant optimum
-  // there, that replaces the one the shadows held; otherwise the answer is
+  // whole query's fit is restarted from there: a more significant optimum
+  // found there replaces the one the shadows held; otherwise the answer is
   // refused.
   const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * best.satellite_from_query.scale);
   double shadow_move = 0, lit_shift = 0, restart_significance = 0;
@@ -914,18 +913,16 @@ void Registrar::DenseStage(RegistrationReport* report) {
       if (shadow_move > max_shift) {
         const DenseRefinement again =
             RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, lit.satellite_from_query, fa);
-        if (again.success && LargestMove(again.satellite_from_query, best.satellite_from_query, qw, qh) <= max_shift) {
-          // Back where it was: one optimum, and the fit without the dark areas
-          // only lacked them (water and dark fields across sources).
-          shadow_move = 0;
-        } else if (again.success && again.significance > best.significance &&
+        if (again.success && again.significance > best.significance &&
                    PlausibleScale(again.satellite_from_query.scale) &&
                    InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
           restart_significance = again.significance;
           best = again;
           shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
         }
-        // Otherwise two optima, one the shadows': refused below.
+        // Otherwise refused below: back where it was (the whole query's fit
+        // may have no optimum where the truth is when shadows dominate it),
+        // or a second, weaker optimum.
       }
     }
   }
@@ -973,8 +970,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
     why << "ambiguous: a distinct pose has " << second_ratio << " of the best's significance (> "
         << o_.max_dense_second_ratio << ")";
   } else if (worst == "lit_agreement") {
-    why << "two optima: the fit without the query's darkest " << o_.fields_dark_fraction
-        << " (its shadows) lies " << shadow_move << " satellite px away (> " << max_shift << ")";
+    why << "the fit without the query's darkest " << o_.fields_dark_fraction << " (its shadows) lies "
+        << shadow_move << " satellite px away (> " << max_shift << ")";
   } else {
     why << "significance " << best.significance << " under " << o_.min_dense_significance
         << " (field agreement " << best.agreement << ")";

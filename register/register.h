@@ -106,8 +106,8 @@ struct RegisterOptions {
   // shadows, which the satellite's sun casts elsewhere, and which otherwise
   // pull the fit by their displacement. A dense-stage answer is fitted again
   // without it; when the two are further apart than max_polish_shift_px, the
-  // whole query's fit restarts from there and the answer is rejected if that
-  // finds a second, less significant optimum. 0 = none left out, no check.
+  // whole query's fit restarts from there, and the answer is rejected unless
+  // that finds a more significant optimum. 0 = none left out, no check.
   double fields_dark_fraction = 0.25;
   // Window of the prior mode when a full prior similarity is given without a
   // radius: pixels of the satellite.

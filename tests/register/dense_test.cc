@@ -181,6 +181,27 @@ TEST(WithoutDarkest, LeavesOutTheDarkestShareOfTheValidPixels) {
   EXPECT_EQ(cv::countNonZero(WithoutDarkest(ramp, mask, 0.0) != mask), 0);
 }
 
+// As the benchmark's "shadows" tier: the darkest quarter (the shadows)
+// brightened at its place, a copy moved by `shift` query px darkened.
+void MoveShadows(cv::Mat* img, const Eigen::Vector2d& shift) {
+  cv::Mat grey = Grey(*img), shadow;
+  cv::Mat sorted = grey.reshape(1, 1).clone();
+  cv::sort(sorted, sorted, cv::SORT_ASCENDING);
+  cv::threshold(grey, shadow, sorted.at<uint8_t>(sorted.cols / 4), 1.0, cv::THRESH_BINARY_INV);
+  shadow.convertTo(shadow, CV_32F);
+  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 2.0);
+  cv::Mat moved;
+  const cv::Mat m = (cv::Mat_<double>(2, 3) << 1, 0, shift.x(), 0, 1, shift.y());
+  cv::warpAffine(shadow, moved, m, shadow.size());
+  cv::Mat f;
+  img->convertTo(f, CV_32FC3);
+  std::vector<cv::Mat> ch;
+  cv::split(f, ch);
+  for (cv::Mat& c : ch) c = c.mul(1.0 + 0.8 * shadow).mul(1.0 - 0.55 * moved);
+  cv::merge(ch, f);
+  f.convertTo(*img, CV_8UC3);
+}
+
 // A query whose shadows fell elsewhere (another sun), as the benchmark's
 // "shadows" tier makes it: the shadows at their place brightened, a copy
 // moved by 12 query px darkened. The orientation fields of the whole query
@@ -196,22 +217,7 @@ TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
   const Sim2 truth = Truth(0.8, 63.0, Eigen::Vector2d(610, 570), q, q);
   cv::Mat img, mask;
   CutQuery(sat, truth, q, q, &img, &mask);
-  cv::Mat grey = Grey(img), shadow;
-  cv::Mat sorted = grey.reshape(1, 1).clone();
-  cv::sort(sorted, sorted, cv::SORT_ASCENDING);
-  cv::threshold(grey, shadow, sorted.at<uint8_t>(sorted.cols / 4), 1.0, cv::THRESH_BINARY_INV);
-  shadow.convertTo(shadow, CV_32F);
-  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 2.0);
-  cv::Mat moved;
-  const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, 12 * 0.8, 0, 1, 12 * 0.6);
-  cv::warpAffine(shadow, moved, shift, shadow.size());
-  cv::Mat f;
-  img.convertTo(f, CV_32FC3);
-  std::vector<cv::Mat> ch;
-  cv::split(f, ch);
-  for (cv::Mat& c : ch) c = c.mul(1.0 + 0.8 * shadow).mul(1.0 - 0.55 * moved);
-  cv::merge(ch, f);
-  f.convertTo(img, CV_8UC3);
+  MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
   const MemoryRaster raster(sat);
   const cv::Mat g = Grey(img);
   const DenseRefinement whole = RefineDenseCoarseToFine(g, mask, raster, truth, FieldAlignOptions());
@@ -223,6 +229,38 @@ TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
   EXPECT_GT(whole_err, 2.0) << "the moved shadows no longer pull the whole query's fit: the test tests nothing";
   EXPECT_LT(lit_err, 1.0) << "whole query " << whole_err;
   EXPECT_GT(lit.significance, RegisterOptions().min_dense_significance);
+}
+
+// The dense stage on queries with moved shadows (the features refused by a
+// gate out of their reach). At 200 degrees the fields find the truth; at 63
+// degrees the whole query's fit holds the shadows' pose, 10 px off, and the
+// fit without the dark quarter (at the truth) must not let that be accepted.
+TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
+  std::string path;
+  const cv::Mat full = SharedColorado(&path);
+  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
+  ASSERT_FALSE(full.empty()) << "unreadable: " << path;
+  const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
+  const MemoryRaster raster(sat);
+  RegisterOptions dense_only;
+  dense_only.min_inliers = dense_only.clear_verified_inliers = dense_only.trusted_feature_inliers = 1000000;
+  const int q = 512;
+  for (const double rotation : {200.0, 63.0}) {
+    const Sim2 truth = Truth(0.8, rotation, Eigen::Vector2d(610, 570), q, q);
+    cv::Mat img, mask;
+    CutQuery(sat, truth, q, q, &img, &mask);
+    MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
+    const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, dense_only);
+    const double err = MaxCornerError(r.satellite_from_query, truth, q, q);
+    if (rotation == 200.0) {
+      ASSERT_TRUE(r.ok()) << r.reason;
+      EXPECT_EQ(r.method, "dense");
+      EXPECT_LT(err, 0.5);
+    } else {
+      EXPECT_TRUE(!r.ok() || err < 1.5) << "accepted " << err << " px off";
+      if (!r.ok()) EXPECT_NE(r.reason.find("darkest"), std::string::npos) << r.reason;
+    }
+  }
 }
 
 TEST(DenseStage, OptionsAreValidated) {
