@@ -914,8 +914,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
         const DenseRefinement again =
             RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, lit.satellite_from_query, fa);
         if (again.success && again.significance > best.significance &&
-                   PlausibleScale(again.satellite_from_query.scale) &&
-                   InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
+            PlausibleScale(again.satellite_from_query.scale) &&
+            InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
           restart_significance = again.significance;
           best = again;
           shadow_move = LargestMove(best.satellite_from_query, lit.satellite_from_query, qw, qh);
