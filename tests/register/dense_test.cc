@@ -244,6 +244,7 @@ TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
   const MemoryRaster raster(sat);
   RegisterOptions dense_only;
   dense_only.min_inliers = dense_only.clear_verified_inliers = dense_only.trusted_feature_inliers = 1000000;
+  dense_only.fields_dark_fraction = 0.25;
   const int q = 512;
   for (const double rotation : {200.0, 63.0}) {
     const Sim2 truth = Truth(0.8, rotation, Eigen::Vector2d(610, 570), q, q);
