@@ -208,11 +208,8 @@ void MoveShadows(cv::Mat* img, const Eigen::Vector2d& shift) {
 // follow the moved copy; without its darkest quarter the fit is on the
 // crowns and the lit ground, where the satellite is.
 TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
-  std::string path;
-  const cv::Mat full = SharedColorado(&path);
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  ASSERT_FALSE(full.empty()) << "unreadable: " << path;
-  const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
+  const cv::Mat sat = SharedColoradoCrop();
+  if (sat.empty()) GTEST_SKIP() << "no shared data at " << SharedColoradoPath();
   const int q = 512;
   const Sim2 truth = Truth(0.8, 63.0, Eigen::Vector2d(610, 570), q, q);
   cv::Mat img, mask;
@@ -236,11 +233,8 @@ TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
 // degrees the whole query's fit holds the shadows' pose, 10 px off, and the
 // fit without the dark quarter (at the truth) must not let that be accepted.
 TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
-  std::string path;
-  const cv::Mat full = SharedColorado(&path);
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  ASSERT_FALSE(full.empty()) << "unreadable: " << path;
-  const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
+  const cv::Mat sat = SharedColoradoCrop();
+  if (sat.empty()) GTEST_SKIP() << "no shared data at " << SharedColoradoPath();
   const MemoryRaster raster(sat);
   RegisterOptions dense_only;
   dense_only.min_inliers = dense_only.clear_verified_inliers = dense_only.trusted_feature_inliers = 1000000;

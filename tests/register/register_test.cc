@@ -172,11 +172,9 @@ TEST(Register, EveryDetectorFindsARotatedQuery) {
 }
 
 TEST(Register, RealForestCropWithRotationAndBlur) {
-  std::string path;
-  const cv::Mat full = SharedColorado(&path);
-  if (!std::filesystem::exists(path)) GTEST_SKIP() << "no shared data at " << path;
-  ASSERT_FALSE(full.empty()) << "unreadable: " << path;
-  const cv::Mat sat = full(cv::Rect(0, 0, 1200, 1200)).clone();
+  cv::Mat full;
+  const cv::Mat sat = SharedColoradoCrop(&full);
+  if (sat.empty()) GTEST_SKIP() << "no shared data at " << SharedColoradoPath();
   const int q = 512;
   const Sim2 truth = Truth(0.55, 251.0, Eigen::Vector2d(640, 585), q, q);
   cv::Mat img, mask;

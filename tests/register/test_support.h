@@ -5,6 +5,7 @@
 #include <string>
 
 #include <Eigen/Core>
+#include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/transforms.h"
@@ -29,12 +30,22 @@ inline double MaxCornerError(const Sim2& a, const Sim2& b, int qw, int qh) {
   return e;
 }
 
-// The shared Colorado forest raster (0.46 m, 2560 x 2560) as BGR, and in
-// *path where it is; empty when it is absent (../shared/data not beside).
-inline cv::Mat SharedColorado(std::string* path) {
-  *path = std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
-  if (!std::filesystem::exists(*path)) return cv::Mat();
-  return cv::imread(*path, cv::IMREAD_COLOR);
+inline std::string SharedColoradoPath() {
+  return std::string(GEOALIGN_SHARED_DATA_DIR) + "/sat_colorado_z18/colorado_z18.tif";
+}
+
+// The first 1200 x 1200 px of the shared Colorado forest raster (0.46 m,
+// 2560 x 2560, BGR), and the whole raster in *full when given; empty when
+// ../shared/data is absent. A file that is there but unreadable fails the test.
+inline cv::Mat SharedColoradoCrop(cv::Mat* full = nullptr) {
+  if (!std::filesystem::exists(SharedColoradoPath())) return cv::Mat();
+  const cv::Mat all = cv::imread(SharedColoradoPath(), cv::IMREAD_COLOR);
+  if (all.empty()) {
+    ADD_FAILURE() << "unreadable: " << SharedColoradoPath();
+    return cv::Mat();
+  }
+  if (full) *full = all;
+  return all(cv::Rect(0, 0, 1200, 1200)).clone();
 }
 
 }  // namespace geoalign
