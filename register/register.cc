@@ -143,6 +143,9 @@ class Registrar {
   std::vector<double> SectorCentres() const;
   double SectorHalfWidth() const;
   bool PlausibleScale(double s) const;
+  // How far two fits of one answer may lie apart (satellite px) at scale s:
+  // max_polish_shift_px, and at least 1.5 query px.
+  double MaxFitShift(double s) const { return std::max(o_.max_polish_shift_px, 1.5 * s); }
   bool InsidePrior(const Sim2& m, double slack_px) const;
   void Search(RegistrationReport* report);
   void DenseStage(RegistrationReport* report);
@@ -761,7 +764,7 @@ RegistrationReport Registrar::Run() {
         shift = LargestMove(report.satellite_from_query, p.satellite_from_query, query_bgr_.cols, query_bgr_.rows);
         report.confidence_terms["dense_polish_shift_px"] = shift;
       }
-      const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * report.scale);
+      const double max_shift = MaxFitShift(report.scale);
       if (p.success && p.significance >= o_.min_dense_significance && shift > max_shift) {
         // Two independent fits of one place disagree (shadows of another sun,
         // a biased set of feature matches): which is right is not known.
@@ -903,7 +906,7 @@ void Registrar::DenseStage(RegistrationReport* report) {
   // whole query's fit is restarted from there: a more significant optimum
   // found there replaces the one the shadows held; otherwise the answer is
   // refused.
-  const double max_shift = std::max(o_.max_polish_shift_px, 1.5 * best.satellite_from_query.scale);
+  const double max_shift = MaxFitShift(best.satellite_from_query.scale);
   double shadow_move = 0, lit_shift = 0, restart_significance = 0;
   if (o_.fields_dark_fraction > 0) {
     const DenseRefinement lit = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, best.satellite_from_query, fa);
