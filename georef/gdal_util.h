@@ -8,7 +8,11 @@
 
 namespace geoalign {
 
-// GDALAllRegister() once per process.
+// GDAL's block cache unless GDAL_CACHEMAX says otherwise.
+constexpr long long kGdalCacheBytes = 256LL << 20;
+
+// GDALAllRegister() once per process, and the block cache capped at
+// kGdalCacheBytes (GDAL's default is 5% of physical memory).
 void EnsureGdalRegistered();
 
 // Silences GDAL's default stderr error handler in this scope (library code
