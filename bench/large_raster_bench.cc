@@ -4,11 +4,11 @@
 // The raster is the Colorado image resampled to --size pixels (gdal_translate,
 // tiled, DEFLATE), once without and once with overviews (gdaladdo). Queries
 // of 1024 x 1024 are cut out of it at known truth (random rotation, 1.5-3
-// satellite px per query px) and registered by the geoalign binary in a child
+// satellite px per query px; --scale A B for others) and registered by the geoalign binary in a child
 // process, with no hints and with a GNSS-like prior; the child's peak resident
 // memory comes from wait4(). Prints one row per run and a summary line.
 //
-//   bench_large_raster [--size 20000] [--cases 3] [--seed 1] [--keep DIR]
+//   bench_large_raster [--size 20000] [--cases 3] [--seed 1] [--scale 1.5 3] [--keep DIR]
 #include <sys/resource.h>
 #include <sys/wait.h>
 #include <fcntl.h>
@@ -83,10 +83,10 @@ struct Case {
 };
 
 // A query_px square cut out of the raster around a random centre, rotated.
-Case CutQuery(const GeoRaster& r, int query_px, std::mt19937_64& rng) {
+Case CutQuery(const GeoRaster& r, int query_px, double min_scale, double max_scale, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(0, 1);
   Case c;
-  const double s = 1.5 + 1.5 * u(rng);  // satellite px per query px
+  const double s = min_scale * std::pow(max_scale / min_scale, u(rng));  // satellite px per query px
   c.rotation_deg = 360 * u(rng);
   const int border = static_cast<int>(std::ceil(query_px * s));
   const Eigen::Vector2d centre(border + (r.Width() - 2 * border) * u(rng),
@@ -123,6 +123,7 @@ double Median(std::vector<double> v) {
 
 int main(int argc, char** argv) {
   int size = 20000, cases = 3, query_px = 1024;
+  double min_scale = 1.5, max_scale = 3;
   uint64_t seed = 1;
   std::string keep;
   for (int i = 1; i < argc; ++i) {
@@ -135,6 +136,7 @@ int main(int argc, char** argv) {
     else if (a == "--cases") cases = std::stoi(next());
     else if (a == "--seed") seed = std::stoull(next());
     else if (a == "--keep") keep = next();
+    else if (a == "--scale") min_scale = std::stod(next()), max_scale = std::stod(next());
     else { std::fprintf(stderr, "error: unknown flag %s\n", a.c_str()); return 2; }
   }
   const fs::path colorado = fs::path(GEOALIGN_SHARED_DATA_DIR) / "sat_colorado_z18/colorado_z18.tif";
@@ -146,8 +148,9 @@ int main(int argc, char** argv) {
                                     : fs::path(keep);
   fs::create_directories(dir);
   const fs::path plain = dir / "wide.tif", with_ovr = dir / "wide_overviews.tif";
-  std::printf("bench_large_raster: %d x %d raster from %s, %d cases of %d px, seed %llu, in %s\n", size, size,
-              colorado.filename().c_str(), cases, query_px, static_cast<unsigned long long>(seed), dir.c_str());
+  std::printf("bench_large_raster: %d x %d raster from %s, %d cases of %d px at %.2f-%.2f satellite px per query px, seed %llu, in %s\n",
+              size, size, colorado.filename().c_str(), cases, query_px, min_scale, max_scale,
+              static_cast<unsigned long long>(seed), dir.c_str());
   if (!fs::exists(plain) &&
       !Shell("gdal_translate -q -r bilinear -outsize " + std::to_string(size) + " " + std::to_string(size) +
              " -co TILED=YES -co COMPRESS=DEFLATE -co BIGTIFF=IF_SAFER " + Q(colorado) + " " + Q(plain))) {
@@ -165,7 +168,7 @@ int main(int argc, char** argv) {
   std::mt19937_64 rng(seed);
   std::vector<Case> all;
   for (int k = 0; k < cases; ++k) {
-    all.push_back(CutQuery(*raster, query_px, rng));
+    all.push_back(CutQuery(*raster, query_px, min_scale, max_scale, rng));
     cv::imwrite((dir / ("query_" + std::to_string(k) + ".png")).string(), all.back().query);
   }
   const Eigen::Vector2d qc((query_px - 1) / 2.0, (query_px - 1) / 2.0);
