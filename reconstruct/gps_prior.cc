@@ -27,14 +27,21 @@ struct LeveledSim3Estimator {
     }
     const auto s2 = EstimateSim2Umeyama(a, b, /*estimate_scale=*/true);
     if (!s2) return false;
-    double tz = 0;
-    for (size_t i = 0; i < x.size(); ++i) tz += y[i].z() - s2->scale * x[i].z();
-    tz /= static_cast<double>(x.size());
+    // The height shift: the median (a GPS altitude glitch of 100 m is common).
+    std::vector<double> dz;
+    for (size_t i = 0; i < x.size(); ++i) dz.push_back(y[i].z() - s2->scale * x[i].z());
+    std::sort(dz.begin(), dz.end());
+    const size_t h = dz.size() / 2;
+    const double tz = dz.size() % 2 ? dz[h] : 0.5 * (dz[h - 1] + dz[h]);
     *m = Sim3(s2->scale, Eigen::Quaterniond(Eigen::AngleAxisd(s2->angle_rad, Eigen::Vector3d::UnitZ())),
               Eigen::Vector3d(s2->translation.x(), s2->translation.y(), tz));
     return true;
   }
-  double Residual(const X& x, const Y& y, const Model& m) const { return (m * x - y).norm(); }
+  // Horizontal: the fit is horizontal, and a camera's GPS height (noisier, and
+  // moved by any residual tilt of the levelling) says nothing about its
+  // horizontal fix. Judged in 3D, height errors dropped cameras whose
+  // horizontal fixes were good, and the subset moved the scale by up to 3%.
+  double Residual(const X& x, const Y& y, const Model& m) const { return (m * x - y).head<2>().norm(); }
 };
 
 }  // namespace
@@ -130,19 +137,31 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
   report.scale = result.model.scale;
   std::vector<double> inlier_res;
   double ss = 0.0;
+  // The means (georef/ takes the ground height from them) leave out the
+  // inliers whose height is off by more than the threshold (an altitude
+  // glitch); all inliers when that leaves none.
+  int num_in_height = 0;
+  for (int pass = 0; pass < 2 && num_in_height == 0; ++pass) {
+    for (int i = 0; i < n; ++i) {
+      const bool height_ok = std::abs((result.model * src[i] - enu[i]).z()) <= options.inlier_threshold_m;
+      if (result.inlier_mask[i] && (height_ok || pass == 1)) {
+        report.camera_mean_leveled += src[i];
+        report.camera_mean_enu += enu[i];
+        ++num_in_height;
+      }
+    }
+  }
+  report.camera_mean_leveled /= static_cast<double>(num_in_height);
+  report.camera_mean_enu /= static_cast<double>(num_in_height);
   for (int i = 0; i < n; ++i) {
-    const double r = (result.model * src[i] - enu[i]).norm();
+    const double r = LeveledSim3Estimator().Residual(src[i], enu[i], result.model);
     report.residuals_m.push_back(r);
     if (result.inlier_mask[i]) {
       inlier_res.push_back(r);
       ss += r * r;
-      report.camera_mean_leveled += src[i];
-      report.camera_mean_enu += enu[i];
     }
   }
   report.rms_residual_m = std::sqrt(ss / inlier_res.size());
-  report.camera_mean_leveled /= static_cast<double>(inlier_res.size());
-  report.camera_mean_enu /= static_cast<double>(inlier_res.size());
   report.max_residual_m = *std::max_element(inlier_res.begin(), inlier_res.end());
   std::nth_element(inlier_res.begin(), inlier_res.begin() + inlier_res.size() / 2,
                    inlier_res.end());

@@ -25,7 +25,8 @@ Eigen::Vector3d EcefFromLla(double lat_deg, double lon_deg, double h_m);
 Rigid3 EnuFromEcef(double origin_lat_deg, double origin_lon_deg, double origin_h_m);
 
 struct GpsPriorOptions {
-  // RANSAC inlier threshold on camera centres, metres (consumer GPS: a few m).
+  // RANSAC inlier threshold on camera centres' horizontal positions, metres
+  // (consumer GPS: a few m).
   double inlier_threshold_m = 5.0;
   // At least this many cameras with GPS, and this share of them as inliers.
   int min_num_cameras = 3;
@@ -43,15 +44,16 @@ struct GpsPriorReport {
   double origin_lat_deg = 0.0, origin_lon_deg = 0.0, origin_h_m = 0.0;
   int num_cameras = 0;  // with GPS
   int num_inliers = 0;
-  double rms_residual_m = 0.0, median_residual_m = 0.0, max_residual_m = 0.0;  // inliers
+  // Horizontal residuals of the inliers (the heights are fitted by their median).
+  double rms_residual_m = 0.0, median_residual_m = 0.0, max_residual_m = 0.0;
   double scale = 0.0;        // metres per levelled-model unit
   double heading_deg = 0.0;  // compass bearing (clockwise from north) of levelled +Y
   double tilt_deg = 0.0;     // diagnostic: levelled +Z vs ENU up in an unconstrained Sim3 fit
                              // (the prior itself rotates about the vertical only)
   double extent_m = 0.0;     // horizontal spread of the GPS positions
-  std::vector<double> residuals_m;  // per camera (all, in input order)
-  // Means over the inlier cameras: their levelled centres and their ENU
-  // positions; georef/ puts the ground at mean_enu.z - scale * mean_leveled.z
+  std::vector<double> residuals_m;  // horizontal, per camera (all, in input order)
+  // Means over the inlier cameras whose height fits within the threshold:
+  // their levelled centres and their ENU positions; georef/ puts the ground at mean_enu.z - scale * mean_leveled.z
   // with the registration's (better) scale.
   Eigen::Vector3d camera_mean_leveled = Eigen::Vector3d::Zero();
   Eigen::Vector3d camera_mean_enu = Eigen::Vector3d::Zero();
