@@ -27,7 +27,7 @@ struct LeveledSim3Estimator {
     }
     const auto s2 = EstimateSim2Umeyama(a, b, /*estimate_scale=*/true);
     if (!s2) return false;
-    // The height shift: the median (a GPS altitude glitch of 100 m is common).
+    // The height shift: the median, which one camera's altitude glitch does not move.
     std::vector<double> dz;
     for (size_t i = 0; i < x.size(); ++i) dz.push_back(y[i].z() - s2->scale * x[i].z());
     std::sort(dz.begin(), dz.end());
@@ -40,7 +40,8 @@ struct LeveledSim3Estimator {
   // Horizontal: the fit is horizontal, and a camera's GPS height (noisier, and
   // moved by any residual tilt of the levelling) says nothing about its
   // horizontal fix. Judged in 3D, height errors dropped cameras whose
-  // horizontal fixes were good, and the subset moved the scale by up to 3%.
+  // horizontal fixes were good (3 of the 15 of the synthetic test survey),
+  // and that subset alone moved the scale by 2.8%.
   double Residual(const X& x, const Y& y, const Model& m) const { return (m * x - y).head<2>().norm(); }
 };
 

@@ -53,8 +53,9 @@ struct GpsPriorReport {
   double extent_m = 0.0;     // horizontal spread of the GPS positions
   std::vector<double> residuals_m;  // horizontal, per camera (all, in input order)
   // Means over the inlier cameras whose height fits within the threshold:
-  // their levelled centres and their ENU positions; georef/ puts the ground at mean_enu.z - scale * mean_leveled.z
-  // with the registration's (better) scale.
+  // their levelled centres and their ENU positions; georef/ puts the ground
+  // at mean_enu.z - scale * mean_leveled.z with the registration's (better)
+  // scale.
   Eigen::Vector3d camera_mean_leveled = Eigen::Vector3d::Zero();
   Eigen::Vector3d camera_mean_enu = Eigen::Vector3d::Zero();
 };
