@@ -3,7 +3,10 @@
 // world, with noisy GPS and with none, grid and orbit; each one through
 // `geoalign run`. Prints per flight: photos georeferenced, median / p90 / max
 // horizontal camera error (m) against truth.json, the same for the EXIF GPS
-// alone, and the time.
+// alone, where the camera error comes from (tilt: degrees between the
+// georeference's up and that of the best similarity of the reconstructed
+// cameras onto the true ones; ground m: how far apart the two put the ground
+// under the flight's centre), and the time.
 //
 //   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]] [--geoalign BIN]
 //
@@ -21,7 +24,10 @@
 #include <vector>
 
 #include "core/json_io.h"
+#include "core/umeyama.h"
 #include "georef/geodesy.h"
+#include "georef/georef.h"
+#include "reconstruct/workspace.h"
 #include "tests/shell_run.h"
 
 namespace fs = std::filesystem;
@@ -56,6 +62,45 @@ Stats StatsOf(std::vector<double> v) {
   return s;
 }
 
+// Where the error of the cameras comes from: the best similarity of the
+// reconstructed (levelled) cameras onto the true ones against the
+// georeference. tilt_deg: the angle between the levelled up of the two;
+// ground_m: how far apart they put the ground under the flight's centre.
+struct Decomposition {
+  double tilt_deg = NAN, ground_m = NAN;
+};
+
+Decomposition Decompose(const fs::path& ws, const Json& truth) {
+  Decomposition d;
+  try {
+    const geoalign::LeveledWorkspace lw = geoalign::LoadLeveledWorkspace(ws);
+    const geoalign::GeorefResult g = geoalign::ReadGeorefJson((ws / "georef.json").string());
+    const geoalign::Sim3 crs_from_leveled = g.crs_from_model * g.leveled_from_model.Inverse();
+    std::vector<Eigen::Vector3d> src, dst;
+    for (const auto& im : lw.images) {
+      for (const auto& t : truth["images"]) {
+        if (t["name"] != im.name) continue;
+        src.push_back(im.cam_from_world.Inverse().translation);
+        dst.push_back(Eigen::Vector3d(t["center_crs"][0].get<double>(), t["center_crs"][1].get<double>(),
+                                      t["center_crs"][2].get<double>()));
+      }
+    }
+    const auto best = geoalign::EstimateSim3Umeyama(src, dst);
+    if (!best) return d;
+    const Eigen::Vector3d up_geo = crs_from_leveled.rotation * Eigen::Vector3d::UnitZ();
+    const Eigen::Vector3d up_best = best->rotation * Eigen::Vector3d::UnitZ();
+    d.tilt_deg = geoalign::DegFromRad(std::acos(std::clamp(up_geo.dot(up_best), -1.0, 1.0)));
+    const Json& o = truth["origin"];
+    const Eigen::Vector3d ground(o["easting"].get<double>() + truth["flight"]["center_world"][0].get<double>(),
+                                 o["northing"].get<double>() + truth["flight"]["center_world"][1].get<double>(),
+                                 truth["vertical_datum"]["ground_height_at_origin_m"].get<double>());
+    const Eigen::Vector3d p = best->Inverse() * ground;
+    d.ground_m = (crs_from_leveled * p - ground).head<2>().norm();
+  } catch (const std::exception&) {
+  }
+  return d;
+}
+
 double Horizontal(const geoalign::LocalEnu& enu, double lat_a, double lon_a, double lat_b, double lon_b) {
   return (enu.EnuFromWgs84(lat_a, lon_a, 0) - enu.EnuFromWgs84(lat_b, lon_b, 0)).head<2>().norm();
 }
@@ -88,8 +133,8 @@ int main(int argc, char** argv) {
       {"colorado-grid-nogps", base + " --gps none --texture '" + colorado + "'"},
       {"turku-grid-nogps", base + " --gps none --texture '" + turku + "'"},
   };
-  std::printf("%-24s %9s %8s %7s %7s | %8s %7s | %7s %6s\n", "flight", "georef'd", "median", "p90",
-              "max", "GPS med", "GPS p90", "status", "time");
+  std::printf("%-24s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s\n", "flight", "georef'd", "median", "p90",
+              "max", "GPS med", "GPS p90", "tilt", "ground m", "status", "time");
   int failures = 0;
   for (const auto& f : flights) {
     if (!only.empty() && ("," + only + ",").find("," + f.name + ",") == std::string::npos) continue;
@@ -138,9 +183,11 @@ int main(int argc, char** argv) {
       }
     }
     const Stats s = StatsOf(err), g = StatsOf(gps_err);
+    const Decomposition why = code == 0 ? Decompose(dir / "ws", truth) : Decomposition{};
     const std::string status = code == 0 ? "ok" : (code == 4 ? "rejected" : "failed(" + std::to_string(code) + ")");
-    std::printf("%-24s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %7s %5.0fs\n", f.name.c_str(), s.n,
-                truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90, status.c_str(), dt);
+    std::printf("%-24s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7s %5.0fs\n", f.name.c_str(),
+                s.n, truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90, why.tilt_deg, why.ground_m,
+                status.c_str(), dt);
     std::fflush(stdout);
     failures += code != 0;
   }
