@@ -37,6 +37,7 @@
 #include "register/image_util.h"
 #include "register/memory_raster.h"
 #include "register/register.h"
+#include "tests/moved_shadows.h"
 
 using namespace geoalign;
 namespace fs = std::filesystem;
@@ -142,30 +143,11 @@ void Seasonal(cv::Mat* img, std::mt19937_64& rng) {
 }
 
 // Shadows moved as by another sun: the dark areas lit, a shifted copy darkened.
+// The shadows moved 1.2-3.2% of the width in a random direction.
 void MoveShadows(cv::Mat* img, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> u(0, 1);
-  cv::Mat grey;
-  cv::cvtColor(*img, grey, cv::COLOR_BGR2GRAY);
-  std::vector<uint8_t> v(grey.begin<uint8_t>(), grey.end<uint8_t>());
-  std::nth_element(v.begin(), v.begin() + v.size() / 4, v.end());
-  cv::Mat shadow;
-  cv::threshold(grey, shadow, v[v.size() / 4], 1.0, cv::THRESH_BINARY_INV);
-  shadow.convertTo(shadow, CV_32F);
-  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 2.0);
   const double ang = 2 * M_PI * u(rng), len = 0.012 * img->cols + 0.02 * img->cols * u(rng);
-  cv::Mat M = (cv::Mat_<double>(2, 3) << 1, 0, len * std::cos(ang), 0, 1, len * std::sin(ang));
-  cv::Mat moved;
-  cv::warpAffine(shadow, moved, M, shadow.size());
-  cv::Mat f;
-  img->convertTo(f, CV_32FC3);
-  std::vector<cv::Mat> ch;
-  cv::split(f, ch);
-  for (auto& c : ch) {
-    c = c.mul(1.0 + 0.8 * shadow);
-    c = c.mul(1.0 - 0.55 * moved);
-  }
-  cv::merge(ch, f);
-  f.convertTo(*img, CV_8UC3);
+  testing::MoveShadows(img, Eigen::Vector2d(len * std::cos(ang), len * std::sin(ang)));
 }
 
 // ---- cases -------------------------------------------------------------------

@@ -14,6 +14,7 @@
 #include "register/memory_raster.h"
 #include "register/orientation_field.h"
 #include "register/register.h"
+#include "tests/moved_shadows.h"
 #include "tests/register/test_support.h"
 
 namespace geoalign {
@@ -181,27 +182,6 @@ TEST(WithoutDarkest, LeavesOutTheDarkestShareOfTheValidPixels) {
   EXPECT_EQ(cv::countNonZero(WithoutDarkest(ramp, mask, 0.0) != mask), 0);
 }
 
-// As the benchmark's "shadows" tier: the darkest quarter (the shadows)
-// brightened at its place, a copy moved by `shift` query px darkened.
-void MoveShadows(cv::Mat* img, const Eigen::Vector2d& shift) {
-  cv::Mat grey = Grey(*img), shadow;
-  cv::Mat sorted = grey.reshape(1, 1).clone();
-  cv::sort(sorted, sorted, cv::SORT_ASCENDING);
-  cv::threshold(grey, shadow, sorted.at<uint8_t>(sorted.cols / 4), 1.0, cv::THRESH_BINARY_INV);
-  shadow.convertTo(shadow, CV_32F);
-  cv::GaussianBlur(shadow, shadow, cv::Size(0, 0), 2.0);
-  cv::Mat moved;
-  const cv::Mat m = (cv::Mat_<double>(2, 3) << 1, 0, shift.x(), 0, 1, shift.y());
-  cv::warpAffine(shadow, moved, m, shadow.size());
-  cv::Mat f;
-  img->convertTo(f, CV_32FC3);
-  std::vector<cv::Mat> ch;
-  cv::split(f, ch);
-  for (cv::Mat& c : ch) c = c.mul(1.0 + 0.8 * shadow).mul(1.0 - 0.55 * moved);
-  cv::merge(ch, f);
-  f.convertTo(*img, CV_8UC3);
-}
-
 // A query whose shadows fell elsewhere (another sun), as the benchmark's
 // "shadows" tier makes it: the shadows at their place brightened, a copy
 // moved by 12 query px darkened. The orientation fields of the whole query
@@ -214,7 +194,7 @@ TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
   const Sim2 truth = Truth(0.8, 63.0, Eigen::Vector2d(610, 570), q, q);
   cv::Mat img, mask;
   CutQuery(sat, truth, q, q, &img, &mask);
-  MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
+  testing::MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
   const MemoryRaster raster(sat);
   const cv::Mat g = Grey(img);
   const DenseRefinement whole = RefineDenseCoarseToFine(g, mask, raster, truth, FieldAlignOptions());
@@ -244,7 +224,7 @@ TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
     const Sim2 truth = Truth(0.8, rotation, Eigen::Vector2d(610, 570), q, q);
     cv::Mat img, mask;
     CutQuery(sat, truth, q, q, &img, &mask);
-    MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
+    testing::MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
     const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, dense_only);
     const double err = MaxCornerError(r.satellite_from_query, truth, q, q);
     if (rotation == 200.0) {
