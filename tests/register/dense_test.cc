@@ -233,7 +233,9 @@ TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
       EXPECT_LT(err, 0.5);
     } else {
       EXPECT_TRUE(!r.ok() || err < 1.5) << "accepted " << err << " px off";
-      if (!r.ok()) EXPECT_NE(r.reason.find("darkest"), std::string::npos) << r.reason;
+      if (!r.ok()) {
+        EXPECT_NE(r.reason.find("darkest"), std::string::npos) << r.reason;
+      }
     }
   }
 }
