@@ -1,15 +1,11 @@
-# The application layer: the CLI (one subcommand table, thin RunX functions),
-# the pipeline, batch, reports. It may use every library below it.
+# The CLI only: one subcommand table (main_table.cc) and thin RunX functions
+# that parse, validate, call a library and map errors to exit codes.
 file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 list(REMOVE_ITEM APP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
 geoalign_library(app
   SOURCES ${APP_SOURCES}
-  DEPS core reconstruct render register georef
-  PUBLIC_LIBS CLI11::CLI11
-  PRIVATE_LIBS ${PCL_LIBRARIES})
-# PCL (kd-tree, ICP) for merge.cc only.
-target_include_directories(geoalign_app SYSTEM PRIVATE ${PCL_INCLUDE_DIRS})
-target_compile_definitions(geoalign_app PRIVATE ${PCL_DEFINITIONS})
+  DEPS core reconstruct render register georef merge synth pipeline
+  PUBLIC_LIBS CLI11::CLI11)
 target_compile_definitions(geoalign_app PRIVATE GEOALIGN_VERSION="${PROJECT_VERSION}")
 
 add_executable(geoalign main.cc)

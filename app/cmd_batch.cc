@@ -1,6 +1,6 @@
 #include <cstdio>
 
-#include "app/batch.h"
+#include "pipeline/batch.h"
 #include "app/cli.h"
 #include "app/commands.h"
 #include "core/subprocess.h"

@@ -2,7 +2,7 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
-#include "app/merge.h"
+#include "merge/merge.h"
 
 namespace geoalign {
 

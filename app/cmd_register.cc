@@ -3,7 +3,7 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
-#include "app/register_io.h"
+#include "pipeline/register_io.h"
 #include "core/error.h"
 #include "core/json_io.h"
 #include "georef/raster.h"

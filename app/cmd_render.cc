@@ -2,7 +2,7 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
-#include "app/render_nadir.h"
+#include "pipeline/render_nadir.h"
 #include "core/error.h"
 
 namespace geoalign {

@@ -3,7 +3,7 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
-#include "app/synth_survey.h"
+#include "synth/survey.h"
 #include "core/error.h"
 
 namespace geoalign {

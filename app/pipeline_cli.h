@@ -3,7 +3,7 @@
 
 #include <CLI/CLI.hpp>
 
-#include "app/pipeline.h"
+#include "pipeline/pipeline.h"
 
 namespace geoalign {
 

@@ -8,13 +8,13 @@
 #include <filesystem>
 #include <string>
 
-#include "app/synth_survey.h"
+#include "synth/survey.h"
 #include "core/error.h"
 #include "core/parallel.h"
 #include "render/raycaster.h"
-#include "render/synth_flight.h"
-#include "render/synth_photo.h"
-#include "render/synth_world.h"
+#include "synth/flight.h"
+#include "synth/photo.h"
+#include "synth/world.h"
 
 using namespace geoalign;
 

@@ -17,9 +17,9 @@
 #include <string>
 
 #include "render/splat_rasterizer.h"
-#include "render/synth_flight.h"
-#include "render/synth_photo.h"
-#include "render/synth_world.h"
+#include "synth/flight.h"
+#include "synth/photo.h"
+#include "synth/world.h"
 #include "render/true_ortho.h"
 #include "render/view.h"
 

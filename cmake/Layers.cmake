@@ -5,8 +5,12 @@ set(GEOALIGN_LAYER_reconstruct core)
 set(GEOALIGN_LAYER_render core)
 set(GEOALIGN_LAYER_register core)
 set(GEOALIGN_LAYER_georef core)
-set(GEOALIGN_LAYER_app core reconstruct render register georef)
-set(GEOALIGN_ALL_LAYERS core reconstruct render register georef app)
+set(GEOALIGN_LAYER_locate core reconstruct register georef)  # the folder comes with locate
+set(GEOALIGN_LAYER_merge core reconstruct georef)
+set(GEOALIGN_LAYER_synth core render reconstruct georef)
+set(GEOALIGN_LAYER_pipeline core reconstruct render register georef locate merge)
+set(GEOALIGN_LAYER_app core reconstruct render register georef locate merge synth pipeline)
+set(GEOALIGN_ALL_LAYERS core reconstruct render register georef locate merge synth pipeline app)
 # Third-party headers only one layer may include (regex on the include path):
 # GDAL lives behind georef/ (design.md), Embree behind render/.
 set(GEOALIGN_PRIVATE_HEADERS_georef "^(gdal|ogr|cpl_)")

@@ -13,8 +13,8 @@ function(geoalign_test_suite folder)
     return()
   endif()
   add_executable(test_${folder} ${sources})
-  target_link_libraries(test_${folder} PRIVATE geoalign_${folder} GTest::gtest GTest::gtest_main
-                        GTest::gmock)
+  target_link_libraries(test_${folder} PRIVATE geoalign_${folder} ${GEOALIGN_TEST_EXTRA_${folder}}
+                        GTest::gtest GTest::gtest_main GTest::gmock)
   target_compile_options(test_${folder} PRIVATE ${GEOALIGN_WARNINGS})
   target_include_directories(test_${folder} PRIVATE ${PROJECT_SOURCE_DIR})
   target_compile_definitions(test_${folder} PRIVATE
@@ -41,8 +41,12 @@ function(geoalign_test_suite folder)
   endif()
 endfunction()
 
-set(GEOALIGN_SERIAL_SUITES_app Pipeline)
+set(GEOALIGN_SERIAL_SUITES_pipeline Pipeline)
+# Libraries a folder's tests use beyond their own (to make data with known truth).
+set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
+set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs)
+set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)
 
-foreach(folder core reconstruct render register georef app)
+foreach(folder core reconstruct render register georef merge synth pipeline app)
   geoalign_test_suite(${folder})
 endforeach()

@@ -7,7 +7,7 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/app/cli_runner.h"
+#include "tests/cli_runner.h"
 
 namespace {
 

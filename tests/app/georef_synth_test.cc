@@ -17,7 +17,7 @@
 #include "georef/geodesy.h"
 #include "georef/georef.h"
 #include "georef/raster.h"
-#include "tests/app/cli_runner.h"
+#include "tests/cli_runner.h"
 
 namespace geoalign {
 namespace {

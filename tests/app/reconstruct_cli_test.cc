@@ -16,7 +16,7 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/app/cli_runner.h"
+#include "tests/cli_runner.h"
 
 extern char** environ;
 

@@ -13,7 +13,7 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/app/cli_runner.h"
+#include "tests/cli_runner.h"
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/json_io.h"

@@ -1,7 +1,7 @@
 // `geoalign render`: the contract's flags, IMG.png + IMG.json, exit codes.
 #include <gtest/gtest.h>
 
-#include "tests/app/cli_runner.h"
+#include "tests/cli_runner.h"
 #include <sys/wait.h>
 
 #include <array>

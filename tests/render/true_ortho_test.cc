@@ -6,9 +6,9 @@
 #include <cstdio>
 
 #include "render/heightfield.h"
-#include "render/synth_flight.h"
-#include "render/synth_photo.h"
-#include "render/synth_world.h"
+#include "synth/flight.h"
+#include "synth/photo.h"
+#include "synth/world.h"
 
 namespace geoalign {
 namespace {

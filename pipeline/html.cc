@@ -1,4 +1,4 @@
-#include "app/html.h"
+#include "pipeline/html.h"
 
 #include <algorithm>
 #include <filesystem>

@@ -1,4 +1,4 @@
-#include "app/manifest.h"
+#include "pipeline/manifest.h"
 
 #include <algorithm>
 #include <cstdio>

@@ -1,4 +1,4 @@
-#include "app/render_nadir.h"
+#include "pipeline/render_nadir.h"
 
 #include <cmath>
 #include <filesystem>

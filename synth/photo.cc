@@ -1,4 +1,4 @@
-#include "render/synth_photo.h"
+#include "synth/photo.h"
 
 #include <algorithm>
 #include <cmath>
@@ -10,7 +10,7 @@
 
 #include "core/error.h"
 #include "render/image_io.h"
-#include "render/synth_noise.h"
+#include "synth/noise.h"
 
 namespace geoalign {
 namespace {

@@ -1,4 +1,4 @@
-#include "app/pipeline_stages.h"
+#include "pipeline/pipeline_stages.h"
 
 #include <cmath>
 #include <fstream>
@@ -6,7 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "app/register_io.h"
+#include "pipeline/register_io.h"
 #include "core/log.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"

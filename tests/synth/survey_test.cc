@@ -1,6 +1,6 @@
 // `geoalign synth`: the survey's files agree with its truth (EXIF, GeoTIFF
 // CRS and corners, poses), and COLMAP reconstructs the `test` preset.
-#include "app/synth_survey.h"
+#include "synth/survey.h"
 
 
 #include <chrono>

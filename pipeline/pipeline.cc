@@ -1,4 +1,4 @@
-#include "app/pipeline.h"
+#include "pipeline/pipeline.h"
 
 #include <chrono>
 #include <cmath>
@@ -6,10 +6,10 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "app/batch.h"
-#include "app/manifest.h"
-#include "app/pipeline_stages.h"
-#include "app/report.h"
+#include "pipeline/batch.h"
+#include "pipeline/manifest.h"
+#include "pipeline/pipeline_stages.h"
+#include "pipeline/report.h"
 #include "core/log.h"
 #include "georef/dem.h"
 

@@ -29,8 +29,8 @@
 
 #include "core/json_io.h"
 #include "core/progress.h"
-#include "render/synth_flight.h"
-#include "render/synth_world.h"
+#include "synth/flight.h"
+#include "synth/world.h"
 
 namespace geoalign {
 

@@ -18,7 +18,7 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/app/cli_runner.h"
+#include "tests/cli_runner.h"
 
 #include "core/json_io.h"
 #include "georef/geodesy.h"

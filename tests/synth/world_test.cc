@@ -1,13 +1,13 @@
 // The synthetic world, flights and photos: determinism, geometry where it was
 // put, flights that look where they should, photos with texture to match.
-#include "render/synth_world.h"
+#include "synth/world.h"
 
 #include <cmath>
 
 #include <gtest/gtest.h>
 
-#include "render/synth_flight.h"
-#include "render/synth_photo.h"
+#include "synth/flight.h"
+#include "synth/photo.h"
 
 namespace geoalign {
 namespace {

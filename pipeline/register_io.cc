@@ -1,4 +1,4 @@
-#include "app/register_io.h"
+#include "pipeline/register_io.h"
 
 #include <opencv2/imgcodecs.hpp>
 

@@ -1,4 +1,4 @@
-#include "render/synth_noise.h"
+#include "synth/noise.h"
 
 #include <algorithm>
 

@@ -13,8 +13,8 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "app/batch.h"
-#include "app/report.h"
+#include "pipeline/batch.h"
+#include "pipeline/report.h"
 
 namespace geoalign {
 namespace {

@@ -1,4 +1,4 @@
-#include "app/batch.h"
+#include "pipeline/batch.h"
 
 #include <algorithm>
 #include <atomic>
@@ -7,7 +7,7 @@
 #include <mutex>
 #include <thread>
 
-#include "app/html.h"
+#include "pipeline/html.h"
 #include "core/file_util.h"
 #include "core/subprocess.h"
 

@@ -1,4 +1,4 @@
-#include "app/synth_survey.h"
+#include "synth/survey.h"
 
 #include <unistd.h>
 
@@ -16,8 +16,8 @@
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/exif_write.h"
-#include "render/synth_noise.h"
-#include "render/synth_photo.h"
+#include "synth/noise.h"
+#include "synth/photo.h"
 
 namespace geoalign {
 namespace fs = std::filesystem;

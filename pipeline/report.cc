@@ -1,4 +1,4 @@
-#include "app/report.h"
+#include "pipeline/report.h"
 
 #include <string_view>
 #include <vector>
@@ -6,7 +6,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "app/html.h"
+#include "pipeline/html.h"
 #include "core/error.h"
 #include "core/file_util.h"
 

@@ -6,8 +6,8 @@
 #include <filesystem>
 #include <vector>
 
-#include "app/pipeline.h"
-#include "app/report.h"
+#include "pipeline/pipeline.h"
+#include "pipeline/report.h"
 #include "core/json_io.h"
 
 namespace geoalign {

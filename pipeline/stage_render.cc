@@ -2,8 +2,8 @@
 // RenderNadir() as `geoalign render --workspace` (the true orthophoto from
 // the photos by default, points as splats as the fallback): WS/nadir.png
 // (RGBA, alpha 0 where there is no data) and WS/nadir.json.
-#include "app/pipeline_stages.h"
-#include "app/render_nadir.h"
+#include "pipeline/pipeline_stages.h"
+#include "pipeline/render_nadir.h"
 
 namespace geoalign {
 

@@ -4,7 +4,7 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "app/pipeline_stages.h"
+#include "pipeline/pipeline_stages.h"
 #include "core/error.h"
 #include "georef/apply.h"
 #include "georef/export.h"

@@ -1,7 +1,7 @@
 // Batch semantics with a stand-in for `geoalign run`: flights are found,
 // every flight runs even when one fails, the summary says why, the exit code
 // is the most serious. (The real pipeline end to end is in pipeline_test.cc.)
-#include "app/batch.h"
+#include "pipeline/batch.h"
 
 #include <sys/stat.h>
 

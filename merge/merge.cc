@@ -1,4 +1,4 @@
-#include "app/merge.h"
+#include "merge/merge.h"
 
 #include <algorithm>
 #include <chrono>

@@ -10,7 +10,7 @@
 #include "core/image.h"
 #include "core/transforms.h"
 #include "render/raycaster.h"
-#include "render/synth_world.h"
+#include "synth/world.h"
 
 namespace geoalign {
 

@@ -1,11 +1,11 @@
-#include "render/synth_flight.h"
+#include "synth/flight.h"
 
 #include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
 
-#include "render/synth_noise.h"
+#include "synth/noise.h"
 
 namespace geoalign {
 

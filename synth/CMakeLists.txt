@@ -1,0 +1,7 @@
+# The synthetic-data generator: worlds, flights, photos with EXIF, satellite
+# images and DEMs with known truth (library code with seeds).
+file(GLOB SYNTH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
+geoalign_library(synth
+  SOURCES ${SYNTH_SOURCES}
+  DEPS core render reconstruct georef
+  PRIVATE_LIBS opencv_core opencv_imgproc opencv_imgcodecs)
