@@ -19,12 +19,11 @@ bool HeightFieldOptions::IsValid(std::string* error) const {
   return true;
 }
 
-HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
-                             const HeightFieldOptions& options, HeightFieldReport* report) {
-  std::string error;
-  if (!options.IsValid(&error)) throw std::invalid_argument("BuildHeightField: " + error);
-  if (!view.IsValid(&error)) throw std::invalid_argument("BuildHeightField: " + error);
-  HeightFieldReport rep;
+namespace {
+
+// The grid: the view plus `margin` cells on each side, the cell coarsened
+// until the grid fits max_cells_per_side; z and valid left empty.
+HeightField GridCovering(const NadirView& view, const HeightFieldOptions& options) {
   HeightField f;
   const double w = view.MaxX() - view.MinX(), h = view.MaxY() - view.MinY();
   f.cell = options.cell_size > 0 ? options.cell_size : view.gsd;
@@ -34,9 +33,15 @@ HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
   f.rows = static_cast<int>(std::ceil(h / f.cell)) + 2 * margin;
   f.origin_x = view.MinX() - (margin - 0.5) * f.cell;
   f.origin_y = view.MinY() - (margin - 0.5) * f.cell;
-  const size_t n = static_cast<size_t>(f.cols) * f.rows;
+  return f;
+}
 
-  // Bucket the points' heights per cell (counting sort, no per-cell vectors).
+// Step 1: each cell's height, the `percentile` of its points' heights (the
+// points bucketed per cell by a counting sort, no per-cell vectors).
+void CellHeights(const PointCloud& points, double percentile, HeightField* field,
+                 HeightFieldReport* rep) {
+  HeightField& f = *field;
+  const size_t n = static_cast<size_t>(f.cols) * f.rows;
   std::vector<uint32_t> start(n + 1, 0);
   std::vector<uint32_t> cell_of(points.size(), UINT32_MAX);
   for (size_t i = 0; i < points.size(); ++i) {
@@ -46,7 +51,7 @@ HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
     if (c < 0 || r < 0 || c >= f.cols || r >= f.rows || !p.allFinite()) continue;
     cell_of[i] = static_cast<uint32_t>(f.Index(static_cast<int>(c), static_cast<int>(r)));
     ++start[cell_of[i] + 1];
-    ++rep.num_points_used;
+    ++rep->num_points_used;
   }
   for (size_t k = 0; k < n; ++k) start[k + 1] += start[k];
   std::vector<float> zs(start[n]);
@@ -62,56 +67,60 @@ HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
   for (size_t k = 0; k < n; ++k) {
     const uint32_t a = start[k], b = start[k + 1];
     if (a == b) continue;
-    const uint32_t m = a + static_cast<uint32_t>(options.percentile * (b - a - 1) + 0.5);
+    const uint32_t m = a + static_cast<uint32_t>(percentile * (b - a - 1) + 0.5);
     std::nth_element(zs.begin() + a, zs.begin() + m, zs.begin() + b);
     f.z[k] = zs[m];
     f.valid[k] = 1;
-    ++rep.num_cells_with_points;
+    ++rep->num_cells_with_points;
   }
+}
 
-  // Outliers: deviation from the local median of the valid cells.
-  if (rep.num_cells_with_points > 8) {
-    const int win = options.outlier_window;
-    std::vector<float> dev(n, 0.0f);
-    std::vector<float> local;
-    std::vector<float> all_dev;
-    for (int r = 0; r < f.rows; ++r) {
-      for (int c = 0; c < f.cols; ++c) {
-        const size_t k = f.Index(c, r);
-        if (!f.valid[k]) continue;
-        local.clear();
-        for (int dr = -win; dr <= win; ++dr) {
-          for (int dc = -win; dc <= win; ++dc) {
-            const int rr = r + dr, cc = c + dc;
-            if (rr < 0 || cc < 0 || rr >= f.rows || cc >= f.cols) continue;
-            const size_t kk = f.Index(cc, rr);
-            if (f.valid[kk]) local.push_back(f.z[kk]);
-          }
-        }
-        if (local.size() < 3) continue;
-        std::nth_element(local.begin(), local.begin() + local.size() / 2, local.end());
-        dev[k] = f.z[k] - local[local.size() / 2];
-        all_dev.push_back(std::abs(dev[k]));
-      }
-    }
-    if (!all_dev.empty()) {
-      std::nth_element(all_dev.begin(), all_dev.begin() + all_dev.size() / 2, all_dev.end());
-      const double mad = all_dev[all_dev.size() / 2];
-      const double thr = options.outlier_mads * 1.4826 * std::max(mad, 1e-6 * f.cell);
-      for (size_t k = 0; k < n; ++k) {
-        if (f.valid[k] && std::abs(dev[k]) > thr) {
-          f.valid[k] = 0;
-          ++rep.num_outlier_cells;
+// Step 2: outliers, by deviation from the local median of the valid cells
+// (window (2 win + 1)^2) beyond `mads` x 1.4826 x the median deviation.
+void RemoveOutlierCells(int win, double mads, HeightField* field, HeightFieldReport* rep) {
+  HeightField& f = *field;
+  const size_t n = f.z.size();
+  std::vector<float> dev(n, 0.0f);
+  std::vector<float> local;
+  std::vector<float> all_dev;
+  for (int r = 0; r < f.rows; ++r) {
+    for (int c = 0; c < f.cols; ++c) {
+      const size_t k = f.Index(c, r);
+      if (!f.valid[k]) continue;
+      local.clear();
+      for (int dr = -win; dr <= win; ++dr) {
+        for (int dc = -win; dc <= win; ++dc) {
+          const int rr = r + dr, cc = c + dc;
+          if (rr < 0 || cc < 0 || rr >= f.rows || cc >= f.cols) continue;
+          const size_t kk = f.Index(cc, rr);
+          if (f.valid[kk]) local.push_back(f.z[kk]);
         }
       }
+      if (local.size() < 3) continue;
+      std::nth_element(local.begin(), local.begin() + local.size() / 2, local.end());
+      dev[k] = f.z[k] - local[local.size() / 2];
+      all_dev.push_back(std::abs(dev[k]));
     }
   }
+  if (all_dev.empty()) return;
+  std::nth_element(all_dev.begin(), all_dev.begin() + all_dev.size() / 2, all_dev.end());
+  const double mad = all_dev[all_dev.size() / 2];
+  const double thr = mads * 1.4826 * std::max(mad, 1e-6 * f.cell);
+  for (size_t k = 0; k < n; ++k) {
+    if (f.valid[k] && std::abs(dev[k]) > thr) {
+      f.valid[k] = 0;
+      ++rep->num_outlier_cells;
+    }
+  }
+}
 
-  // Holes: grow inwards, each pass filling cells next to data with the mean
-  // of their valid 8-neighbours.
+// Step 3: holes grow inwards, each pass filling the cells next to data with
+// the mean of their valid 8-neighbours, up to `max_passes` passes.
+void FillHoles(int max_passes, HeightField* field, HeightFieldReport* rep) {
+  HeightField& f = *field;
   std::vector<uint8_t> next = f.valid;
   std::vector<float> next_z = f.z;
-  for (int pass = 0; pass < options.max_fill_cells; ++pass) {
+  for (int pass = 0; pass < max_passes; ++pass) {
     bool changed = false;
     for (int r = 0; r < f.rows; ++r) {
       for (int c = 0; c < f.cols; ++c) {
@@ -133,7 +142,7 @@ HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
         if (cnt == 0) continue;
         next[k] = 1;
         next_z[k] = static_cast<float>(sum / cnt);
-        ++rep.num_filled_cells;
+        ++rep->num_filled_cells;
         changed = true;
       }
     }
@@ -141,7 +150,23 @@ HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
     f.z = next_z;
     if (!changed) break;
   }
-  for (size_t k = 0; k < n; ++k) rep.num_empty_cells += !f.valid[k];
+}
+
+}  // namespace
+
+HeightField BuildHeightField(const PointCloud& points, const NadirView& view,
+                             const HeightFieldOptions& options, HeightFieldReport* report) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("BuildHeightField: " + error);
+  if (!view.IsValid(&error)) throw std::invalid_argument("BuildHeightField: " + error);
+  HeightFieldReport rep;
+  HeightField f = GridCovering(view, options);
+  CellHeights(points, options.percentile, &f, &rep);
+  if (rep.num_cells_with_points > 8) {
+    RemoveOutlierCells(options.outlier_window, options.outlier_mads, &f, &rep);
+  }
+  FillHoles(options.max_fill_cells, &f, &rep);
+  for (size_t k = 0; k < f.valid.size(); ++k) rep.num_empty_cells += !f.valid[k];
   if (report) *report = rep;
   return f;
 }

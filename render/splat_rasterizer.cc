@@ -369,66 +369,64 @@ CompositeTileFn ChooseKernel(bool allow_cpu_dispatch, std::string* name) {
   return CompositeTileBaseline;
 }
 
-template <typename Projection>
-SplatRenderReport Render(const GaussianSplats& splats, const Projection& projection, int width,
-                         int height, const SplatRenderOptions& options, RgbaImageF* image) {
-  using Clock = std::chrono::steady_clock;
-  SplatRenderReport report;
-  report.num_splats = static_cast<int64_t>(splats.size());
-  const CompositeTileFn composite = ChooseKernel(options.cpu_dispatch, &report.kernel);
-  const int num_threads = EffectiveNumThreads(options.num_threads);
-  const auto t0 = Clock::now();
-  std::vector<Projected> proj;
-  ProjectSplats(splats, projection, width, height, options, &proj);
-  const auto t1 = Clock::now();
-
-  // One global depth order (ties by splat index): sort (depth | index) keys
-  // of the visible splats, in parts on the threads, then merged.
-  const int64_t n = static_cast<int64_t>(proj.size());
+// The visible splats' records in one global depth order (ties by splat
+// index): (depth | index) keys sorted in parts on the threads, then merged,
+// then the records gathered in that order (one pass of random reads), so
+// that binning reads them in sequence. Frees `proj`; `peak_bytes` receives
+// the buffers' peak during the reordering.
+std::vector<Projected> SortByDepth(std::vector<Projected>* proj, int num_threads_option,
+                                   int num_threads, int64_t* peak_bytes) {
+  const int64_t n = static_cast<int64_t>(proj->size());
   std::vector<uint64_t> order;
   order.reserve(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) {
-    if (proj[i].x0 > proj[i].x1) continue;
-    order.push_back((static_cast<uint64_t>(SortableBits(proj[i].depth)) << 32) |
+    if ((*proj)[i].x0 > (*proj)[i].x1) continue;
+    order.push_back((static_cast<uint64_t>(SortableBits((*proj)[i].depth)) << 32) |
                     static_cast<uint64_t>(i));
   }
   const int64_t nv = static_cast<int64_t>(order.size());
-  {
-    const int64_t parts = std::clamp<int64_t>(nv / 65536, 1, num_threads);
-    std::vector<int64_t> bound(parts + 1);
-    for (int64_t p = 0; p <= parts; ++p) bound[p] = nv * p / parts;
-    ParallelFor(
-        0, parts,
-        [&](int64_t p, int) { std::sort(order.data() + bound[p], order.data() + bound[p + 1]); },
-        options.num_threads);
-    for (int64_t step = 1; step < parts; step *= 2) {
-      for (int64_t p = 0; p + step < parts; p += 2 * step) {
-        const int64_t end = bound[std::min(parts, p + 2 * step)];
-        std::inplace_merge(order.data() + bound[p], order.data() + bound[p + step],
-                           order.data() + end);
-      }
+  const int64_t parts = std::clamp<int64_t>(nv / 65536, 1, num_threads);
+  std::vector<int64_t> bound(parts + 1);
+  for (int64_t p = 0; p <= parts; ++p) bound[p] = nv * p / parts;
+  ParallelFor(
+      0, parts,
+      [&](int64_t p, int) { std::sort(order.data() + bound[p], order.data() + bound[p + 1]); },
+      num_threads_option);
+  for (int64_t step = 1; step < parts; step *= 2) {
+    for (int64_t p = 0; p + step < parts; p += 2 * step) {
+      const int64_t end = bound[std::min(parts, p + 2 * step)];
+      std::inplace_merge(order.data() + bound[p], order.data() + bound[p + step],
+                         order.data() + end);
     }
   }
-  // The records in that order (one pass of random reads), so that binning
-  // reads them in sequence; tile entries are then ranks in it.
   std::vector<Projected> sorted(static_cast<size_t>(nv));
   ParallelFor(
       0, (nv + 4095) / 4096,
       [&](int64_t b, int) {
         const int64_t end = std::min(nv, (b + 1) * 4096);
-        for (int64_t r = b * 4096; r < end; ++r) sorted[r] = proj[static_cast<uint32_t>(order[r])];
+        for (int64_t r = b * 4096; r < end; ++r) sorted[r] = (*proj)[static_cast<uint32_t>(order[r])];
       },
-      options.num_threads);
-  const int64_t peak_sort_bytes = static_cast<int64_t>(
-      (proj.size() + sorted.size()) * sizeof(Projected) + order.size() * sizeof(uint64_t));
-  std::vector<Projected>().swap(proj);
-  std::vector<uint64_t>().swap(order);
-  const auto t2 = Clock::now();
+      num_threads_option);
+  *peak_bytes = static_cast<int64_t>((proj->size() + sorted.size()) * sizeof(Projected) +
+                                     order.size() * sizeof(uint64_t));
+  std::vector<Projected>().swap(*proj);
+  return sorted;
+}
 
-  // Binning in depth order: per chunk of the order, per tile counts; then
-  // cursors; then the ranks. Each tile's list comes out in depth
-  // order, so tiles need no sort.
-  const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
+// Every tile's list of splat ranks (in the depth order): tile t's entries
+// are entries[tile_start[t] .. tile_start[t + 1]).
+struct TileLists {
+  std::vector<uint64_t> tile_start;
+  std::vector<uint32_t> entries;
+  size_t cursor_size = 0;  // entries of the per-chunk cursors (for work_bytes)
+};
+
+// Binning in depth order: per chunk of the order, per tile counts; then
+// cursors; then the ranks. Each tile's list comes out in depth order, so
+// tiles need no sort.
+TileLists BinIntoTiles(const std::vector<Projected>& sorted, int ntx, int nty,
+                       int num_threads_option) {
+  const int64_t nv = static_cast<int64_t>(sorted.size());
   const size_t ntiles = static_cast<size_t>(ntx) * nty;
   const int64_t nchunks = std::clamp<int64_t>(nv / 16384, 1, 64);
   const int64_t chunk = (nv + nchunks - 1) / nchunks;
@@ -442,10 +440,12 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
           ForEachTile(sorted[r], ntx, [&](int t) { ++counts[t]; });
         }
       },
-      options.num_threads);
+      num_threads_option);
   // Cursors: tile t's entries start at tile_start[t]; chunk c's at the sum
   // of the counts of the chunks before it.
-  std::vector<uint64_t> tile_start(ntiles + 1, 0);
+  TileLists lists;
+  std::vector<uint64_t>& tile_start = lists.tile_start;
+  tile_start.assign(ntiles + 1, 0);
   for (int64_t c = 0; c < nchunks; ++c) {
     const uint32_t* counts = &cursor[static_cast<size_t>(c) * ntiles];
     for (size_t t = 0; t < ntiles; ++t) tile_start[t + 1] += counts[t];
@@ -464,7 +464,7 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
       }
     }
   }
-  std::vector<uint32_t> entries(total);
+  lists.entries.resize(total);
   ParallelFor(
       0, nchunks,
       [&](int64_t c, int) {
@@ -472,35 +472,65 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
         const int64_t end = std::min(nv, (c + 1) * chunk);
         for (int64_t r = c * chunk; r < end; ++r) {
           const uint32_t rank = static_cast<uint32_t>(r);
-          ForEachTile(sorted[r], ntx, [&](int t) { entries[cur[t]++] = rank; });
+          ForEachTile(sorted[r], ntx, [&](int t) { lists.entries[cur[t]++] = rank; });
         }
       },
-      options.num_threads);
-  const auto t3 = Clock::now();
+      num_threads_option);
+  lists.cursor_size = cursor.size();
+  return lists;
+}
 
+// The tiles in parallel, each composited from its list (every pixel written).
+void CompositeTiles(CompositeTileFn composite, const std::vector<Projected>& sorted,
+                    const TileLists& lists, int ntx, int width, int height,
+                    const SplatRenderOptions& options, std::vector<TileCounters>* counters,
+                    RgbaImageF* image) {
   image->width = width;
   image->height = height;
   image->data.resize(static_cast<size_t>(width) * height * 4);  // every pixel is written
-  std::vector<TileCounters> counters(num_threads);
   const float background[3] = {options.background[0], options.background[1], options.background[2]};
+  const std::vector<uint64_t>& tile_start = lists.tile_start;
   ParallelFor(
-      0, static_cast<int64_t>(ntiles),
+      0, static_cast<int64_t>(tile_start.size() - 1),
       [&](int64_t t, int thread) {
         const int tx = static_cast<int>(t % ntx), ty = static_cast<int>(t / ntx);
         const int x0 = tx * kTile, y0 = ty * kTile;
-        composite(sorted.data(), entries.data() + tile_start[t], tile_start[t + 1] - tile_start[t],
-                  x0, y0, std::min(kTile, width - x0), std::min(kTile, height - y0), background,
-                  image, &counters[thread]);
+        composite(sorted.data(), lists.entries.data() + tile_start[t],
+                  tile_start[t + 1] - tile_start[t], x0, y0, std::min(kTile, width - x0),
+                  std::min(kTile, height - y0), background, image, &(*counters)[thread]);
       },
       options.num_threads, 4);
+}
+
+template <typename Projection>
+SplatRenderReport Render(const GaussianSplats& splats, const Projection& projection, int width,
+                         int height, const SplatRenderOptions& options, RgbaImageF* image) {
+  using Clock = std::chrono::steady_clock;
+  SplatRenderReport report;
+  report.num_splats = static_cast<int64_t>(splats.size());
+  const CompositeTileFn composite = ChooseKernel(options.cpu_dispatch, &report.kernel);
+  const int num_threads = EffectiveNumThreads(options.num_threads);
+  const auto t0 = Clock::now();
+  std::vector<Projected> proj;
+  ProjectSplats(splats, projection, width, height, options, &proj);
+  const auto t1 = Clock::now();
+  int64_t peak_sort_bytes = 0;
+  const std::vector<Projected> sorted =
+      SortByDepth(&proj, options.num_threads, num_threads, &peak_sort_bytes);
+  const auto t2 = Clock::now();
+  const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
+  const TileLists lists = BinIntoTiles(sorted, ntx, nty, options.num_threads);
+  const auto t3 = Clock::now();
+  std::vector<TileCounters> counters(num_threads);
+  CompositeTiles(composite, sorted, lists, ntx, width, height, options, &counters, image);
   const auto t4 = Clock::now();
 
-  report.num_visible = nv;
+  report.num_visible = static_cast<int64_t>(sorted.size());
   for (const TileCounters& c : counters) {
     report.num_evaluations += c.evaluations;
     report.num_blended += c.blended;
   }
-  report.num_tile_entries = static_cast<int64_t>(total);
+  report.num_tile_entries = static_cast<int64_t>(lists.entries.size());
   report.preprocess_s = Seconds(t0, t1);
   report.sort_s = Seconds(t1, t2);
   report.binning_s = Seconds(t2, t3);
@@ -508,10 +538,10 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   // The peak of the rasterizer's own buffers: during the reordering, or
   // while the tiles are composited.
   report.work_bytes = std::max<int64_t>(
-      peak_sort_bytes,
-      static_cast<int64_t>(sorted.size() * sizeof(Projected) + entries.size() * sizeof(uint32_t) +
-                           cursor.size() * sizeof(uint32_t) +
-                           tile_start.size() * sizeof(uint64_t)));
+      peak_sort_bytes, static_cast<int64_t>(sorted.size() * sizeof(Projected) +
+                                            lists.entries.size() * sizeof(uint32_t) +
+                                            lists.cursor_size * sizeof(uint32_t) +
+                                            lists.tile_start.size() * sizeof(uint64_t)));
   return report;
 }
 

@@ -51,6 +51,213 @@ struct Candidate {
   double x, y;  // camera pixels, project convention
 };
 
+struct alignas(64) Counters {
+  int64_t surface = 0, data = 0, rays = 0, occluded = 0, blended = 0;
+};
+
+// Per-thread state of the tile loop.
+struct alignas(64) ThreadState {
+  Counters counters;
+  std::vector<int> tile_photos;  // the photos the current tile can reach
+};
+
+// What every pixel reads.
+struct OrthoScene {
+  const RayCaster& surface;
+  const std::vector<TrueOrthoPhoto>& photos;
+  std::vector<PhotoGeometry> geo;
+  const TrueOrthoOptions& options;
+  double occlusion_offset = 0;  // model units
+};
+
+// Checks the photos and precomputes their geometry.
+std::vector<PhotoGeometry> PhotoGeometries(const std::vector<TrueOrthoPhoto>& photos) {
+  std::string error;
+  std::vector<PhotoGeometry> geo(photos.size());
+  for (size_t i = 0; i < photos.size(); ++i) {
+    const PosedImage& p = photos[i].pose;
+    if (!p.camera.IsValid(&error)) {
+      throw std::invalid_argument("RenderTrueOrtho: photo " + p.name + ": " + error);
+    }
+    if (photos[i].image.channels != 3 || photos[i].image.empty()) {
+      throw std::invalid_argument("RenderTrueOrtho: photo " + p.name + " is not RGB");
+    }
+    geo[i].r = p.cam_from_world.rotation.toRotationMatrix();
+    geo[i].t = p.cam_from_world.translation;
+    geo[i].center = -geo[i].r.transpose() * geo[i].t;
+    geo[i].focal = 0.5 * (p.camera.FocalX() + p.camera.FocalY());
+  }
+  return geo;
+}
+
+// The surface points under a tile's pixels (ray cast from `z_top`) and their
+// bounding box; false when no ray hits.
+struct TileSurface {
+  std::array<Eigen::Vector3d, kTile * kTile> position;
+  std::array<bool, kTile * kTile> hit;
+  Eigen::Vector3d lo, hi;
+};
+bool CastTile(const RayCaster& surface, const NadirView& view, int x0, int y0, int tw, int th,
+              double z_top, TileSurface* ts, Counters* cnt) {
+  ts->lo = Eigen::Vector3d::Constant(1e300);
+  ts->hi = -ts->lo;
+  for (int y = 0; y < th; ++y) {
+    for (int x = 0; x < tw; ++x) {
+      const Eigen::Vector2d xy = view.ModelFromPixel(Eigen::Vector2d(x0 + x, y0 + y));
+      Ray ray;
+      ray.origin = Eigen::Vector3d(xy.x(), xy.y(), z_top);
+      ray.direction = Eigen::Vector3d(0, 0, -1);
+      const RayHit hit = surface.Intersect(ray);
+      const int k = y * kTile + x;
+      ts->hit[k] = hit.hit;
+      if (!hit.hit) continue;
+      ts->position[k] = hit.position;
+      ts->lo = ts->lo.cwiseMin(hit.position);
+      ts->hi = ts->hi.cwiseMax(hit.position);
+      ++cnt->surface;
+    }
+  }
+  return (ts->lo.array() <= ts->hi.array()).all();
+}
+
+// The photos whose image the box [lo, hi] can reach (pinhole part only: a
+// cheap, slightly generous bound), into `cand`; returns how many.
+int PhotosReachingBox(const OrthoScene& scene, const Eigen::Vector3d& lo, const Eigen::Vector3d& hi,
+                      std::vector<int>* cand) {
+  int ncand = 0;
+  for (int i = 0; i < static_cast<int>(scene.photos.size()); ++i) {
+    const Camera& cam = scene.photos[i].pose.camera;
+    const PhotoGeometry& g = scene.geo[i];
+    double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
+    bool front = false;
+    for (int corner = 0; corner < 8; ++corner) {
+      const Eigen::Vector3d p((corner & 1) ? hi.x() : lo.x(), (corner & 2) ? hi.y() : lo.y(),
+                              (corner & 4) ? hi.z() : lo.z());
+      const Eigen::Vector3d pc = g.r * p + g.t;
+      if (pc.z() <= 0) continue;
+      front = true;
+      const double u = cam.FocalX() * pc.x() / pc.z() + cam.PrincipalX();
+      const double v = cam.FocalY() * pc.y() / pc.z() + cam.PrincipalY();
+      umin = std::min(umin, u);
+      umax = std::max(umax, u);
+      vmin = std::min(vmin, v);
+      vmax = std::max(vmax, v);
+    }
+    const double mx = 0.1 * cam.width, my = 0.1 * cam.height;
+    if (!front || umax < -mx || vmax < -my || umin > cam.width + mx || vmin > cam.height + my) {
+      continue;
+    }
+    (*cand)[ncand++] = i;
+  }
+  return ncand;
+}
+
+// Scores every candidate photo that sees p inside its image and keeps the
+// best `max_candidates` in `best`, by descending weight; returns how many.
+int BestCandidates(const OrthoScene& scene, const Eigen::Vector3d& p, const int* cand, int ncand,
+                   std::array<Candidate, kMaxCandidates>* best) {
+  const TrueOrthoOptions& options = scene.options;
+  int nbest = 0;
+  for (int c = 0; c < ncand; ++c) {
+    const int i = cand[c];
+    const Camera& cam = scene.photos[i].pose.camera;
+    const PhotoGeometry& g = scene.geo[i];
+    const Eigen::Vector3d pc = g.r * p + g.t;
+    if (pc.z() <= 0) continue;
+    const Eigen::Vector2d px = PixelFromColmap(ImgFromCam(cam, pc));
+    if (!px.allFinite()) continue;
+    const double border = std::min(std::min(px.x(), px.y()),
+                                   std::min(cam.width - 1 - px.x(), cam.height - 1 - px.y()));
+    if (border <= 0) continue;
+    const Eigen::Vector3d to_cam = g.center - p;
+    const double dist = to_cam.norm();
+    const double cos_nadir = to_cam.z() / dist;
+    if (cos_nadir <= 0.05) continue;
+    const double f = std::min(1.0, border / options.feather_px);
+    const double feather = f * f * (3 - 2 * f);
+    const double res = g.focal / pc.z();
+    const double w =
+        feather * std::pow(cos_nadir, options.nadir_power) * std::pow(res, options.resolution_power);
+    if (!(w > 0)) continue;
+    Candidate cd{i, w, px.x(), px.y()};
+    if (nbest < options.max_candidates) {
+      (*best)[nbest++] = cd;
+    } else if (w > (*best)[nbest - 1].weight) {
+      (*best)[nbest - 1] = cd;
+    } else {
+      continue;
+    }
+    for (int j = nbest - 1; j > 0 && (*best)[j].weight > (*best)[j - 1].weight; --j) {
+      std::swap((*best)[j], (*best)[j - 1]);
+    }
+  }
+  return nbest;
+}
+
+// The pixel over surface point p (a pure function of the scene and p): the
+// weighted blend of the best `max_blend` candidates whose occlusion ray is
+// free, into rgba (alpha 255); returns the photo of the largest weight, or
+// -1 (rgba untouched) when no photo gives colour.
+int TrueOrthoPixel(const OrthoScene& scene, const Eigen::Vector3d& p, const int* cand, int ncand,
+                   uint8_t* rgba, Counters* cnt) {
+  const TrueOrthoOptions& options = scene.options;
+  std::array<Candidate, kMaxCandidates> best;
+  const int nbest = BestCandidates(scene, p, cand, ncand, &best);
+  double sum[3] = {0, 0, 0}, wsum = 0;
+  int used = 0, top = -1;
+  for (int j = 0; j < nbest && used < options.max_blend; ++j) {
+    const Candidate& cd = best[j];
+    if (options.occlusion) {
+      Ray ray;
+      const Eigen::Vector3d to_cam = scene.geo[cd.photo].center - p;
+      const double dist = to_cam.norm();
+      ray.origin = p;
+      ray.direction = to_cam / dist;
+      ray.t_near = scene.occlusion_offset;
+      ray.t_far = dist;
+      ++cnt->rays;
+      if (scene.surface.Occluded(ray)) {
+        ++cnt->occluded;
+        continue;
+      }
+    }
+    const TrueOrthoPhoto& ph = scene.photos[cd.photo];
+    double rgb[3];
+    // Camera pixels to the (downscaled) image: scale COLMAP coordinates.
+    Bilinear(ph.image, (cd.x + 0.5) * ph.scale - 0.5, (cd.y + 0.5) * ph.scale - 0.5, rgb);
+    for (int ch = 0; ch < 3; ++ch) sum[ch] += cd.weight * rgb[ch];
+    wsum += cd.weight;
+    if (top < 0) top = cd.photo;
+    ++used;
+  }
+  if (used == 0) return -1;
+  for (int ch = 0; ch < 3; ++ch) {
+    rgba[ch] = static_cast<uint8_t>(std::clamp(std::lround(sum[ch] / wsum), 0L, 255L));
+  }
+  rgba[3] = 255;
+  ++cnt->data;
+  cnt->blended += used;
+  return top;
+}
+
+void FillReport(const std::vector<ThreadState>& states, int64_t num_pixels, int num_photos,
+                TrueOrthoReport* report) {
+  report->num_pixels = num_pixels;
+  report->num_surface = report->num_with_data = report->num_occlusion_rays = report->num_occluded = 0;
+  int64_t blended = 0;
+  for (const ThreadState& s : states) {
+    const Counters& c = s.counters;
+    report->num_surface += c.surface;
+    report->num_with_data += c.data;
+    report->num_occlusion_rays += c.rays;
+    report->num_occluded += c.occluded;
+    blended += c.blended;
+  }
+  report->mean_blended =
+      report->num_with_data ? static_cast<double>(blended) / report->num_with_data : 0.0;
+  report->num_photos = num_photos;
+}
+
 }  // namespace
 
 bool TrueOrthoOptions::IsValid(std::string* error) const {
@@ -72,186 +279,43 @@ ImageU8 RenderTrueOrtho(const RayCaster& surface, const std::vector<TrueOrthoPho
   if (!options.IsValid(&error)) throw std::invalid_argument("RenderTrueOrtho: " + error);
   if (!view.IsValid(&error)) throw std::invalid_argument("RenderTrueOrtho: " + error);
   const int np = static_cast<int>(photos.size());
-  std::vector<PhotoGeometry> geo(np);
-  for (int i = 0; i < np; ++i) {
-    const PosedImage& p = photos[i].pose;
-    if (!p.camera.IsValid(&error)) {
-      throw std::invalid_argument("RenderTrueOrtho: photo " + p.name + ": " + error);
-    }
-    if (photos[i].image.channels != 3 || photos[i].image.empty()) {
-      throw std::invalid_argument("RenderTrueOrtho: photo " + p.name + " is not RGB");
-    }
-    geo[i].r = p.cam_from_world.rotation.toRotationMatrix();
-    geo[i].t = p.cam_from_world.translation;
-    geo[i].center = -geo[i].r.transpose() * geo[i].t;
-    geo[i].focal = 0.5 * (p.camera.FocalX() + p.camera.FocalY());
-  }
+  const OrthoScene scene{surface, photos, PhotoGeometries(photos), options,
+                         options.occlusion_offset_gsd * view.gsd};
   const int width = view.width, height = view.height;
   ImageU8 out(width, height, 4, 0);
   if (best_photo) best_photo->assign(static_cast<size_t>(width) * height, -1);
   const double z_top = surface.BoundsMax().z() + 1.0 + 1e-3 * std::abs(surface.BoundsMax().z());
-  const double offset = options.occlusion_offset_gsd * view.gsd;
   const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
-  const int nthreads = EffectiveNumThreads(options.num_threads);
-  struct alignas(64) Counters {
-    int64_t surface = 0, data = 0, rays = 0, occluded = 0, blended = 0;
-  };
-  std::vector<Counters> counters(nthreads);
-  std::vector<std::vector<int>> tile_photos(nthreads, std::vector<int>(np));
+  std::vector<ThreadState> states(EffectiveNumThreads(options.num_threads));
+  for (ThreadState& s : states) s.tile_photos.resize(np);
 
   ParallelFor(
       0, static_cast<int64_t>(ntx) * nty,
       [&](int64_t tile, int thread) {
-        Counters& cnt = counters[thread];
+        ThreadState& state = states[thread];
         const int x0 = static_cast<int>(tile % ntx) * kTile,
                   y0 = static_cast<int>(tile / ntx) * kTile;
         const int tw = std::min(kTile, width - x0), th = std::min(kTile, height - y0);
-        std::array<Eigen::Vector3d, kTile * kTile> hit_pos;
-        std::array<bool, kTile * kTile> hit_ok;
-        Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e300), hi = -lo;
-        for (int y = 0; y < th; ++y) {
-          for (int x = 0; x < tw; ++x) {
-            const Eigen::Vector2d xy = view.ModelFromPixel(Eigen::Vector2d(x0 + x, y0 + y));
-            Ray ray;
-            ray.origin = Eigen::Vector3d(xy.x(), xy.y(), z_top);
-            ray.direction = Eigen::Vector3d(0, 0, -1);
-            const RayHit hit = surface.Intersect(ray);
-            const int k = y * kTile + x;
-            hit_ok[k] = hit.hit;
-            if (!hit.hit) continue;
-            hit_pos[k] = hit.position;
-            lo = lo.cwiseMin(hit.position);
-            hi = hi.cwiseMax(hit.position);
-            ++cnt.surface;
-          }
-        }
-        if (!(lo.array() <= hi.array()).all()) return;
-        // Photos whose image the tile's bounding box can reach.
-        std::vector<int>& cand_photos = tile_photos[thread];
-        int ncand = 0;
-        for (int i = 0; i < np; ++i) {
-          const Camera& cam = photos[i].pose.camera;
-          double umin = 1e300, umax = -1e300, vmin = 1e300, vmax = -1e300;
-          bool front = false;
-          for (int corner = 0; corner < 8; ++corner) {
-            const Eigen::Vector3d p((corner & 1) ? hi.x() : lo.x(), (corner & 2) ? hi.y() : lo.y(),
-                                    (corner & 4) ? hi.z() : lo.z());
-            const Eigen::Vector3d pc = geo[i].r * p + geo[i].t;
-            if (pc.z() <= 0) continue;
-            front = true;
-            // Pinhole part only: a cheap, slightly generous bound.
-            const double u = cam.FocalX() * pc.x() / pc.z() + cam.PrincipalX();
-            const double v = cam.FocalY() * pc.y() / pc.z() + cam.PrincipalY();
-            umin = std::min(umin, u);
-            umax = std::max(umax, u);
-            vmin = std::min(vmin, v);
-            vmax = std::max(vmax, v);
-          }
-          const double mx = 0.1 * cam.width, my = 0.1 * cam.height;
-          if (!front || umax < -mx || vmax < -my || umin > cam.width + mx ||
-              vmin > cam.height + my) {
-            continue;
-          }
-          cand_photos[ncand++] = i;
-        }
+        TileSurface ts;
+        if (!CastTile(surface, view, x0, y0, tw, th, z_top, &ts, &state.counters)) return;
+        const int ncand = PhotosReachingBox(scene, ts.lo, ts.hi, &state.tile_photos);
         for (int y = 0; y < th; ++y) {
           for (int x = 0; x < tw; ++x) {
             const int k = y * kTile + x;
-            if (!hit_ok[k]) continue;
-            const Eigen::Vector3d& p = hit_pos[k];
-            // Score every candidate that sees p inside its image; keep the best few.
-            std::array<Candidate, kMaxCandidates> best;
-            int nbest = 0;
-            for (int c = 0; c < ncand; ++c) {
-              const int i = cand_photos[c];
-              const Camera& cam = photos[i].pose.camera;
-              const Eigen::Vector3d pc = geo[i].r * p + geo[i].t;
-              if (pc.z() <= 0) continue;
-              const Eigen::Vector2d px = PixelFromColmap(ImgFromCam(cam, pc));
-              if (!px.allFinite()) continue;
-              const double border =
-                  std::min(std::min(px.x(), px.y()),
-                           std::min(cam.width - 1 - px.x(), cam.height - 1 - px.y()));
-              if (border <= 0) continue;
-              const Eigen::Vector3d to_cam = geo[i].center - p;
-              const double dist = to_cam.norm();
-              const double cos_nadir = to_cam.z() / dist;
-              if (cos_nadir <= 0.05) continue;
-              const double f = std::min(1.0, border / options.feather_px);
-              const double feather = f * f * (3 - 2 * f);
-              const double res = geo[i].focal / pc.z();
-              const double w = feather * std::pow(cos_nadir, options.nadir_power) *
-                               std::pow(res, options.resolution_power);
-              if (!(w > 0)) continue;
-              Candidate cd{i, w, px.x(), px.y()};
-              if (nbest < options.max_candidates) {
-                best[nbest++] = cd;
-              } else if (w > best[nbest - 1].weight) {
-                best[nbest - 1] = cd;
-              } else {
-                continue;
-              }
-              for (int j = nbest - 1; j > 0 && best[j].weight > best[j - 1].weight; --j) {
-                std::swap(best[j], best[j - 1]);
-              }
+            if (!ts.hit[k]) continue;
+            const int top = TrueOrthoPixel(scene, ts.position[k], state.tile_photos.data(), ncand,
+                                           out.Pixel(x0 + x, y0 + y), &state.counters);
+            if (top >= 0 && best_photo) {
+              (*best_photo)[static_cast<size_t>(y0 + y) * width + x0 + x] = top;
             }
-            double sum[3] = {0, 0, 0}, wsum = 0;
-            int used = 0, top = -1;
-            for (int j = 0; j < nbest && used < options.max_blend; ++j) {
-              const Candidate& cd = best[j];
-              if (options.occlusion) {
-                Ray ray;
-                const Eigen::Vector3d to_cam = geo[cd.photo].center - p;
-                const double dist = to_cam.norm();
-                ray.origin = p;
-                ray.direction = to_cam / dist;
-                ray.t_near = offset;
-                ray.t_far = dist;
-                ++cnt.rays;
-                if (surface.Occluded(ray)) {
-                  ++cnt.occluded;
-                  continue;
-                }
-              }
-              const TrueOrthoPhoto& ph = photos[cd.photo];
-              double rgb[3];
-              // Camera pixels to the (downscaled) image: scale COLMAP coordinates.
-              Bilinear(ph.image, (cd.x + 0.5) * ph.scale - 0.5, (cd.y + 0.5) * ph.scale - 0.5, rgb);
-              for (int ch = 0; ch < 3; ++ch) sum[ch] += cd.weight * rgb[ch];
-              wsum += cd.weight;
-              if (top < 0) top = cd.photo;
-              ++used;
-            }
-            if (used == 0) continue;
-            uint8_t* o = out.Pixel(x0 + x, y0 + y);
-            for (int ch = 0; ch < 3; ++ch) {
-              o[ch] = static_cast<uint8_t>(std::clamp(std::lround(sum[ch] / wsum), 0L, 255L));
-            }
-            o[3] = 255;
-            if (best_photo) (*best_photo)[static_cast<size_t>(y0 + y) * width + x0 + x] = top;
-            ++cnt.data;
-            cnt.blended += used;
           }
         }
       },
       options.num_threads, 2);
 
   if (report) {
-    report->num_pixels = static_cast<int64_t>(width) * height;
-    report->num_surface = report->num_with_data = report->num_occlusion_rays =
-        report->num_occluded = 0;
-    int64_t blended = 0;
-    for (const Counters& c : counters) {
-      report->num_surface += c.surface;
-      report->num_with_data += c.data;
-      report->num_occlusion_rays += c.rays;
-      report->num_occluded += c.occluded;
-      blended += c.blended;
-    }
-    report->mean_blended =
-        report->num_with_data ? static_cast<double>(blended) / report->num_with_data : 0.0;
+    FillReport(states, static_cast<int64_t>(width) * height, np, report);
     report->render_s = Seconds(t0);
-    report->num_photos = np;
   }
   return out;
 }
