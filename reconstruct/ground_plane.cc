@@ -91,6 +91,166 @@ double SceneScale(const std::vector<Eigen::Vector3d>& points,
   return Median(d);
 }
 
+// The cameras' mean optical axis (unit), or nullopt when there are none.
+std::optional<Eigen::Vector3d> MeanViewAxis(const std::vector<Eigen::Vector3d>& camera_axes) {
+  Eigen::Vector3d mean_axis = Eigen::Vector3d::Zero();
+  for (const auto& a : camera_axes) mean_axis += a.normalized();
+  if (!(mean_axis.norm() > 1e-9)) return std::nullopt;
+  mean_axis.normalize();
+  return mean_axis;
+}
+
+// One RANSAC plane (PCL) over points[remaining]: the inliers as indices into
+// `remaining`; false when PCL finds no plane with `min_inliers`.
+bool RansacPlane(const std::vector<Eigen::Vector3d>& points, const std::vector<int>& remaining,
+                 double threshold, int iterations, int min_inliers, pcl::PointIndices* inliers) {
+  pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
+  cloud->reserve(remaining.size());
+  // Centre the coordinates: PCL works in float.
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  for (int i : remaining) center += points[i];
+  center /= static_cast<double>(remaining.size());
+  for (int i : remaining) {
+    const Eigen::Vector3d p = points[i] - center;
+    cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()),
+                                   static_cast<float>(p.z())));
+  }
+  pcl::SACSegmentation<pcl::PointXYZ> seg;
+  seg.setModelType(pcl::SACMODEL_PLANE);
+  seg.setMethodType(pcl::SAC_RANSAC);
+  seg.setDistanceThreshold(threshold);
+  seg.setMaxIterations(iterations);
+  seg.setOptimizeCoefficients(false);
+  seg.setInputCloud(cloud);
+  pcl::ModelCoefficients coefficients;
+  seg.segment(*inliers, coefficients);
+  return coefficients.values.size() == 4 && static_cast<int>(inliers->indices.size()) >= min_inliers;
+}
+
+// A plane oriented towards the cameras, with the figures that decide
+// whether it is the ground, and the decision.
+PlaneCandidate JudgeCandidate(Eigen::Vector4d plane, int num_inliers,
+                              const std::vector<Eigen::Vector3d>& points,
+                              const std::vector<Eigen::Vector3d>& camera_centers,
+                              const std::optional<Eigen::Vector3d>& mean_axis, double threshold,
+                              const GroundPlaneOptions& options) {
+  Eigen::Vector3d n = plane.head<3>();
+  double d = plane[3];
+  PlaneCandidate candidate;
+  // Orient towards the cameras.
+  double side = 0.0;
+  for (const auto& c : camera_centers) side += n.dot(c) + d;
+  if (side < 0) n = -n, d = -d;
+  candidate.plane << n, d;
+  candidate.num_inliers = num_inliers;
+  int above = 0;
+  for (const auto& c : camera_centers) above += n.dot(c) + d > threshold;
+  candidate.cameras_above_fraction =
+      camera_centers.empty() ? 1.0 : static_cast<double>(above) / camera_centers.size();
+  candidate.view_angle_deg =
+      mean_axis ? DegFromRad(std::acos(std::clamp(-mean_axis->dot(n), -1.0, 1.0))) : 0.0;
+  int below = 0;
+  for (const auto& p : points) below += n.dot(p) + d < -options.below_margin * threshold;
+  candidate.below_fraction = static_cast<double>(below) / points.size();
+
+  if (candidate.cameras_above_fraction < options.min_cameras_above_fraction) {
+    candidate.reason = "cameras not above it";
+  } else if (candidate.view_angle_deg > options.max_view_angle_deg) {
+    candidate.reason = "cameras do not look down at it (a wall?)";
+  } else if (candidate.below_fraction > options.max_below_fraction) {
+    candidate.reason = "many points below it (a roof?)";
+  } else {
+    candidate.accepted = true;
+  }
+  return candidate;
+}
+
+// Drops the inliers (indices into `remaining`) from `remaining`.
+void DropInliers(const pcl::PointIndices& inliers, std::vector<int>* remaining) {
+  std::vector<char> drop(remaining->size(), 0);
+  for (int k : inliers.indices) drop[k] = 1;
+  std::vector<int> next;
+  for (size_t k = 0; k < remaining->size(); ++k) {
+    if (!drop[k]) next.push_back((*remaining)[k]);
+  }
+  remaining->swap(next);
+}
+
+// Planes largest first until one qualifies as the ground (each candidate
+// appended to report->candidates); nullopt when none does.
+std::optional<Eigen::Vector4d> SearchGroundPlane(const std::vector<Eigen::Vector3d>& points,
+                                                 const std::vector<Eigen::Vector3d>& camera_centers,
+                                                 const std::optional<Eigen::Vector3d>& mean_axis,
+                                                 int min_inliers, const GroundPlaneOptions& options,
+                                                 GroundPlaneReport* report) {
+  const double threshold = report->threshold;
+  // Points not yet explained by a rejected plane.
+  std::vector<int> remaining(points.size());
+  for (size_t i = 0; i < points.size(); ++i) remaining[i] = static_cast<int>(i);
+  for (int attempt = 0; attempt < options.max_planes; ++attempt) {
+    if (static_cast<int>(remaining.size()) < min_inliers) break;
+    pcl::PointIndices inliers;
+    if (!RansacPlane(points, remaining, threshold, options.ransac_iterations, min_inliers, &inliers)) {
+      break;
+    }
+    // Refit in double on the inliers (least squares), back in model coordinates.
+    std::vector<Eigen::Vector3d> inlier_points;
+    for (int k : inliers.indices) inlier_points.push_back(points[remaining[k]]);
+    auto plane = FitPlaneLeastSquares(inlier_points);
+    if (!plane) break;
+    report->candidates.push_back(JudgeCandidate(*plane, static_cast<int>(inliers.indices.size()),
+                                                points, camera_centers, mean_axis, threshold,
+                                                options));
+    if (report->candidates.back().accepted) return report->candidates.back().plane;
+    // Drop this plane's inliers and look for the next plane.
+    DropInliers(inliers, &remaining);
+  }
+  return std::nullopt;
+}
+
+// Refines `plane` on all its inliers (over every point) and fills the
+// report's plane, residual, mask and levelling; false (with the reason)
+// when the refinement loses the inliers.
+bool RefineGroundPlane(const std::vector<Eigen::Vector3d>& points, Eigen::Vector4d plane,
+                       const GroundPlaneOptions& options, GroundPlaneReport* report) {
+  const double threshold = report->threshold;
+  std::vector<char> mask(points.size(), 0);
+  auto collect = [&](const Eigen::Vector4d& pl) {
+    std::vector<Eigen::Vector3d> in;
+    for (size_t i = 0; i < points.size(); ++i) {
+      mask[i] = std::abs(pl.head<3>().dot(points[i]) + pl[3]) <= threshold;
+      if (mask[i]) in.push_back(points[i]);
+    }
+    return in;
+  };
+  std::vector<Eigen::Vector3d> inlier_points = collect(plane);
+  for (int it = 0; it < options.refine_iterations; ++it) {
+    auto refit = FitPlaneLeastSquares(inlier_points);
+    if (!refit) break;
+    if (refit->head<3>().dot(plane.head<3>()) < 0) *refit = -*refit;
+    plane = *refit;
+    inlier_points = collect(plane);
+  }
+  double ss = 0.0;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const auto& p : inlier_points) {
+    const double r = plane.head<3>().dot(p) + plane[3];
+    ss += r * r;
+    centroid += p;
+  }
+  report->num_inliers = static_cast<int>(inlier_points.size());
+  if (report->num_inliers < 3) {
+    report->reason = "refinement lost the inliers";
+    return false;
+  }
+  centroid /= static_cast<double>(inlier_points.size());
+  report->rms_residual = std::sqrt(ss / inlier_points.size());
+  report->plane = plane;
+  report->inlier_mask = mask;
+  report->leveled_from_model = LeveledFromPlane(plane, centroid);
+  return true;
+}
+
 }  // namespace
 
 GroundPlaneReport FitGroundPlane(const std::vector<Eigen::Vector3d>& points,
@@ -116,93 +276,10 @@ GroundPlaneReport FitGroundPlane(const std::vector<Eigen::Vector3d>& points,
   report.threshold = options.threshold_fraction * report.scene_scale;
   // Library code prints nothing (PCL reports degenerate samples on stderr).
   pcl::console::setVerbosityLevel(pcl::console::L_ALWAYS);
-  const double threshold = report.threshold;
-
-  Eigen::Vector3d mean_axis = Eigen::Vector3d::Zero();
-  for (const auto& a : camera_axes) mean_axis += a.normalized();
-  const bool have_axes = mean_axis.norm() > 1e-9;
-  if (have_axes) mean_axis.normalize();
-
-  // Points not yet explained by a rejected plane.
-  std::vector<int> remaining(points.size());
-  for (size_t i = 0; i < points.size(); ++i) remaining[i] = static_cast<int>(i);
   const int min_inliers =
       std::max(3, static_cast<int>(std::ceil(options.min_inlier_fraction * points.size())));
-
-  std::optional<Eigen::Vector4d> chosen;
-  for (int attempt = 0; attempt < options.max_planes && !chosen; ++attempt) {
-    if (static_cast<int>(remaining.size()) < min_inliers) break;
-    pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
-    cloud->reserve(remaining.size());
-    // Centre the coordinates: PCL works in float.
-    Eigen::Vector3d center = Eigen::Vector3d::Zero();
-    for (int i : remaining) center += points[i];
-    center /= static_cast<double>(remaining.size());
-    for (int i : remaining) {
-      const Eigen::Vector3d p = points[i] - center;
-      cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()),
-                                     static_cast<float>(p.z())));
-    }
-    pcl::SACSegmentation<pcl::PointXYZ> seg;
-    seg.setModelType(pcl::SACMODEL_PLANE);
-    seg.setMethodType(pcl::SAC_RANSAC);
-    seg.setDistanceThreshold(threshold);
-    seg.setMaxIterations(options.ransac_iterations);
-    seg.setOptimizeCoefficients(false);
-    seg.setInputCloud(cloud);
-    pcl::PointIndices inliers;
-    pcl::ModelCoefficients coefficients;
-    seg.segment(inliers, coefficients);
-    if (coefficients.values.size() != 4 || static_cast<int>(inliers.indices.size()) < min_inliers) {
-      break;
-    }
-    // Refit in double on the inliers (least squares), back in model coordinates.
-    std::vector<Eigen::Vector3d> inlier_points;
-    for (int k : inliers.indices) inlier_points.push_back(points[remaining[k]]);
-    auto plane = FitPlaneLeastSquares(inlier_points);
-    if (!plane) break;
-    Eigen::Vector3d n = plane->head<3>();
-    double d = (*plane)[3];
-
-    PlaneCandidate candidate;
-    // Orient towards the cameras.
-    double side = 0.0;
-    for (const auto& c : camera_centers) side += n.dot(c) + d;
-    if (side < 0) n = -n, d = -d;
-    candidate.plane << n, d;
-    candidate.num_inliers = static_cast<int>(inliers.indices.size());
-    int above = 0;
-    for (const auto& c : camera_centers) above += n.dot(c) + d > threshold;
-    candidate.cameras_above_fraction =
-        camera_centers.empty() ? 1.0 : static_cast<double>(above) / camera_centers.size();
-    candidate.view_angle_deg =
-        have_axes ? DegFromRad(std::acos(std::clamp(-mean_axis.dot(n), -1.0, 1.0))) : 0.0;
-    int below = 0;
-    for (const auto& p : points) below += n.dot(p) + d < -options.below_margin * threshold;
-    candidate.below_fraction = static_cast<double>(below) / points.size();
-
-    if (candidate.cameras_above_fraction < options.min_cameras_above_fraction) {
-      candidate.reason = "cameras not above it";
-    } else if (candidate.view_angle_deg > options.max_view_angle_deg) {
-      candidate.reason = "cameras do not look down at it (a wall?)";
-    } else if (candidate.below_fraction > options.max_below_fraction) {
-      candidate.reason = "many points below it (a roof?)";
-    } else {
-      candidate.accepted = true;
-      chosen = candidate.plane;
-    }
-    report.candidates.push_back(candidate);
-    if (!chosen) {
-      // Drop this plane's inliers and look for the next plane.
-      std::vector<char> drop(remaining.size(), 0);
-      for (int k : inliers.indices) drop[k] = 1;
-      std::vector<int> next;
-      for (size_t k = 0; k < remaining.size(); ++k) {
-        if (!drop[k]) next.push_back(remaining[k]);
-      }
-      remaining.swap(next);
-    }
-  }
+  const std::optional<Eigen::Vector4d> chosen = SearchGroundPlane(
+      points, camera_centers, MeanViewAxis(camera_axes), min_inliers, options, &report);
   if (!chosen) {
     report.reason = report.candidates.empty()
                         ? "no plane holds " + std::to_string(min_inliers) + " points"
@@ -210,44 +287,7 @@ GroundPlaneReport FitGroundPlane(const std::vector<Eigen::Vector3d>& points,
                               std::to_string(report.candidates.size()) + " tried)";
     return report;
   }
-
-  // Refine on all inliers of the chosen plane (over every point).
-  Eigen::Vector4d plane = *chosen;
-  std::vector<char> mask(points.size(), 0);
-  auto collect = [&](const Eigen::Vector4d& pl) {
-    std::vector<Eigen::Vector3d> in;
-    for (size_t i = 0; i < points.size(); ++i) {
-      mask[i] = std::abs(pl.head<3>().dot(points[i]) + pl[3]) <= threshold;
-      if (mask[i]) in.push_back(points[i]);
-    }
-    return in;
-  };
-  std::vector<Eigen::Vector3d> inlier_points = collect(plane);
-  for (int it = 0; it < options.refine_iterations; ++it) {
-    auto refit = FitPlaneLeastSquares(inlier_points);
-    if (!refit) break;
-    if (refit->head<3>().dot(plane.head<3>()) < 0) *refit = -*refit;
-    plane = *refit;
-    inlier_points = collect(plane);
-  }
-  double ss = 0.0;
-  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
-  for (const auto& p : inlier_points) {
-    const double r = plane.head<3>().dot(p) + plane[3];
-    ss += r * r;
-    centroid += p;
-  }
-  report.num_inliers = static_cast<int>(inlier_points.size());
-  if (report.num_inliers < 3) {
-    report.reason = "refinement lost the inliers";
-    return report;
-  }
-  centroid /= static_cast<double>(inlier_points.size());
-  report.rms_residual = std::sqrt(ss / inlier_points.size());
-  report.plane = plane;
-  report.inlier_mask = mask;
-  report.leveled_from_model = LeveledFromPlane(plane, centroid);
-  report.success = true;
+  report.success = RefineGroundPlane(points, *chosen, options, &report);
   return report;
 }
 
