@@ -180,134 +180,159 @@ bool SynthWorldOptions::IsValid(std::string* error) const {
   return true;
 }
 
-SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed) {
-  std::string error;
-  if (!options.IsValid(&error)) throw std::invalid_argument("SynthWorldOptions: " + error);
-  SynthWorld w;
-  w.options_ = options;
-  w.seed_ = seed;
-  std::mt19937_64 rng(HashU64(seed));
-  std::uniform_real_distribution<double> unit(0.0, 1.0);
-  const double h = options.half_extent_m;
-  auto uniform = [&](double a, double b) { return a + (b - a) * unit(rng); };
+namespace {
 
-  // Terrain: smooth relief, a gentle regional slope.
-  HeightGrid& g = w.terrain_;
-  g.spacing = options.terrain_spacing_m;
-  g.cols = g.rows = static_cast<int>(std::ceil(2 * h / g.spacing)) + 1;
-  g.origin_x = g.origin_y = -h;
-  g.heights.resize(static_cast<size_t>(g.cols) * g.rows);
-  const uint64_t relief_seed = HashCombine(seed, 101);
-  const double slope_x = uniform(-0.01, 0.01), slope_y = uniform(-0.01, 0.01);
-  for (int r = 0; r < g.rows; ++r) {
-    for (int c = 0; c < g.cols; ++c) {
-      const double x = g.origin_x + c * g.spacing, y = g.origin_y + r * g.spacing;
-      const double relief = Fbm2(relief_seed, x, y, 600.0, 75.0, 0.0, 0.5);
-      g.heights[static_cast<size_t>(r) * g.cols + c] =
-          static_cast<float>(options.relief_m * relief + slope_x * x + slope_y * y);
-    }
-  }
-  // Shift so the ground at the origin is at z = 0.
-  const double z0 = g.HeightAt(0, 0);
-  for (float& v : g.heights) v -= static_cast<float>(z0);
+// SynthWorld::Generate's steps, in order, on one random sequence.
+struct WorldBuilder {
+  WorldBuilder(const SynthWorldOptions& o, uint64_t s)
+      : options(o), seed(s), h(o.half_extent_m), rng(HashU64(s)) {}
 
-  // Roads: two roughly north-south and two roughly east-west, one of each near the centre.
-  for (int k = 0; k < 4; ++k) {
-    const bool ns = k % 2 == 0;
-    const double offset = k < 2 ? uniform(-0.15, 0.15) * h : uniform(0.35, 0.7) * h * (unit(rng) < 0.5 ? -1 : 1);
-    const double angle = (ns ? kPi / 2 : 0.0) + uniform(-0.25, 0.25);
-    const Eigen::Vector2d dir(std::cos(angle), std::sin(angle));
-    const Eigen::Vector2d normal(-dir.y(), dir.x());
-    SynthRoad road;
-    road.a = offset * normal - 1.5 * h * dir;
-    road.b = offset * normal + 1.5 * h * dir;
-    road.width = k < 2 ? uniform(6.5, 8.0) : uniform(4.5, 6.0);
-    w.roads_.push_back(road);
-  }
-  auto near_road = [&](const Eigen::Vector2d& p, double margin) {
-    for (const SynthRoad& r : w.roads_) {
+  const SynthWorldOptions& options;
+  const uint64_t seed;
+  const double h;
+  std::mt19937_64 rng;
+  std::uniform_real_distribution<double> unit{0.0, 1.0};
+  HeightGrid terrain;
+  std::vector<SynthRoad> roads;
+  std::vector<SynthPond> ponds;
+  std::vector<SynthBuilding> buildings;
+  std::vector<SynthTree> trees;
+
+  double uniform(double a, double b) { return a + (b - a) * unit(rng); }
+  double TerrainHeight(double x, double y) const { return terrain.HeightAt(x, y); }
+  bool NearRoad(const Eigen::Vector2d& p, double margin) const {
+    for (const SynthRoad& r : roads) {
       if (DistanceToSegment(p, r.a, r.b, nullptr) < r.width / 2 + margin) return true;
     }
     return false;
-  };
-
-  // Ponds: away from the roads, carved into the terrain.
-  for (int k = 0; k < options.num_ponds; ++k) {
-    for (int attempt = 0; attempt < 50; ++attempt) {
-      SynthPond pond;
-      pond.center = Eigen::Vector2d(uniform(-0.8, 0.8) * h, uniform(-0.8, 0.8) * h);
-      pond.radius_x = uniform(15, 40);
-      pond.radius_y = pond.radius_x * uniform(0.4, 0.9);
-      pond.yaw_rad = uniform(0, kPi);
-      if (near_road(pond.center, pond.radius_x + 10)) continue;
-      bool clash = false;
-      for (const SynthPond& q : w.ponds_) clash |= (q.center - pond.center).norm() < q.radius_x + pond.radius_x + 20;
-      if (clash) continue;
-      double rim = 1e9;
-      for (int i = 0; i < 32; ++i) {
-        const double a = 2 * kPi * i / 32, c = std::cos(pond.yaw_rad), s = std::sin(pond.yaw_rad);
-        const double u = pond.radius_x * std::cos(a), v = pond.radius_y * std::sin(a);
-        rim = std::min(rim, w.TerrainHeight(pond.center.x() + c * u - s * v, pond.center.y() + s * u + c * v));
-      }
-      pond.level = rim - 0.3;
-      w.ponds_.push_back(pond);
-      break;
-    }
   }
-  for (const SynthPond& pond : w.ponds_) {
-    for (int r = 0; r < g.rows; ++r) {
-      for (int c = 0; c < g.cols; ++c) {
-        const Eigen::Vector2d p(g.origin_x + c * g.spacing, g.origin_y + r * g.spacing);
-        const double rr = pond.RadiusAt(p);
-        if (rr < 1.15) {
-          float& z = g.heights[static_cast<size_t>(r) * g.cols + c];
-          const double bottom = pond.level - 0.2 - 2.0 * std::max(0.0, 1 - rr * rr);
-          z = static_cast<float>(std::min<double>(z, bottom + (z - bottom) * SmoothStep(0.9, 1.15, rr)));
-        }
-      }
-    }
-  }
-  auto in_pond = [&](const Eigen::Vector2d& p, double margin_factor) {
-    for (const SynthPond& q : w.ponds_) {
+  bool InPond(const Eigen::Vector2d& p, double margin_factor) const {
+    for (const SynthPond& q : ponds) {
       if (q.RadiusAt(p) < margin_factor) return true;
     }
     return false;
-  };
+  }
 
-  if (options.buildings_and_trees) {
-    // Buildings along the roads (aligned with them) and a few farmsteads.
-    auto try_building = [&](const Eigen::Vector2d& center, double yaw) {
-      SynthBuilding b;
-      b.center = center;
-      b.yaw_rad = yaw;
-      b.length = uniform(9, 26);
-      b.width = uniform(7, std::min(16.0, b.length));
-      if (std::abs(center.x()) > h - 20 || std::abs(center.y()) > h - 20) return false;
-      const double radius = 0.5 * std::hypot(b.length, b.width);
-      if (near_road(center, radius + 1) || in_pond(center, 1.0 + radius / 15)) return false;
-      for (const SynthBuilding& o : w.buildings_) {
-        if ((o.center - center).norm() < radius + 0.5 * std::hypot(o.length, o.width) + 3) return false;
+  // 1. Terrain: smooth relief, a gentle regional slope, the ground at the
+  // origin at z = 0.
+  void Terrain() {
+    HeightGrid& g = terrain;
+    g.spacing = options.terrain_spacing_m;
+    g.cols = g.rows = static_cast<int>(std::ceil(2 * h / g.spacing)) + 1;
+    g.origin_x = g.origin_y = -h;
+    g.heights.resize(static_cast<size_t>(g.cols) * g.rows);
+    const uint64_t relief_seed = HashCombine(seed, 101);
+    const double slope_x = uniform(-0.01, 0.01), slope_y = uniform(-0.01, 0.01);
+    for (int r = 0; r < g.rows; ++r) {
+      for (int c = 0; c < g.cols; ++c) {
+        const double x = g.origin_x + c * g.spacing, y = g.origin_y + r * g.spacing;
+        const double relief = Fbm2(relief_seed, x, y, 600.0, 75.0, 0.0, 0.5);
+        g.heights[static_cast<size_t>(r) * g.cols + c] =
+            static_cast<float>(options.relief_m * relief + slope_x * x + slope_y * y);
       }
-      double zmin = 1e9, zmax = -1e9;
-      for (double u : {-0.5, 0.5}) {
-        for (double v : {-0.5, 0.5}) {
-          const double c = std::cos(yaw), s = std::sin(yaw);
-          const Eigen::Vector2d p = center + Eigen::Vector2d(c * u * b.length - s * v * b.width,
-                                                             s * u * b.length + c * v * b.width);
-          const double z = w.TerrainHeight(p.x(), p.y());
-          zmin = std::min(zmin, z);
-          zmax = std::max(zmax, z);
+    }
+    // Shift so the ground at the origin is at z = 0.
+    const double z0 = g.HeightAt(0, 0);
+    for (float& v : g.heights) v -= static_cast<float>(z0);
+  }
+
+  // 2. Roads: two roughly north-south and two roughly east-west, one of each near the centre.
+  void Roads() {
+    for (int k = 0; k < 4; ++k) {
+      const bool ns = k % 2 == 0;
+      const double offset = k < 2 ? uniform(-0.15, 0.15) * h : uniform(0.35, 0.7) * h * (unit(rng) < 0.5 ? -1 : 1);
+      const double angle = (ns ? kPi / 2 : 0.0) + uniform(-0.25, 0.25);
+      const Eigen::Vector2d dir(std::cos(angle), std::sin(angle));
+      const Eigen::Vector2d normal(-dir.y(), dir.x());
+      SynthRoad road;
+      road.a = offset * normal - 1.5 * h * dir;
+      road.b = offset * normal + 1.5 * h * dir;
+      road.width = k < 2 ? uniform(6.5, 8.0) : uniform(4.5, 6.0);
+      roads.push_back(road);
+    }
+  }
+
+  // 3. Ponds: away from the roads and each other, the level under the rim.
+  void Ponds() {
+    for (int k = 0; k < options.num_ponds; ++k) {
+      for (int attempt = 0; attempt < 50; ++attempt) {
+        SynthPond pond;
+        pond.center = Eigen::Vector2d(uniform(-0.8, 0.8) * h, uniform(-0.8, 0.8) * h);
+        pond.radius_x = uniform(15, 40);
+        pond.radius_y = pond.radius_x * uniform(0.4, 0.9);
+        pond.yaw_rad = uniform(0, kPi);
+        if (NearRoad(pond.center, pond.radius_x + 10)) continue;
+        bool clash = false;
+        for (const SynthPond& q : ponds) clash |= (q.center - pond.center).norm() < q.radius_x + pond.radius_x + 20;
+        if (clash) continue;
+        double rim = 1e9;
+        for (int i = 0; i < 32; ++i) {
+          const double a = 2 * kPi * i / 32, c = std::cos(pond.yaw_rad), s = std::sin(pond.yaw_rad);
+          const double u = pond.radius_x * std::cos(a), v = pond.radius_y * std::sin(a);
+          rim = std::min(rim, TerrainHeight(pond.center.x() + c * u - s * v, pond.center.y() + s * u + c * v));
+        }
+        pond.level = rim - 0.3;
+        ponds.push_back(pond);
+        break;
+      }
+    }
+  }
+
+  // 4. The ponds carved into the terrain.
+  void CarvePonds() {
+    HeightGrid& g = terrain;
+    for (const SynthPond& pond : ponds) {
+      for (int r = 0; r < g.rows; ++r) {
+        for (int c = 0; c < g.cols; ++c) {
+          const Eigen::Vector2d p(g.origin_x + c * g.spacing, g.origin_y + r * g.spacing);
+          const double rr = pond.RadiusAt(p);
+          if (rr < 1.15) {
+            float& z = g.heights[static_cast<size_t>(r) * g.cols + c];
+            const double bottom = pond.level - 0.2 - 2.0 * std::max(0.0, 1 - rr * rr);
+            z = static_cast<float>(std::min<double>(z, bottom + (z - bottom) * SmoothStep(0.9, 1.15, rr)));
+          }
         }
       }
-      b.base_z = zmin - 1.0;
-      const bool tall = unit(rng) < 0.25;
-      b.eave_z = zmax + (tall ? uniform(7, 14) : uniform(3, 6));
-      b.ridge_height = unit(rng) < 0.6 ? uniform(0.2, 0.45) * b.width : 0.0;
-      b.style_seed = rng();
-      w.buildings_.push_back(b);
-      return true;
-    };
-    for (const SynthRoad& road : w.roads_) {
+    }
+  }
+
+  // A building at `center` unless it would touch a road, a pond, another
+  // building or the world's edge.
+  bool TryBuilding(const Eigen::Vector2d& center, double yaw) {
+    SynthBuilding b;
+    b.center = center;
+    b.yaw_rad = yaw;
+    b.length = uniform(9, 26);
+    b.width = uniform(7, std::min(16.0, b.length));
+    if (std::abs(center.x()) > h - 20 || std::abs(center.y()) > h - 20) return false;
+    const double radius = 0.5 * std::hypot(b.length, b.width);
+    if (NearRoad(center, radius + 1) || InPond(center, 1.0 + radius / 15)) return false;
+    for (const SynthBuilding& o : buildings) {
+      if ((o.center - center).norm() < radius + 0.5 * std::hypot(o.length, o.width) + 3) return false;
+    }
+    double zmin = 1e9, zmax = -1e9;
+    for (double u : {-0.5, 0.5}) {
+      for (double v : {-0.5, 0.5}) {
+        const double c = std::cos(yaw), s = std::sin(yaw);
+        const Eigen::Vector2d p = center + Eigen::Vector2d(c * u * b.length - s * v * b.width,
+                                                           s * u * b.length + c * v * b.width);
+        const double z = TerrainHeight(p.x(), p.y());
+        zmin = std::min(zmin, z);
+        zmax = std::max(zmax, z);
+      }
+    }
+    b.base_z = zmin - 1.0;
+    const bool tall = unit(rng) < 0.25;
+    b.eave_z = zmax + (tall ? uniform(7, 14) : uniform(3, 6));
+    b.ridge_height = unit(rng) < 0.6 ? uniform(0.2, 0.45) * b.width : 0.0;
+    b.style_seed = rng();
+    buildings.push_back(b);
+    return true;
+  }
+
+  // 5. Buildings along the roads (aligned with them) and a few farmsteads.
+  void Buildings() {
+    for (const SynthRoad& road : roads) {
       const Eigen::Vector2d dir = (road.b - road.a).normalized(), normal(-dir.y(), dir.x());
       const double yaw = std::atan2(dir.y(), dir.x());
       const double length = (road.b - road.a).norm();
@@ -315,7 +340,7 @@ SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed)
         for (int side : {-1, 1}) {
           if (unit(rng) > 0.55 * options.building_density) continue;
           const double setback = road.width / 2 + uniform(10, 20);
-          try_building(road.a + t * dir + side * setback * normal, yaw + uniform(-0.05, 0.05));
+          TryBuilding(road.a + t * dir + side * setback * normal, yaw + uniform(-0.05, 0.05));
         }
       }
     }
@@ -323,26 +348,31 @@ SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed)
     for (int k = 0; k < farms; ++k) {
       const Eigen::Vector2d c(uniform(-0.9, 0.9) * h, uniform(-0.9, 0.9) * h);
       const double yaw = uniform(0, kPi);
-      for (int j = 0; j < 4; ++j) try_building(c + Eigen::Vector2d(uniform(-30, 30), uniform(-30, 30)), yaw);
+      for (int j = 0; j < 4; ++j) TryBuilding(c + Eigen::Vector2d(uniform(-30, 30), uniform(-30, 30)), yaw);
     }
+  }
 
-    // Trees: rows along roads, woods (clusters) and scattered ones.
-    auto try_tree = [&](const Eigen::Vector2d& p, bool conifer) {
-      if (std::abs(p.x()) > h - 5 || std::abs(p.y()) > h - 5) return;
-      if (near_road(p, 2.5) || in_pond(p, 1.1)) return;
-      for (const SynthBuilding& b : w.buildings_) {
-        if (InsideBuilding(b, p, 3.0)) return;
-      }
-      SynthTree t;
-      t.center = p;
-      t.conifer = conifer;
-      t.height = conifer ? uniform(8, 18) : uniform(5, 13);
-      t.crown_radius = conifer ? uniform(1.5, 3.0) : uniform(2.0, 4.5);
-      t.ground_z = w.TerrainHeight(p.x(), p.y()) - 0.2;
-      t.style_seed = rng();
-      w.trees_.push_back(t);
-    };
-    for (const SynthRoad& road : w.roads_) {
+  // A tree at `p` unless it would stand on a road, in a pond, in a building
+  // or at the world's edge.
+  void TryTree(const Eigen::Vector2d& p, bool conifer) {
+    if (std::abs(p.x()) > h - 5 || std::abs(p.y()) > h - 5) return;
+    if (NearRoad(p, 2.5) || InPond(p, 1.1)) return;
+    for (const SynthBuilding& b : buildings) {
+      if (InsideBuilding(b, p, 3.0)) return;
+    }
+    SynthTree t;
+    t.center = p;
+    t.conifer = conifer;
+    t.height = conifer ? uniform(8, 18) : uniform(5, 13);
+    t.crown_radius = conifer ? uniform(1.5, 3.0) : uniform(2.0, 4.5);
+    t.ground_z = TerrainHeight(p.x(), p.y()) - 0.2;
+    t.style_seed = rng();
+    trees.push_back(t);
+  }
+
+  // 6. Trees: rows along roads, woods (clusters) and scattered ones.
+  void Trees() {
+    for (const SynthRoad& road : roads) {
       if (unit(rng) > 0.6) continue;
       const Eigen::Vector2d dir = (road.b - road.a).normalized(), normal(-dir.y(), dir.x());
       const double length = (road.b - road.a).norm();
@@ -350,7 +380,7 @@ SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed)
       const double start = uniform(0, length * 0.5), stop = start + uniform(0.2, 0.5) * length;
       for (double t = start; t < stop; t += uniform(8, 14)) {
         if (unit(rng) < 0.85 * options.tree_density) {
-          try_tree(road.a + t * dir + side * (road.width / 2 + 4) * normal, false);
+          TryTree(road.a + t * dir + side * (road.width / 2 + 4) * normal, false);
         }
       }
     }
@@ -362,14 +392,38 @@ SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed)
       const int n = static_cast<int>(radius * radius / 25);
       for (int j = 0; j < n; ++j) {
         const double a = uniform(0, 2 * kPi), r = radius * std::sqrt(unit(rng));
-        try_tree(c + r * Eigen::Vector2d(std::cos(a), std::sin(a)), conifer && unit(rng) < 0.9);
+        TryTree(c + r * Eigen::Vector2d(std::cos(a), std::sin(a)), conifer && unit(rng) < 0.9);
       }
     }
     const int scattered = static_cast<int>(options.tree_density * h * h / 2500.0);
     for (int k = 0; k < scattered; ++k) {
-      try_tree(Eigen::Vector2d(uniform(-h, h), uniform(-h, h)), unit(rng) < 0.3);
+      TryTree(Eigen::Vector2d(uniform(-h, h), uniform(-h, h)), unit(rng) < 0.3);
     }
   }
+};
+
+}  // namespace
+
+SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed) {
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("SynthWorldOptions: " + error);
+  WorldBuilder b(options, seed);
+  b.Terrain();
+  b.Roads();
+  b.Ponds();
+  b.CarvePonds();
+  if (options.buildings_and_trees) {
+    b.Buildings();
+    b.Trees();
+  }
+  SynthWorld w;
+  w.options_ = options;
+  w.seed_ = seed;
+  w.terrain_ = std::move(b.terrain);
+  w.roads_ = std::move(b.roads);
+  w.ponds_ = std::move(b.ponds);
+  w.buildings_ = std::move(b.buildings);
+  w.trees_ = std::move(b.trees);
   return w;
 }
 
