@@ -11,15 +11,21 @@ namespace geoalign {
 int RunSynth(int argc, char** argv) {
   // The preset's values become the flags' defaults; flags given override them.
   std::string preset = "test";
-  for (int i = 1; i + 1 < argc; ++i) {
-    if (std::strcmp(argv[i], "--preset") == 0) preset = argv[i + 1];
+  bool help = false;
+  for (int i = 1; i < argc; ++i) {
+    if (i + 1 < argc && std::strcmp(argv[i], "--preset") == 0) preset = argv[i + 1];
+    help |= std::strcmp(argv[i], "--help") == 0 || std::strcmp(argv[i], "-h") == 0;
   }
   SynthSurveyOptions o;
-  const std::string preset_path = FindSynthPreset(preset);
   try {
-    ApplySynthOptionsJson(ReadJsonFile(preset_path), &o);
-  } catch (const std::invalid_argument& e) {
-    throw BadInput(preset_path, e.what());
+    const std::string preset_path = FindSynthPreset(preset);
+    try {
+      ApplySynthOptionsJson(ReadJsonFile(preset_path), &o);
+    } catch (const std::invalid_argument& e) {
+      throw BadInput(preset_path, e.what());
+    }
+  } catch (const Error&) {
+    if (!help) throw;  // --help works without the presets (built-in defaults shown)
   }
   CLI::App app("Generate a synthetic survey (world, flight photos, satellite image, truth)", "synth");
   CommonFlags common;

@@ -16,6 +16,7 @@
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/exif_write.h"
+#include "synth/drape.h"
 #include "synth/noise.h"
 #include "synth/photo.h"
 
@@ -28,64 +29,11 @@ double Seconds(std::chrono::steady_clock::time_point t0) {
   return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
 }
 
-// Resamples `raster` onto the world's north-up grid (world = UTM - origin).
-DrapedTexture DrapeRaster(const GeoRaster& raster, const UtmZone& zone, const Eigen::Vector2d& origin_en,
-                          double half_extent, double texel) {
-  DrapedTexture tex;
-  const int n = static_cast<int>(std::ceil(2 * half_extent / texel));
-  tex.texel_m = texel;
-  tex.origin_x = -half_extent + texel / 2;
-  tex.origin_y = half_extent - texel / 2;
-  // Raster pixel of each texel: exact on a coarse lattice, bilinear in between
-  // (the mapping is smooth at this scale).
-  const int step = 16, m = n / step + 2;
-  std::vector<Eigen::Vector2d> lattice(static_cast<size_t>(m) * m);
-  Eigen::Vector2d lo(1e18, 1e18), hi(-1e18, -1e18);
-  for (int j = 0; j < m; ++j) {
-    for (int i = 0; i < m; ++i) {
-      const Eigen::Vector2d en = origin_en + Eigen::Vector2d(tex.origin_x + i * step * texel,
-                                                             tex.origin_y - j * step * texel);
-      const Eigen::Vector2d ll = Wgs84FromUtm(en, zone);
-      const Eigen::Vector2d px = raster.PixelFromCrs(raster.CrsFromWgs84(LatLon{ll.x(), ll.y()}));
-      lattice[static_cast<size_t>(j) * m + i] = px;
-      lo = lo.cwiseMin(px);
-      hi = hi.cwiseMax(px);
-    }
-  }
-  const int x0 = std::max(0, static_cast<int>(std::floor(lo.x())) - 1);
-  const int y0 = std::max(0, static_cast<int>(std::floor(lo.y())) - 1);
-  const int x1 = std::min(raster.Width(), static_cast<int>(std::ceil(hi.x())) + 2);
-  const int y1 = std::min(raster.Height(), static_cast<int>(std::ceil(hi.y())) + 2);
-  if (x1 - x0 < 2 || y1 - y0 < 2) throw BadInput(raster.path(), "the raster does not cover the site");
-  const RasterWindow window = raster.Read(x0, y0, x1 - x0, y1 - y0, x1 - x0, y1 - y0);
-  const ImageU8& src = window.image;
-  tex.image = ImageU8(n, n, 3, 0);
-  for (int y = 0; y < n; ++y) {
-    for (int x = 0; x < n; ++x) {
-      const double fi = static_cast<double>(x) / step, fj = static_cast<double>(y) / step;
-      const int i0 = static_cast<int>(fi), j0 = static_cast<int>(fj);
-      const double ai = fi - i0, aj = fj - j0;
-      const auto& l = lattice;
-      const Eigen::Vector2d px =
-          (1 - aj) * ((1 - ai) * l[j0 * m + i0] + ai * l[j0 * m + i0 + 1]) +
-          aj * ((1 - ai) * l[(j0 + 1) * m + i0] + ai * l[(j0 + 1) * m + i0 + 1]);
-      const double sx = px.x() - x0, sy = px.y() - y0;
-      if (sx < 0 || sy < 0 || sx > src.width - 1.001 || sy > src.height - 1.001) continue;
-      const int ix = static_cast<int>(sx), iy = static_cast<int>(sy);
-      const double ax = sx - ix, ay = sy - iy;
-      for (int c = 0; c < 3; ++c) {
-        const int cc = std::min(c, src.channels - 1);
-        const double v = (1 - ay) * ((1 - ax) * src.Pixel(ix, iy)[cc] + ax * src.Pixel(ix + 1, iy)[cc]) +
-                         ay * ((1 - ax) * src.Pixel(ix, iy + 1)[cc] + ax * src.Pixel(ix + 1, iy + 1)[cc]);
-        tex.image.Pixel(x, y)[c] = static_cast<uint8_t>(std::lround(v));
-      }
-    }
-  }
-  return tex;
-}
-
-// Least-squares plane z = a x + b y + c of the terrain over [-h, h]^2 around `center`.
-Eigen::Vector4d FitGroundPlane(const SynthWorld& world, const Eigen::Vector2d& center, double h) {
+// The truth ground plane under the flight (truth.json's ground_plane_world):
+// the least-squares plane z = a x + b y + c through the terrain sampled on a
+// 41 x 41 lattice over [-h, h]^2 around `center`, as [nx, ny, nz, d] with
+// n.p + d = 0, |n| = 1, nz > 0. Not a RANSAC fit (reconstruct/ground_plane.h).
+Eigen::Vector4d TruthGroundPlaneUnderFlight(const SynthWorld& world, const Eigen::Vector2d& center, double h) {
   Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
   Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   const int n = 40;
@@ -101,6 +49,308 @@ Eigen::Vector4d FitGroundPlane(const SynthWorld& world, const Eigen::Vector2d& c
   Eigen::Vector3d normal(-abc.x(), -abc.y(), 1.0);
   const double len = normal.norm();
   return Eigen::Vector4d(normal.x() / len, normal.y() / len, normal.z() / len, -abc.z() / len);
+}
+
+// The site: the world's origin in the UTM zone it lies in.
+struct Site {
+  UtmZone zone;
+  Eigen::Vector2d origin_en;  // UTM easting, northing of the world origin
+};
+
+// Opens the texture to drape, if any; a draped raster puts the site inside
+// it (its centre unless the origin already lies within).
+std::unique_ptr<GeoRaster> OpenTextureAndPlaceSite(SynthSurveyOptions* options) {
+  std::unique_ptr<GeoRaster> texture_raster;
+  if (options->texture_path.empty()) return texture_raster;
+  texture_raster = GeoRaster::Open(options->texture_path);
+  const Eigen::Vector2d px = texture_raster->PixelFromCrs(
+      texture_raster->CrsFromWgs84(LatLon{options->lat_deg, options->lon_deg}));
+  const double margin = 0.25;
+  if (!(px.x() > margin * texture_raster->Width() && px.x() < (1 - margin) * texture_raster->Width() &&
+        px.y() > margin * texture_raster->Height() && px.y() < (1 - margin) * texture_raster->Height())) {
+    const LatLon c = texture_raster->Wgs84FromPixel(
+        Eigen::Vector2d(texture_raster->Width() / 2.0 - 0.5, texture_raster->Height() / 2.0 - 0.5));
+    options->lat_deg = c.lat;
+    options->lon_deg = c.lon;
+    LogInfo("synth: site moved to the texture's centre " + std::to_string(c.lat) + ", " + std::to_string(c.lon));
+  }
+  return texture_raster;
+}
+
+// The flight (over flat ground at z = 0) and the sizes it implies: its extent
+// sizes the world and the satellite image.
+struct SurveyPlan {
+  std::vector<FlightPose> poses;
+  double flight_half = 0;  // m
+  double gsd = 0;          // satellite, m
+  double sat_half = 0;     // satellite half side, m
+  SynthWorldOptions world_options;
+};
+
+SurveyPlan PlanSurvey(const SynthSurveyOptions& options) {
+  SurveyPlan plan;
+  plan.poses = PlanFlight(options.flight, options.camera, options.seed);
+  plan.flight_half = FlightHalfExtent(plan.poses, options.camera, options.flight.center);
+  const double flight_half = plan.flight_half;
+  const double gsd = plan.gsd = options.satellite_gsd_m;
+  const double sat_half = plan.sat_half =
+      std::ceil(std::max(flight_half * options.satellite_extent_factor, 100.0) / gsd) * gsd;
+  SynthWorldOptions& world_options = plan.world_options;
+  world_options.half_extent_m = std::max(std::abs(options.flight.center.x()), std::abs(options.flight.center.y())) + sat_half + 40;
+  world_options.terrain_spacing_m = std::max(2.0, 2 * world_options.half_extent_m / 3000);
+  world_options.relief_m = options.relief_m;
+  world_options.building_density = options.building_density;
+  world_options.tree_density = options.tree_density;
+  world_options.num_ponds = options.num_ponds;
+  world_options.buildings_and_trees = options.texture_path.empty();
+  std::string error;
+  if (!world_options.IsValid(&error)) throw UsageError("the flight is too large for a synthetic world: " + error);
+  return plan;
+}
+
+// The world (with the draped texture), the satellite day's buildings and
+// the two days' ray casters.
+struct SurveyWorld {
+  SynthWorld world;
+  std::vector<int> removed;  // indices of the buildings the satellite day lacks
+  std::vector<SynthBuilding> sat_buildings;
+  std::unique_ptr<RayCaster> caster, sat_caster;
+};
+
+SurveyWorld BuildSurveyWorld(const SynthSurveyOptions& options, const SynthWorldOptions& world_options,
+                             const GeoRaster* texture_raster, const Site& site) {
+  SurveyWorld sw{SynthWorld::Generate(world_options, options.seed), {}, {}, nullptr, nullptr};
+  if (texture_raster) {
+    const double texel = std::clamp(texture_raster->GroundGsdAt(Eigen::Vector2d(
+                                        texture_raster->Width() / 2.0, texture_raster->Height() / 2.0)),
+                                    0.1, 2.0);
+    sw.world.SetTexture(DrapeRaster(*texture_raster, site.zone, site.origin_en, world_options.half_extent_m, texel));
+  }
+  sw.sat_buildings = sw.world.ChangedBuildings(
+      options.satellite_buildings_removed, options.satellite_buildings_added, options.seed ^ 0xBADC0DEull, &sw.removed);
+  sw.caster = sw.world.BuildCaster();
+  sw.sat_caster = sw.world.BuildCaster(&sw.sat_buildings);
+  return sw;
+}
+
+// EXIF of photo k (0-based) without GPS: camera, size, capture time (one
+// photo every 2 s from 10:00).
+ExifWriteData PhotoExif(const SynthSurveyOptions& options, const Camera& camera, size_t k) {
+  ExifWriteData exif;
+  exif.make = options.make;
+  exif.model = options.model;
+  exif.focal_length_mm = options.camera.FocalLengthMm();
+  exif.focal_length_35mm = static_cast<int>(std::lround(options.camera.FocalLength35mm()));
+  exif.focal_plane_px_per_mm = options.camera.width / options.camera.sensor_width_mm;
+  exif.width = camera.width;
+  exif.height = camera.height;
+  char datetime[32];
+  std::snprintf(datetime, sizeof(datetime), "2026:06:21 10:%02d:%02d", static_cast<int>(k * 2 / 60) % 60,
+                static_cast<int>(k * 2) % 60);
+  exif.datetime_original = datetime;
+  return exif;
+}
+
+// The GPS noise of the whole flight: one sequence, photo after photo.
+struct GpsNoise {
+  explicit GpsNoise(uint64_t seed) : rng(HashU64(seed ^ 0x6A5ull)) {}
+  std::mt19937_64 rng;
+  std::normal_distribution<double> gauss{0.0, 1.0};
+};
+
+// The GPS of a photo's EXIF for its true centre (UTM `en`, ellipsoidal `h`):
+// the centre plus the next Gaussian noise, or none. Sets exif->gps; returns
+// truth.json's exif_gps (null when none).
+Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen::Vector2d& en, double h,
+                GpsNoise* noise, ExifWriteData* exif) {
+  if (options.gps != "noisy") return nullptr;
+  std::mt19937_64& gps_rng = noise->rng;
+  std::normal_distribution<double>& gauss = noise->gauss;
+  const Eigen::Vector2d en_noisy = en + options.gps_noise_m * Eigen::Vector2d(gauss(gps_rng), gauss(gps_rng));
+  const Eigen::Vector2d ll_noisy = Wgs84FromUtm(en_noisy, site.zone);
+  const double h_noisy = h + options.gps_vertical_noise_m * gauss(gps_rng);
+  exif->gps = ExifGps{ll_noisy.x(), ll_noisy.y(), h_noisy};
+  return Json{{"lat", ll_noisy.x()}, {"lon", ll_noisy.y()}, {"alt_m", h_noisy},
+              {"error_m", {en_noisy.x() - en.x(), en_noisy.y() - en.y(), h_noisy - h}}};
+}
+
+// Renders, writes (JPEG with EXIF, atomically) photo k and returns its
+// truth.json entry.
+Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const Site& site, const Camera& camera,
+                const SynthAppearance& look, const PhotoRenderOptions& photo_options, const FlightPose& pose,
+                size_t k, const fs::path& path, GpsNoise* gps_noise) {
+  const ImageU8 photo = RenderSynthPhoto(sw.world, *sw.caster, camera, pose.cam_from_world, look, photo_options,
+                                         HashCombine(options.seed, k));
+  const Eigen::Vector2d en = site.origin_en + pose.center.head<2>();
+  const Eigen::Vector2d ll = Wgs84FromUtm(en, site.zone);
+  const double h = options.origin_height_m + pose.center.z();
+  double convergence = 0, scale = 1;
+  UtmConvergenceAndScale(ll.x(), ll.y(), site.zone, &convergence, &scale);
+  ExifWriteData exif = PhotoExif(options, camera, k);
+  const Json exif_gps = AddExifGps(options, site, en, h, gps_noise, &exif);
+  {
+    AtomicOutput atomic(path);
+    WriteImageFile(atomic.temp_path().string(), photo, options.jpeg_quality);
+    WriteExif(atomic.temp_path().string(), exif);
+    atomic.Commit();
+  }
+  Json im;
+  im["name"] = path.filename().string();
+  im["cam_from_world"] = JsonFromMatrix(pose.cam_from_world.ToMatrix3x4());
+  im["center_world"] = {pose.center.x(), pose.center.y(), pose.center.z()};
+  im["center_crs"] = {en.x(), en.y(), h};
+  im["lat"] = ll.x();
+  im["lon"] = ll.y();
+  im["height_m"] = h;
+  im["height_above_ground_m"] = pose.center.z() - sw.world.TerrainHeight(pose.center.x(), pose.center.y());
+  im["yaw_deg"] = WrapDegrees360(pose.grid_yaw_deg + convergence);
+  im["grid_yaw_deg"] = pose.grid_yaw_deg;
+  im["tilt_deg"] = pose.tilt_deg;
+  im["exif_gps"] = exif_gps;
+  return im;
+}
+
+// Every photo of the flight into OUT/images (paths appended to `paths`);
+// returns truth.json's images.
+Json WritePhotos(const SynthSurveyOptions& options, const std::vector<FlightPose>& poses, const SurveyWorld& sw,
+                 const Site& site, const fs::path& out, std::vector<std::string>* paths,
+                 const ProgressCallback& progress) {
+  const Camera camera = options.camera.ToCamera();
+  const SynthAppearance look = SurveyDayLook(options.seed);
+  PhotoRenderOptions photo_options;
+  photo_options.samples_per_axis = options.photo_samples_per_axis;
+  photo_options.noise_sigma = options.photo_noise_sigma;
+  photo_options.num_threads = options.num_threads;
+  GpsNoise gps_noise(options.seed);
+  Json images = Json::array();
+  for (size_t k = 0; k < poses.size(); ++k) {
+    char name[32];
+    std::snprintf(name, sizeof(name), "img_%04zu.jpg", k + 1);
+    const fs::path path = out / "images" / name;
+    images.push_back(WritePhoto(options, sw, site, camera, look, photo_options, poses[k], k, path, &gps_noise));
+    paths->push_back(path.string());
+    ReportProgress(progress, "photos", static_cast<int64_t>(k + 1), static_cast<int64_t>(poses.size()), name);
+  }
+  return images;
+}
+
+// The satellite image of another day, in the site's UTM CRS.
+struct SatelliteOutput {
+  SatelliteRenderOptions sat;
+  GeoTransform gt;
+  fs::path path;
+};
+
+SatelliteOutput WriteSatellite(const SynthSurveyOptions& options, const SurveyPlan& plan, const SurveyWorld& sw,
+                               const Site& site, const fs::path& out) {
+  SatelliteOutput s;
+  SatelliteRenderOptions& sat = s.sat;
+  const double gsd = plan.gsd;
+  sat.view.center = options.flight.center;
+  sat.view.gsd = gsd;
+  sat.view.width = sat.view.height = static_cast<int>(std::lround(2 * plan.sat_half / gsd));
+  sat.off_nadir_deg = options.satellite_off_nadir_deg;
+  sat.look = SatelliteDayLook(options.seed);
+  sat.jpeg_quality = options.satellite_jpeg_quality;
+  sat.num_threads = options.num_threads;
+  const ImageU8 sat_image = RenderSynthSatellite(sw.world, *sw.sat_caster, sw.sat_buildings, sat);
+  s.gt = {site.origin_en.x() + sat.view.center.x() - sat.view.width * gsd / 2, gsd, 0.0,
+          site.origin_en.y() + sat.view.center.y() + sat.view.height * gsd / 2, 0.0, -gsd};
+  s.path = out / "satellite.tif";
+  WriteGeoTiff(s.path.string(), sat_image, s.gt, "EPSG:" + std::to_string(site.zone.Epsg()));
+  return s;
+}
+
+// OUT/dem.tif: the bare terrain as a DEM (ellipsoidal heights, the world's
+// CRS) at the terrain grid's spacing: the vertical reference a user would
+// bring (`--dem`).
+void WriteTruthDem(const SynthSurveyOptions& options, const SynthWorldOptions& world_options,
+                   const SynthWorld& world, const Site& site, const fs::path& out) {
+  const double dem_spacing = world_options.terrain_spacing_m;
+  const int dem_n = static_cast<int>(std::floor(2 * world_options.half_extent_m / dem_spacing));
+  std::vector<float> dem_heights(static_cast<size_t>(dem_n) * dem_n);
+  const double dem_x0 = -0.5 * dem_n * dem_spacing, dem_y1 = 0.5 * dem_n * dem_spacing;
+  for (int r = 0; r < dem_n; ++r) {
+    for (int c = 0; c < dem_n; ++c) {
+      dem_heights[static_cast<size_t>(r) * dem_n + c] = static_cast<float>(
+          options.origin_height_m +
+          world.TerrainHeight(dem_x0 + (c + 0.5) * dem_spacing, dem_y1 - (r + 0.5) * dem_spacing));
+    }
+  }
+  const GeoTransform dem_gt = {site.origin_en.x() + dem_x0, dem_spacing, 0.0, site.origin_en.y() + dem_y1, 0.0, -dem_spacing};
+  WriteDemGeoTiff((out / "dem.tif").string(), dem_heights, dem_n, dem_n, dem_gt,
+                  "EPSG:" + std::to_string(site.zone.Epsg()));
+}
+
+// truth.json's camera, satellite and world entries.
+Json CameraTruth(const SynthSurveyOptions& options, const Camera& camera) {
+  return {{"model", CameraModelName(camera.model)}, {"width", camera.width}, {"height", camera.height},
+          {"params", camera.params}, {"pixel_convention", "colmap (top-left pixel centre at 0.5, 0.5)"},
+          {"focal_length_mm", options.camera.FocalLengthMm()},
+          {"focal_length_35mm", options.camera.FocalLength35mm()},
+          {"sensor_width_mm", options.camera.sensor_width_mm}};
+}
+
+Json SatelliteTruth(const SatelliteOutput& s, const SurveyWorld& sw, const Site& site, double gsd) {
+  const SatelliteRenderOptions& sat = s.sat;
+  const GeoTransform& gt = s.gt;
+  return {{"path", "satellite.tif"}, {"epsg", site.zone.Epsg()}, {"width", sat.view.width},
+          {"height", sat.view.height}, {"gsd_m", gsd},
+          {"geo_transform", {gt[0], gt[1], gt[2], gt[3], gt[4], gt[5]}},
+          {"off_nadir_deg", sat.off_nadir_deg}, {"buildings_removed", sw.removed},
+          {"buildings_added", static_cast<int>(sw.sat_buildings.size() + sw.removed.size()) -
+                                  static_cast<int>(sw.world.buildings().size())}};
+}
+
+// truth.json (synth/survey.h lists its fields).
+Json TruthJson(const SynthSurveyOptions& options, const SurveyPlan& plan, const SurveyWorld& sw, const Site& site,
+               const Json& images, const SatelliteOutput& sat) {
+  const SynthWorld& world = sw.world;
+  const UtmZone& zone = site.zone;
+  const Eigen::Vector4d plane = TruthGroundPlaneUnderFlight(world, options.flight.center, plan.flight_half);
+  Json truth;
+  truth["generator"] = "geoalign synth";
+  truth["seed"] = options.seed;
+  truth["crs"] = {{"epsg", zone.Epsg()}, {"utm_zone", zone.zone}, {"north", zone.north}};
+  truth["origin"] = {{"lat", options.lat_deg}, {"lon", options.lon_deg}, {"height_m", options.origin_height_m},
+                     {"easting", site.origin_en.x()}, {"northing", site.origin_en.y()}};
+  truth["world_frame"] =
+      "x = easting - origin.easting, y = northing - origin.northing (UTM grid metres), "
+      "z = ellipsoidal height - origin.height_m";
+  truth["vertical_datum"] = {{"heights", "WGS84 ellipsoidal metres"},
+                             {"ground_height_at_origin_m", options.origin_height_m + world.TerrainHeight(0, 0)},
+                             {"exif_gps_altitude", "ellipsoidal"}};
+  truth["dem"] = {{"path", "dem.tif"}, {"heights", "WGS84 ellipsoidal metres of the bare terrain"},
+                  {"spacing_m", plan.world_options.terrain_spacing_m}, {"epsg", zone.Epsg()}};
+  truth["ground_plane_world"] = {plane[0], plane[1], plane[2], plane[3]};
+  truth["camera"] = CameraTruth(options, options.camera.ToCamera());
+  truth["flight"] = {{"pattern", FlightPatternName(options.flight.pattern)}, {"num_images", static_cast<int>(plan.poses.size())},
+                     {"altitude_m", options.flight.altitude_m}, {"half_extent_m", plan.flight_half},
+                     {"center_world", {options.flight.center.x(), options.flight.center.y()}}};
+  truth["gps"] = {{"mode", options.gps}, {"noise_m", options.gps_noise_m}, {"vertical_noise_m", options.gps_vertical_noise_m}};
+  truth["images"] = images;
+  truth["satellite"] = SatelliteTruth(sat, sw, site, plan.gsd);
+  truth["world"] = {{"half_extent_m", plan.world_options.half_extent_m}, {"num_buildings", world.buildings().size()},
+                    {"num_trees", world.trees().size()}, {"num_ponds", world.ponds().size()},
+                    {"texture", options.texture_path}};
+  return truth;
+}
+
+// The folders searched for a preset NAME.json, in order: $GEOALIGN_PRESETS_DIR,
+// <prefix>/share/geoalign/presets (prefix = the parent of the executable's
+// folder), the source tree's samples/ (a build tree).
+std::vector<fs::path> PresetDirs() {
+  std::vector<fs::path> dirs;
+  if (const char* env = std::getenv("GEOALIGN_PRESETS_DIR"); env && *env) dirs.emplace_back(env);
+  std::error_code ec;
+  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
+  if (!ec && exe.has_parent_path()) {
+    dirs.push_back(exe.parent_path().parent_path() / "share" / "geoalign" / "presets");
+  }
+#ifdef GEOALIGN_SOURCE_DIR
+  dirs.push_back(fs::path(GEOALIGN_SOURCE_DIR) / "samples");
+#endif
+  return dirs;
 }
 
 }  // namespace
@@ -227,23 +477,15 @@ std::string FindSynthPreset(const std::string& name_or_path) {
     if (!fs::exists(name_or_path)) throw BadInput(name_or_path, "no such preset file");
     return name_or_path;
   }
-  std::vector<fs::path> dirs;
-  if (const char* env = std::getenv("GEOALIGN_SAMPLES_DIR")) dirs.emplace_back(env);
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  if (!ec) {
-    for (fs::path d = exe.parent_path(); !d.empty() && d != d.root_path(); d = d.parent_path()) {
-      dirs.push_back(d / "samples");
-      if (dirs.size() > 6) break;
-    }
-  }
-  dirs.emplace_back("samples");
-  for (const fs::path& d : dirs) {
+  std::string tried;
+  for (const fs::path& d : PresetDirs()) {
     const fs::path p = d / (name_or_path + ".json");
-    if (fs::exists(p, ec)) return p.string();
+    std::error_code ec;
+    if (fs::is_regular_file(p, ec)) return p.string();
+    tried += (tried.empty() ? "" : ", ") + d.string();
   }
-  throw BadInput("samples/" + name_or_path + ".json",
-                 "no such preset (looked beside the executable, in ./samples and $GEOALIGN_SAMPLES_DIR)");
+  throw BadInput("preset '" + name_or_path + "'", "no " + name_or_path + ".json in " +
+                                                      (tried.empty() ? std::string("any folder") : tried));
 }
 
 SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, const ProgressCallback& progress) {
@@ -256,212 +498,48 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, cons
   fs::create_directories(out / "images", ec);
   if (ec) throw BadInput(out.string(), "cannot create the output folder: " + ec.message());
 
-  // A draped raster puts the site inside it (its centre unless the origin already lies within).
-  std::unique_ptr<GeoRaster> texture_raster;
-  if (!options.texture_path.empty()) {
-    texture_raster = GeoRaster::Open(options.texture_path);
-    const Eigen::Vector2d px = texture_raster->PixelFromCrs(
-        texture_raster->CrsFromWgs84(LatLon{options.lat_deg, options.lon_deg}));
-    const double margin = 0.25;
-    if (!(px.x() > margin * texture_raster->Width() && px.x() < (1 - margin) * texture_raster->Width() &&
-          px.y() > margin * texture_raster->Height() && px.y() < (1 - margin) * texture_raster->Height())) {
-      const LatLon c = texture_raster->Wgs84FromPixel(
-          Eigen::Vector2d(texture_raster->Width() / 2.0 - 0.5, texture_raster->Height() / 2.0 - 0.5));
-      options.lat_deg = c.lat;
-      options.lon_deg = c.lon;
-      LogInfo("synth: site moved to the texture's centre " + std::to_string(c.lat) + ", " + std::to_string(c.lon));
-    }
-  }
+  // 1. The site (moved into a draped raster if needs be).
+  const std::unique_ptr<GeoRaster> texture_raster = OpenTextureAndPlaceSite(&options);
   const UtmZone zone = UtmZoneFor(options.lat_deg, options.lon_deg);
-  const Eigen::Vector2d origin_en = UtmFromWgs84(options.lat_deg, options.lon_deg, zone);
+  const Site site{zone, UtmFromWgs84(options.lat_deg, options.lon_deg, zone)};
 
-  // Flight first (over flat ground at z = 0): its extent sizes the world and the satellite image.
+  // 2. The flight, then the world it implies.
   ReportProgress(progress, "world", 0, 1, "planning the flight and the world");
-  const std::vector<FlightPose> poses = PlanFlight(options.flight, options.camera, options.seed);
-  const double flight_half = FlightHalfExtent(poses, options.camera, options.flight.center);
-  const double gsd = options.satellite_gsd_m;
-  const double sat_half = std::ceil(std::max(flight_half * options.satellite_extent_factor, 100.0) / gsd) * gsd;
-  SynthWorldOptions world_options;
-  world_options.half_extent_m = std::max(std::abs(options.flight.center.x()), std::abs(options.flight.center.y())) + sat_half + 40;
-  world_options.terrain_spacing_m = std::max(2.0, 2 * world_options.half_extent_m / 3000);
-  world_options.relief_m = options.relief_m;
-  world_options.building_density = options.building_density;
-  world_options.tree_density = options.tree_density;
-  world_options.num_ponds = options.num_ponds;
-  world_options.buildings_and_trees = options.texture_path.empty();
-  if (!world_options.IsValid(&error)) throw UsageError("the flight is too large for a synthetic world: " + error);
+  const SurveyPlan plan = PlanSurvey(options);
   const auto t_world = std::chrono::steady_clock::now();
-  SynthWorld world = SynthWorld::Generate(world_options, options.seed);
-  if (texture_raster) {
-    const double texel = std::clamp(texture_raster->GroundGsdAt(Eigen::Vector2d(
-                                        texture_raster->Width() / 2.0, texture_raster->Height() / 2.0)),
-                                    0.1, 2.0);
-    world.SetTexture(DrapeRaster(*texture_raster, zone, origin_en, world_options.half_extent_m, texel));
-  }
-  std::vector<int> removed;
-  const std::vector<SynthBuilding> sat_buildings = world.ChangedBuildings(
-      options.satellite_buildings_removed, options.satellite_buildings_added, options.seed ^ 0xBADC0DEull, &removed);
-  const std::unique_ptr<RayCaster> caster = world.BuildCaster();
-  const std::unique_ptr<RayCaster> sat_caster = world.BuildCaster(&sat_buildings);
+  const SurveyWorld sw = BuildSurveyWorld(options, plan.world_options, texture_raster.get(), site);
   SynthSurveyReport report;
   report.time_world_s = Seconds(t_world);
-  ReportProgress(progress, "world", 1, 1, std::to_string(world.buildings().size()) + " buildings, " +
-                                             std::to_string(world.trees().size()) + " trees");
+  ReportProgress(progress, "world", 1, 1, std::to_string(sw.world.buildings().size()) + " buildings, " +
+                                             std::to_string(sw.world.trees().size()) + " trees");
 
-  // Photos.
+  // 3. Photos.
   const auto t_photos = std::chrono::steady_clock::now();
-  const Camera camera = options.camera.ToCamera();
-  const SynthAppearance look = SurveyDayLook(options.seed);
-  PhotoRenderOptions photo_options;
-  photo_options.samples_per_axis = options.photo_samples_per_axis;
-  photo_options.noise_sigma = options.photo_noise_sigma;
-  photo_options.num_threads = options.num_threads;
-  std::mt19937_64 gps_rng(HashU64(options.seed ^ 0x6A5ull));
-  std::normal_distribution<double> gauss(0.0, 1.0);
-  Json images = Json::array();
-  for (size_t k = 0; k < poses.size(); ++k) {
-    const FlightPose& pose = poses[k];
-    char name[32];
-    std::snprintf(name, sizeof(name), "img_%04zu.jpg", k + 1);
-    const fs::path path = out / "images" / name;
-    const ImageU8 photo = RenderSynthPhoto(world, *caster, camera, pose.cam_from_world, look, photo_options,
-                                           HashCombine(options.seed, k));
-    const Eigen::Vector2d en = origin_en + pose.center.head<2>();
-    const Eigen::Vector2d ll = Wgs84FromUtm(en, zone);
-    const double h = options.origin_height_m + pose.center.z();
-    double convergence = 0, scale = 1;
-    UtmConvergenceAndScale(ll.x(), ll.y(), zone, &convergence, &scale);
-    ExifWriteData exif;
-    exif.make = options.make;
-    exif.model = options.model;
-    exif.focal_length_mm = options.camera.FocalLengthMm();
-    exif.focal_length_35mm = static_cast<int>(std::lround(options.camera.FocalLength35mm()));
-    exif.focal_plane_px_per_mm = options.camera.width / options.camera.sensor_width_mm;
-    exif.width = camera.width;
-    exif.height = camera.height;
-    char datetime[32];
-    std::snprintf(datetime, sizeof(datetime), "2026:06:21 10:%02d:%02d", static_cast<int>(k * 2 / 60) % 60,
-                  static_cast<int>(k * 2) % 60);
-    exif.datetime_original = datetime;
-    Json exif_gps = nullptr;
-    if (options.gps == "noisy") {
-      const Eigen::Vector2d en_noisy = en + options.gps_noise_m * Eigen::Vector2d(gauss(gps_rng), gauss(gps_rng));
-      const Eigen::Vector2d ll_noisy = Wgs84FromUtm(en_noisy, zone);
-      const double h_noisy = h + options.gps_vertical_noise_m * gauss(gps_rng);
-      exif.gps = ExifGps{ll_noisy.x(), ll_noisy.y(), h_noisy};
-      exif_gps = Json{{"lat", ll_noisy.x()}, {"lon", ll_noisy.y()}, {"alt_m", h_noisy},
-                      {"error_m", {en_noisy.x() - en.x(), en_noisy.y() - en.y(), h_noisy - h}}};
-    }
-    {
-      AtomicOutput atomic(path);
-      WriteImageFile(atomic.temp_path().string(), photo, options.jpeg_quality);
-      WriteExif(atomic.temp_path().string(), exif);
-      atomic.Commit();
-    }
-    report.image_paths.push_back(path.string());
-    Json im;
-    im["name"] = name;
-    im["cam_from_world"] = JsonFromMatrix(pose.cam_from_world.ToMatrix3x4());
-    im["center_world"] = {pose.center.x(), pose.center.y(), pose.center.z()};
-    im["center_crs"] = {en.x(), en.y(), h};
-    im["lat"] = ll.x();
-    im["lon"] = ll.y();
-    im["height_m"] = h;
-    im["height_above_ground_m"] = pose.center.z() - world.TerrainHeight(pose.center.x(), pose.center.y());
-    im["yaw_deg"] = WrapDegrees360(pose.grid_yaw_deg + convergence);
-    im["grid_yaw_deg"] = pose.grid_yaw_deg;
-    im["tilt_deg"] = pose.tilt_deg;
-    im["exif_gps"] = exif_gps;
-    images.push_back(im);
-    ReportProgress(progress, "photos", static_cast<int64_t>(k + 1), static_cast<int64_t>(poses.size()), name);
-  }
+  const Json images = WritePhotos(options, plan.poses, sw, site, out, &report.image_paths, progress);
   report.time_photos_s = Seconds(t_photos);
 
-  // Satellite image of another day, in the site's UTM CRS.
+  // 4. Satellite image of another day, in the site's UTM CRS.
   const auto t_sat = std::chrono::steady_clock::now();
   ReportProgress(progress, "satellite", 0, 1, "rendering");
-  SatelliteRenderOptions sat;
-  sat.view.center = options.flight.center;
-  sat.view.gsd = gsd;
-  sat.view.width = sat.view.height = static_cast<int>(std::lround(2 * sat_half / gsd));
-  sat.off_nadir_deg = options.satellite_off_nadir_deg;
-  sat.look = SatelliteDayLook(options.seed);
-  sat.jpeg_quality = options.satellite_jpeg_quality;
-  sat.num_threads = options.num_threads;
-  const ImageU8 sat_image = RenderSynthSatellite(world, *sat_caster, sat_buildings, sat);
-  const GeoTransform gt = {origin_en.x() + sat.view.center.x() - sat.view.width * gsd / 2, gsd, 0.0,
-                           origin_en.y() + sat.view.center.y() + sat.view.height * gsd / 2, 0.0, -gsd};
-  const fs::path sat_path = out / "satellite.tif";
-  WriteGeoTiff(sat_path.string(), sat_image, gt, "EPSG:" + std::to_string(zone.Epsg()));
+  const SatelliteOutput sat = WriteSatellite(options, plan, sw, site, out);
   report.time_satellite_s = Seconds(t_sat);
-  ReportProgress(progress, "satellite", 1, 1, sat_path.string());
+  ReportProgress(progress, "satellite", 1, 1, sat.path.string());
 
-  // The bare terrain as a DEM (ellipsoidal heights, the world's CRS) at the
-  // terrain grid's spacing: the vertical reference a user would bring (`--dem`).
-  const double dem_spacing = world_options.terrain_spacing_m;
-  const int dem_n = static_cast<int>(std::floor(2 * world_options.half_extent_m / dem_spacing));
-  std::vector<float> dem_heights(static_cast<size_t>(dem_n) * dem_n);
-  const double dem_x0 = -0.5 * dem_n * dem_spacing, dem_y1 = 0.5 * dem_n * dem_spacing;
-  for (int r = 0; r < dem_n; ++r) {
-    for (int c = 0; c < dem_n; ++c) {
-      dem_heights[static_cast<size_t>(r) * dem_n + c] = static_cast<float>(
-          options.origin_height_m +
-          world.TerrainHeight(dem_x0 + (c + 0.5) * dem_spacing, dem_y1 - (r + 0.5) * dem_spacing));
-    }
-  }
-  const GeoTransform dem_gt = {origin_en.x() + dem_x0, dem_spacing, 0.0, origin_en.y() + dem_y1, 0.0, -dem_spacing};
-  WriteDemGeoTiff((out / "dem.tif").string(), dem_heights, dem_n, dem_n, dem_gt,
-                  "EPSG:" + std::to_string(zone.Epsg()));
-
-  // Truth.
-  const Eigen::Vector4d plane = FitGroundPlane(world, options.flight.center, flight_half);
-  Json truth;
-  truth["generator"] = "geoalign synth";
-  truth["seed"] = options.seed;
-  truth["crs"] = {{"epsg", zone.Epsg()}, {"utm_zone", zone.zone}, {"north", zone.north}};
-  truth["origin"] = {{"lat", options.lat_deg}, {"lon", options.lon_deg}, {"height_m", options.origin_height_m},
-                     {"easting", origin_en.x()}, {"northing", origin_en.y()}};
-  truth["world_frame"] =
-      "x = easting - origin.easting, y = northing - origin.northing (UTM grid metres), "
-      "z = ellipsoidal height - origin.height_m";
-  truth["vertical_datum"] = {{"heights", "WGS84 ellipsoidal metres"},
-                             {"ground_height_at_origin_m", options.origin_height_m + world.TerrainHeight(0, 0)},
-                             {"exif_gps_altitude", "ellipsoidal"}};
-  truth["dem"] = {{"path", "dem.tif"}, {"heights", "WGS84 ellipsoidal metres of the bare terrain"},
-                  {"spacing_m", dem_spacing}, {"epsg", zone.Epsg()}};
-  truth["ground_plane_world"] = {plane[0], plane[1], plane[2], plane[3]};
-  truth["camera"] = {{"model", CameraModelName(camera.model)}, {"width", camera.width}, {"height", camera.height},
-                     {"params", camera.params}, {"pixel_convention", "colmap (top-left pixel centre at 0.5, 0.5)"},
-                     {"focal_length_mm", options.camera.FocalLengthMm()},
-                     {"focal_length_35mm", options.camera.FocalLength35mm()},
-                     {"sensor_width_mm", options.camera.sensor_width_mm}};
-  truth["flight"] = {{"pattern", FlightPatternName(options.flight.pattern)}, {"num_images", static_cast<int>(poses.size())},
-                     {"altitude_m", options.flight.altitude_m}, {"half_extent_m", flight_half},
-                     {"center_world", {options.flight.center.x(), options.flight.center.y()}}};
-  truth["gps"] = {{"mode", options.gps}, {"noise_m", options.gps_noise_m}, {"vertical_noise_m", options.gps_vertical_noise_m}};
-  truth["images"] = images;
-  truth["satellite"] = {{"path", "satellite.tif"}, {"epsg", zone.Epsg()}, {"width", sat.view.width},
-                        {"height", sat.view.height}, {"gsd_m", gsd},
-                        {"geo_transform", {gt[0], gt[1], gt[2], gt[3], gt[4], gt[5]}},
-                        {"off_nadir_deg", sat.off_nadir_deg}, {"buildings_removed", removed},
-                        {"buildings_added", static_cast<int>(sat_buildings.size() + removed.size()) -
-                                                static_cast<int>(world.buildings().size())}};
-  truth["world"] = {{"half_extent_m", world_options.half_extent_m}, {"num_buildings", world.buildings().size()},
-                    {"num_trees", world.trees().size()}, {"num_ponds", world.ponds().size()},
-                    {"texture", options.texture_path}};
+  // 5. The DEM, 6. the truth and the effective options.
+  WriteTruthDem(options, plan.world_options, sw.world, site, out);
   const fs::path truth_path = out / "truth.json";
-  WriteJsonFileAtomic(truth_path, truth);
+  WriteJsonFileAtomic(truth_path, TruthJson(options, plan, sw, site, images, sat));
   WriteJsonFileAtomic(out / "synth_options.json", SynthOptionsToJson(options));
 
   report.out_dir = out.string();
-  report.num_images = static_cast<int>(poses.size());
-  report.satellite_path = sat_path.string();
+  report.num_images = static_cast<int>(plan.poses.size());
+  report.satellite_path = sat.path.string();
   report.truth_path = truth_path.string();
   report.epsg = zone.Epsg();
-  report.flight_half_extent_m = flight_half;
-  report.satellite_gsd_m = gsd;
-  report.satellite_width = sat.view.width;
-  report.satellite_height = sat.view.height;
+  report.flight_half_extent_m = plan.flight_half;
+  report.satellite_gsd_m = plan.gsd;
+  report.satellite_width = sat.sat.view.width;
+  report.satellite_height = sat.sat.view.height;
   report.time_total_s = Seconds(t_start);
   return report;
 }

@@ -75,8 +75,11 @@ struct SynthSurveyOptions {
 // throws std::invalid_argument naming a bad or unknown field.
 void ApplySynthOptionsJson(const Json& json, SynthSurveyOptions* options);
 Json SynthOptionsToJson(const SynthSurveyOptions& options);
-// Finds samples/NAME.json (or accepts a path to a .json file): $GEOALIGN_SAMPLES_DIR,
-// then samples/ beside or above the executable, then ./samples. Throws BadInput.
+// Finds preset NAME.json (or accepts a path to a .json file) in, in order:
+// $GEOALIGN_PRESETS_DIR when set; <prefix>/share/geoalign/presets, prefix =
+// the parent of the folder holding the executable (what `cmake --install`
+// and the .deb install); the source tree's samples/ (GEOALIGN_SOURCE_DIR,
+// for a build tree). Throws BadInput naming the preset and the folders tried.
 std::string FindSynthPreset(const std::string& name_or_path);
 
 struct SynthSurveyReport {
