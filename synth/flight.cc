@@ -96,74 +96,105 @@ void YawTiltOfCamFromWorld(const Rigid3& cam_from_world, double* yaw_deg, double
   *tilt_deg = DegFromRad(std::acos(std::clamp(-axis.z(), -1.0, 1.0)));
 }
 
+namespace {
+
+// A planned camera: centre, bearing of the image's top edge, tilt.
+struct Waypoint {
+  Eigen::Vector3d center;
+  double yaw_deg, tilt_deg;
+};
+
+// The flight's geometry: its lines' directions and the photo spacing.
+struct FlightLines {
+  double alt;
+  Eigen::Vector2d c0;
+  Eigen::Vector2d along, across;  // across: to the right of the flight direction
+  double step_along, step_across;
+};
+
+FlightLines LinesOf(const FlightOptions& options, const SynthCameraOptions& camera) {
+  FlightLines l;
+  l.alt = options.altitude_m;
+  l.c0 = options.center;
+  const double heading = RadFromDeg(options.heading_deg);
+  l.along = Eigen::Vector2d(std::sin(heading), std::cos(heading));
+  l.across = Eigen::Vector2d(l.along.y(), -l.along.x());
+  const double foot_along = l.alt * camera.height / camera.focal_px;
+  const double foot_across = l.alt * camera.width / camera.focal_px;
+  l.step_along = std::max(0.5, (1 - options.front_overlap) * foot_along);
+  l.step_across = std::max(0.5, (1 - options.side_overlap) * foot_across);
+  return l;
+}
+
+// Grid: serpentine strips along the heading.
+void GridWaypoints(const FlightOptions& options, const FlightLines& l, std::vector<Waypoint>* plans) {
+  const int n = options.num_images;
+  int strips = std::max(1, static_cast<int>(std::lround(std::sqrt(n * l.step_along / l.step_across))));
+  strips = std::min(strips, n);
+  const int per_strip = (n + strips - 1) / strips;
+  for (int s = 0; s < strips; ++s) {
+    const bool reverse = s % 2 == 1;
+    for (int k = 0; k < per_strip && static_cast<int>(plans->size()) < n; ++k) {
+      const int kk = reverse ? per_strip - 1 - k : k;
+      const Eigen::Vector2d p = l.c0 + (kk - (per_strip - 1) / 2.0) * l.step_along * l.along +
+                                (s - (strips - 1) / 2.0) * l.step_across * l.across;
+      plans->push_back({Eigen::Vector3d(p.x(), p.y(), l.alt),
+                        options.heading_deg + (reverse ? 180.0 : 0.0), options.tilt_deg});
+    }
+  }
+}
+
+// Orbit or spiral around the centre, looking at it.
+void OrbitWaypoints(const FlightOptions& options, const FlightLines& l, std::vector<Waypoint>* plans) {
+  const int n = options.num_images;
+  const double alt = l.alt;
+  const double tilt = options.tilt_deg > 0 ? options.tilt_deg : 45.0;
+  const bool spiral = options.pattern == FlightPattern::kSpiral;
+  const double turns = spiral ? options.spiral_turns : 1.0;
+  for (int k = 0; k < n; ++k) {
+    const double t = n > 1 ? static_cast<double>(k) / (spiral ? n - 1 : n) : 0.0;
+    const double a = spiral ? alt + t * (options.altitude_end_m - alt) : alt;
+    const double radius = options.radius_m > 0 ? options.radius_m : a * std::tan(RadFromDeg(tilt));
+    const double angle = 2 * M_PI * turns * t;  // bearing of the camera seen from the centre
+    const Eigen::Vector2d p = l.c0 + radius * Eigen::Vector2d(std::sin(angle), std::cos(angle));
+    // Look at the centre: bearing back to it, tilt from the geometry.
+    const double look_tilt = DegFromRad(std::atan2(radius, a));
+    plans->push_back({Eigen::Vector3d(p.x(), p.y(), a), DegFromRad(angle) + 180.0, look_tilt});
+  }
+}
+
+}  // namespace
+
 std::vector<FlightPose> PlanFlight(const FlightOptions& options, const SynthCameraOptions& camera,
                                    uint64_t seed) {
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument("FlightOptions: " + error);
   if (!camera.IsValid(&error)) throw std::invalid_argument("SynthCameraOptions: " + error);
-  struct Plan {
-    Eigen::Vector3d center;
-    double yaw_deg, tilt_deg;
-  };
-  std::vector<Plan> plans;
-  const int n = options.num_images;
-  const double alt = options.altitude_m;
-  const Eigen::Vector2d c0 = options.center;
-  const double heading = RadFromDeg(options.heading_deg);
-  const Eigen::Vector2d along(std::sin(heading), std::cos(heading));
-  const Eigen::Vector2d across(along.y(), -along.x());  // to the right of the flight direction
-  const double foot_along = alt * camera.height / camera.focal_px;
-  const double foot_across = alt * camera.width / camera.focal_px;
-  const double step_along = std::max(0.5, (1 - options.front_overlap) * foot_along);
-  const double step_across = std::max(0.5, (1 - options.side_overlap) * foot_across);
-
+  std::vector<Waypoint> plans;
+  const FlightLines lines = LinesOf(options, camera);
   switch (options.pattern) {
-    case FlightPattern::kGrid: {
-      int strips = std::max(1, static_cast<int>(std::lround(std::sqrt(n * step_along / step_across))));
-      strips = std::min(strips, n);
-      const int per_strip = (n + strips - 1) / strips;
-      for (int s = 0; s < strips; ++s) {
-        const bool reverse = s % 2 == 1;
-        for (int k = 0; k < per_strip && static_cast<int>(plans.size()) < n; ++k) {
-          const int kk = reverse ? per_strip - 1 - k : k;
-          const Eigen::Vector2d p = c0 + (kk - (per_strip - 1) / 2.0) * step_along * along +
-                                    (s - (strips - 1) / 2.0) * step_across * across;
-          plans.push_back({Eigen::Vector3d(p.x(), p.y(), alt),
-                           options.heading_deg + (reverse ? 180.0 : 0.0), options.tilt_deg});
-        }
-      }
+    case FlightPattern::kGrid:
+      GridWaypoints(options, lines, &plans);
       break;
-    }
     case FlightPattern::kNadirLine: {
+      const int n = options.num_images;
       for (int k = 0; k < n; ++k) {
-        const Eigen::Vector2d p = c0 + (k - (n - 1) / 2.0) * step_along * along;
-        plans.push_back({Eigen::Vector3d(p.x(), p.y(), alt), options.heading_deg, options.tilt_deg});
+        const Eigen::Vector2d p = lines.c0 + (k - (n - 1) / 2.0) * lines.step_along * lines.along;
+        plans.push_back({Eigen::Vector3d(p.x(), p.y(), lines.alt), options.heading_deg, options.tilt_deg});
       }
       break;
     }
     case FlightPattern::kOrbit:
-    case FlightPattern::kSpiral: {
-      const double tilt = options.tilt_deg > 0 ? options.tilt_deg : 45.0;
-      const bool spiral = options.pattern == FlightPattern::kSpiral;
-      const double turns = spiral ? options.spiral_turns : 1.0;
-      for (int k = 0; k < n; ++k) {
-        const double t = n > 1 ? static_cast<double>(k) / (spiral ? n - 1 : n) : 0.0;
-        const double a = spiral ? alt + t * (options.altitude_end_m - alt) : alt;
-        const double radius = options.radius_m > 0 ? options.radius_m : a * std::tan(RadFromDeg(tilt));
-        const double angle = 2 * M_PI * turns * t;  // bearing of the camera seen from the centre
-        const Eigen::Vector2d p = c0 + radius * Eigen::Vector2d(std::sin(angle), std::cos(angle));
-        // Look at the centre: bearing back to it, tilt from the geometry.
-        const double look_tilt = DegFromRad(std::atan2(radius, a));
-        plans.push_back({Eigen::Vector3d(p.x(), p.y(), a), DegFromRad(angle) + 180.0, look_tilt});
-      }
+    case FlightPattern::kSpiral:
+      OrbitWaypoints(options, lines, &plans);
       break;
-    }
   }
 
+  // The cameras, with random attitude jitter.
   std::mt19937_64 rng(HashU64(seed ^ 0xF11647ull));
   std::normal_distribution<double> noise(0.0, RadFromDeg(options.attitude_noise_deg));
   std::vector<FlightPose> poses;
-  for (const Plan& plan : plans) {
+  for (const Waypoint& plan : plans) {
     FlightPose pose;
     pose.center = plan.center;
     Rigid3 cam_from_world = CamFromWorldLooking(plan.center, plan.yaw_deg, plan.tilt_deg);

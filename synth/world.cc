@@ -520,8 +520,19 @@ Eigen::Vector3f SynthWorld::GroundAlbedo(double x, double y, double fp, const Sy
     if (texture_.Sample(x, y, &rgb)) return rgb;
     return Rgb(90, 100, 80);
   }
-  const Eigen::Vector2d p(x, y);
   const uint64_t s = seed_;
+  const double fine = Fbm2(HashCombine(s, 4), x, y, 8.0, 0.1, fp);
+  const double mid = Fbm2(HashCombine(s, 5), x, y, 60.0, 4.0, fp);
+  double edge = 0;
+  rgb = ParcelAlbedo(x, y, fp, fine, mid, look, &edge);
+  rgb = WithMarginsAndStones(rgb, x, y, fp, edge, look);
+  return WithRoads(rgb, x, y, fp, fine, mid);
+}
+
+Eigen::Vector3f SynthWorld::ParcelAlbedo(double x, double y, double fp, double fine, double mid,
+                                         const SynthAppearance& look, double* edge_m) const {
+  const uint64_t s = seed_;
+  Eigen::Vector3f rgb;
   // Parcels on a warped grid.
   const double wx = x + 18 * Fbm2(HashCombine(s, 1), x, y, 200, 50, 0);
   const double wy = y + 18 * Fbm2(HashCombine(s, 2), x, y, 200, 50, 0);
@@ -529,12 +540,9 @@ Eigen::Vector3f SynthWorld::GroundAlbedo(double x, double y, double fp, const Sy
   const int64_t pi = static_cast<int64_t>(std::floor(wx / parcel)), pj = static_cast<int64_t>(std::floor(wy / parcel));
   const uint64_t ph = HashCombine(HashCombine(s, 3 + static_cast<uint64_t>(pi)), static_cast<uint64_t>(pj));
   const double kind = HashUnit(ph);
-  const double fine = Fbm2(HashCombine(s, 4), x, y, 8.0, 0.1, fp);
-  const double mid = Fbm2(HashCombine(s, 5), x, y, 60.0, 4.0, fp);
   // Distance to the parcel edge (hedges / tracks).
   const double ex = std::abs(wx / parcel - std::floor(wx / parcel) - 0.5), ey = std::abs(wy / parcel - std::floor(wy / parcel) - 0.5);
-  const double edge = (0.5 - std::max(ex, ey)) * parcel;
-
+  *edge_m = (0.5 - std::max(ex, ey)) * parcel;
   if (kind < 0.35) {  // meadow
     rgb = VegetationTint(Mix(Rgb(86, 120, 52), Rgb(120, 140, 70), HashUnit(ph >> 3)), look.season);
     rgb *= static_cast<float>(1 + 0.22 * fine + 0.15 * mid);
@@ -564,6 +572,12 @@ Eigen::Vector3f SynthWorld::GroundAlbedo(double x, double y, double fp, const Sy
     const double patch = ValueNoise2(HashCombine(s, 8), x / 3.0, y / 3.0);
     if (patch > 0.7) rgb = Mix(rgb, VegetationTint(Rgb(90, 115, 60), look.season), SmoothStep(0.7, 0.8, patch));
   }
+  return rgb;
+}
+
+Eigen::Vector3f SynthWorld::WithMarginsAndStones(Eigen::Vector3f rgb, double x, double y, double fp, double edge,
+                                                 const SynthAppearance& look) const {
+  const uint64_t s = seed_;
   // Field margins: a darker strip with bushes.
   if (edge < 1.5) {
     const double bush = Fbm2(HashCombine(s, 9), x, y, 4, 0.25, fp);
@@ -580,6 +594,13 @@ Eigen::Vector3f SynthWorld::GroundAlbedo(double x, double y, double fp, const Sy
       rgb = Mix(rgb, rgb * shade, DetailWeight(size, fp) * SmoothStep(0.86, 0.92, v));
     }
   }
+  return rgb;
+}
+
+Eigen::Vector3f SynthWorld::WithRoads(Eigen::Vector3f rgb, double x, double y, double fp, double fine,
+                                      double mid) const {
+  const uint64_t s = seed_;
+  const Eigen::Vector2d p(x, y);
   // Roads with markings.
   for (const SynthRoad& road : roads_) {
     double along = 0;

@@ -137,6 +137,14 @@ class SynthWorld {
 
  private:
   Eigen::Vector3f GroundAlbedo(double x, double y, double footprint, const SynthAppearance& look) const;
+  // GroundAlbedo's steps: the parcel's own pattern (and the distance to its
+  // edge), then the field margins and stones, then the roads over them.
+  Eigen::Vector3f ParcelAlbedo(double x, double y, double footprint, double fine, double mid,
+                               const SynthAppearance& look, double* edge_m) const;
+  Eigen::Vector3f WithMarginsAndStones(Eigen::Vector3f rgb, double x, double y, double footprint,
+                                       double edge_m, const SynthAppearance& look) const;
+  Eigen::Vector3f WithRoads(Eigen::Vector3f rgb, double x, double y, double footprint, double fine,
+                            double mid) const;
   Eigen::Vector3f VegetationTint(Eigen::Vector3f green, float season) const;
 
   SynthWorldOptions options_;
