@@ -12,8 +12,18 @@ endif()
 option(GEOALIGN_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(GEOALIGN_BUILD_TESTS "Build the test suite" ON)
 option(GEOALIGN_BUILD_BENCH "Build the benchmarks in bench/" ON)
+# The real data of the tests and benchmarks (brighton_beach/images, ...): CI
+# checks out ../shared beside the clone; elsewhere pass -DGEOALIGN_DATA_DIR=DIR.
+# Tests that need it skip with a message when the folder is absent.
+set(GEOALIGN_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data" CACHE PATH
+    "Folder of the real test and benchmark data (default: ../shared/data beside the source)")
+option(GEOALIGN_WERROR "Treat compiler warnings as errors (CI builds: scripts/build.sh --werror, or CI=true)" OFF)
 
-set(GEOALIGN_WARNINGS -Wall -Wextra -Wpedantic -Wno-unused-parameter)
+# The warnings of every geoalign target (libraries, app, tests, benches).
+set(GEOALIGN_WARNINGS -Wall -Wextra -Wpedantic)
+if(GEOALIGN_WERROR)
+  list(APPEND GEOALIGN_WARNINGS -Werror)
+endif()
 if(GEOALIGN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
@@ -57,3 +67,8 @@ endif()
 if(GEOALIGN_BUILD_BENCH)
   add_subdirectory(bench)
 endif()
+
+# cmake --install / the Debian package (scripts/package.sh): the program, the
+# synth presets (`synth --preset NAME` reads <prefix>/share/geoalign/presets/NAME.json,
+# prefix being the parent of the program's folder) and the user's documentation.
+include(cmake/Install.cmake)

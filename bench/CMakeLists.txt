@@ -1,4 +1,5 @@
 # Benchmarks print figures; they are not tests. bench/<name>_bench.cc -> bench_<name>.
+# Their data is GEOALIGN_DATA_DIR (a cache path of the top CMakeLists.txt).
 file(GLOB BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_bench.cc)
 foreach(src IN LISTS BENCH_SOURCES)
   get_filename_component(stem ${src} NAME_WE)
@@ -7,6 +8,6 @@ foreach(src IN LISTS BENCH_SOURCES)
   target_link_libraries(bench_${name} PRIVATE geoalign_app)
   target_compile_options(bench_${name} PRIVATE ${GEOALIGN_WARNINGS})
   target_compile_definitions(bench_${name} PRIVATE
-    GEOALIGN_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"
+    GEOALIGN_SHARED_DATA_DIR="${GEOALIGN_DATA_DIR}"  # the top CMakeLists.txt
     GEOALIGN_BINARY="$<TARGET_FILE:geoalign>")
 endforeach()

@@ -19,6 +19,9 @@ PACKAGES=(
   libgdal-dev gdal-bin                           # georef: rasters, CRS; gdalinfo for tests
   libgeographiclib-dev                           # georef: UTM, ENU, geodesy
   chromium                                       # tests: the HTML report in a real headless browser
+  clang-format clang-tidy                        # scripts/lint.sh: the house style
+  dpkg-dev file                                  # scripts/package.sh: dpkg-shlibdeps for the .deb's Depends
+  ccache                                         # scripts/build.sh: compiler cache (used when present)
 )
 
 missing=()

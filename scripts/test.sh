@@ -1,17 +1,28 @@
 #!/usr/bin/env bash
-# Installs what is missing, builds, and runs the whole test suite through CTest.
-#   --sanitize   run it on the ASan+UBSan build (build-asan/)
-#   -L LABEL / -R REGEX are passed to ctest
+# Installs what is missing, builds, and runs the whole test suite through CTest,
+# then the house-style check (scripts/lint.sh) and the Debian package check
+# (scripts/package.sh, scripts/package-check.sh). Any failure fails the command;
+# every step runs, and a summary names the failed ones.
+#   --sanitize     run it on the ASan+UBSan build (build-asan/; no package check)
+#   --no-lint      skip scripts/lint.sh
+#   --no-package   skip the package and its install check
+#   -L LABEL / -R REGEX / -E REGEX are passed to ctest
+# CI (CI=true) builds with warnings as errors (scripts/build.sh).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
 build_args=()
 ctest_args=()
 build_dir=build
+lint=1
+package=1
 while [ $# -gt 0 ]; do
   case "$1" in
-    --sanitize) build_args+=(--sanitize); build_dir=build-asan ;;
+    --sanitize) build_args+=(--sanitize); build_dir=build-asan; package=0 ;;
+    --no-lint) lint=0 ;;
+    --no-package) package=0 ;;
     -L|-R|-E) ctest_args+=("$1" "$2"); shift ;;
+    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
     *) echo "test.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -19,5 +30,23 @@ done
 
 bash scripts/install-deps.sh
 bash scripts/build.sh "${build_args[@]}"
+
+failed=()
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
-ctest --test-dir "$build_dir" --output-on-failure -j "$(nproc)" --timeout 1500 "${ctest_args[@]}"
+ctest --test-dir "$build_dir" --output-on-failure -j "$(nproc)" --timeout 1500 "${ctest_args[@]}" ||
+  failed+=(ctest)
+if [ $lint -eq 1 ]; then
+  bash scripts/lint.sh "$build_dir" || failed+=(lint)
+fi
+if [ $package -eq 1 ]; then
+  if deb=$(bash scripts/package.sh --build-dir "$build_dir" | tail -1); then
+    bash scripts/package-check.sh "$deb" || failed+=(package-check)
+  else
+    failed+=(package)
+  fi
+fi
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "test.sh: FAILED: ${failed[*]}" >&2
+  exit 1
+fi
+echo "test.sh: all passed"

@@ -2,9 +2,11 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# Paths the tests may use. Tests that need ../shared/data skip with a message
-# when it is absent (a user's fresh clone has none).
-set(GEOALIGN_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data")
+# Paths the tests may use. GEOALIGN_DATA_DIR (a cache path, set in the top
+# CMakeLists.txt: -DGEOALIGN_DATA_DIR=/data/geoalign) holds the real test data
+# (brighton_beach/images, ...); tests that need it skip with a message when it
+# is absent (a user's fresh clone has none).
+set(GEOALIGN_SHARED_DATA_DIR "${GEOALIGN_DATA_DIR}")
 set(GEOALIGN_TEST_TMP_DIR "${PROJECT_BINARY_DIR}/test-tmp")
 
 function(geoalign_test_suite folder)
@@ -50,3 +52,12 @@ set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)
 foreach(folder core reconstruct render register georef merge synth pipeline app)
   geoalign_test_suite(${folder})
 endforeach()
+
+# The reconstruct tests cache their COLMAP runs under test-tmp/ (test_support.h):
+# the cache key hashes the code that made the result, i.e. these archives (and
+# GEOALIGN_BINARY for the synthetic survey).
+if(TARGET test_reconstruct)
+  target_compile_definitions(test_reconstruct PRIVATE
+    GEOALIGN_CORE_LIBRARY="$<TARGET_FILE:geoalign_core>"
+    GEOALIGN_RECONSTRUCT_LIBRARY="$<TARGET_FILE:geoalign_reconstruct>")
+endif()

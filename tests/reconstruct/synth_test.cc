@@ -36,7 +36,7 @@ const SynthRun& Synth() {
     r.workspace = root / "ws";
     try {
       r.time_s = testing::CachedReconstruction(
-          root, r.workspace,
+          root, r.workspace, testing::SurveyCacheKey("test"),
           [&] {
             fs::remove_all(r.survey);
             const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" +
