@@ -6,6 +6,8 @@
 #                                 (default build/; scripts/build.sh writes it)
 #   --format-only / --tidy-only   run one of the two
 #   --no-tests                    clang-tidy skips tests/ and bench/ (clang-format never does)
+#   --since REF                   clang-tidy only the .cc files changed since git REF (e.g.
+#                                 origin/main) and those that include a changed header
 #   --jobs N                      clang-tidy processes in parallel (default 2)
 #   --verbose                     also print each clang-format violation (file:line:col)
 # LINT_LOG_DIR=D keeps clang-tidy's full output (one log per file) in D.
@@ -20,14 +22,16 @@ run_tidy=1
 tidy_tests=1
 jobs=2
 verbose=0
+since=""
 while [ $# -gt 0 ]; do
   case "$1" in
     --format-only) run_tidy=0 ;;
     --tidy-only) run_format=0 ;;
     --no-tests) tidy_tests=0 ;;
+    --since) since="$2"; shift ;;
     --jobs) jobs="$2"; shift ;;
     --verbose) verbose=1 ;;
-    -h|--help) sed -n '2,12p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,14p' "$0"; exit 0 ;;
     -*) echo "lint.sh: unknown option $1" >&2; exit 2 ;;
     *) build_dir="$1" ;;
   esac
@@ -75,6 +79,23 @@ if [ $run_tidy -eq 1 ]; then
   grep -oE '"file": *"[^"]+"' "$db" | sed -E 's/"file": *"([^"]+)"/\1/' | sed "s|^$root/||" |
     grep -E "^($folder_re)/.*\.cc$" | sort -u > "$tmp/tidy_files" || true
   [ -s "$tmp/tidy_files" ] || { echo "lint.sh: no project sources in $db" >&2; exit 2; }
+  if [ -n "$since" ]; then
+    git diff --name-only "$since" -- '*.cc' '*.h' > "$tmp/changed"
+    # the changed files and every file that includes a changed header
+    { grep '\.cc$' "$tmp/changed" || true
+      grep '\.h$' "$tmp/changed" | while read -r h; do
+        xargs grep -lF "#include \"$h\"" < "$tmp/tidy_files" || true
+      done || true; } | sort -u > "$tmp/wanted"
+    grep -xFf "$tmp/wanted" "$tmp/tidy_files" > "$tmp/tidy_files.since" || true
+    mv "$tmp/tidy_files.since" "$tmp/tidy_files"
+    if [ ! -s "$tmp/tidy_files" ]; then
+      echo "lint: clang-tidy: no source changed since $since" >&2
+      n_tidy=0
+      run_tidy=0
+    fi
+  fi
+fi
+if [ $run_tidy -eq 1 ]; then
   # Headers of the project only (the .clang-tidy regex, anchored at this checkout).
   header_filter="^$root/(core|reconstruct|render|register|georef|locate|merge|synth|pipeline|app|tests|bench)/.*\\.h$"
   mkdir -p "$tmp/tidy"
