@@ -5,6 +5,9 @@
 # every step runs, and a summary names the failed ones.
 #   --sanitize     run it on the ASan+UBSan build (build-asan/; no package check)
 #   --no-lint      skip scripts/lint.sh
+#   --lint-all     clang-tidy the tests and benches too (by default only the
+#                  library and app sources: ~17 min of clang-tidy on 2 cores for
+#                  everything, ~9 for the non-test half; clang-format checks all)
 #   --no-package   skip the package and its install check
 #   -L LABEL / -R REGEX / -E REGEX are passed to ctest
 # CI (CI=true) builds with warnings as errors (scripts/build.sh).
@@ -15,14 +18,16 @@ build_args=()
 ctest_args=()
 build_dir=build
 lint=1
+lint_args=(--no-tests)
 package=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --sanitize) build_args+=(--sanitize); build_dir=build-asan; package=0 ;;
     --no-lint) lint=0 ;;
+    --lint-all) lint_args=() ;;
     --no-package) package=0 ;;
     -L|-R|-E) ctest_args+=("$1" "$2"); shift ;;
-    -h|--help) sed -n '2,10p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
     *) echo "test.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -36,7 +41,7 @@ export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j "$(nproc)" --timeout 1500 "${ctest_args[@]}" ||
   failed+=(ctest)
 if [ $lint -eq 1 ]; then
-  bash scripts/lint.sh "$build_dir" || failed+=(lint)
+  bash scripts/lint.sh "${lint_args[@]}" "$build_dir" || failed+=(lint)
 fi
 if [ $package -eq 1 ]; then
   if deb=$(bash scripts/package.sh --build-dir "$build_dir" | tail -1); then
