@@ -22,7 +22,9 @@ option(GEOALIGN_WERROR "Treat compiler warnings as errors (CI builds: scripts/bu
 # The warnings of every geoalign target (libraries, app, tests, benches).
 set(GEOALIGN_WARNINGS -Wall -Wextra -Wpedantic)
 if(GEOALIGN_WERROR)
-  list(APPEND GEOALIGN_WARNINGS -Werror)
+  # GCC 12 warns inside Eigen's SSE code (core/umeyama.cc, merge/merge.cc):
+  # false positives of -Warray-bounds/-Wstringop-overread, kept as warnings.
+  list(APPEND GEOALIGN_WARNINGS -Werror -Wno-error=array-bounds -Wno-error=stringop-overread)
 endif()
 if(GEOALIGN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
