@@ -6,8 +6,8 @@
 #   --sanitize     run it on the ASan+UBSan build (build-asan/; no package check)
 #   --no-lint      skip scripts/lint.sh
 #   --lint-all     clang-tidy the tests and benches too (by default only the
-#                  library and app sources: ~17 min of clang-tidy on 2 cores for
-#                  everything, ~9 for the non-test half; clang-format checks all)
+#                  library and app sources: ~14 min of clang-tidy on 2 cores for
+#                  everything, ~10 for the non-test half; clang-format checks all)
 #   --no-package   skip the package and its install check
 #   -L LABEL / -R REGEX / -E REGEX are passed to ctest
 # CI (CI=true) builds with warnings as errors (scripts/build.sh).
