@@ -55,6 +55,7 @@ struct ChildRun {
 ChildRun RunChild(const std::vector<std::string>& args) {
   ChildRun out;
   std::vector<char*> argv;
+  argv.reserve(args.size() + 1);
   for (const std::string& a : args) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   std::fflush(stdout);

@@ -388,12 +388,14 @@ int main(int argc, char** argv) {
           const double fs = c.truth.scale * q;  // footprint side, satellite px
           const int side = static_cast<int>(fs * 0.67);
           const Eigen::Vector2d ctr = c.truth * Eigen::Vector2d((q - 1) / 2.0, (q - 1) / 2.0);
-          cv::Rect from(static_cast<int>(ctr.x() - side / 2), static_cast<int>(ctr.y() - side / 2), side, side);
+          const double half_side = side / 2;  // integer halving, as the cases were drawn
+          cv::Rect from(static_cast<int>(ctr.x() - half_side), static_cast<int>(ctr.y() - half_side), side, side);
           from &= cv::Rect(0, 0, sat.cols, sat.rows);
           for (int tries = 0; tries < 50; ++tries) {
             const cv::Point to(static_cast<int>((sat.cols - from.width) * u(rng)),
                                static_cast<int>((sat.rows - from.height) * u(rng)));
-            if (std::hypot(to.x + from.width / 2 - ctr.x(), to.y + from.height / 2 - ctr.y()) < 1.2 * fs) continue;
+            const int half_w = from.width / 2, half_h = from.height / 2;  // integer halving, as before
+            if (std::hypot(to.x + half_w - ctr.x(), to.y + half_h - ctr.y()) < 1.2 * fs) continue;
             cv::Mat patch;
             src(from).convertTo(patch, -1, 0.92, 8);
             patch.copyTo(sat(cv::Rect(to, from.size())));

@@ -49,8 +49,8 @@ GaussianSplats SiteSplats(int n, unsigned seed) {
   GaussianSplats s;
   s.sh_degree = 3;
   const int k = s.NumShCoefficients();
-  s.positions.reserve(3 * n);
-  s.sh.reserve(3 * k * n);
+  s.positions.reserve(3 * static_cast<size_t>(n));
+  s.sh.reserve(3 * static_cast<size_t>(k) * static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) {
     s.positions.insert(s.positions.end(), {xy(rng), xy(rng), z(rng)});
     for (int j = 0; j < k; ++j) {
