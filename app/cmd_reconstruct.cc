@@ -41,7 +41,8 @@ int RunReconstruct(int argc, char** argv) {
   o.mixed_sizes = mixed == "error" ? MixedSizes::kError : MixedSizes::kSplitCameras;
   CliSession session(common);
   InstallInterruptHandlers();
-  const ReconstructReport r = RunReconstruction(o, images, workspace, session.progress());
+  const ReconstructReport r = ReconstructWorkspace(o, images, workspace, session.progress());
+  ThrowIfFailed(r);  // the report is written either way; the error maps to the exit code
   LogInfo("registered " + std::to_string(r.registered.size()) + " of " +
           std::to_string(r.scan.images.size()) + " photos, " + std::to_string(r.num_points) +
           " points; wrote " + workspace + "/model_leveled and level.json");

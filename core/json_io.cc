@@ -55,4 +55,42 @@ const Json& RequireField(const Json& j, const std::string& key) {
   return j.at(key);
 }
 
+double NumberField(const Json& j, const std::string& key) {
+  const Json& v = RequireField(j, key);
+  if (!v.is_number()) throw std::invalid_argument("field '" + key + "' is not a number");
+  const double d = v.get<double>();
+  if (!std::isfinite(d)) throw std::invalid_argument("field '" + key + "' is not finite");
+  return d;
+}
+
+Json JsonFromSim3(const Sim3& s) {
+  Json j;
+  j["scale"] = s.scale;
+  j["rotation"] = JsonFromMatrix(s.rotation.toRotationMatrix());
+  j["translation"] = {s.translation.x(), s.translation.y(), s.translation.z()};
+  return j;
+}
+
+Sim3 Sim3FromJson(const Json& j, const std::string& what) {
+  try {
+    const double s = NumberField(j, "scale");
+    if (!(s > 0)) throw std::invalid_argument("scale must be positive");
+    const Eigen::Matrix3d r = MatrixFromJson(RequireField(j, "rotation"), 3, 3, "rotation");
+    const Eigen::RowVector3d t =
+        MatrixFromJson(Json::array({RequireField(j, "translation")}), 1, 3, "translation");
+    Eigen::Matrix<double, 3, 4> m;
+    m.leftCols<3>() = s * r;
+    m.col(3) = t.transpose();
+    return Sim3::FromMatrix(m);
+  } catch (const std::exception& e) {
+    throw std::invalid_argument(what + ": " + e.what());
+  }
+}
+
+Json JsonFromSim2(const Sim2& s) { return JsonFromMatrix(s.ToMatrix2x3()); }
+
+Sim2 Sim2FromJson(const Json& j, const std::string& what, double tolerance) {
+  return Sim2::FromMatrix(MatrixFromJson(j, 2, 3, what), tolerance);
+}
+
 }  // namespace geoalign

@@ -17,6 +17,9 @@
 #include "core/file_util.h"
 
 namespace geoalign {
+
+bool PlyWriteOptions::IsValid(std::string*) const { return true; }
+
 namespace {
 
 // ---------------------------------------------------------------------------
@@ -504,6 +507,8 @@ class PlyWriter {
  public:
   PlyWriter(const std::string& path, const PlyWriteOptions& options)
       : path_(path), out_(path), binary_(options.binary) {
+    std::string error;
+    if (!options.IsValid(&error)) throw std::invalid_argument("PLY writer: " + error);
     file_ = std::fopen(out_.temp_path().c_str(), "wb");
     if (!file_) throw BadInput(path, std::string("cannot write: ") + std::strerror(errno));
   }

@@ -27,6 +27,8 @@ struct PlyWriteOptions {
   bool binary = true;             // binary_little_endian; false = ascii
   bool double_positions = false;  // x y z as double (points and meshes only)
   bool write_normals = true;      // splats: nx ny nz (zeros) as the reference writes them
+  // Every combination is valid (double_positions is ignored for splats).
+  bool IsValid(std::string* error) const;
 };
 
 // 3D Gaussian splats as the reference implementation writes them: x y z,

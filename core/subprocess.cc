@@ -55,12 +55,15 @@ std::string SubprocessResult::TailText() const {
   return s;
 }
 
+bool SubprocessOptions::IsValid(std::string* error) const {
+  if (argv.empty() || argv[0].empty()) return *error = "empty command", false;
+  if (tail_lines < 0) return *error = "tail_lines must be >= 0", false;
+  return true;
+}
+
 SubprocessResult RunSubprocess(const SubprocessOptions& options) {
   SubprocessResult result;
-  if (options.argv.empty()) {
-    result.error = "empty command";
-    return result;
-  }
+  if (!options.IsValid(&result.error)) return result;  // not started, with the reason
   std::ofstream log;
   if (!options.log_path.empty()) {
     log.open(options.log_path, std::ios::app);

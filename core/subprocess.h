@@ -16,6 +16,8 @@ struct SubprocessOptions {
   std::function<void(const std::string& line)> on_line;
   bool capture_stdout = true;     // false: the child's stdout goes to /dev/null
   int tail_lines = 20;            // how many last lines the result keeps
+  // A program to run (argv[0] not empty) and tail_lines >= 0.
+  bool IsValid(std::string* error) const;
 };
 
 struct SubprocessResult {

@@ -118,6 +118,11 @@ Sim2 Sim2::FromMatrix(const Eigen::Matrix<double, 2, 3>& m, double tolerance) {
   return Sim2(s, std::atan2(b, a), m.col(2));
 }
 
+Sim3 Sim3FromSim2AboutZ(const Sim2& xy, double z_translation) {
+  return Sim3(xy.scale, Eigen::Quaterniond(Eigen::AngleAxisd(xy.angle_rad, Eigen::Vector3d::UnitZ())),
+              Eigen::Vector3d(xy.translation.x(), xy.translation.y(), z_translation));
+}
+
 double WrapAngleRad(double a) {
   a = std::fmod(a, 2 * kPi);
   if (a <= -kPi) a += 2 * kPi;

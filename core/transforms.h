@@ -76,6 +76,10 @@ struct Sim2 {
   static Sim2 FromMatrix(const Eigen::Matrix<double, 2, 3>& m, double tolerance = 1e-6);
 };
 
+// The 2D similarity of the XY plane as a 3D one about +Z:
+// Sim3(s, Rz(angle), (tx, ty, z_translation)), so target z = s * z + z_translation.
+Sim3 Sim3FromSim2AboutZ(const Sim2& xy, double z_translation = 0.0);
+
 // Wraps an angle to (-pi, pi].
 double WrapAngleRad(double a);
 // Wraps degrees to [0, 360).

@@ -106,7 +106,7 @@ void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCa
   WriteJsonFileAtomic(path, j);
 }
 
-std::vector<LatLon> RenderFootprint(const NadirViewFile& nadir, const GeorefResult& georef) {
+std::vector<LatLon> RenderFootprint(const NadirView& nadir, const GeorefResult& georef) {
   const double w = nadir.width, h = nadir.height;
   const Eigen::Vector2d corners[4] = {
       {-0.5, -0.5}, {w - 0.5, -0.5}, {w - 0.5, h - 0.5}, {-0.5, h - 0.5}};
@@ -114,7 +114,7 @@ std::vector<LatLon> RenderFootprint(const NadirViewFile& nadir, const GeorefResu
   std::vector<LatLon> ring;
   std::vector<Eigen::Vector2d> en;
   for (const Eigen::Vector2d& px : corners) {
-    const Eigen::Vector2d xy = Apply(nadir.model_from_pixel, px);
+    const Eigen::Vector2d xy = Apply(nadir.ModelFromPixelMatrix(), px);
     const Eigen::Vector3d e = georef.enu_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0);
     const Eigen::Vector3d llh = enu.Wgs84FromEnu(e);
     ring.push_back({llh.x(), llh.y()});
@@ -146,10 +146,10 @@ void WriteFootprintGeoJson(const std::string& path, const std::vector<LatLon>& r
   WriteJsonFileAtomic(path, j);
 }
 
-GeoTransform OrthoGeoTransform(const NadirViewFile& nadir, const GeorefResult& georef) {
+GeoTransform OrthoGeoTransform(const NadirView& nadir, const GeorefResult& georef) {
   const Sim3 crs_from_leveled = georef.crs_from_model * georef.leveled_from_model.Inverse();
   auto crs_xy = [&](const Eigen::Vector2d& px) {
-    const Eigen::Vector2d xy = Apply(nadir.model_from_pixel, px);
+    const Eigen::Vector2d xy = Apply(nadir.ModelFromPixelMatrix(), px);
     return Eigen::Vector2d((crs_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0)).head<2>());
   };
   // Exactly affine in the pixel: the corner, and one step along column and row.
@@ -159,7 +159,7 @@ GeoTransform OrthoGeoTransform(const NadirViewFile& nadir, const GeorefResult& g
   return {o.x(), dc.x(), dr.x(), o.y(), dc.y(), dr.y()};
 }
 
-void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirViewFile& nadir,
+void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirView& nadir,
                    const GeorefResult& georef, const GeoTiffWriteOptions& options) {
   if (render.width != nadir.width || render.height != nadir.height) {
     throw std::invalid_argument("WriteOrthoTif: the image is " + std::to_string(render.width) +

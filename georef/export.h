@@ -39,7 +39,7 @@ void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCa
 
 // The rendered area on the ground (the render's outer pixel corners at leveled
 // Z = 0), as (lat, lon), counter-clockwise as seen from above.
-std::vector<LatLon> RenderFootprint(const NadirViewFile& nadir, const GeorefResult& georef);
+std::vector<LatLon> RenderFootprint(const NadirView& nadir, const GeorefResult& georef);
 // A FeatureCollection with one Polygon (closed ring, counter-clockwise).
 void WriteFootprintGeoJson(const std::string& path, const std::vector<LatLon>& ring,
                            const Json& properties = Json::object());
@@ -47,10 +47,10 @@ void WriteFootprintGeoJson(const std::string& path, const std::vector<LatLon>& r
 // The geotransform (pixel corners, GDAL convention) of a render of the
 // leveled model in the output CRS: crs_from_leveled * (model_from_pixel, Z = 0).
 // In general it is rotated (gt[2], gt[4] != 0): the render is not north-up.
-GeoTransform OrthoGeoTransform(const NadirViewFile& nadir, const GeorefResult& georef);
+GeoTransform OrthoGeoTransform(const NadirView& nadir, const GeorefResult& georef);
 // The render (RGBA, alpha 0 = no data; or RGB) as a GeoTIFF in EPSG:georef.epsg
 // (rotated geotransform, no resampling; options.north_up resamples to north-up).
-void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirViewFile& nadir,
+void WriteOrthoTif(const std::string& path, const ImageU8& render, const NadirView& nadir,
                    const GeorefResult& georef, const GeoTiffWriteOptions& options = {});
 
 // Points of the model frame written in the output CRS (exactly, per point;

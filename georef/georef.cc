@@ -1,5 +1,6 @@
 #include "georef/georef.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <sstream>
@@ -7,6 +8,7 @@
 
 #include "core/error.h"
 #include "core/log.h"
+#include "core/options.h"
 #include "core/umeyama.h"
 #include "georef/crs.h"
 
@@ -26,14 +28,6 @@ auto NamingFile(const std::string& path, F&& f) -> decltype(f()) {
   }
 }
 
-double NumberField(const Json& j, const std::string& key) {
-  const Json& v = RequireField(j, key);
-  if (!v.is_number()) throw std::invalid_argument("field '" + key + "' is not a number");
-  const double d = v.get<double>();
-  if (!std::isfinite(d)) throw std::invalid_argument("field '" + key + "' is not finite");
-  return d;
-}
-
 double OptionalNumber(const Json& j, const std::string& key, double fallback) {
   if (!j.is_object() || !j.contains(key) || !j.at(key).is_number()) return fallback;
   return j.at(key).get<double>();
@@ -51,42 +45,6 @@ std::string FormatDouble(double v, int precision) {
 }
 
 }  // namespace
-
-Sim3 ReadLevelJson(const std::string& path) {
-  const Json j = ReadJsonFile(path);
-  return NamingFile(path, [&] {
-    const Eigen::MatrixXd m =
-        MatrixFromJson(RequireField(j, "leveled_from_model"), 4, 4, "leveled_from_model");
-    if ((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
-      throw std::invalid_argument("leveled_from_model: last row is not [0, 0, 0, 1]");
-    }
-    return Sim3::FromMatrix(m.topRows<3>());
-  });
-}
-
-NadirViewFile ReadNadirJson(const std::string& path) {
-  const Json j = ReadJsonFile(path);
-  return NamingFile(path, [&] {
-    NadirViewFile v;
-    const Eigen::MatrixXd c =
-        MatrixFromJson(Json::array({RequireField(j, "center")}), 1, 2, "center");
-    v.center = c.row(0).transpose();
-    v.gsd = NumberField(j, "gsd");
-    v.width = static_cast<int>(NumberField(j, "width"));
-    v.height = static_cast<int>(NumberField(j, "height"));
-    v.model_from_pixel =
-        MatrixFromJson(RequireField(j, "model_from_pixel"), 2, 3, "model_from_pixel");
-    if (j.contains("frame") && j["frame"].is_string()) v.frame = j["frame"].get<std::string>();
-    if (j.contains("source") && j["source"].is_string()) v.source = j["source"].get<std::string>();
-    if (!(v.gsd > 0) || v.width <= 0 || v.height <= 0) {
-      throw std::invalid_argument("gsd, width and height must be positive");
-    }
-    if (std::abs(v.model_from_pixel.leftCols<2>().determinant()) <= 0) {
-      throw std::invalid_argument("model_from_pixel is singular");
-    }
-    return v;
-  });
-}
 
 RegistrationSummary ReadRegistrationJson(const std::string& path) {
   RegistrationSummary r;
@@ -119,32 +77,6 @@ RegistrationSummary ReadRegistrationJson(const std::string& path) {
   });
 }
 
-std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path) {
-  const Json j = ReadJsonFile(reconstruct_json_path);
-  return NamingFile(reconstruct_json_path, [&]() -> std::optional<GpsPrior> {
-    if (!j.contains("gps_prior") || j["gps_prior"].is_null()) return std::nullopt;
-    const Json& g = j["gps_prior"];
-    if (g.contains("status") && g["status"] != "ok") return std::nullopt;
-    GpsPrior p;
-    p.enu_from_leveled =
-        Sim3FromJson(RequireField(g, "enu_from_leveled"), "gps_prior.enu_from_leveled");
-    const Json& o = RequireField(g, "enu_origin");
-    p.origin_lat = NumberField(o, "lat");
-    p.origin_lon = NumberField(o, "lon");
-    p.origin_h = NumberField(o, "h");
-    if (o.contains("height_datum") && o["height_datum"].is_string()) {
-      p.height_datum = o["height_datum"].get<std::string>();
-    }
-    auto vec3 = [&](const char* key) -> std::optional<Eigen::Vector3d> {
-      if (!g.contains(key) || !g[key].is_array() || g[key].size() != 3) return std::nullopt;
-      return Eigen::Vector3d(g[key][0].get<double>(), g[key][1].get<double>(), g[key][2].get<double>());
-    };
-    p.camera_mean_leveled = vec3("camera_mean_leveled");
-    p.camera_mean_enu = vec3("camera_mean_enu");
-    return p;
-  });
-}
-
 bool GeorefOptions::IsValid(std::string* error) const {
   auto fail = [&](const std::string& m) {
     if (error) *error = m;
@@ -165,209 +97,249 @@ Eigen::Vector3d GeorefResult::Wgs84FromModel(const Eigen::Vector3d& model) const
   return Enu().Wgs84FromEnu(enu_from_model * model);
 }
 
-GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
-                           const GeorefOptions& options) {
-  std::string why;
-  if (!options.IsValid(&why)) throw std::invalid_argument("GeorefOptions: " + why);
+Json JsonFromGeorefOptions(const GeorefOptions& o) {
+  return {{"output_epsg", o.output_epsg},
+          {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
+          {"min_dem_coverage", o.min_dem_coverage},
+          {"grid_samples", o.grid_samples},
+          {"max_fit_residual_m", o.max_fit_residual_m}};
+}
+
+namespace {
+
+Eigen::Vector2d Apply(const Eigen::Matrix<double, 2, 3>& m, const Eigen::Vector2d& p) {
+  return Eigen::Vector2d(m.leftCols<2>() * p + m.col(2));
+}
+
+// Render pixel -> leveled XY and render pixel -> satellite pixel -> WGS84,
+// and the grid over the render on which the exact chain is sampled.
+struct RenderChain {
+  const GeorefInputs& in;
+  const GeoRaster& satellite;
+  int n;  // grid samples per side
+  Eigen::Matrix<double, 2, 3> leveled_from_pixel = in.nadir.ModelFromPixelMatrix();
+
+  Eigen::Vector2d SatellitePixel(const Eigen::Vector2d& px) const {
+    return Apply(in.registration.satellite_from_query, px);
+  }
+  LatLon LatLonOfRenderPixel(const Eigen::Vector2d& px) const {
+    return satellite.Wgs84FromCrs(satellite.CrsFromPixel(SatellitePixel(px)));
+  }
+  Eigen::Vector2d GridPixel(int a, int b) const {
+    return Eigen::Vector2d(-0.5 + in.nadir.width * (a / (n - 1.0)),
+                           -0.5 + in.nadir.height * (b / (n - 1.0)));
+  }
+  Eigen::Vector2d CenterPixel() const {
+    return Eigen::Vector2d(0.5 * (in.nadir.width - 1), 0.5 * (in.nadir.height - 1));
+  }
+};
+
+// 1. Checks: valid options, an accepted registration.
+void CheckGeorefInputs(const GeorefInputs& in, const GeorefOptions& options) {
+  ThrowIfInvalid(options, "georef options");
   const RegistrationSummary& reg = in.registration;
   if (reg.status != "ok") {
     throw NoAnswer("registration was rejected" + (reg.reason.empty() ? "" : ": " + reg.reason) +
                    "; no georeference");
   }
-  if (in.nadir.frame != "leveled") {
-    throw std::invalid_argument("nadir view is in the '" + in.nadir.frame +
-                                "' frame; georef needs a render of the leveled model");
+}
+
+// 3a. The median DEM height over the render's footprint: the levelled ground
+// plane is the flight's dominant ground, not one spot of it.
+void DemVerticalReference(const RenderChain& chain, const LatLon& center_ll,
+                          const GeorefOptions& options, GeorefResult* out) {
+  const DemRaster& dem = *chain.in.dem;
+  const int n = chain.n;
+  std::vector<double> heights;
+  for (int a = 0; a < n; ++a) {
+    for (int b = 0; b < n; ++b) {
+      const LatLon ll = chain.LatLonOfRenderPixel(chain.GridPixel(a, b));
+      if (const auto h = dem.EllipsoidalHeightAt(ll.lat, ll.lon)) heights.push_back(*h);
+    }
   }
-  GeorefResult out;
-  out.leveled_from_model = in.leveled_from_model;
+  if (heights.size() < options.min_dem_coverage * n * n || heights.empty()) {
+    throw BadInput(dem.path(), "covers " + std::to_string(heights.size()) + " of " +
+                                   std::to_string(n * n) + " points under the render (centre " +
+                                   FormatDouble(center_ll.lat, 6) + ", " +
+                                   FormatDouble(center_ll.lon, 6) + "): not the flight's area");
+  }
+  std::sort(heights.begin(), heights.end());
+  auto Percentile = [&](double q) { return heights[static_cast<size_t>(q * (heights.size() - 1) + 0.5)]; };
+  out->ground_height_m = Percentile(0.5);
+  out->dem_height_p10_m = Percentile(0.1);
+  out->dem_height_p90_m = Percentile(0.9);
+  out->dem_samples = static_cast<int>(heights.size());
+  out->dem_path = dem.path();
+  out->vertical_reference = "dem";
+  out->vertical_datum = "WGS84 ellipsoid, from DEM heights in " + dem.vertical_datum();
+  if (dem.assumed_datum()) {
+    out->warnings.push_back("the DEM names no vertical datum: its heights were taken as EGM96 (" +
+                            dem.vertical_datum() + "); say otherwise with --dem-vertical");
+  }
+  if (out->dem_height_p90_m - out->dem_height_p10_m > 5) {
+    out->warnings.push_back("the ground under the render spans " +
+                            FormatDouble(out->dem_height_p90_m - out->dem_height_p10_m, 1) +
+                            " m (DEM, 10th-90th percentile); the levelled ground is put at the median");
+  }
+}
 
-  // Render pixel -> leveled XY and render pixel -> satellite pixel.
-  const Eigen::Matrix<double, 2, 3>& leveled_from_pixel = in.nadir.model_from_pixel;
-  const Eigen::Matrix<double, 2, 3>& satellite_from_pixel = reg.satellite_from_query;
-  auto Apply = [](const Eigen::Matrix<double, 2, 3>& m, const Eigen::Vector2d& p) {
-    return Eigen::Vector2d(m.leftCols<2>() * p + m.col(2));
-  };
-  auto LatLonOfRenderPixel = [&](const Eigen::Vector2d& px) {
-    return satellite.Wgs84FromCrs(satellite.CrsFromPixel(Apply(satellite_from_pixel, px)));
-  };
+// 3b. The ground from the photos' GPS heights.
+void GpsVerticalReference(const GeorefInputs& in, const Eigen::Vector2d& center_leveled,
+                          GeorefResult* out) {
+  const GpsPrior& g = *in.gps_prior;
+  Eigen::Vector3d enu =
+      g.enu_from_leveled * Eigen::Vector3d(center_leveled.x(), center_leveled.y(), 0);
+  if (g.camera_mean_leveled && g.camera_mean_enu && in.nadir.gsd > 0 && in.registration.scale > 0) {
+    // The cameras' mean GPS height less their mean height above the
+    // levelled ground, in metres through the registration's scale (the
+    // prior's own scale and tilt come from noisy GPS and move this by metres).
+    const double metres_per_unit = out->satellite_ground_gsd_m * in.registration.scale / in.nadir.gsd;
+    enu.z() = g.camera_mean_enu->z() - metres_per_unit * g.camera_mean_leveled->z();
+  }
+  out->ground_height_m = LocalEnu(g.origin_lat, g.origin_lon, g.origin_h).Wgs84FromEnu(enu).z();
+  out->vertical_reference = "gps";
+  out->vertical_datum = g.height_datum.empty() ? "GPS altitude" : g.height_datum;
+  out->warnings.push_back("heights from the photos' GPS altitude (" + out->vertical_datum +
+                          "), not a surveyed ellipsoidal height");
+}
 
-  // The origin: the render centre, on the ground.
-  const Eigen::Vector2d center_px(0.5 * (in.nadir.width - 1), 0.5 * (in.nadir.height - 1));
-  const LatLon center_ll = LatLonOfRenderPixel(center_px);
-  out.origin_lat = center_ll.lat;
-  out.origin_lon = center_ll.lon;
-  out.satellite_ground_gsd_m = satellite.GroundGsdAt(Apply(satellite_from_pixel, center_px));
-
-  // Vertical reference: given ground height > GPS heights > 0 with a warning.
-  const Eigen::Vector2d center_leveled = Apply(leveled_from_pixel, center_px);
-  const int n = options.grid_samples;
-  auto GridPixel = [&](int a, int b) {
-    return Eigen::Vector2d(-0.5 + in.nadir.width * (a / (n - 1.0)), -0.5 + in.nadir.height * (b / (n - 1.0)));
-  };
+// 2-3. The origin (the render centre, on the ground) and the vertical
+// reference: given ground height > DEM > GPS heights > 0 with a warning.
+void OriginAndVerticalReference(const RenderChain& chain, const GeorefOptions& options,
+                                GeorefResult* out) {
+  const Eigen::Vector2d center_px = chain.CenterPixel();
+  const LatLon center_ll = chain.LatLonOfRenderPixel(center_px);
+  out->origin_lat = center_ll.lat;
+  out->origin_lon = center_ll.lon;
+  out->satellite_ground_gsd_m = chain.satellite.GroundGsdAt(chain.SatellitePixel(center_px));
   if (options.ground_height_m) {
-    out.vertical_reference = "ground_height";
-    out.ground_height_m = *options.ground_height_m;
-  } else if (in.dem) {
-    // The median DEM height over the render's footprint: the levelled ground
-    // plane is the flight's dominant ground, not one spot of it.
-    std::vector<double> heights;
-    for (int a = 0; a < n; ++a) {
-      for (int b = 0; b < n; ++b) {
-        const LatLon ll = LatLonOfRenderPixel(GridPixel(a, b));
-        if (const auto h = in.dem->EllipsoidalHeightAt(ll.lat, ll.lon)) heights.push_back(*h);
-      }
-    }
-    if (heights.size() < options.min_dem_coverage * n * n || heights.empty()) {
-      throw BadInput(in.dem->path(), "covers " + std::to_string(heights.size()) + " of " +
-                                         std::to_string(n * n) + " points under the render (centre " +
-                                         FormatDouble(center_ll.lat, 6) + ", " +
-                                         FormatDouble(center_ll.lon, 6) + "): not the flight's area");
-    }
-    std::sort(heights.begin(), heights.end());
-    auto Percentile = [&](double q) { return heights[static_cast<size_t>(q * (heights.size() - 1) + 0.5)]; };
-    out.ground_height_m = Percentile(0.5);
-    out.dem_height_p10_m = Percentile(0.1);
-    out.dem_height_p90_m = Percentile(0.9);
-    out.dem_samples = static_cast<int>(heights.size());
-    out.dem_path = in.dem->path();
-    out.vertical_reference = "dem";
-    out.vertical_datum = "WGS84 ellipsoid, from DEM heights in " + in.dem->vertical_datum();
-    if (in.dem->assumed_datum()) {
-      out.warnings.push_back("the DEM names no vertical datum: its heights were taken as EGM96 (" +
-                             in.dem->vertical_datum() + "); say otherwise with --dem-vertical");
-    }
-    if (out.dem_height_p90_m - out.dem_height_p10_m > 5) {
-      out.warnings.push_back("the ground under the render spans " +
-                             FormatDouble(out.dem_height_p90_m - out.dem_height_p10_m, 1) +
-                             " m (DEM, 10th-90th percentile); the levelled ground is put at the median");
-    }
-  } else if (in.gps_prior) {
-    const GpsPrior& g = *in.gps_prior;
-    Eigen::Vector3d enu =
-        g.enu_from_leveled * Eigen::Vector3d(center_leveled.x(), center_leveled.y(), 0);
-    if (g.camera_mean_leveled && g.camera_mean_enu && in.nadir.gsd > 0 && in.registration.scale > 0) {
-      // The cameras' mean GPS height less their mean height above the
-      // levelled ground, in metres through the registration's scale (the
-      // prior's own scale and tilt come from noisy GPS and move this by metres).
-      const double metres_per_unit = out.satellite_ground_gsd_m * in.registration.scale / in.nadir.gsd;
-      enu.z() = g.camera_mean_enu->z() - metres_per_unit * g.camera_mean_leveled->z();
-    }
-    out.ground_height_m = LocalEnu(g.origin_lat, g.origin_lon, g.origin_h).Wgs84FromEnu(enu).z();
-    out.vertical_reference = "gps";
-    out.vertical_datum = g.height_datum.empty() ? "GPS altitude" : g.height_datum;
-    out.warnings.push_back("heights from the photos' GPS altitude (" + out.vertical_datum +
-                           "), not a surveyed ellipsoidal height");
+    out->vertical_reference = "ground_height";
+    out->ground_height_m = *options.ground_height_m;
+  } else if (chain.in.dem) {
+    DemVerticalReference(chain, center_ll, options, out);
+  } else if (chain.in.gps_prior) {
+    GpsVerticalReference(chain.in, Apply(chain.leveled_from_pixel, center_px), out);
   } else {
-    out.vertical_reference = "none";
-    out.ground_height_m = 0;
-    out.warnings.push_back(
+    out->vertical_reference = "none";
+    out->ground_height_m = 0;
+    out->warnings.push_back(
         "no vertical reference (no ground height, no GPS): the ground is put at 0 m above the "
         "WGS84 ellipsoid; heights are relative to the ground");
   }
-  out.origin_h = out.ground_height_m;
-  const LocalEnu enu(out.origin_lat, out.origin_lon, out.origin_h);
+  out->origin_h = out->ground_height_m;
+}
 
-  // The exact chain on a grid over the render, fitted by a 2D similarity.
+// RMS of a 2D similarity's residuals over point pairs.
+double FitRms(const Sim2& b_from_a, const std::vector<Eigen::Vector2d>& a,
+              const std::vector<Eigen::Vector2d>& b) {
+  double sq = 0;
+  for (size_t i = 0; i < a.size(); ++i) sq += (b_from_a * a[i] - b[i]).squaredNorm();
+  return std::sqrt(sq / a.size());
+}
+
+// 4. The exact chain on the grid, fitted by a 2D similarity and lifted to
+// enu_from_leveled. Returns the grid's leveled XY.
+std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain, const GeorefOptions& options,
+                                               GeorefResult* out, Sim2* enu_from_leveled_2d) {
+  const LocalEnu enu(out->origin_lat, out->origin_lon, out->origin_h);
   std::vector<Eigen::Vector2d> leveled_xy, enu_xy;
-  for (int a = 0; a < n; ++a) {
-    for (int b = 0; b < n; ++b) {
-      const Eigen::Vector2d px = GridPixel(a, b);
-      const LatLon ll = LatLonOfRenderPixel(px);
-      const Eigen::Vector3d e = enu.EnuFromWgs84(ll.lat, ll.lon, out.origin_h);
-      leveled_xy.push_back(Apply(leveled_from_pixel, px));
+  for (int a = 0; a < chain.n; ++a) {
+    for (int b = 0; b < chain.n; ++b) {
+      const Eigen::Vector2d px = chain.GridPixel(a, b);
+      const LatLon ll = chain.LatLonOfRenderPixel(px);
+      const Eigen::Vector3d e = enu.EnuFromWgs84(ll.lat, ll.lon, out->origin_h);
+      leveled_xy.push_back(Apply(chain.leveled_from_pixel, px));
       enu_xy.push_back(e.head<2>());
     }
   }
-  const std::optional<Sim2> enu_from_leveled_2d = EstimateSim2Umeyama(leveled_xy, enu_xy);
-  if (!enu_from_leveled_2d) throw std::invalid_argument("degenerate render/registration geometry");
-  double sq = 0, extent = 0;
-  for (size_t i = 0; i < leveled_xy.size(); ++i) {
-    sq += ((*enu_from_leveled_2d) * leveled_xy[i] - enu_xy[i]).squaredNorm();
-    extent = std::max(extent, enu_xy[i].norm());
-  }
-  out.enu_fit_residual_m = std::sqrt(sq / leveled_xy.size());
-  if (out.enu_fit_residual_m > 0.1 * extent) {
+  const std::optional<Sim2> fit = EstimateSim2Umeyama(leveled_xy, enu_xy);
+  if (!fit) throw std::invalid_argument("degenerate render/registration geometry");
+  double extent = 0;
+  for (const Eigen::Vector2d& e : enu_xy) extent = std::max(extent, e.norm());
+  out->enu_fit_residual_m = FitRms(*fit, leveled_xy, enu_xy);
+  if (out->enu_fit_residual_m > 0.1 * extent) {
     // A mirrored chain (e.g. a registration with the wrong handedness) cannot be a similarity.
     throw std::invalid_argument("registration and render do not compose to a similarity (RMS " +
-                                FormatDouble(out.enu_fit_residual_m, 2) + " m over " +
+                                FormatDouble(out->enu_fit_residual_m, 2) + " m over " +
                                 FormatDouble(extent, 1) + " m): mirrored or inconsistent files");
   }
-  if (out.enu_fit_residual_m > options.max_fit_residual_m) {
-    out.warnings.push_back(
+  if (out->enu_fit_residual_m > options.max_fit_residual_m) {
+    out->warnings.push_back(
         "the satellite's projection departs from a similarity over the render by " +
-        FormatDouble(out.enu_fit_residual_m, 3) + " m RMS");
+        FormatDouble(out->enu_fit_residual_m, 3) + " m RMS");
   }
-  const Sim2& s2 = *enu_from_leveled_2d;
-  out.enu_from_leveled =
-      Sim3(s2.scale, Eigen::Quaterniond(Eigen::AngleAxisd(s2.angle_rad, Eigen::Vector3d::UnitZ())),
-           Eigen::Vector3d(s2.translation.x(), s2.translation.y(), 0.0));
-  out.enu_from_model = out.enu_from_leveled * in.leveled_from_model;
-  out.scale_m_per_unit = s2.scale;
-  out.ground_gsd_m = s2.scale * in.nadir.gsd;
+  const Sim2& s2 = *fit;
+  out->enu_from_leveled = Sim3FromSim2AboutZ(s2);
+  out->enu_from_model = out->enu_from_leveled * chain.in.leveled_from_model;
+  out->scale_m_per_unit = s2.scale;
+  out->ground_gsd_m = s2.scale * chain.in.nadir.gsd;
   // Leveled +Y in ENU is (-sin, cos): bearing = atan2(east, north).
-  out.render_yaw_deg =
+  out->render_yaw_deg =
       WrapDegrees360(DegFromRad(std::atan2(-std::sin(s2.angle_rad), std::cos(s2.angle_rad))));
-  if (in.gps_prior) {
-    const double ratio = in.gps_prior->enu_from_leveled.scale / s2.scale;
+  if (chain.in.gps_prior) {
+    const double ratio = chain.in.gps_prior->enu_from_leveled.scale / s2.scale;
     if (ratio < 0.8 || ratio > 1.25) {
-      out.warnings.push_back("the GPS prior's scale differs from the registration's by a factor " +
-                             FormatDouble(ratio, 3));
+      out->warnings.push_back("the GPS prior's scale differs from the registration's by a factor " +
+                              FormatDouble(ratio, 3));
     }
   }
+  *enu_from_leveled_2d = s2;
+  return leveled_xy;
+}
 
-  // Output CRS and crs_from_model (a Sim3 fitted to the exact map over the model's volume).
-  out.epsg =
-      options.output_epsg ? options.output_epsg : UtmZoneFor(out.origin_lat, out.origin_lon).Epsg();
-  const CrsTransform crs(out.epsg);
+// 5. Output CRS and crs_from_model (a Sim3 fitted to the exact map over the model's volume).
+// Horizontal: a 2D similarity fitted to the exact map of the ground grid.
+// Vertical: crs z is the ellipsoidal height, z = h0 + s_crs * z_leveled (a
+// Sim3 has one scale, so heights carry the projection's point scale k =
+// s_crs / s_enu; ~0.9996 for UTM. Exact heights: Wgs84FromModel, ExactCrsFromModel).
+void FitCrsFromModel(const std::vector<Eigen::Vector2d>& leveled_xy, const Sim2& enu_from_leveled_2d,
+                     const Sim3& leveled_from_model, const GeorefOptions& options, GeorefResult* out) {
+  out->epsg =
+      options.output_epsg ? options.output_epsg : UtmZoneFor(out->origin_lat, out->origin_lon).Epsg();
+  const CrsTransform crs(out->epsg);
   if (crs.IsGeographic()) {
-    throw UsageError("EPSG:" + std::to_string(out.epsg) +
+    throw UsageError("EPSG:" + std::to_string(out->epsg) +
                      " is geographic; crs_from_model needs a projected CRS in metres (latitude/"
                      "longitude outputs are always WGS84)");
   }
-  out.crs_name = crs.Name();
-  const Eigen::Vector2d origin_crs = crs.CrsFromWgs84(out.origin_lat, out.origin_lon);
-  out.crs_offset = Eigen::Vector3d(std::round(origin_crs.x()), std::round(origin_crs.y()),
-                                   std::round(out.origin_h));
-  // Horizontal: a 2D similarity fitted to the exact map of the ground grid.
-  // Vertical: crs z is the ellipsoidal height, z = h0 + s_crs * z_leveled (a
-  // Sim3 has one scale, so heights carry the projection's point scale k =
-  // s_crs / s_enu; ~0.9996 for UTM. Exact heights: Wgs84FromModel, ExactCrsFromModel).
+  out->crs_name = crs.Name();
+  const Eigen::Vector2d origin_crs = crs.CrsFromWgs84(out->origin_lat, out->origin_lon);
+  out->crs_offset = Eigen::Vector3d(std::round(origin_crs.x()), std::round(origin_crs.y()),
+                                    std::round(out->origin_h));
+  const LocalEnu enu(out->origin_lat, out->origin_lon, out->origin_h);
   std::vector<Eigen::Vector2d> crs_local_xy;
   for (const Eigen::Vector2d& xy : leveled_xy) {
     const Eigen::Vector3d llh =
-        enu.Wgs84FromEnu(out.enu_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0));
-    crs_local_xy.push_back(crs.CrsFromWgs84(llh.x(), llh.y()) - out.crs_offset.head<2>());
+        enu.Wgs84FromEnu(out->enu_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0));
+    crs_local_xy.push_back(crs.CrsFromWgs84(llh.x(), llh.y()) - out->crs_offset.head<2>());
   }
-  const std::optional<Sim2> crs_local_from_leveled_2d =
-      EstimateSim2Umeyama(leveled_xy, crs_local_xy);
-  if (!crs_local_from_leveled_2d) throw std::invalid_argument("degenerate output-CRS fit");
-  sq = 0;
-  for (size_t i = 0; i < leveled_xy.size(); ++i) {
-    sq += ((*crs_local_from_leveled_2d) * leveled_xy[i] - crs_local_xy[i]).squaredNorm();
+  const std::optional<Sim2> fit = EstimateSim2Umeyama(leveled_xy, crs_local_xy);
+  if (!fit) throw std::invalid_argument("degenerate output-CRS fit");
+  out->crs_fit_residual_m = FitRms(*fit, leveled_xy, crs_local_xy);
+  if (out->crs_fit_residual_m > options.max_fit_residual_m) {
+    out->warnings.push_back("EPSG:" + std::to_string(out->epsg) +
+                            " departs from a similarity over the render by " +
+                            FormatDouble(out->crs_fit_residual_m, 3) +
+                            " m RMS; latitude/longitude outputs and model_geo.ply are exact, "
+                            "crs_from_model is not");
   }
-  out.crs_fit_residual_m = std::sqrt(sq / leveled_xy.size());
-  if (out.crs_fit_residual_m > options.max_fit_residual_m) {
-    out.warnings.push_back("EPSG:" + std::to_string(out.epsg) +
-                           " departs from a similarity over the render by " +
-                           FormatDouble(out.crs_fit_residual_m, 3) +
-                           " m RMS; latitude/longitude outputs and model_geo.ply are exact, "
-                           "crs_from_model is not");
-  }
-  const Sim2& c2 = *crs_local_from_leveled_2d;
-  const double k = c2.scale / s2.scale;
+  const Sim2& c2 = *fit;
+  const double k = c2.scale / enu_from_leveled_2d.scale;
   if (std::abs(k - 1.0) > 0.01) {
-    out.warnings.push_back("EPSG:" + std::to_string(out.epsg) + " has a point scale of " +
-                           FormatDouble(k, 4) +
-                           " here (not ground metres): crs_from_model scales heights by it too; "
-                           "cameras.csv and model_geo.ply heights are exact");
+    out->warnings.push_back("EPSG:" + std::to_string(out->epsg) + " has a point scale of " +
+                            FormatDouble(k, 4) +
+                            " here (not ground metres): crs_from_model scales heights by it too; "
+                            "cameras.csv and model_geo.ply heights are exact");
   }
-  const Sim3 crs_from_leveled(
-      c2.scale, Eigen::Quaterniond(Eigen::AngleAxisd(c2.angle_rad, Eigen::Vector3d::UnitZ())),
-      Eigen::Vector3d(c2.translation.x() + out.crs_offset.x(),
-                      c2.translation.y() + out.crs_offset.y(), out.origin_h));
-  out.crs_from_model = crs_from_leveled * in.leveled_from_model;
+  const Sim2 crs_from_leveled_2d(c2.scale, c2.angle_rad,
+                                 c2.translation + out->crs_offset.head<2>());
+  const Sim3 crs_from_leveled = Sim3FromSim2AboutZ(crs_from_leveled_2d, out->origin_h);
+  out->crs_from_model = crs_from_leveled * leveled_from_model;
+}
 
-  // Registration summary.
+// 6. The registration summary of georef.json.
+Json RegistrationSummaryJson(const RegistrationSummary& reg, const GeoRaster& satellite,
+                             double satellite_ground_gsd_m) {
   Json r;
   r["status"] = reg.status;
   r["satellite_from_query"] = JsonFromMatrix(reg.satellite_from_query);
@@ -378,54 +350,29 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   r["inlier_ratio"] = reg.inlier_ratio;
   r["confidence"] = reg.confidence;
   r["residual_px"] = reg.residual_px;
-  r["residual_m"] = reg.residual_px * out.satellite_ground_gsd_m;
+  r["residual_m"] = reg.residual_px * satellite_ground_gsd_m;
   r["satellite"] = satellite.path();
   r["satellite_epsg"] = satellite.Epsg();
-  r["satellite_ground_gsd_m"] = out.satellite_ground_gsd_m;
-  out.registration = std::move(r);
+  r["satellite_ground_gsd_m"] = satellite_ground_gsd_m;
+  return r;
+}
+
+}  // namespace
+
+GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
+                           const GeorefOptions& options) {
+  CheckGeorefInputs(in, options);  // 1
+  GeorefResult out;
+  out.leveled_from_model = in.leveled_from_model;
+  const RenderChain chain{in, satellite, options.grid_samples};
+  OriginAndVerticalReference(chain, options, &out);  // 2, 3
+  Sim2 enu_from_leveled_2d;
+  const std::vector<Eigen::Vector2d> leveled_xy =
+      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);  // 4
+  FitCrsFromModel(leveled_xy, enu_from_leveled_2d, in.leveled_from_model, options, &out);  // 5
+  out.registration = RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
   for (const std::string& w : out.warnings) LogWarning("georef: " + w);
   return out;
-}
-
-GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
-                              const std::string& register_json,
-                              const std::string& reconstruct_json) {
-  GeorefInputs in;
-  in.leveled_from_model = ReadLevelJson(level_json);
-  in.nadir = ReadNadirJson(nadir_json);
-  if (in.nadir.frame != "leveled") {
-    throw BadInput(nadir_json, "the render is in the '" + in.nadir.frame +
-                                   "' frame; georef needs a render of the leveled model");
-  }
-  in.registration = ReadRegistrationJson(register_json);
-  std::error_code ec;
-  if (!reconstruct_json.empty() && std::filesystem::exists(reconstruct_json, ec)) {
-    in.gps_prior = ReadGpsPrior(reconstruct_json);
-  }
-  return in;
-}
-
-Json JsonFromSim3(const Sim3& s) {
-  Json j;
-  j["scale"] = s.scale;
-  j["rotation"] = JsonFromMatrix(s.rotation.toRotationMatrix());
-  j["translation"] = {s.translation.x(), s.translation.y(), s.translation.z()};
-  return j;
-}
-
-Sim3 Sim3FromJson(const Json& j, const std::string& what) {
-  try {
-    const double s = NumberField(j, "scale");
-    if (!(s > 0)) throw std::invalid_argument("scale must be positive");
-    const Eigen::Matrix3d r = MatrixFromJson(RequireField(j, "rotation"), 3, 3, "rotation");
-    const Eigen::Vector3d t = Vector3FromJson(RequireField(j, "translation"), "translation");
-    Eigen::Matrix<double, 3, 4> m;
-    m.leftCols<3>() = s * r;
-    m.col(3) = t;
-    return Sim3::FromMatrix(m);
-  } catch (const std::exception& e) {
-    throw std::invalid_argument(what + ": " + e.what());
-  }
 }
 
 Json GeorefJsonFromResult(const GeorefResult& g) {
@@ -524,8 +471,10 @@ std::vector<Eigen::Vector3d> ExactCrsFromModel(const GeorefResult& georef,
   return CrsTransform(georef.epsg).CrsFromWgs84(lat_lon_h);
 }
 
-void WriteGeorefJson(const std::string& path, const GeorefResult& result) {
-  WriteJsonFileAtomic(path, GeorefJsonFromResult(result));
+void WriteGeorefJson(const std::string& path, const GeorefResult& result, const Json& options) {
+  Json j = GeorefJsonFromResult(result);
+  if (!options.is_null()) j["options"] = options;
+  WriteJsonFileAtomic(path, j);
 }
 
 GeorefResult ReadGeorefJson(const std::string& path) {

@@ -30,25 +30,13 @@
 #include <vector>
 
 #include "core/json_io.h"
+#include "core/nadir_view.h"
 #include "core/transforms.h"
 #include "georef/dem.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 
 namespace geoalign {
-
-// nadir.json (beside a render IMG.png as IMG.json) as the file states it:
-// georef/ takes model_from_pixel as written, whatever produced the render.
-// (render/view.h's NadirView is the renderer's view geometry; the two should
-// become one core type.)
-struct NadirViewFile {
-  Eigen::Vector2d center = Eigen::Vector2d::Zero();
-  double gsd = 0;  // model units per pixel
-  int width = 0, height = 0;
-  Eigen::Matrix<double, 2, 3> model_from_pixel = Eigen::Matrix<double, 2, 3>::Zero();
-  std::string frame = "leveled";
-  std::string source;
-};
 
 // REG.json (contract.md), the fields georef uses, and the whole document.
 struct RegistrationSummary {
@@ -60,7 +48,9 @@ struct RegistrationSummary {
   Json json;  // the file as read
 };
 
-// reconstruct.json `gps_prior` (when the photos carry GPS).
+// The GPS prior of the reconstruction (reconstruct.json `gps_prior`, read by
+// reconstruct/'s ReadGpsPriorJson; the pipeline passes it in), when the
+// photos carry GPS.
 struct GpsPrior {
   Sim3 enu_from_leveled;
   double origin_lat = 0, origin_lon = 0, origin_h = 0;
@@ -69,13 +59,9 @@ struct GpsPrior {
   std::optional<Eigen::Vector3d> camera_mean_leveled, camera_mean_enu;
 };
 
-// Each throws BadInput (exit 3) naming the file for an unreadable, malformed
-// or inconsistent file.
-Sim3 ReadLevelJson(const std::string& path);  // leveled_from_model
-NadirViewFile ReadNadirJson(const std::string& path);
+// REG.json: throws BadInput (exit 3) naming the file for an unreadable,
+// malformed or inconsistent file.
 RegistrationSummary ReadRegistrationJson(const std::string& path);
-// nullopt when the file has no usable gps_prior (null, or status != "ok").
-std::optional<GpsPrior> ReadGpsPrior(const std::string& reconstruct_json_path);
 
 struct GeorefOptions {
   // Output CRS (a projected CRS in metres); 0 = the site's UTM zone.
@@ -92,9 +78,12 @@ struct GeorefOptions {
   bool IsValid(std::string* error) const;
 };
 
+// What georef works from, as typed values: the pipeline reads the workspace
+// files through their owners' readers (level.json: reconstruct/, nadir.json:
+// core/nadir_view.h, REG.json: above, the GPS prior: reconstruct/).
 struct GeorefInputs {
-  Sim3 leveled_from_model;
-  NadirViewFile nadir;
+  Sim3 leveled_from_model;  // level.json
+  NadirView nadir;          // nadir.json: the render's view of the leveled model
   RegistrationSummary registration;
   std::optional<GpsPrior> gps_prior;
   // The vertical reference from a DEM (`--dem`), when given.
@@ -137,16 +126,10 @@ struct GeorefResult {
 };
 
 // Throws NoAnswer (exit 4) for a rejected registration, std::invalid_argument
-// for inconsistent inputs or invalid options, Error(kUsage) for a
-// geographic output EPSG.
+// for inconsistent inputs, Error(kUsage) for invalid options or a geographic
+// output EPSG.
 GeorefResult ComputeGeoref(const GeorefInputs& inputs, const GeoRaster& satellite,
                            const GeorefOptions& options = {});
-
-// Reads level.json, nadir.json, REG.json (and reconstruct.json when the path
-// is not empty and the file exists).
-GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
-                              const std::string& register_json,
-                              const std::string& reconstruct_json = "");
 
 // The exact map model -> output CRS (x, y, ellipsoidal height) through ENU,
 // WGS84 and PROJ, for many points at once (the fitted crs_from_model is within
@@ -154,12 +137,14 @@ GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& 
 std::vector<Eigen::Vector3d> ExactCrsFromModel(const GeorefResult& georef,
                                                const std::vector<Eigen::Vector3d>& model_points);
 
-// georef.json (contract.md).
-Json JsonFromSim3(const Sim3& s);
-Sim3 Sim3FromJson(const Json& j, const std::string& what);  // throws std::invalid_argument
+Json JsonFromGeorefOptions(const GeorefOptions& options);
+
+// georef.json (contract.md); `options`, when given, is written as "options"
+// (the effective options beside the output).
 Json GeorefJsonFromResult(const GeorefResult& result);
 GeorefResult GeorefResultFromJson(const Json& j);  // throws std::invalid_argument
-void WriteGeorefJson(const std::string& path, const GeorefResult& result);
+void WriteGeorefJson(const std::string& path, const GeorefResult& result,
+                     const Json& options = Json());
 GeorefResult ReadGeorefJson(const std::string& path);  // BadInput naming the file
 
 }  // namespace geoalign

@@ -353,6 +353,11 @@ double GeoRaster::GroundGsdAt(const Eigen::Vector2d& pixel) const {
   return std::sqrt(dx * dy);
 }
 
+bool GeoTiffWriteOptions::IsValid(std::string* error) const {
+  if (jpeg_quality < 0 || jpeg_quality > 100) return *error = "jpeg_quality must be 0..100", false;
+  return true;
+}
+
 void WriteGeoTiff(const std::string& path, const ImageU8& image, const GeoTransform& gt,
                   const std::string& crs, const GeoTiffWriteOptions& options) {
   EnsureGdalRegistered();
@@ -363,9 +368,8 @@ void WriteGeoTiff(const std::string& path, const ImageU8& image, const GeoTransf
     throw std::invalid_argument("WriteGeoTiff: image must have 1, 3 or 4 channels, not " +
                                 std::to_string(image.channels));
   }
-  if (options.jpeg_quality < 0 || options.jpeg_quality > 100) {
-    throw std::invalid_argument("WriteGeoTiff: jpeg_quality must be 0..100");
-  }
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("WriteGeoTiff: " + error);
   OGRSpatialReference srs;
   {
     QuietGdalErrors quiet;

@@ -67,6 +67,7 @@ struct GeoTiffWriteOptions {
   // Resample (bilinear, GDAL warper) a rotated geotransform onto a north-up
   // grid, for viewers that ignore rotation terms; alpha marks the new corners.
   bool north_up = false;
+  bool IsValid(std::string* error) const;  // jpeg_quality in 0..100
 };
 
 // Writes an 8-bit GeoTIFF (1, 3 or 4 bands; a 4th band is alpha) atomically

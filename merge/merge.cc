@@ -1,7 +1,6 @@
 #include "merge/merge.h"
 
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 
 #include <Eigen/Eigenvalues>
@@ -13,7 +12,9 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/options.h"
 #include "core/ply_io.h"
+#include "core/timer.h"
 #include "core/umeyama.h"
 #include "georef/apply.h"
 #include "georef/crs.h"
@@ -207,17 +208,10 @@ LoadedModel LoadModel(const fs::path& ws, const LocalEnu* common) {
   return m;
 }
 
-}  // namespace
-
-MergeReport MergeWorkspaces(const std::vector<fs::path>& workspaces, const fs::path& out_dir,
-                            const MergeOptions& o, const ProgressCallback& progress) {
-  std::string error;
-  if (!o.IsValid(&error)) throw UsageError(error);
-  if (workspaces.empty()) throw UsageError("--workspaces: at least one workspace");
-  const auto t0 = std::chrono::steady_clock::now();
-  MergeReport report;
+// 1. The workspaces in the first one's ENU frame.
+std::vector<LoadedModel> LoadModels(const std::vector<fs::path>& workspaces,
+                                    const ProgressCallback& progress) {
   const int n = static_cast<int>(workspaces.size());
-
   std::vector<LoadedModel> models;
   models.push_back(LoadModel(workspaces[0], nullptr));
   const LocalEnu common = models[0].georef.Enu();
@@ -226,32 +220,32 @@ MergeReport MergeWorkspaces(const std::vector<fs::path>& workspaces, const fs::p
     models.push_back(LoadModel(workspaces[i], &common));
     ReportProgress(progress, "merge: load", i + 1, n);
   }
-  report.origin_lat = common.lat0();
-  report.origin_lon = common.lon0();
-  report.origin_h = common.h0();
-  report.epsg = o.output_epsg > 0 ? o.output_epsg : models[0].georef.epsg;
-  CrsTransform crs(report.epsg);
-  if (crs.IsGeographic()) throw UsageError("--epsg: the merged frame needs a projected CRS");
+  return models;
+}
 
-  report.overlap_residual_m = OverlapResiduals(models, o, &report.pairs);
-  if (o.refine && n > 1) {
-    report.overlap_residual_before_m = report.overlap_residual_m;
-    for (int i = 1; i < n; ++i) {
-      std::string note;
-      if (RefineOnto(models[0], &models[i], o, &note)) {
-        report.warnings.push_back(note);
-      } else {
-        report.warnings.push_back(workspaces[i].string() + ": not refined (too little overlap with " +
-                                  workspaces[0].string() + " or ICP did not converge)");
-      }
+// 2. The overlap residual, and with `refine` ICP of every model onto the first.
+void OverlapAndRefine(const MergeOptions& o, std::vector<LoadedModel>* models, MergeReport* report) {
+  const int n = static_cast<int>(models->size());
+  report->overlap_residual_m = OverlapResiduals(*models, o, &report->pairs);
+  if (!o.refine || n < 2) return;
+  report->overlap_residual_before_m = report->overlap_residual_m;
+  for (int i = 1; i < n; ++i) {
+    std::string note;
+    if (RefineOnto((*models)[0], &(*models)[i], o, &note)) {
+      report->warnings.push_back(note);
+    } else {
+      report->warnings.push_back((*models)[i].workspace.string() +
+                                 ": not refined (too little overlap with " +
+                                 (*models)[0].workspace.string() + " or ICP did not converge)");
     }
-    report.overlap_residual_m = OverlapResiduals(models, o, &report.pairs);
   }
-  ReportProgress(progress, "merge: residual", 1, 1);
+  report->overlap_residual_m = OverlapResiduals(*models, o, &report->pairs);
+}
 
-  // Cameras and points in the output CRS (exact, per point).
-  std::vector<GeolocatedCamera> cameras;
-  PointCloud merged;
+// 3. Cameras and points in the output CRS (exact, per point); the models' summaries.
+void GeolocateModels(const std::vector<LoadedModel>& models, const LocalEnu& common,
+                     const CrsTransform& crs, std::vector<GeolocatedCamera>* cameras,
+                     PointCloud* merged, MergeReport* report) {
   bool origin_set = false;
   for (const auto& m : models) {
     for (const auto& im : m.images) {
@@ -266,21 +260,21 @@ MergeReport MergeWorkspaces(const std::vector<fs::path>& workspaces, const fs::p
       g.enu = c;
       const Eigen::Vector2d xy = crs.CrsFromWgs84(lla.x(), lla.y());
       g.crs = Eigen::Vector3d(xy.x(), xy.y(), lla.z());
-      cameras.push_back(g);
+      cameras->push_back(g);
     }
     for (size_t k = 0; k < m.points.size(); ++k) {
       const Eigen::Vector3d lla = common.Wgs84FromEnu(m.points.positions[k]);
       const Eigen::Vector2d xy = crs.CrsFromWgs84(lla.x(), lla.y());
       const Eigen::Vector3d p(xy.x(), xy.y(), lla.z());
       if (!origin_set) {
-        merged.origin = Eigen::Vector3d(std::round(p.x()), std::round(p.y()), 0.0);
+        merged->origin = Eigen::Vector3d(std::round(p.x()), std::round(p.y()), 0.0);
         origin_set = true;
       }
-      merged.positions.push_back(p - merged.origin);
+      merged->positions.push_back(p - merged->origin);
       if (!m.points.colors.empty()) {
-        merged.colors.push_back(m.points.colors[k]);
+        merged->colors.push_back(m.points.colors[k]);
       } else {
-        merged.colors.push_back({160, 160, 160});
+        merged->colors.push_back({160, 160, 160});
       }
     }
     MergeModelSummary s;
@@ -288,53 +282,92 @@ MergeReport MergeWorkspaces(const std::vector<fs::path>& workspaces, const fs::p
     s.num_cameras = static_cast<int>(m.images.size());
     s.num_points = static_cast<int>(m.points.size());
     s.has_splats = m.has_splats;
-    report.models.push_back(s);
+    report->models.push_back(s);
   }
+}
+
+// 4. Splats (model frame) through the output CRS's local similarity, when
+// any workspace has them: DIR/splats.ply.
+void WriteMergedSplats(const std::vector<LoadedModel>& models, const LocalEnu& common,
+                       const CrsTransform& crs, const Eigen::Vector3d& origin,
+                       const fs::path& out_dir, MergeReport* report) {
+  bool any_splats = false;
+  for (const auto& m : models) any_splats |= m.has_splats;
+  if (!any_splats) return;
+  std::vector<Eigen::Vector3d> src, dst;
+  for (double x : {-300.0, 300.0}) {
+    for (double y : {-300.0, 300.0}) {
+      for (double z : {-30.0, 120.0}) {
+        const Eigen::Vector3d lla = common.Wgs84FromEnu({x, y, z});
+        const Eigen::Vector2d xy = crs.CrsFromWgs84(lla.x(), lla.y());
+        src.emplace_back(x, y, z);
+        dst.emplace_back(xy.x(), xy.y(), lla.z());
+      }
+    }
+  }
+  const Sim3 crs_from_common = *EstimateSim3Umeyama(src, dst, true);
+  GaussianSplats all;
+  for (const auto& m : models) {
+    if (!m.has_splats) continue;
+    GaussianSplats s = ReadSplatsPly((m.workspace / "splats.ply").string());
+    TransformSplats(crs_from_common * m.common_from_model, &s, origin);
+    if (all.size() == 0) {
+      all = std::move(s);
+      continue;
+    }
+    if (s.sh_degree != all.sh_degree) {
+      report->warnings.push_back(m.workspace.string() + "/splats.ply: SH degree differs, skipped");
+      continue;
+    }
+    auto append = [](std::vector<float>* a, const std::vector<float>& b) { a->insert(a->end(), b.begin(), b.end()); };
+    append(&all.positions, s.positions);
+    append(&all.sh, s.sh);
+    append(&all.opacity_logit, s.opacity_logit);
+    append(&all.log_scales, s.log_scales);
+    append(&all.rotations, s.rotations);
+  }
+  WriteSplatsPly((out_dir / "splats.ply").string(), all,
+                 {"geoalign merge: EPSG:" + std::to_string(report->epsg)});
+}
+
+}  // namespace
+
+Json JsonFromMergeOptions(const MergeOptions& o) {
+  return {{"output_epsg", o.output_epsg},
+          {"refine", o.refine},
+          {"overlap_radius_m", o.overlap_radius_m},
+          {"plane_neighbors", o.plane_neighbors},
+          {"min_overlap_points", o.min_overlap_points},
+          {"icp_max_iterations", o.icp_max_iterations}};
+}
+
+MergeReport MergeWorkspaces(const std::vector<fs::path>& workspaces, const fs::path& out_dir,
+                            const MergeOptions& o, const ProgressCallback& progress) {
+  ThrowIfInvalid(o, "merge options");
+  if (workspaces.empty()) throw UsageError("--workspaces: at least one workspace");
+  const Stopwatch watch;
+  MergeReport report;
+  report.options = JsonFromMergeOptions(o);
+  std::vector<LoadedModel> models = LoadModels(workspaces, progress);  // 1
+  const LocalEnu common = models[0].georef.Enu();
+  report.origin_lat = common.lat0();
+  report.origin_lon = common.lon0();
+  report.origin_h = common.h0();
+  report.epsg = o.output_epsg > 0 ? o.output_epsg : models[0].georef.epsg;
+  CrsTransform crs(report.epsg);
+  if (crs.IsGeographic()) throw UsageError("--epsg: the merged frame needs a projected CRS");
+  OverlapAndRefine(o, &models, &report);  // 2
+  ReportProgress(progress, "merge: residual", 1, 1);
+
+  std::vector<GeolocatedCamera> cameras;  // 3
+  PointCloud merged;
+  GeolocateModels(models, common, crs, &cameras, &merged, &report);
   fs::create_directories(out_dir);
   WriteCamerasCsv((out_dir / "cameras.csv").string(), cameras);
   WritePointsPly((out_dir / "points.ply").string(), merged,
                  {"geoalign merge: EPSG:" + std::to_string(report.epsg)});
-
-  // Splats (model frame) through the output CRS's local similarity.
-  bool any_splats = false;
-  for (const auto& m : models) any_splats |= m.has_splats;
-  if (any_splats) {
-    std::vector<Eigen::Vector3d> src, dst;
-    for (double x : {-300.0, 300.0}) {
-      for (double y : {-300.0, 300.0}) {
-        for (double z : {-30.0, 120.0}) {
-          const Eigen::Vector3d lla = common.Wgs84FromEnu({x, y, z});
-          const Eigen::Vector2d xy = crs.CrsFromWgs84(lla.x(), lla.y());
-          src.emplace_back(x, y, z);
-          dst.emplace_back(xy.x(), xy.y(), lla.z());
-        }
-      }
-    }
-    const Sim3 crs_from_common = *EstimateSim3Umeyama(src, dst, true);
-    GaussianSplats all;
-    for (const auto& m : models) {
-      if (!m.has_splats) continue;
-      GaussianSplats s = ReadSplatsPly((m.workspace / "splats.ply").string());
-      TransformSplats(crs_from_common * m.common_from_model, &s, merged.origin);
-      if (all.size() == 0) {
-        all = std::move(s);
-        continue;
-      }
-      if (s.sh_degree != all.sh_degree) {
-        report.warnings.push_back(m.workspace.string() + "/splats.ply: SH degree differs, skipped");
-        continue;
-      }
-      auto append = [](std::vector<float>* a, const std::vector<float>& b) { a->insert(a->end(), b.begin(), b.end()); };
-      append(&all.positions, s.positions);
-      append(&all.sh, s.sh);
-      append(&all.opacity_logit, s.opacity_logit);
-      append(&all.log_scales, s.log_scales);
-      append(&all.rotations, s.rotations);
-    }
-    WriteSplatsPly((out_dir / "splats.ply").string(), all,
-                   {"geoalign merge: EPSG:" + std::to_string(report.epsg)});
-  }
-  report.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  WriteMergedSplats(models, common, crs, merged.origin, out_dir, &report);  // 4
+  report.time_s = watch.Seconds();
   WriteJsonFileAtomic(out_dir / "merge.json", MergeReportToJson(report));
   return report;
 }
@@ -362,6 +395,7 @@ Json MergeReportToJson(const MergeReport& r) {
   j["pairs"] = pairs;
   j["warnings"] = r.warnings;
   j["time_s"] = r.time_s;
+  if (!r.options.is_null()) j["options"] = r.options;
   return j;
 }
 

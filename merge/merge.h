@@ -54,6 +54,7 @@ struct MergeReport {
   std::optional<double> overlap_residual_before_m;   // with --refine
   std::vector<std::string> warnings;
   double time_s = 0;
+  Json options;  // the effective MergeOptions
 };
 
 // Writes DIR/cameras.csv, DIR/points.ply (output CRS minus `comment offset`),
@@ -64,5 +65,6 @@ MergeReport MergeWorkspaces(const std::vector<std::filesystem::path>& workspaces
                             const ProgressCallback& progress);
 
 Json MergeReportToJson(const MergeReport& report);
+Json JsonFromMergeOptions(const MergeOptions& options);
 
 }  // namespace geoalign

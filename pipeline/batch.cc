@@ -3,13 +3,14 @@
 #include <algorithm>
 #include <atomic>
 #include <cctype>
-#include <chrono>
 #include <mutex>
 #include <thread>
 
 #include "pipeline/html.h"
 #include "core/file_util.h"
+#include "core/options.h"
 #include "core/subprocess.h"
+#include "core/timer.h"
 
 namespace geoalign {
 
@@ -86,105 +87,132 @@ std::vector<Flight> FindFlights(const fs::path& survey_dir) {
   return flights;
 }
 
-BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir, const fs::path& out_dir,
-                     const ProgressCallback& progress) {
-  std::string error;
-  if (!options.IsValid(&error)) throw UsageError(error);
-  const auto start = std::chrono::steady_clock::now();
-  const std::vector<Flight> flights = FindFlights(survey_dir);
-  if (flights.empty()) {
-    throw BadInput(survey_dir.string(), "no subfolder holds photos (.jpg/.jpeg/.png/.tif)");
-  }
-  const std::string exe = options.executable.empty() ? CurrentExecutablePath() : options.executable;
-  fs::create_directories(out_dir);
+namespace {
 
+// What the batch's workers share; `mu` guards `report` and `finished`.
+struct BatchRun {
+  const BatchOptions& options;
+  const std::vector<Flight>& flights;
+  const fs::path& out_dir;
+  const ProgressCallback& progress;
+  std::string exe;
   BatchReport report;
-  report.flights.resize(flights.size());
-  for (size_t i = 0; i < flights.size(); ++i) {
-    report.flights[i].flight = flights[i];
-    report.flights[i].workspace = out_dir / flights[i].name;
-    report.flights[i].status = "pending";
-    report.flights[i].reason = "not run yet";
-  }
   std::mutex mu;
   std::atomic<size_t> next{0};
   int finished = 0;
-  auto write_summary = [&] {  // under mu
+
+  int64_t Total() const { return static_cast<int64_t>(flights.size()); }
+  void WriteSummary() {  // under mu
     WriteJsonFileAtomic(out_dir / "summary.json", BatchSummaryJson(report));
     WriteFileAtomic(out_dir / "summary.html", BatchSummaryHtml(report));
-  };
-  {
-    std::lock_guard<std::mutex> lock(mu);
-    write_summary();
   }
-  ReportProgress(progress, "batch", 0, static_cast<int64_t>(flights.size()));
+};
 
-  auto worker = [&] {
-    for (;;) {
-      const size_t i = next.fetch_add(1);
-      if (i >= flights.size() || InterruptRequested()) return;
-      FlightResult result = report.flights[i];
-      const auto t0 = std::chrono::steady_clock::now();
-      fs::create_directories(result.workspace);
-      SubprocessOptions so;
-      so.argv = {exe, "run", "--images", flights[i].images_dir.string(), "--satellite",
-                 options.satellite, "--out", result.workspace.string(), "--json-progress"};
-      so.argv.insert(so.argv.end(), options.run_args.begin(), options.run_args.end());
-      so.log_path = (result.workspace / "run.log").string();
-      std::string last_error;
-      so.on_line = [&](const std::string& line) {
-        if (line.rfind("error: ", 0) == 0) last_error = line.substr(7);
-        if (!line.empty() && line[0] == '{') {
-          try {
-            const Json j = Json::parse(line);
-            ReportProgress(progress, "batch", finished, static_cast<int64_t>(flights.size()),
-                           flights[i].name + ": " + j.value("stage", "") + " " +
-                               std::to_string(j.value("done", 0)) + "/" +
-                               std::to_string(j.value("total", 0)));
-          } catch (const std::exception&) {
-          }
-        }
-      };
-      const SubprocessResult r = RunSubprocess(so);
-      result.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      if (!r.started) {
-        result.exit_code = 1;
-        result.reason = "could not start geoalign run: " + r.error;
-      } else if (r.term_signal != 0) {
-        result.exit_code = 1;
-        result.reason = (r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal));
-      } else {
-        result.exit_code = r.exit_code;
-        result.reason = r.exit_code == 0 ? "" : (last_error.empty() ? r.TailText() : last_error);
+// One flight's `geoalign run` child: its exit code, reason and figures.
+FlightResult RunFlight(BatchRun* run, size_t i) {
+  const Flight& flight = run->flights[i];
+  FlightResult result = run->report.flights[i];  // set before the workers start
+  const Stopwatch watch;
+  fs::create_directories(result.workspace);
+  SubprocessOptions so;
+  so.argv = {run->exe, "run", "--images", flight.images_dir.string(), "--satellite",
+             run->options.satellite, "--out", result.workspace.string(), "--json-progress"};
+  so.argv.insert(so.argv.end(), run->options.run_args.begin(), run->options.run_args.end());
+  so.log_path = (result.workspace / "run.log").string();
+  std::string last_error;
+  so.on_line = [&](const std::string& line) {
+    if (line.rfind("error: ", 0) == 0) last_error = line.substr(7);
+    if (!line.empty() && line[0] == '{') {
+      try {
+        const Json j = Json::parse(line);
+        ReportProgress(run->progress, "batch", run->finished, run->Total(),
+                       flight.name + ": " + j.value("stage", "") + " " +
+                           std::to_string(j.value("done", 0)) + "/" +
+                           std::to_string(j.value("total", 0)));
+      } catch (const std::exception&) {
       }
-      result.status = StatusForExitCode(result.exit_code);
-      result.figures = FiguresFromReport(result.workspace);
-      std::lock_guard<std::mutex> lock(mu);
-      report.flights[i] = result;
-      ++finished;
-      write_summary();
-      ReportProgress(progress, "batch", finished, static_cast<int64_t>(flights.size()),
-                     flights[i].name + ": " + result.status);
     }
   };
-  const int jobs = std::min<int>(options.jobs, static_cast<int>(flights.size()));
-  std::vector<std::thread> threads;
-  for (int t = 1; t < jobs; ++t) threads.emplace_back(worker);
-  worker();
-  for (auto& t : threads) t.join();
+  const SubprocessResult r = RunSubprocess(so);
+  result.time_s = watch.Seconds();
+  if (!r.started) {
+    result.exit_code = 1;
+    result.reason = "could not start geoalign run: " + r.error;
+  } else if (r.term_signal != 0) {
+    result.exit_code = 1;
+    result.reason = (r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal));
+  } else {
+    result.exit_code = r.exit_code;
+    result.reason = r.exit_code == 0 ? "" : (last_error.empty() ? r.TailText() : last_error);
+  }
+  result.status = StatusForExitCode(result.exit_code);
+  result.figures = FiguresFromReport(result.workspace);
+  return result;
+}
 
-  report.exit_code = ExitCode::kOk;
-  for (auto& f : report.flights) {
+// Takes flights until none is left (or an interrupt), recording each.
+void BatchWorker(BatchRun* run) {
+  for (;;) {
+    const size_t i = run->next.fetch_add(1);
+    if (i >= run->flights.size() || InterruptRequested()) return;
+    FlightResult result = RunFlight(run, i);
+    std::lock_guard<std::mutex> lock(run->mu);
+    run->report.flights[i] = result;
+    ++run->finished;
+    run->WriteSummary();
+    ReportProgress(run->progress, "batch", run->finished, run->Total(),
+                   run->flights[i].name + ": " + result.status);
+  }
+}
+
+// Flights that never ran are failed; the batch's code is the most serious.
+void FinishBatch(BatchReport* report) {
+  report->exit_code = ExitCode::kOk;
+  for (auto& f : report->flights) {
     if (f.status == "pending") {
       f.status = "failed";
       f.exit_code = 1;
       f.reason = "interrupted before it ran";
     }
-    report.exit_code = MoreSevere(report.exit_code, ExitCodeFromInt(f.exit_code));
+    report->exit_code = MoreSevere(report->exit_code, ExitCodeFromInt(f.exit_code));
   }
-  report.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  write_summary();
-  return report;
+}
+
+}  // namespace
+
+BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir, const fs::path& out_dir,
+                     const ProgressCallback& progress) {
+  ThrowIfInvalid(options, "batch options");
+  const Stopwatch watch;
+  const std::vector<Flight> flights = FindFlights(survey_dir);
+  if (flights.empty()) {
+    throw BadInput(survey_dir.string(), "no subfolder holds photos (.jpg/.jpeg/.png/.tif)");
+  }
+  BatchRun run{options, flights, out_dir, progress};
+  run.exe = options.executable.empty() ? CurrentExecutablePath() : options.executable;
+  fs::create_directories(out_dir);
+  run.report.flights.resize(flights.size());
+  for (size_t i = 0; i < flights.size(); ++i) {
+    FlightResult& f = run.report.flights[i];
+    f.flight = flights[i];
+    f.workspace = out_dir / flights[i].name;
+    f.status = "pending";
+    f.reason = "not run yet";
+  }
+  {
+    std::lock_guard<std::mutex> lock(run.mu);
+    run.WriteSummary();
+  }
+  ReportProgress(progress, "batch", 0, run.Total());
+  const int jobs = std::min<int>(options.jobs, static_cast<int>(flights.size()));
+  std::vector<std::thread> threads;
+  for (int t = 1; t < jobs; ++t) threads.emplace_back(BatchWorker, &run);
+  BatchWorker(&run);
+  for (auto& t : threads) t.join();
+  FinishBatch(&run.report);
+  run.report.time_s = watch.Seconds();
+  run.WriteSummary();
+  return std::move(run.report);
 }
 
 Json BatchSummaryJson(const BatchReport& report) {

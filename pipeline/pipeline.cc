@@ -1,6 +1,5 @@
 #include "pipeline/pipeline.h"
 
-#include <chrono>
 #include <cmath>
 
 #include <opencv2/imgcodecs.hpp>
@@ -11,6 +10,7 @@
 #include "pipeline/pipeline_stages.h"
 #include "pipeline/report.h"
 #include "core/log.h"
+#include "core/timer.h"
 #include "georef/dem.h"
 
 namespace geoalign {
@@ -45,7 +45,23 @@ bool PipelineOptions::IsValid(std::string* error) const {
   dem_options.vertical = dem_vertical;
   std::string why;
   if (!dem_options.IsValid(&why)) return *error = "--dem-vertical: " + why, false;
+  if (!GeorefOptionsFor(*this).IsValid(&why)) return *error = "georef: " + why, false;
   return true;
+}
+
+Json JsonFromPipelineOptions(const PipelineOptions& o, bool with_reconstruct) {
+  Json j;
+  if (with_reconstruct) j["reconstruct"] = JsonFromReconstructOptions(o.reconstruct);
+  j["render"] = RenderStageOptionsJson(o);
+  j["register"] = RegisterStageOptionsJson(o);
+  j["register"]["gps_yaw_tolerance_deg"] = o.gps_yaw_tolerance_deg;
+  j["register"]["gps_radius_floor_m"] = o.gps_radius_floor_m;
+  j["georef"] = JsonFromGeorefOptions(GeorefOptionsFor(o));
+  j["georef"]["dem"] = o.dem;
+  j["georef"]["dem_vertical"] = o.dem_vertical;
+  j["force"] = o.force;
+  j["num_threads"] = o.num_threads;
+  return j;
 }
 
 namespace {
@@ -114,10 +130,8 @@ class StageRunner {
     }
     RemoveOutputsFrom(ws_, stage);
     manifest_.MarkRunning(stage, fp, stage_options);
-    const auto t0 = std::chrono::steady_clock::now();
-    auto elapsed = [&] {
-      return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    };
+    const Stopwatch watch;
+    auto elapsed = [&] { return watch.Seconds(); };
     try {
       Json figures = fn();
       manifest_.MarkDone(stage, elapsed(), figures);
@@ -188,11 +202,12 @@ PipelineResult Finish(const PipelineOptions& o, const fs::path& satellite, const
 }
 
 template <typename Body>
-PipelineResult Guarded(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
-                       Body&& body) {
+PipelineResult Guarded(const PipelineOptions& o, bool with_reconstruct, const fs::path& satellite,
+                       const fs::path& ws, Body&& body) {
   std::string error;
   if (!o.IsValid(&error)) throw UsageError(error);
   RunReport report;
+  report.options = JsonFromPipelineOptions(o, with_reconstruct);
   std::error_code ec;
   fs::create_directories(ws, ec);
   if (ec) throw BadInput(ws.string(), "cannot create workspace: " + ec.message());
@@ -214,13 +229,14 @@ PipelineResult Guarded(const PipelineOptions& o, const fs::path& satellite, cons
 PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images_dir,
                                 const fs::path& satellite, const fs::path& ws,
                                 const ProgressCallback& progress) {
-  return Guarded(o, satellite, ws, [&](RunReport* report) {
+  return Guarded(o, /*with_reconstruct=*/true, satellite, ws, [&](RunReport* report) {
     StageRunner runner(o, ws, report);
     // Canonical, so that the same photos reached through a link are the same input.
     const fs::path images = fs::weakly_canonical(images_dir);
     runner.Run("reconstruct", FingerprintOfFiles(PhotoFiles(images)) + images.string(),
                JsonFromReconstructOptions(o.reconstruct), [&] {
-                 const ReconstructReport r = RunReconstruction(o.reconstruct, images_dir, ws, progress);
+                 const ReconstructReport r = ReconstructWorkspace(o.reconstruct, images_dir, ws, progress);
+                 ThrowIfFailed(r);
                  return ReconstructStageFigures(r);
                });
     RunGeorefStages(o, satellite, ws, progress, &runner);
@@ -230,7 +246,7 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
 
 PipelineResult RunGeorefPipeline(const PipelineOptions& o, const fs::path& satellite,
                                  const fs::path& ws, const ProgressCallback& progress) {
-  return Guarded(o, satellite, ws, [&](RunReport* report) {
+  return Guarded(o, /*with_reconstruct=*/false, satellite, ws, [&](RunReport* report) {
     StageRunner runner(o, ws, report);
     // The reconstruction is an input here: fingerprint what it left.
     runner.Run("inputs", FingerprintOfFiles({ws / "level.json", ws / "reconstruct.json",

@@ -48,6 +48,10 @@ struct PipelineOptions {
   bool IsValid(std::string* error) const;
 };
 
+// The effective options of every stage (report.json "options"); the
+// reconstruct stage's only `with_reconstruct`.
+Json JsonFromPipelineOptions(const PipelineOptions& options, bool with_reconstruct);
+
 struct PipelineResult {
   ExitCode code = ExitCode::kInternal;
   std::string status = "failed";  // "ok" | "rejected" | "failed"

@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <optional>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -10,9 +11,10 @@
 #include "core/log.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
+#include "core/nadir_view.h"
+#include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
 #include "register/image_util.h"
-#include "render/view.h"
 
 namespace geoalign {
 
@@ -62,52 +64,60 @@ double RasterUpBearingDeg(const GeoRaster& raster, const Eigen::Vector2d& px) {
   return DegFromRad(std::atan2(de, dn));
 }
 
+// The GPS prior of reconstruct.json, or nullopt (with a warning when it is
+// there but unusable: registration then searches without it).
+std::optional<GpsPriorReport> UsableGpsPrior(const fs::path& reconstruct_json) {
+  const Json rec = ReadJsonFile(reconstruct_json);  // unreadable: bad input
+  try {
+    return GpsPriorReportFromJson(rec.contains("gps_prior") ? rec["gps_prior"] : Json());
+  } catch (const std::exception& e) {
+    LogWarning(reconstruct_json.string() + ": GPS prior unusable, searching without it (" + e.what() + ")");
+    return std::nullopt;
+  }
+}
+
+// Scale, heading and position hints from the GPS prior.
+void AddGpsPriorHints(const PipelineOptions& o, const GpsPriorReport& gps, const NadirView& view,
+                      const GeoRaster& raster, RegistrationHints* hints, Json* notes) {
+  const LocalEnu enu(gps.origin_lat_deg, gps.origin_lon_deg, gps.origin_h_m);
+  const Eigen::Vector3d center_enu =
+      gps.enu_from_leveled * Eigen::Vector3d(view.center.x(), view.center.y(), 0.0);
+  const Eigen::Vector3d lla = enu.Wgs84FromEnu(center_enu);
+  const Eigen::Vector2d center_px = raster.PixelFromCrs(raster.CrsFromWgs84({lla.x(), lla.y()}));
+  if (!(center_px.x() >= 0 && center_px.y() >= 0 && center_px.x() < raster.Width() &&
+        center_px.y() < raster.Height())) {
+    throw NoAnswer("the photos' GPS puts the flight at " + std::to_string(lla.x()) + ", " +
+                   std::to_string(lla.y()) + ", outside the satellite raster " + raster.path());
+  }
+  const double sat_gsd = raster.GroundGsdAt(center_px);
+  const double query_gsd_m = view.gsd * gps.enu_from_leveled.scale;
+  const double yaw = gps.heading_deg;
+  const double up = RasterUpBearingDeg(raster, center_px);
+  hints->scale = query_gsd_m / sat_gsd;
+  hints->scale_tolerance = 0.2;
+  hints->rotation_deg = WrapDegrees360(-(yaw - up));
+  hints->rotation_tolerance_deg = o.gps_yaw_tolerance_deg;
+  hints->prior_center_px = center_px;
+  hints->prior_radius_px = std::max(o.gps_radius_floor_m, 3.0 * gps.rms_residual_m + 20.0) / sat_gsd;
+  (*notes)["gps_prior"] = {{"query_gsd_m", query_gsd_m}, {"satellite_gsd_m", sat_gsd},
+                           {"heading_deg", yaw}, {"center_lat", lla.x()}, {"center_lon", lla.y()},
+                           {"radius_px", hints->prior_radius_px}};
+}
+
 // Registration hints for the nadir render: the GPS prior (scale, heading,
 // position) and the user's position hint.
 RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, const NadirView& view,
                                  const GeoRaster& raster, Json* notes) {
   RegistrationHints hints;
-  if (o.use_gps_prior && fs::exists(ws / "reconstruct.json")) {
-    const Json rec = ReadJsonFile(ws / "reconstruct.json");
-    const Json& gps = rec.contains("gps_prior") ? rec["gps_prior"] : Json();
-    if (gps.is_object() && gps.value("status", "") == "ok") {
+  const fs::path reconstruct_json = ws / "reconstruct.json";
+  if (o.use_gps_prior && fs::exists(reconstruct_json)) {
+    if (const std::optional<GpsPriorReport> gps = UsableGpsPrior(reconstruct_json)) {
       try {
-        const Json& t = gps.at("enu_from_leveled");
-        const Eigen::Matrix3d rot = MatrixFromJson(t.at("rotation"), 3, 3, "rotation");
-        const Sim3 enu_from_leveled(t.at("scale").get<double>(), Eigen::Quaterniond(rot),
-                                    Eigen::Vector3d(t.at("translation")[0].get<double>(),
-                                                    t.at("translation")[1].get<double>(),
-                                                    t.at("translation")[2].get<double>()));
-        const LocalEnu enu(gps.at("enu_origin").at("lat").get<double>(),
-                           gps.at("enu_origin").at("lon").get<double>(),
-                           gps.at("enu_origin").at("h").get<double>());
-        const Eigen::Vector3d center_enu =
-            enu_from_leveled * Eigen::Vector3d(view.center.x(), view.center.y(), 0.0);
-        const Eigen::Vector3d lla = enu.Wgs84FromEnu(center_enu);
-        const Eigen::Vector2d center_px = raster.PixelFromCrs(raster.CrsFromWgs84({lla.x(), lla.y()}));
-        if (!(center_px.x() >= 0 && center_px.y() >= 0 && center_px.x() < raster.Width() &&
-              center_px.y() < raster.Height())) {
-          throw NoAnswer("the photos' GPS puts the flight at " + std::to_string(lla.x()) + ", " +
-                         std::to_string(lla.y()) + ", outside the satellite raster " + raster.path());
-        }
-        const double sat_gsd = raster.GroundGsdAt(center_px);
-        const double query_gsd_m = view.gsd * enu_from_leveled.scale;
-        const double yaw = gps.at("heading_deg").get<double>();
-        const double up = RasterUpBearingDeg(raster, center_px);
-        const double rms = gps.at("residuals_m").value("rms", 0.0);
-        hints.scale = query_gsd_m / sat_gsd;
-        hints.scale_tolerance = 0.2;
-        hints.rotation_deg = WrapDegrees360(-(yaw - up));
-        hints.rotation_tolerance_deg = o.gps_yaw_tolerance_deg;
-        hints.prior_center_px = center_px;
-        hints.prior_radius_px = std::max(o.gps_radius_floor_m, 3.0 * rms + 20.0) / sat_gsd;
-        (*notes)["gps_prior"] = {{"query_gsd_m", query_gsd_m}, {"satellite_gsd_m", sat_gsd},
-                                 {"heading_deg", yaw}, {"center_lat", lla.x()}, {"center_lon", lla.y()},
-                                 {"radius_px", hints.prior_radius_px}};
+        AddGpsPriorHints(o, *gps, view, raster, &hints, notes);
       } catch (const Error&) {
         throw;  // a decided answer (e.g. the flight is outside the raster), not a bad prior
       } catch (const std::exception& e) {
-        LogWarning((ws / "reconstruct.json").string() + ": GPS prior unusable, searching without it (" +
+        LogWarning(reconstruct_json.string() + ": GPS prior unusable, searching without it (" +
                    e.what() + ")");
       }
     }
@@ -284,7 +294,7 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
     try {
       const auto raster = GeoRaster::Open(satellite.string());
       const NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
-      const Sim2 sfq = Sim2::FromMatrix(MatrixFromJson(reg["satellite_from_query"], 2, 3, "satellite_from_query"), 1e-3);
+      const Sim2 sfq = Sim2FromJson(reg["satellite_from_query"], "satellite_from_query", 1e-3);
       std::vector<Eigen::Vector2d> cams;
       const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
       for (const auto& im : lw.images) {

@@ -9,6 +9,7 @@
 #include "pipeline/pipeline.h"
 #include "pipeline/report.h"
 #include "core/json_io.h"
+#include "georef/georef.h"
 
 namespace geoalign {
 
@@ -24,6 +25,15 @@ Json RunRegisterStage(const PipelineOptions& o, const std::filesystem::path& sat
                       const std::filesystem::path& ws, const ProgressCallback& progress);
 
 Json GeorefStageOptionsJson(const PipelineOptions& o);
+// The georef library's options for the pipeline's.
+GeorefOptions GeorefOptionsFor(const PipelineOptions& o);
+// The georef stage's inputs through their owners' readers: level.json
+// (reconstruct/), nadir.json (core/, frame "leveled"), REG.json (georef/) and,
+// when `reconstruct_json` is given and exists, its GPS prior (reconstruct/).
+// Each throws BadInput naming the file.
+GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
+                              const std::string& register_json,
+                              const std::string& reconstruct_json = "");
 Json RunGeorefStage(const PipelineOptions& o, const std::filesystem::path& satellite,
                     const std::filesystem::path& ws, const ProgressCallback& progress);
 

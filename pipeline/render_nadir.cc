@@ -2,9 +2,11 @@
 
 #include <cmath>
 #include <filesystem>
+#include <utility>
 
 #include "core/error.h"
 #include "core/log.h"
+#include "core/options.h"
 #include "core/ply_io.h"
 #include "reconstruct/workspace.h"
 #include "render/image_io.h"
@@ -74,11 +76,30 @@ bool NadirRenderRequest::IsValid(std::string* error) const {
   return true;
 }
 
+Json JsonFromNadirRenderRequest(const NadirRenderRequest& r) {
+  const PartialNadirView& v = r.view;
+  Json j;
+  for (const auto& [key, path] : {std::pair<const char*, const std::string&>{"splats", r.splats},
+                                  {"points", r.points}, {"mesh", r.mesh}, {"workspace", r.workspace}}) {
+    if (!path.empty()) j[key] = path;
+  }
+  j["view"] = {{"center", v.has_center ? Json({v.center.x(), v.center.y()}) : Json()},
+               {"gsd", v.gsd},
+               {"width", v.width},
+               {"height", v.height},
+               {"default_long_side", v.default_long_side},
+               {"margin_fraction", v.margin_fraction}};
+  j["background"] = {r.background.x(), r.background.y(), r.background.z()};
+  j["workspace_source"] = r.workspace_source;
+  j["num_threads"] = r.num_threads;
+  return j;
+}
+
 NadirRenderResult RenderNadir(const NadirRenderRequest& r, const ProgressCallback& progress) {
-  std::string error;
-  if (!r.IsValid(&error)) throw UsageError(error);
+  ThrowIfInvalid(r, "render");
   NadirRenderResult out;
   out.figures = Json::object();
+  out.options = JsonFromNadirRenderRequest(r);
   ReportProgress(progress, "render", 0, 1);
   if (!r.splats.empty()) {
     const GaussianSplats s = ReadSplatsPly(r.splats);
@@ -151,6 +172,7 @@ void WriteNadirRender(const std::string& png_path, const NadirRenderResult& resu
   WriteImageAtomic(png_path, result.rgba);
   const std::string json_path = fs::path(png_path).replace_extension(".json").string();
   Json j = JsonFromNadirView(result.view, result.frame, result.source);
+  if (!result.options.is_null()) j["options"] = result.options;
   WriteJsonFileAtomic(json_path, j);
 }
 

@@ -30,12 +30,17 @@ struct NadirRenderResult {
   std::string frame = "model";  // "leveled" for a workspace
   std::string source;           // splats | points | mesh | true_ortho
   Json figures;                 // counts and timings
+  Json options;                 // the effective request (JsonFromNadirRenderRequest)
 };
+
+// The request as written under "options" in IMG.json.
+Json JsonFromNadirRenderRequest(const NadirRenderRequest& request);
 
 // Throws Error(kBadInput) for unreadable inputs, Error(kUsage) for a bad view.
 NadirRenderResult RenderNadir(const NadirRenderRequest& request, const ProgressCallback& progress);
 
-// IMG.png and IMG.json beside it (same stem).
+// IMG.png and IMG.json beside it (same stem): the view (core/nadir_view.h)
+// and the effective options.
 void WriteNadirRender(const std::string& png_path, const NadirRenderResult& result);
 
 }  // namespace geoalign

@@ -27,6 +27,7 @@ Json RunReportToJson(const RunReport& report) {
     if (!f.image.empty()) figures.push_back({{"file", f.name + ".jpg"}, {"caption", f.caption}});
   }
   j["figures"] = std::move(figures);
+  if (!report.options.is_null()) j["options"] = report.options;
   return j;
 }
 

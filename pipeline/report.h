@@ -28,6 +28,7 @@ struct RunReport {
   Json registration;              // register.json, when there is one
   std::vector<std::string> warnings;
   std::vector<ReportFigure> figures;
+  Json options;                   // the run's effective options, by stage
 };
 
 Json RunReportToJson(const RunReport& report);

@@ -1,15 +1,19 @@
 // The georef and export stages: WS/georef.json, then WS/outputs/.
 #include <opencv2/imgcodecs.hpp>
 #include <cstring>
+#include <optional>
 
 #include <opencv2/imgproc.hpp>
 
 #include "pipeline/pipeline_stages.h"
 #include "core/error.h"
+#include "core/nadir_view.h"
+#include "core/options.h"
 #include "georef/apply.h"
 #include "georef/export.h"
 #include "georef/georef.h"
 #include "georef/raster.h"
+#include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
 
 namespace geoalign {
@@ -23,8 +27,52 @@ Json GeorefStageOptionsJson(const PipelineOptions& o) {
           {"dem_vertical", o.dem_vertical}};
 }
 
+std::optional<GpsPrior> GpsPriorForGeoref(const std::string& reconstruct_json) {
+  const std::optional<GpsPriorReport> r = ReadGpsPriorJson(reconstruct_json);
+  if (!r) return std::nullopt;
+  GpsPrior p;
+  p.enu_from_leveled = r->enu_from_leveled;
+  p.origin_lat = r->origin_lat_deg;
+  p.origin_lon = r->origin_lon_deg;
+  p.origin_h = r->origin_h_m;
+  p.height_datum = r->height_datum;
+  if (r->has_camera_means) {
+    p.camera_mean_leveled = r->camera_mean_leveled;
+    p.camera_mean_enu = r->camera_mean_enu;
+  }
+  return p;
+}
+
+GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
+                              const std::string& register_json,
+                              const std::string& reconstruct_json) {
+  GeorefInputs in;
+  in.leveled_from_model = ReadLevelJson(level_json).leveled_from_model;
+  std::string frame;
+  in.nadir = ReadNadirViewJson(nadir_json, &frame);
+  if (frame != "leveled") {
+    throw BadInput(nadir_json, "the render is in the '" + frame +
+                                   "' frame; georef needs a render of the leveled model");
+  }
+  in.registration = ReadRegistrationJson(register_json);
+  std::error_code ec;
+  if (!reconstruct_json.empty() && fs::exists(reconstruct_json, ec)) {
+    in.gps_prior = GpsPriorForGeoref(reconstruct_json);
+  }
+  return in;
+}
+
+GeorefOptions GeorefOptionsFor(const PipelineOptions& o) {
+  GeorefOptions options;
+  options.output_epsg = o.epsg;
+  options.ground_height_m = o.ground_height_m;
+  return options;
+}
+
 Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                     const ProgressCallback& progress) {
+  const GeorefOptions options = GeorefOptionsFor(o);
+  ThrowIfInvalid(options, "georef options");
   const auto raster = GeoRaster::Open(satellite.string());
   GeorefInputs inputs =
       ReadGeorefInputs((ws / "level.json").string(), (ws / "nadir.json").string(),
@@ -34,11 +82,11 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
     dem_options.vertical = o.dem_vertical;
     inputs.dem = DemRaster::Open(o.dem, dem_options);
   }
-  GeorefOptions options;
-  options.output_epsg = o.epsg;
-  options.ground_height_m = o.ground_height_m;
   const GeorefResult r = ComputeGeoref(inputs, *raster, options);
-  WriteGeorefJson((ws / "georef.json").string(), r);
+  Json effective = JsonFromGeorefOptions(options);
+  effective["dem"] = o.dem;
+  effective["dem_vertical"] = o.dem_vertical;
+  WriteGeorefJson((ws / "georef.json").string(), r, effective);
   ReportProgress(progress, "georef", 1, 1);
   Json f;
   f["epsg"] = r.epsg;
@@ -73,9 +121,10 @@ Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
   WriteCamerasCsv((out / "cameras.csv").string(), cameras);
   WriteCamerasGeoJson((out / "cameras.geojson").string(), cameras);
 
-  const NadirViewFile nadir = ReadNadirJson((ws / "nadir.json").string());
+  std::string source;
+  const NadirView nadir = ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
   WriteFootprintGeoJson((out / "footprint.geojson").string(), RenderFootprint(nadir, g),
-                        {{"source", nadir.source}, {"epsg", g.epsg}});
+                        {{"source", source}, {"epsg", g.epsg}});
   cv::Mat bgra = cv::imread((ws / "nadir.png").string(), cv::IMREAD_UNCHANGED);
   if (bgra.empty() || bgra.channels() != 4) {
     throw BadInput((ws / "nadir.png").string(), "not an RGBA PNG");

@@ -4,7 +4,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <chrono>
 #include <cstdlib>
 #include <cstdio>
 #include <filesystem>
@@ -14,6 +13,7 @@
 #include "core/error.h"
 #include "core/log.h"
 #include "core/subprocess.h"
+#include "core/timer.h"
 
 namespace geoalign {
 
@@ -108,11 +108,10 @@ ColmapStageReport RunColmapStage(const std::string& stage, const std::vector<std
     return u.ru_utime.tv_sec + u.ru_stime.tv_sec + 1e-6 * (u.ru_utime.tv_usec + u.ru_stime.tv_usec);
   };
   const double cpu_before = children_cpu();
-  const auto start = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   const SubprocessResult result = RunSubprocess(sub);
   report.cpu_time_s = children_cpu() - cpu_before;
-  report.time_s =
-      std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  report.time_s = watch.Seconds();
   report.exit_code = result.exit_code;
   if (!result.started) {
     throw BadInput(argv.empty() ? "colmap" : argv[0],

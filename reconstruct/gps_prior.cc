@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "core/error.h"
 #include "core/estimators.h"
 #include "core/umeyama.h"
 #include "core/ransac.h"
@@ -33,8 +34,7 @@ struct LeveledSim3Estimator {
     std::sort(dz.begin(), dz.end());
     const size_t h = dz.size() / 2;
     const double tz = dz.size() % 2 ? dz[h] : 0.5 * (dz[h - 1] + dz[h]);
-    *m = Sim3(s2->scale, Eigen::Quaterniond(Eigen::AngleAxisd(s2->angle_rad, Eigen::Vector3d::UnitZ())),
-              Eigen::Vector3d(s2->translation.x(), s2->translation.y(), tz));
+    *m = Sim3FromSim2AboutZ(*s2, tz);
     return true;
   }
   // Horizontal: the fit is horizontal, and a camera's GPS height (noisier, and
@@ -185,14 +185,9 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
   j["status"] = r.success ? "ok" : "failed";
   j["reason"] = r.reason;
   j["frame"] = "enu_from_leveled";
-  j["enu_from_leveled"] = {
-      {"scale", r.enu_from_leveled.scale},
-      {"rotation", JsonFromMatrix(r.enu_from_leveled.rotation.toRotationMatrix())},
-      {"translation",
-       {r.enu_from_leveled.translation.x(), r.enu_from_leveled.translation.y(),
-        r.enu_from_leveled.translation.z()}}};
+  j["enu_from_leveled"] = JsonFromSim3(r.enu_from_leveled);
   j["enu_origin"] = {{"lat", r.origin_lat_deg}, {"lon", r.origin_lon_deg}, {"h", r.origin_h_m},
-                     {"height_datum", "EXIF GPSAltitude (nominally above sea level)"}};
+                     {"height_datum", r.height_datum}};
   j["scale_m_per_unit"] = r.scale;
   j["heading_deg"] = r.heading_deg;
   j["tilt_deg"] = r.tilt_deg;
@@ -207,6 +202,64 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
                       {"max", r.max_residual_m}};
   j["note"] = "coarse prior from EXIF GPS; not a georeference";
   return j;
+}
+
+namespace {
+
+double OptionalNumber(const Json& j, const char* key, double fallback) {
+  return j.is_object() && j.contains(key) && j[key].is_number() ? j[key].get<double>() : fallback;
+}
+
+std::optional<Eigen::Vector3d> OptionalVector3(const Json& j, const char* key) {
+  if (!j.contains(key) || !j[key].is_array() || j[key].size() != 3) return std::nullopt;
+  return Eigen::Vector3d(j[key][0].get<double>(), j[key][1].get<double>(), j[key][2].get<double>());
+}
+
+}  // namespace
+
+std::optional<GpsPriorReport> GpsPriorReportFromJson(const Json& g) {
+  if (g.is_null()) return std::nullopt;
+  if (!g.is_object()) throw std::invalid_argument("gps_prior is not an object");
+  if (g.contains("status") && g["status"] != "ok") return std::nullopt;
+  GpsPriorReport r;
+  r.success = true;
+  if (g.contains("reason") && g["reason"].is_string()) r.reason = g["reason"].get<std::string>();
+  r.enu_from_leveled =
+      Sim3FromJson(RequireField(g, "enu_from_leveled"), "gps_prior.enu_from_leveled");
+  const Json& o = RequireField(g, "enu_origin");
+  r.origin_lat_deg = NumberField(o, "lat");
+  r.origin_lon_deg = NumberField(o, "lon");
+  r.origin_h_m = NumberField(o, "h");
+  r.height_datum = o.contains("height_datum") && o["height_datum"].is_string()
+                       ? o["height_datum"].get<std::string>()
+                       : "";
+  r.heading_deg = NumberField(g, "heading_deg");
+  r.scale = OptionalNumber(g, "scale_m_per_unit", r.enu_from_leveled.scale);
+  r.tilt_deg = OptionalNumber(g, "tilt_deg", 0);
+  r.num_cameras = static_cast<int>(OptionalNumber(g, "num_cameras", 0));
+  r.num_inliers = static_cast<int>(OptionalNumber(g, "num_inliers", 0));
+  r.extent_m = OptionalNumber(g, "extent_m", 0);
+  const Json residuals = g.contains("residuals_m") ? g["residuals_m"] : Json();
+  r.rms_residual_m = OptionalNumber(residuals, "rms", 0);
+  r.median_residual_m = OptionalNumber(residuals, "median", 0);
+  r.max_residual_m = OptionalNumber(residuals, "max", 0);
+  const auto mean_leveled = OptionalVector3(g, "camera_mean_leveled");
+  const auto mean_enu = OptionalVector3(g, "camera_mean_enu");
+  r.has_camera_means = mean_leveled && mean_enu;
+  if (r.has_camera_means) {
+    r.camera_mean_leveled = *mean_leveled;
+    r.camera_mean_enu = *mean_enu;
+  }
+  return r;
+}
+
+std::optional<GpsPriorReport> ReadGpsPriorJson(const std::string& reconstruct_json_path) {
+  const Json j = ReadJsonFile(reconstruct_json_path);
+  try {
+    return GpsPriorReportFromJson(j.contains("gps_prior") ? j["gps_prior"] : Json());
+  } catch (const std::exception& e) {
+    throw BadInput(reconstruct_json_path, e.what());
+  }
 }
 
 }  // namespace geoalign

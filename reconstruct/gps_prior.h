@@ -58,6 +58,10 @@ struct GpsPriorReport {
   // scale.
   Eigen::Vector3d camera_mean_leveled = Eigen::Vector3d::Zero();
   Eigen::Vector3d camera_mean_enu = Eigen::Vector3d::Zero();
+  bool has_camera_means = true;  // false when read from a file that has none
+  // What the heights of the ENU origin are over (reconstruct.json
+  // enu_origin.height_datum; reconstruct puts its altitude source here).
+  std::string height_datum = "EXIF GPSAltitude (nominally above sea level)";
 };
 
 // `leveled_centers[i]` and `lat/lon/alt` of camera i. Altitudes may be of any
@@ -66,6 +70,15 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
                            const std::vector<Eigen::Vector3d>& lat_lon_alt,
                            const GpsPriorOptions& options = {});
 
+// reconstruct.json's `gps_prior` block, and its one reader: the report as
+// written (per-camera residuals are not written). nullopt when the block is
+// null or absent, or the fit failed (status != "ok"); throws
+// std::invalid_argument for a malformed block (enu_from_leveled, enu_origin
+// and heading_deg are required).
 Json JsonFromGpsPriorReport(const GpsPriorReport& report);
+std::optional<GpsPriorReport> GpsPriorReportFromJson(const Json& gps_prior);
+// Reads the block of WS/reconstruct.json; BadInput naming the file when it
+// is unreadable or the block malformed.
+std::optional<GpsPriorReport> ReadGpsPriorJson(const std::string& reconstruct_json_path);
 
 }  // namespace geoalign

@@ -1,7 +1,6 @@
 #include "reconstruct/reconstruct.h"
 
 #include <algorithm>
-#include <chrono>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -10,6 +9,8 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
+#include "core/options.h"
+#include "core/timer.h"
 #include "reconstruct/colmap_model.h"
 
 namespace geoalign {
@@ -108,11 +109,6 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
-double Seconds(Clock::time_point since) {
-  return std::chrono::duration<double>(Clock::now() - since).count();
-}
-
 std::string SkippedList(const std::vector<SkippedFile>& skipped, size_t max_items = 5) {
   std::string s;
   for (size_t i = 0; i < skipped.size() && i < max_items; ++i) {
@@ -153,6 +149,8 @@ Json JsonFromLevel(const ReconstructReport& r, const ReconstructOptions& options
 
 Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOptions& options) {
   Json j;
+  j["status"] = ReconstructStatusName(r.status);
+  j["reason"] = r.reason;
   j["images_dir"] = r.images_dir;
   j["workspace"] = r.workspace;
   j["num_files"] = r.num_files;
@@ -186,7 +184,6 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
                 {"file", "level.json"}};
   if (r.gps_prior) {
     j["gps_prior"] = JsonFromGpsPriorReport(*r.gps_prior);
-    j["gps_prior"]["enu_origin"]["height_datum"] = r.gps_altitude_source;
   } else {
     j["gps_prior"] = nullptr;
   }
@@ -237,85 +234,120 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
   return j;
 }
 
-ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs::path& images_dir,
-                                    const fs::path& workspace, const ProgressCallback& progress) {
-  const auto t_start = Clock::now();
-  std::string error;
-  if (!options.IsValid(&error)) throw UsageError("invalid reconstruct options: " + error);
-  std::error_code ec;
-  if (!fs::is_directory(images_dir, ec)) throw BadInput(images_dir.string(), "no such folder");
-
-  ReconstructReport report;
-  report.images_dir = fs::absolute(images_dir).lexically_normal().string();
-  report.workspace = fs::absolute(workspace).lexically_normal().string();
-  const fs::path ws(report.workspace);
-  const fs::path images_abs(report.images_dir);
-
-  // 1. The photos COLMAP may see.
-  auto t = Clock::now();
-  ReportProgress(progress, "scan", 0, 0, "checking photos");
-  report.scan = ScanImageFolder(images_abs);
-  report.num_files = static_cast<int>(report.scan.images.size() + report.scan.skipped.size());
-  report.scan_time_s = Seconds(t);
-  for (const auto& s : report.scan.skipped) {
-    Warn(&report, "skipping " + (images_abs / s.name).string() + ": " + s.reason);
+std::string ReconstructStatusName(ReconstructStatus status) {
+  switch (status) {
+    case ReconstructStatus::kOk: return "ok";
+    case ReconstructStatus::kBadInput: return "bad_input";
+    case ReconstructStatus::kFailed: return "failed";
   }
-  const int num_usable = static_cast<int>(report.scan.images.size());
+  return "failed";
+}
+
+ExitCode ExitCodeOf(ReconstructStatus status) {
+  switch (status) {
+    case ReconstructStatus::kOk: return ExitCode::kOk;
+    case ReconstructStatus::kBadInput: return ExitCode::kBadInput;
+    case ReconstructStatus::kFailed: return ExitCode::kNoAnswer;
+  }
+  return ExitCode::kInternal;
+}
+
+void ThrowIfFailed(const ReconstructReport& report) {
+  if (!report.ok()) throw Error(ExitCodeOf(report.status), report.reason);
+}
+
+namespace {
+
+// What the steps of one reconstruction share.
+struct ReconstructRun {
+  const ReconstructOptions& options;
+  const ProgressCallback& progress;
+  ReconstructReport* report;
+  fs::path ws, images_abs, colmap_dir, logs, sparse;
+  std::string database;
+  // Photos grouped by size: COLMAP's single camera needs one size.
+  std::map<std::pair<int, int>, std::vector<const ScannedImage*>> by_size;
+  int num_usable = 0, num_with_gps = 0;
+  ColmapModel model;    // the chosen model, SfM frame
+  ColmapModel leveled;  // the same, levelled
+  // Registered cameras with GPS: levelled-model index and (lat, lon, height).
+  std::vector<Eigen::Vector3d> gps_lla;
+  std::vector<int> gps_image_index;
+
+  std::string MapLog() const { return (logs / "map.log").string(); }
+};
+
+// 1. The photos COLMAP may see, grouped by size.
+void ScanPhotos(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  Stopwatch watch;
+  ReportProgress(run->progress, "scan", 0, 0, "checking photos");
+  report.scan = ScanImageFolder(run->images_abs);
+  report.num_files = static_cast<int>(report.scan.images.size() + report.scan.skipped.size());
+  report.scan_time_s = watch.Seconds();
+  for (const auto& s : report.scan.skipped) {
+    Warn(&report, "skipping " + (run->images_abs / s.name).string() + ": " + s.reason);
+  }
+  const int num_usable = run->num_usable = static_cast<int>(report.scan.images.size());
   if (report.num_files == 0) throw BadInput(report.images_dir, "the folder holds no files");
   if (num_usable == 0) {
     throw BadInput(report.images_dir,
                    "no usable photos (" + SkippedList(report.scan.skipped) + ")");
   }
-  if (num_usable < options.min_num_images) {
+  if (num_usable < run->options.min_num_images) {
     throw BadInput(report.images_dir,
                    "only " + std::to_string(num_usable) + " usable photo(s), need at least " +
-                       std::to_string(options.min_num_images) +
+                       std::to_string(run->options.min_num_images) +
                        (report.scan.skipped.empty()
                             ? std::string()
                             : " (skipped: " + SkippedList(report.scan.skipped) + ")"));
   }
-  ReportProgress(progress, "scan", num_usable, num_usable, "usable photos");
-
-  // Photos grouped by size: COLMAP's single camera needs one size.
-  std::map<std::pair<int, int>, std::vector<const ScannedImage*>> by_size;
-  for (const auto& im : report.scan.images) by_size[{im.width, im.height}].push_back(&im);
-  if (by_size.size() > 1) {
+  ReportProgress(run->progress, "scan", num_usable, num_usable, "usable photos");
+  for (const auto& im : report.scan.images) run->by_size[{im.width, im.height}].push_back(&im);
+  if (run->by_size.size() > 1) {
     std::string sizes;
-    for (const auto& [size, ims] : by_size) {
+    for (const auto& [size, ims] : run->by_size) {
       sizes += (sizes.empty() ? "" : ", ") + std::to_string(size.first) + "x" +
                std::to_string(size.second) + " (" + std::to_string(ims.size()) + ", e.g. " +
                ims.front()->name + ")";
     }
-    if (options.mixed_sizes == MixedSizes::kError) {
+    if (run->options.mixed_sizes == MixedSizes::kError) {
       throw BadInput(report.images_dir, "photos of different sizes: " + sizes);
     }
     Warn(&report, "photos of different sizes, one camera per size: " + sizes);
   }
-  int num_with_gps = 0;
-  for (const auto& im : report.scan.images) num_with_gps += im.metadata.gps.has_value();
+  for (const auto& im : report.scan.images) run->num_with_gps += im.metadata.gps.has_value();
+}
 
-  // 2. COLMAP, from a clean state.
-  const fs::path colmap_dir = ws / "colmap";
-  const fs::path logs = ws / "logs";
-  fs::create_directories(ws, ec);
-  if (ec) throw BadInput(ws.string(), "cannot create the workspace: " + ec.message());
-  FreshDirectory(colmap_dir);
-  fs::create_directories(logs, ec);
-  const std::string database = (colmap_dir / "database.db").string();
-  const std::string& colmap = options.colmap_executable;
+// 2a. The workspace's COLMAP folders, from a clean state.
+void PrepareColmapFolders(ReconstructRun* run) {
+  std::error_code ec;
+  run->colmap_dir = run->ws / "colmap";
+  run->logs = run->ws / "logs";
+  fs::create_directories(run->ws, ec);
+  if (ec) throw BadInput(run->ws.string(), "cannot create the workspace: " + ec.message());
+  FreshDirectory(run->colmap_dir);
+  fs::create_directories(run->logs, ec);
+  run->database = (run->colmap_dir / "database.db").string();
+  run->sparse = run->colmap_dir / "sparse";
+}
 
+// 2b. Feature extraction, one COLMAP call per size group.
+void ExtractFeatures(ReconstructRun* run) {
+  const ReconstructOptions& options = run->options;
+  ReconstructReport& report = *run->report;
+  const bool grouped = run->by_size.size() > 1;
   int group = 0;
   int64_t extracted_before = 0;
-  for (const auto& [size, ims] : by_size) {
-    const fs::path list = colmap_dir / ("image_list" +
-                                        (by_size.size() > 1 ? "_" + std::to_string(group) : "") +
-                                        ".txt");
+  for (const auto& [size, ims] : run->by_size) {
+    const std::string suffix = grouped ? "_" + std::to_string(group) : "";
+    const fs::path list = run->colmap_dir / ("image_list" + suffix + ".txt");
     std::string text;
     for (const auto* im : ims) text += im->name + "\n";
     WriteFileAtomic(list, text);
-    std::vector<std::string> argv = {colmap, "feature_extractor",
-                                     "--database_path", database,
-                                     "--image_path", images_abs.string(),
+    std::vector<std::string> argv = {options.colmap_executable, "feature_extractor",
+                                     "--database_path", run->database,
+                                     "--image_path", run->images_abs.string(),
                                      "--image_list_path", list.string(),
                                      "--ImageReader.camera_model", options.camera_model,
                                      "--SiftExtraction.use_gpu", "0",
@@ -331,11 +363,11 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
     } else {
       argv.insert(argv.end(), {"--ImageReader.single_camera_per_image", "1"});
     }
-    const std::string log =
-        (logs / ("extract" + (by_size.size() > 1 ? "_" + std::to_string(group) : "") + ".log"))
-            .string();
+    const std::string log = (run->logs / ("extract" + suffix + ".log")).string();
     // Progress over all groups.
     const int64_t offset = extracted_before;
+    const int num_usable = run->num_usable;
+    const ProgressCallback& progress = run->progress;
     ProgressCallback group_progress = [&, offset](const ProgressEvent& e) {
       ReportProgress(progress, "extract", offset + e.done, num_usable, e.message);
     };
@@ -343,72 +375,83 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
     extracted_before += static_cast<int64_t>(ims.size());
     ++group;
   }
-  report.num_cameras = options.single_camera ? static_cast<int>(by_size.size()) : num_usable;
+  report.num_cameras =
+      options.single_camera ? static_cast<int>(run->by_size.size()) : run->num_usable;
+}
 
-  report.matcher = options.ResolveMatcher(num_usable, num_with_gps);
-  {
-    std::vector<std::string> argv = {colmap, "", "--database_path", database,
-                                     "--SiftMatching.use_gpu", "0",
-                                     "--SiftMatching.num_threads", Threads(options.num_threads)};
-    int64_t total = 0;
-    switch (report.matcher) {
-      case MatcherType::kAuto:
-      case MatcherType::kExhaustive:
-        argv[1] = "exhaustive_matcher";
-        argv.insert(argv.end(), {"--ExhaustiveMatching.block_size",
-                                 std::to_string(options.exhaustive_block_size)});
-        break;
-      case MatcherType::kSequential:
-        argv[1] = "sequential_matcher";
-        argv.insert(argv.end(),
-                    {"--SequentialMatching.overlap", std::to_string(options.sequential_overlap),
-                     "--SequentialMatching.quadratic_overlap", "1"});
-        total = num_usable;
-        break;
-      case MatcherType::kSpatial:
-        argv[1] = "spatial_matcher";
-        argv.insert(argv.end(), {"--SpatialMatching.is_gps", "1", "--SpatialMatching.ignore_z",
-                                 "1", "--SpatialMatching.max_num_neighbors",
-                                 std::to_string(options.spatial_max_neighbors),
-                                 "--SpatialMatching.max_distance",
-                                 std::to_string(options.spatial_max_distance_m)});
-        total = num_usable;
-        break;
-    }
-    report.stages.push_back(
-        RunColmapStage("match", argv, (logs / "match.log").string(), total, progress));
+// 2c. Matching, with the matcher kAuto resolves to.
+void MatchFeatures(ReconstructRun* run) {
+  const ReconstructOptions& options = run->options;
+  ReconstructReport& report = *run->report;
+  report.matcher = options.ResolveMatcher(run->num_usable, run->num_with_gps);
+  std::vector<std::string> argv = {options.colmap_executable, "", "--database_path", run->database,
+                                   "--SiftMatching.use_gpu", "0",
+                                   "--SiftMatching.num_threads", Threads(options.num_threads)};
+  int64_t total = 0;
+  switch (report.matcher) {
+    case MatcherType::kAuto:
+    case MatcherType::kExhaustive:
+      argv[1] = "exhaustive_matcher";
+      argv.insert(argv.end(), {"--ExhaustiveMatching.block_size",
+                               std::to_string(options.exhaustive_block_size)});
+      break;
+    case MatcherType::kSequential:
+      argv[1] = "sequential_matcher";
+      argv.insert(argv.end(),
+                  {"--SequentialMatching.overlap", std::to_string(options.sequential_overlap),
+                   "--SequentialMatching.quadratic_overlap", "1"});
+      total = run->num_usable;
+      break;
+    case MatcherType::kSpatial:
+      argv[1] = "spatial_matcher";
+      argv.insert(argv.end(), {"--SpatialMatching.is_gps", "1", "--SpatialMatching.ignore_z",
+                               "1", "--SpatialMatching.max_num_neighbors",
+                               std::to_string(options.spatial_max_neighbors),
+                               "--SpatialMatching.max_distance",
+                               std::to_string(options.spatial_max_distance_m)});
+      total = run->num_usable;
+      break;
   }
-  const fs::path sparse = colmap_dir / "sparse";
-  fs::create_directories(sparse, ec);
-  {
-    std::vector<std::string> argv = {colmap, "mapper", "--database_path", database,
-                                     "--image_path", images_abs.string(),
-                                     "--output_path", sparse.string(),
-                                     "--Mapper.num_threads", Threads(options.num_threads)};
-    report.stages.push_back(
-        RunColmapStage("map", argv, (logs / "map.log").string(), num_usable, progress));
-  }
+  report.stages.push_back(
+      RunColmapStage("match", argv, (run->logs / "match.log").string(), total, run->progress));
+}
+
+// 2d. The mapper, then COLMAP's total times.
+void MapModels(ReconstructRun* run) {
+  const ReconstructOptions& options = run->options;
+  ReconstructReport& report = *run->report;
+  std::error_code ec;
+  fs::create_directories(run->sparse, ec);
+  std::vector<std::string> argv = {options.colmap_executable, "mapper",
+                                   "--database_path", run->database,
+                                   "--image_path", run->images_abs.string(),
+                                   "--output_path", run->sparse.string(),
+                                   "--Mapper.num_threads", Threads(options.num_threads)};
+  report.stages.push_back(
+      RunColmapStage("map", argv, run->MapLog(), run->num_usable, run->progress));
   for (const auto& s : report.stages) {
     report.colmap_time_s += s.time_s;
     report.colmap_cpu_time_s += s.cpu_time_s;
   }
+}
 
-  // 3. The models COLMAP made; keep the largest.
-  t = Clock::now();
+// 3a. Every model COLMAP made, read; the largest kept in run->model.
+void ReadModels(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  std::error_code ec;
   std::vector<fs::path> model_dirs;
-  for (fs::directory_iterator it(sparse, ec), end; !ec && it != end; it.increment(ec)) {
+  for (fs::directory_iterator it(run->sparse, ec), end; !ec && it != end; it.increment(ec)) {
     if (it->is_directory() && (fs::exists(it->path() / "cameras.bin") ||
                                fs::exists(it->path() / "cameras.txt"))) {
       model_dirs.push_back(it->path());
     }
   }
   std::sort(model_dirs.begin(), model_dirs.end());
-  const std::string map_log = (logs / "map.log").string();
   if (model_dirs.empty()) {
-    throw NoAnswer("COLMAP made no model from " + std::to_string(num_usable) +
-                   " photos (too little overlap or texture?); see " + map_log);
+    throw NoAnswer("COLMAP made no model from " + std::to_string(run->num_usable) +
+                   " photos (too little overlap or texture?); see " + run->MapLog());
   }
-  ColmapModel model;
+  ColmapModel& model = run->model;
   for (size_t i = 0; i < model_dirs.size(); ++i) {
     ColmapModel m = ReadColmapModel(model_dirs[i]);
     report.models.push_back({model_dirs[i].string(), static_cast<int>(m.images.size()),
@@ -420,6 +463,13 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
       model = std::move(m);
     }
   }
+}
+
+// 3b. The largest model: several are a warning (or a failure), too few
+// registered photos a failure; written as WS/model.
+void ChooseModel(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  const ColmapModel& model = run->model;
   if (report.models.size() > 1) {
     std::string others;
     for (size_t i = 0; i < report.models.size(); ++i) {
@@ -427,7 +477,7 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
       others += (others.empty() ? "" : ", ") + std::to_string(report.models[i].num_images) +
                 " photos";
     }
-    if (!options.keep_largest_model) {
+    if (!run->options.keep_largest_model) {
       throw NoAnswer("COLMAP split the flight into " + std::to_string(report.models.size()) +
                      " models (largest " + std::to_string(model.images.size()) +
                      " photos; others: " + others + ")");
@@ -445,9 +495,9 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
   }
   report.num_points = static_cast<int>(model.points.size());
   const int num_registered = static_cast<int>(model.images.size());
-  if (num_registered < 3 || num_registered < options.min_registered_fraction * num_usable) {
+  if (num_registered < 3 || num_registered < run->options.min_registered_fraction * run->num_usable) {
     throw NoAnswer("COLMAP registered only " + std::to_string(num_registered) + " of " +
-                   std::to_string(num_usable) + " photos; see " + map_log);
+                   std::to_string(run->num_usable) + " photos; see " + run->MapLog());
   }
   if (!report.unregistered.empty()) {
     std::string names;
@@ -458,14 +508,78 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
                       names + (report.unregistered.size() > 5 ? ", ..." : ""));
   }
   // Nothing from an earlier run may pass for this one's answer.
-  fs::remove(ws / "level.json", ec);
-  fs::remove_all(ws / "model_leveled", ec);
-  WriteColmapModelFolderAtomic(model, ws / "model");
-  report.model_io_time_s += Seconds(t);
+  std::error_code ec;
+  fs::remove(run->ws / "level.json", ec);
+  fs::remove_all(run->ws / "model_leveled", ec);
+  WriteColmapModelFolderAtomic(model, run->ws / "model");
+}
 
-  // 4. Ground plane, gravity and levelling.
-  t = Clock::now();
-  ReportProgress(progress, "level", 0, 1, "ground plane");
+// 4a. The heights of the GPS fixes: DJI's barometric relative altitude
+// (steadier than GPS height) when every registered photo with GPS has it.
+// Fills run->gps_lla / gps_image_index and returns the model centres of
+// those cameras.
+std::vector<Eigen::Vector3d> GpsFixes(const std::map<std::string, const ImageMetadata*>& meta,
+                                      const std::vector<Eigen::Vector3d>& centers,
+                                      ReconstructRun* run, bool* any_gps) {
+  auto metadata_of = [&](const std::string& name) -> const ImageMetadata* {
+    auto it = meta.find(name);
+    return it == meta.end() ? nullptr : it->second;
+  };
+  const ColmapModel& model = run->model;
+  bool all_alt = true, all_rel = true;
+  *any_gps = false;
+  for (const auto& im : model.images) {
+    const ImageMetadata* m = metadata_of(im.name);
+    if (!m || !m->gps) continue;
+    *any_gps = true;
+    all_alt = all_alt && m->gps->altitude_m.has_value();
+    all_rel = all_rel && m->relative_altitude_m.has_value();
+  }
+  run->report->gps_altitude_source = !*any_gps ? "none"
+                                     : all_rel ? "dji_relative_altitude"
+                                     : all_alt ? "exif_gps_altitude"
+                                               : "none";
+  std::vector<Eigen::Vector3d> gps_centers_model;
+  for (size_t i = 0; i < model.images.size(); ++i) {
+    const ImageMetadata* m = metadata_of(model.images[i].name);
+    if (!m || !m->gps) continue;
+    const double alt = all_rel ? *m->relative_altitude_m : (all_alt ? *m->gps->altitude_m : 0.0);
+    gps_centers_model.push_back(centers[i]);
+    run->gps_lla.emplace_back(m->gps->latitude_deg, m->gps->longitude_deg, alt);
+    run->gps_image_index.push_back(static_cast<int>(i));
+  }
+  return gps_centers_model;
+}
+
+// 4b. Gravity from the GPS heights and from the gimbal angles.
+void GravityEstimates(const std::map<std::string, const ImageMetadata*>& meta,
+                      const std::vector<Eigen::Vector3d>& centers, ReconstructRun* run,
+                      GravityEstimate* gps_gravity, GravityEstimate* gimbal_gravity) {
+  bool any_gps = false;
+  const std::vector<Eigen::Vector3d> gps_centers_model = GpsFixes(meta, centers, run, &any_gps);
+  gps_gravity->source = "gps_vertical";
+  if (run->report->gps_altitude_source == "none") {
+    gps_gravity->reason = any_gps ? "GPS without heights" : "no GPS on the registered photos";
+  } else {
+    *gps_gravity = GravityFromGps(gps_centers_model, run->gps_lla, run->options.gravity);
+  }
+  std::vector<GimbalObservation> gimbal;
+  for (const auto& im : run->model.images) {
+    auto it = meta.find(im.name);
+    const ImageMetadata* m = it == meta.end() ? nullptr : it->second;
+    if (!m || !m->gimbal_pitch_deg || !m->gimbal_roll_deg) continue;
+    gimbal.push_back({im.cam_from_world.rotation, *m->gimbal_pitch_deg, *m->gimbal_roll_deg});
+  }
+  *gimbal_gravity =
+      GravityFromGimbal(gimbal, static_cast<int>(run->model.images.size()), run->options.gravity);
+}
+
+// 4. Ground plane, gravity and levelling: run->leveled.
+void LevelModel(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  const ColmapModel& model = run->model;
+  Stopwatch watch;
+  ReportProgress(run->progress, "level", 0, 1, "ground plane");
   std::vector<Eigen::Vector3d> points, centers, axes;
   points.reserve(model.points.size());
   for (const auto& p : model.points) points.push_back(p.xyz);
@@ -473,88 +587,114 @@ ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs:
     centers.push_back(im.ProjectionCenter());
     axes.push_back(im.cam_from_world.rotation.conjugate() * Eigen::Vector3d::UnitZ());
   }
-  report.ground = FitGroundPlane(points, centers, axes, options.ground);
+  report.ground = FitGroundPlane(points, centers, axes, run->options.ground);
   if (!report.ground.success) {
     throw NoAnswer("no ground plane in the model: " + report.ground.reason);
   }
   std::map<std::string, const ImageMetadata*> meta;
   for (const auto& im : report.scan.images) meta[im.name] = &im.metadata;
-  auto metadata_of = [&](const std::string& name) -> const ImageMetadata* {
-    auto it = meta.find(name);
-    return it == meta.end() ? nullptr : it->second;
-  };
-  // The heights of the GPS fixes: DJI's barometric relative altitude (steadier
-  // than GPS height) when every registered photo with GPS has it.
-  bool any_gps = false, all_alt = true, all_rel = true;
-  for (const auto& im : model.images) {
-    const ImageMetadata* m = metadata_of(im.name);
-    if (!m || !m->gps) continue;
-    any_gps = true;
-    all_alt = all_alt && m->gps->altitude_m.has_value();
-    all_rel = all_rel && m->relative_altitude_m.has_value();
-  }
-  report.gps_altitude_source = !any_gps ? "none"
-                               : all_rel ? "dji_relative_altitude"
-                               : all_alt ? "exif_gps_altitude"
-                                         : "none";
-  // Registered cameras with GPS: model centres and (lat, lon, height).
-  std::vector<Eigen::Vector3d> gps_centers_model, gps_lla;
-  std::vector<int> gps_image_index;
-  for (size_t i = 0; i < model.images.size(); ++i) {
-    const ImageMetadata* m = metadata_of(model.images[i].name);
-    if (!m || !m->gps) continue;
-    const double alt = all_rel ? *m->relative_altitude_m : (all_alt ? *m->gps->altitude_m : 0.0);
-    gps_centers_model.push_back(centers[i]);
-    gps_lla.emplace_back(m->gps->latitude_deg, m->gps->longitude_deg, alt);
-    gps_image_index.push_back(static_cast<int>(i));
-  }
-  GravityEstimate gps_gravity;
-  gps_gravity.source = "gps_vertical";
-  if (report.gps_altitude_source == "none") {
-    gps_gravity.reason = any_gps ? "GPS without heights" : "no GPS on the registered photos";
-  } else {
-    gps_gravity = GravityFromGps(gps_centers_model, gps_lla, options.gravity);
-  }
-  std::vector<GimbalObservation> gimbal;
-  for (const auto& im : model.images) {
-    const ImageMetadata* m = metadata_of(im.name);
-    if (!m || !m->gimbal_pitch_deg || !m->gimbal_roll_deg) continue;
-    gimbal.push_back({im.cam_from_world.rotation, *m->gimbal_pitch_deg, *m->gimbal_roll_deg});
-  }
-  const GravityEstimate gimbal_gravity =
-      GravityFromGimbal(gimbal, static_cast<int>(model.images.size()), options.gravity);
+  GravityEstimate gps_gravity, gimbal_gravity;
+  GravityEstimates(meta, centers, run, &gps_gravity, &gimbal_gravity);
   std::vector<Eigen::Vector3d> ground_points;
   for (size_t i = 0; i < points.size(); ++i) {
     if (report.ground.inlier_mask[i]) ground_points.push_back(points[i]);
   }
   report.leveling = ChooseLeveling(report.ground, ground_points, gps_gravity, gimbal_gravity,
-                                   options.level_up, options.gravity);
-  report.ground_time_s = Seconds(t);
+                                   run->options.level_up, run->options.gravity);
+  report.ground_time_s = watch.Seconds();
   if (!report.leveling.success) throw NoAnswer("no levelled frame: " + report.leveling.reason);
   for (const auto& w : report.leveling.warnings) Warn(&report, w);
-  ColmapModel leveled = model;
-  leveled.Transform(report.leveling.leveled_from_model);
-  ReportProgress(progress, "level", 1, 1, "up from " + report.leveling.up_source);
+  run->leveled = model;
+  run->leveled.Transform(report.leveling.leveled_from_model);
+  ReportProgress(run->progress, "level", 1, 1, "up from " + report.leveling.up_source);
+}
 
-  // 5. The GPS prior (on the levelled cameras).
-  t = Clock::now();
-  if (options.fit_gps_prior && !gps_lla.empty()) {
+// 5. The GPS prior (on the levelled cameras).
+void FitPrior(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  Stopwatch watch;
+  if (run->options.fit_gps_prior && !run->gps_lla.empty()) {
     std::vector<Eigen::Vector3d> src;
-    for (int i : gps_image_index) src.push_back(leveled.images[i].ProjectionCenter());
-    GpsPriorReport gps = FitGpsPrior(src, gps_lla, options.gps);
+    for (int i : run->gps_image_index) src.push_back(run->leveled.images[i].ProjectionCenter());
+    GpsPriorReport gps = FitGpsPrior(src, run->gps_lla, run->options.gps);
     if (!gps.success) Warn(&report, "no GPS prior: " + gps.reason);
+    gps.height_datum = report.gps_altitude_source;
     report.gps_prior = gps;
   }
-  report.gps_time_s = Seconds(t);
+  report.gps_time_s = watch.Seconds();
+}
 
-  // 6. Outputs: the levelled model first, then level.json (its presence
-  // means the levelled model is complete), then the report.
-  t = Clock::now();
-  WriteColmapModelFolderAtomic(leveled, ws / "model_leveled");
-  report.model_io_time_s += Seconds(t);
-  WriteJsonFileAtomic(ws / "level.json", JsonFromLevel(report, options));
-  report.total_time_s = Seconds(t_start);
-  WriteJsonFileAtomic(ws / "reconstruct.json", JsonFromReconstructReport(report, options));
+// 6. Outputs: the levelled model first, then level.json (its presence
+// means the levelled model is complete); the report is written last, by the caller.
+void WriteLeveledOutputs(ReconstructRun* run) {
+  Stopwatch watch;
+  WriteColmapModelFolderAtomic(run->leveled, run->ws / "model_leveled");
+  run->report->model_io_time_s += watch.Seconds();
+  WriteJsonFileAtomic(run->ws / "level.json", JsonFromLevel(*run->report, run->options));
+}
+
+void ReconstructSteps(ReconstructRun* run) {
+  ScanPhotos(run);  // 1
+  PrepareColmapFolders(run);  // 2
+  ExtractFeatures(run);
+  MatchFeatures(run);
+  MapModels(run);
+  Stopwatch watch;  // 3
+  ReadModels(run);
+  ChooseModel(run);
+  run->report->model_io_time_s += watch.Seconds();
+  LevelModel(run);  // 4
+  FitPrior(run);  // 5
+  WriteLeveledOutputs(run);  // 6
+}
+
+// reconstruct.json, also for a failed run (when the workspace can hold it).
+void WriteReconstructReport(const ReconstructReport& report, const ReconstructOptions& options) {
+  const fs::path ws(report.workspace);
+  if (report.ok()) {
+    WriteJsonFileAtomic(ws / "reconstruct.json", JsonFromReconstructReport(report, options));
+    return;
+  }
+  try {
+    fs::create_directories(ws);
+    WriteJsonFileAtomic(ws / "reconstruct.json", JsonFromReconstructReport(report, options));
+  } catch (const std::exception& e) {
+    LogWarning(std::string("could not write the reconstruct report: ") + e.what());
+  }
+}
+
+}  // namespace
+
+ReconstructReport ReconstructWorkspace(const ReconstructOptions& options, const fs::path& images_dir,
+                                       const fs::path& workspace, const ProgressCallback& progress) {
+  const Stopwatch total;
+  ThrowIfInvalid(options, "invalid reconstruct options");
+  ReconstructReport report;
+  report.images_dir = fs::absolute(images_dir).lexically_normal().string();
+  report.workspace = fs::absolute(workspace).lexically_normal().string();
+  ReconstructRun run{options, progress, &report};
+  run.ws = report.workspace;
+  run.images_abs = report.images_dir;
+  try {
+    std::error_code ec;
+    if (!fs::is_directory(images_dir, ec)) throw BadInput(images_dir.string(), "no such folder");
+    ReconstructSteps(&run);
+    report.status = ReconstructStatus::kOk;
+  } catch (const Error& e) {
+    if (e.code() != ExitCode::kBadInput && e.code() != ExitCode::kNoAnswer) throw;
+    report.status = e.code() == ExitCode::kBadInput ? ReconstructStatus::kBadInput
+                                                    : ReconstructStatus::kFailed;
+    report.reason = e.what();
+  }
+  report.total_time_s = total.Seconds();
+  WriteReconstructReport(report, options);
+  return report;
+}
+
+ReconstructReport RunReconstruction(const ReconstructOptions& options, const fs::path& images_dir,
+                                    const fs::path& workspace, const ProgressCallback& progress) {
+  ReconstructReport report = ReconstructWorkspace(options, images_dir, workspace, progress);
+  ThrowIfFailed(report);
   return report;
 }
 

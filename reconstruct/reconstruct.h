@@ -17,6 +17,7 @@
 #include <string>
 #include <vector>
 
+#include "core/error.h"
 #include "core/json_io.h"
 #include "core/progress.h"
 #include "reconstruct/colmap_driver.h"
@@ -91,7 +92,18 @@ struct ModelSummary {
   size_t num_observations = 0;
 };
 
+// How a reconstruction ended: kBadInput (exit 3: unusable photos, no COLMAP,
+// an unwritable workspace) or kFailed (exit 4: COLMAP made no usable model,
+// no ground plane, no levelled frame).
+enum class ReconstructStatus { kOk, kBadInput, kFailed };
+std::string ReconstructStatusName(ReconstructStatus status);  // "ok", "bad_input", "failed"
+ExitCode ExitCodeOf(ReconstructStatus status);
+
 struct ReconstructReport {
+  ReconstructStatus status = ReconstructStatus::kFailed;
+  std::string reason;  // why, when not ok (the message names the file or log)
+  bool ok() const { return status == ReconstructStatus::kOk; }
+
   std::string images_dir;  // absolute
   std::string workspace;   // absolute
   int num_files = 0;       // files seen in the folder
@@ -124,11 +136,23 @@ Json JsonFromReconstructReport(const ReconstructReport& report,
 // level.json: the ground plane, leveled_from_model and how up was chosen.
 Json JsonFromLevel(const ReconstructReport& report, const ReconstructOptions& options);
 
-// Runs everything and writes the workspace files listed above. Throws
-// Error(kBadInput) for unusable input (naming the file or folder),
-// Error(kNoAnswer) when COLMAP fails, registers too few photos or no ground
-// plane is found (with the reason; nothing half-written is left as
-// WS/model_leveled or WS/level.json), Error(kUsage) for invalid options.
+// Runs everything and writes the workspace files listed above; the report
+// (WS/reconstruct.json, with "status" and "reason") is returned and written
+// also when the reconstruction fails: unusable input (kBadInput, naming the
+// file or folder), COLMAP failing, registering too few photos or no ground
+// plane (kFailed, with the reason; nothing half-written is left as
+// WS/model_leveled or WS/level.json). Throws Error(kUsage) for invalid
+// options (nothing is written then).
+ReconstructReport ReconstructWorkspace(const ReconstructOptions& options,
+                                       const std::filesystem::path& images_dir,
+                                       const std::filesystem::path& workspace,
+                                       const ProgressCallback& progress = {});
+
+// Error(ExitCodeOf(report.status), report.reason) unless the report is ok.
+void ThrowIfFailed(const ReconstructReport& report);
+
+// ReconstructWorkspace, then ThrowIfFailed: for callers that want the
+// failure as an exception.
 ReconstructReport RunReconstruction(const ReconstructOptions& options,
                                     const std::filesystem::path& images_dir,
                                     const std::filesystem::path& workspace,

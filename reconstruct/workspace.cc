@@ -38,6 +38,29 @@ std::vector<PosedImage> PosedImagesFromColmapModel(const ColmapModel& model,
   return images;
 }
 
+LevelFile ReadLevelJson(const fs::path& path) {
+  const Json j = ReadJsonFile(path);
+  LevelFile level;
+  try {
+    const Eigen::MatrixXd m =
+        MatrixFromJson(RequireField(j, "leveled_from_model"), 4, 4, "leveled_from_model");
+    if ((m.row(3) - Eigen::RowVector4d(0, 0, 0, 1)).norm() > 1e-9) {
+      throw std::invalid_argument("leveled_from_model: last row is not [0, 0, 0, 1]");
+    }
+    level.leveled_from_model = Sim3::FromMatrix(m.topRows<3>());
+    if (j.contains("plane")) {
+      const Json& plane = j["plane"];
+      if (!plane.is_array() || plane.size() != 4) throw std::invalid_argument("plane needs 4 values");
+      Eigen::Vector4d p;
+      for (int k = 0; k < 4; ++k) p[k] = plane[k].get<double>();
+      level.plane_in_model = p;
+    }
+  } catch (const std::exception& e) {
+    throw BadInput(path.string(), e.what());
+  }
+  return level;
+}
+
 LeveledWorkspace LoadLeveledWorkspace(const fs::path& workspace) {
   const fs::path model_dir = workspace / "model_leveled";
   const fs::path level_path = workspace / "level.json";
@@ -49,17 +72,10 @@ LeveledWorkspace LoadLeveledWorkspace(const fs::path& workspace) {
     }
   }
   LeveledWorkspace ws;
-  const Json level = ReadJsonFile(level_path);
-  try {
-    const Eigen::MatrixXd m = MatrixFromJson(RequireField(level, "leveled_from_model"), 4, 4,
-                                             "leveled_from_model");
-    ws.leveled_from_model = Sim3::FromMatrix(m.topRows<3>());
-    const Json& plane = RequireField(level, "plane");
-    if (!plane.is_array() || plane.size() != 4) throw std::invalid_argument("plane needs 4 values");
-    for (int k = 0; k < 4; ++k) ws.plane_in_model[k] = plane[k].get<double>();
-  } catch (const std::exception& e) {
-    throw BadInput(level_path.string(), e.what());
-  }
+  const LevelFile level = ReadLevelJson(level_path);
+  if (!level.plane_in_model) throw BadInput(level_path.string(), "missing field 'plane'");
+  ws.leveled_from_model = level.leveled_from_model;
+  ws.plane_in_model = *level.plane_in_model;
   const Json report = ReadJsonFile(report_path);
   try {
     ws.images_dir = RequireField(report, "images_dir").get<std::string>();

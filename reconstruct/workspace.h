@@ -3,6 +3,7 @@
 // own scene types (core/scene.h), for the renderers and georef.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -19,6 +20,16 @@ struct LeveledWorkspace {
   PointCloud points;                // levelled frame, colours and track lengths
   std::vector<PosedImage> images;   // cam_from_world with world = levelled frame
 };
+
+// level.json (docs/workspace.md), the fields the later stages use; written
+// by reconstruct (JsonFromLevel). Its one reader: throws Error(kBadInput)
+// naming the file when it is missing, not JSON, or `leveled_from_model` is
+// not a 4x4 similarity with last row [0, 0, 0, 1].
+struct LevelFile {
+  Sim3 leveled_from_model;
+  std::optional<Eigen::Vector4d> plane_in_model;  // `plane` [a, b, c, d], when present
+};
+LevelFile ReadLevelJson(const std::filesystem::path& path);
 
 // Point cloud (origin zero, positions as in the model) and posed images
 // (paths = images_dir / name) of a COLMAP model.

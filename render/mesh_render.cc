@@ -9,10 +9,20 @@
 
 namespace geoalign {
 
+bool MeshRenderOptions::IsValid(std::string* error) const {
+  if (!(background.array() >= 0).all() || !(background.array() <= 1).all()) {
+    return *error = "background must be 0..1 per channel", false;
+  }
+  if (num_threads < 0) return *error = "num_threads must be >= 0 (0 = all cores)", false;
+  return true;
+}
+
 ImageU8 RenderMeshNadir(const TriangleMesh& mesh, const NadirView& view,
                         const MeshRenderOptions& options) {
   std::string error;
-  if (!view.IsValid(&error)) throw std::invalid_argument("RenderMeshNadir: " + error);
+  if (!view.IsValid(&error) || !options.IsValid(&error)) {
+    throw std::invalid_argument("RenderMeshNadir: " + error);
+  }
   RayCaster caster;
   caster.AddMesh(mesh);
   caster.Commit();

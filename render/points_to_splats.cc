@@ -4,12 +4,12 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <nanoflann.hpp>
 #include <stdexcept>
 
 #include "core/parallel.h"
+#include "core/timer.h"
 
 namespace geoalign {
 namespace {
@@ -55,7 +55,7 @@ bool PointSplatOptions::IsValid(std::string* error) const {
 
 GaussianSplats SplatsFromPoints(const PointCloud& cloud, const PointSplatOptions& options,
                                 PointSplatReport* report) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument("SplatsFromPoints: " + error);
   const size_t n = cloud.size();
@@ -164,7 +164,7 @@ GaussianSplats SplatsFromPoints(const PointCloud& cloud, const PointSplatOptions
     s.rotations[4 * i + 2] = sh.rotation.y();
     s.rotations[4 * i + 3] = sh.rotation.z();
   }
-  rep.time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rep.time_s = watch.Seconds();
   if (report) *report = rep;
   return s;
 }

@@ -403,19 +403,16 @@ RayGenerator PinholeRays(const Camera& camera, const Rigid3& cam_from_world) {
 }
 
 bool OrthoView::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& m) {
-    if (error) *error = m;
+  std::string why;
+  if (!NadirView::IsValid(&why)) {
+    if (error) *error = "ortho view: " + why;
     return false;
-  };
-  if (width <= 0 || height <= 0) return fail("ortho view needs width and height > 0");
-  if (!(gsd > 0) || !std::isfinite(gsd)) return fail("ortho view gsd must be > 0");
-  if (!(direction.z() < 0)) return fail("ortho view direction must point down (z < 0)");
+  }
+  if (!(direction.z() < 0)) {
+    if (error) *error = "ortho view direction must point down (z < 0)";
+    return false;
+  }
   return true;
-}
-
-Eigen::Vector2d OrthoView::WorldFromPixel(double j, double i) const {
-  return Eigen::Vector2d(center.x() - width * gsd / 2 + (j + 0.5) * gsd,
-                         center.y() + height * gsd / 2 - (i + 0.5) * gsd);
 }
 
 RayGenerator OrthoRays(const OrthoView& view) {

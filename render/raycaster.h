@@ -22,6 +22,7 @@
 
 #include "core/camera.h"
 #include "core/image.h"
+#include "core/nadir_view.h"
 #include "core/scene.h"
 #include "core/transforms.h"
 
@@ -151,24 +152,21 @@ int64_t CastImageRays(const RayCaster& caster, int width, int height, const RayG
 // pose cam_from_world. The camera's width/height are the image size.
 RayGenerator PinholeRays(const Camera& camera, const Rigid3& cam_from_world);
 
-// An orthographic view: the sampling of contract.md's `render`, pixel
-// (column j, row i) at x = center.x - W*G/2 + (j + 0.5)*G,
-// y = center.y + H*G/2 - (i + 0.5)*G, rays travelling along `direction`
-// (default straight down) from height `z_top` (or from above `aim_z(x, y)`
-// when given: the ray then passes through (x, y, aim_z(x, y)), e.g. an
-// oblique satellite view orthorectified to the terrain).
-struct OrthoView {
-  Eigen::Vector2d center = Eigen::Vector2d::Zero();
-  double gsd = 1.0;
-  int width = 0;
-  int height = 0;
+// An orthographic view: the nadir sampling of contract.md's `render`
+// (core/nadir_view.h; here in the caster's world frame), rays travelling
+// along `direction` (default straight down) from height `z_top` (or from
+// above `aim_z(x, y)` when given: the ray then passes through
+// (x, y, aim_z(x, y)), e.g. an oblique satellite view orthorectified to the
+// terrain).
+struct OrthoView : NadirView {
   double z_top = 1e4;
   Eigen::Vector3d direction = Eigen::Vector3d(0, 0, -1);
   std::function<double(double x, double y)> aim_z;  // optional
 
+  // NadirView::IsValid and a downward direction; `error` may be null.
   bool IsValid(std::string* error) const;
-  // World (x, y) of pixel (j, i) (centre convention).
-  Eigen::Vector2d WorldFromPixel(double j, double i) const;
+  // World (x, y) of pixel (j, i): NadirView::ModelFromPixel.
+  Eigen::Vector2d WorldFromPixel(double j, double i) const { return ModelFromPixel({j, i}); }
 };
 RayGenerator OrthoRays(const OrthoView& view);
 

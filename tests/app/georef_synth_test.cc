@@ -17,6 +17,7 @@
 #include "georef/geodesy.h"
 #include "georef/georef.h"
 #include "georef/raster.h"
+#include "pipeline/pipeline_stages.h"
 #include "tests/cli_runner.h"
 
 namespace geoalign {

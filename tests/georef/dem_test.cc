@@ -181,7 +181,7 @@ TEST(ComputeGeoref, DemGivesTheGroundHeightUnderTheRender) {
   auto slope = [&](double x, double y) { return s.h0 + 0.03 * (x - c.x()) + 0.01 * (y - c.y()); };
   DemOptions o;
   o.vertical = "ellipsoid";
-  GeorefInputs in = ReadGeorefInputs(s.level_json, s.nadir_json, s.register_json);
+  GeorefInputs in = InputsOf(s);
   in.dem = DemRaster::Open(WriteDem(dir, "slope", "EPSG:32613", c.x() - 1000, c.y() - 1000, 5, 400, slope), o);
   const auto satellite = GeoRaster::Open(s.satellite_tif);
   const GeorefResult g = ComputeGeoref(in, *satellite);

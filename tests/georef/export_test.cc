@@ -31,7 +31,7 @@ Fixture Make(const std::string& name) {
   Fixture f{MakeSyntheticGeoref(dir), {}};
   GeorefOptions options;
   options.ground_height_m = f.s.h0;
-  f.g = ComputeGeoref(ReadGeorefInputs(f.s.level_json, f.s.nadir_json, f.s.register_json),
+  f.g = ComputeGeoref(InputsOf(f.s),
                       *GeoRaster::Open(f.s.satellite_tif), options);
   return f;
 }
@@ -114,9 +114,9 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
   }
   EXPECT_GT(area2, 0);
   // The corners are where the truth puts the render's corners (within 5 cm).
-  const NadirViewFile& v = f.s.nadir;
+  const NadirView& v = f.s.nadir;
   const Eigen::Vector2d first_corner =
-      v.model_from_pixel.leftCols<2>() * Eigen::Vector2d(-0.5, -0.5) + v.model_from_pixel.col(2);
+      v.ModelFromPixel(Eigen::Vector2d(-0.5, -0.5));
   const Eigen::Vector3d t = f.s.TrueWgs84FromLeveled({first_corner.x(), first_corner.y(), 0});
   double best = 1e9;
   for (const LatLon& ll : ring) {
@@ -129,7 +129,7 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
 
 TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
   const Fixture f = Make("ortho");
-  const NadirViewFile& v = f.s.nadir;
+  const NadirView& v = f.s.nadir;
   ImageU8 rgba(v.width, v.height, 4, 0);
   for (int y = 0; y < v.height; ++y) {
     for (int x = 0; x < v.width; ++x) {
@@ -150,7 +150,7 @@ TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
   for (const Eigen::Vector2d& px :
        {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(v.width - 0.5, -0.5),
         Eigen::Vector2d(v.width - 0.5, v.height - 0.5), Eigen::Vector2d(159.5, 119.5)}) {
-    const Eigen::Vector2d xy = v.model_from_pixel.leftCols<2>() * px + v.model_from_pixel.col(2);
+    const Eigen::Vector2d xy = v.ModelFromPixel(px);
     const Eigen::Vector3d t = f.s.TrueWgs84FromLeveled({xy.x(), xy.y(), 0});
     const Eigen::Vector2d utm = UtmFromWgs84(t.x(), t.y(), {13, true});
     EXPECT_LT((raster->CrsFromPixel(px) - utm).norm(), 0.05) << px.transpose();
@@ -179,7 +179,7 @@ TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
 
 TEST(WriteOrthoTif, NorthUpOptionResamplesOntoANorthUpGrid) {
   const Fixture f = Make("ortho_north_up");
-  const NadirViewFile& v = f.s.nadir;
+  const NadirView& v = f.s.nadir;
   ImageU8 rgba(v.width, v.height, 4, 0);
   for (int y = 0; y < v.height; ++y) {
     for (int x = 0; x < v.width; ++x) {

@@ -25,7 +25,7 @@ fs::path TmpDir(const std::string& name) {
 }
 
 GeorefResult Recover(const SyntheticGeoref& s, GeorefOptions options = {}) {
-  const GeorefInputs in = ReadGeorefInputs(s.level_json, s.nadir_json, s.register_json);
+  const GeorefInputs in = InputsOf(s);
   const auto satellite = GeoRaster::Open(s.satellite_tif);
   return ComputeGeoref(in, *satellite, options);
 }
@@ -94,7 +94,7 @@ TEST(ComputeGeoref, AnyEpsgAndNoVerticalReferenceWarns) {
 
 TEST(ComputeGeoref, GpsPriorGivesTheVerticalReference) {
   const SyntheticGeoref s = MakeSyntheticGeoref(TmpDir("gps"));
-  GeorefInputs in = ReadGeorefInputs(s.level_json, s.nadir_json, s.register_json);
+  GeorefInputs in = InputsOf(s);
   GpsPrior prior;
   prior.enu_from_leveled = s.enu_from_leveled;  // GPS agrees with the truth here
   prior.origin_lat = s.lat0;
@@ -108,7 +108,7 @@ TEST(ComputeGeoref, GpsPriorGivesTheVerticalReference) {
 
 TEST(ComputeGeoref, RejectedRegistrationIsNoAnswer) {
   const SyntheticGeoref s = MakeSyntheticGeoref(TmpDir("rejected"));
-  GeorefInputs in = ReadGeorefInputs(s.level_json, s.nadir_json, s.register_json);
+  GeorefInputs in = InputsOf(s);
   in.registration.status = "rejected";
   in.registration.reason = "confidence 0.1 under the gate";
   try {
@@ -122,7 +122,7 @@ TEST(ComputeGeoref, RejectedRegistrationIsNoAnswer) {
 
 TEST(ComputeGeoref, MirroredRegistrationIsRefused) {
   const SyntheticGeoref s = MakeSyntheticGeoref(TmpDir("mirror"));
-  GeorefInputs in = ReadGeorefInputs(s.level_json, s.nadir_json, s.register_json);
+  GeorefInputs in = InputsOf(s);
   in.registration.satellite_from_query.col(1) *= -1;  // flips the render vertically
   EXPECT_THROW(ComputeGeoref(in, *GeoRaster::Open(s.satellite_tif)), std::invalid_argument);
 }
@@ -139,25 +139,16 @@ void ExpectBadInput(const std::function<void()>& f, const std::string& file,
   }
 }
 
-TEST(ReadGeorefInputs, BadFilesAreBadInputNamingTheFile) {
+// level.json, nadir.json and the gps_prior block have their owners' readers
+// (tests/reconstruct/workspace_test.cc, tests/core/nadir_view_test.cc).
+TEST(ReadRegistrationJson, BadFilesAreBadInputNamingTheFile) {
   const fs::path dir = TmpDir("bad_inputs");
-  const std::string missing = (dir / "level.json").string();
-  ExpectBadInput([&] { ReadLevelJson(missing); }, missing, "cannot read");
-  const std::string level = (dir / "level2.json").string();
-  WriteFileAtomic(level, R"({"leveled_from_model": [[1, 0, 0], [0, 1, 0]]})");
-  ExpectBadInput([&] { ReadLevelJson(level); }, level, "leveled_from_model");
-  const std::string nadir = (dir / "nadir.json").string();
-  WriteFileAtomic(nadir, R"({"center": [0, 0], "gsd": 0.1, "width": 10, "height": 10})");
-  ExpectBadInput([&] { ReadNadirJson(nadir); }, nadir, "model_from_pixel");
   const std::string reg = (dir / "register.json").string();
   WriteFileAtomic(reg, R"({"status": "maybe"})");
   ExpectBadInput([&] { ReadRegistrationJson(reg); }, reg, "status");
   const std::string not_json = (dir / "x.json").string();
   WriteFileAtomic(not_json, "{not json");
   ExpectBadInput([&] { ReadRegistrationJson(not_json); }, not_json, "JSON");
-  const std::string recon = (dir / "reconstruct.json").string();
-  WriteFileAtomic(recon, R"({"gps_prior": null})");
-  EXPECT_FALSE(ReadGpsPrior(recon).has_value());
 }
 
 TEST(GeorefJson, RoundTripsPerContract) {

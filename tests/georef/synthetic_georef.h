@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "core/json_io.h"
+#include "core/nadir_view.h"
 #include "core/scene.h"
 #include "core/umeyama.h"
 #include "georef/apply.h"
@@ -30,7 +31,7 @@ struct SyntheticGeoref {
   std::vector<Eigen::Vector3d> camera_centers_enu;
   std::vector<double> camera_yaw_deg;
   std::vector<PosedImage> images_in_model;
-  NadirViewFile nadir;
+  NadirView nadir;
   // Files.
   std::string satellite_tif, level_json, nadir_json, register_json;
 
@@ -109,23 +110,14 @@ inline SyntheticGeoref MakeSyntheticGeoref(const std::filesystem::path& dir) {
   WriteJsonFileAtomic(s.level_json, level);
 
   // nadir.json: a 320x240 render at 0.2 leveled units (0.5 m) per pixel.
-  NadirViewFile& v = s.nadir;
+  NadirView& v = s.nadir;
   v.center = Eigen::Vector2d(5, -3);
   v.gsd = 0.2;
   v.width = 320;
   v.height = 240;
-  v.model_from_pixel << v.gsd, 0, v.center.x() - v.width * v.gsd / 2 + v.gsd / 2, 0, -v.gsd,
-      v.center.y() + v.height * v.gsd / 2 - v.gsd / 2;
-  Json nadir;
-  nadir["center"] = {v.center.x(), v.center.y()};
-  nadir["gsd"] = v.gsd;
-  nadir["width"] = v.width;
-  nadir["height"] = v.height;
-  nadir["model_from_pixel"] = JsonFromMatrix(v.model_from_pixel);
-  nadir["frame"] = "leveled";
-  nadir["source"] = "points";
+  const Eigen::Matrix<double, 2, 3> model_from_pixel = v.ModelFromPixelMatrix();
   s.nadir_json = (dir / "nadir.json").string();
-  WriteJsonFileAtomic(s.nadir_json, nadir);
+  WriteNadirViewJson(s.nadir_json, v, "leveled", "points");
 
   // REG.json: the perfect registration, render pixel -> satellite pixel,
   // fitted as a similarity to the exact chain.
@@ -133,7 +125,7 @@ inline SyntheticGeoref MakeSyntheticGeoref(const std::filesystem::path& dir) {
   for (int i = 0; i <= 8; ++i) {
     for (int j = 0; j <= 8; ++j) {
       const Eigen::Vector2d q(-0.5 + v.width * i / 8.0, -0.5 + v.height * j / 8.0);
-      const Eigen::Vector2d xy = v.model_from_pixel.leftCols<2>() * q + v.model_from_pixel.col(2);
+      const Eigen::Vector2d xy = model_from_pixel.leftCols<2>() * q + model_from_pixel.col(2);
       const Eigen::Vector3d llh = s.TrueWgs84FromLeveled({xy.x(), xy.y(), 0});
       const Eigen::Vector2d m = MercatorFromWgs84(llh.x(), llh.y());
       query.push_back(q);
@@ -155,6 +147,16 @@ inline SyntheticGeoref MakeSyntheticGeoref(const std::filesystem::path& dir) {
   s.register_json = (dir / "register.json").string();
   WriteJsonFileAtomic(s.register_json, reg);
   return s;
+}
+
+// What the pipeline reads from the files (level.json and nadir.json through
+// their owners' readers; the truth here), REG.json through georef's reader.
+inline GeorefInputs InputsOf(const SyntheticGeoref& s) {
+  GeorefInputs in;
+  in.leveled_from_model = s.leveled_from_model;
+  in.nadir = s.nadir;
+  in.registration = ReadRegistrationJson(s.register_json);
+  return in;
 }
 
 }  // namespace testing_georef
