@@ -92,6 +92,32 @@ TEST(ComputeGeoref, AnyEpsgAndNoVerticalReferenceWarns) {
   }
 }
 
+TEST(ComputeGeoref, InvalidOptionsAreUsageErrors) {
+  const SyntheticGeoref s = MakeSyntheticGeoref(TmpDir("bad_options"));
+  GeorefOptions options;
+  options.ground_height_m = 20000;  // out of range
+  std::string error;
+  EXPECT_FALSE(options.IsValid(&error));
+  try {
+    Recover(s, options);
+    FAIL() << "invalid options accepted";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kUsage);
+    EXPECT_NE(std::string(e.what()).find("ground_height_m"), std::string::npos) << e.what();
+  }
+}
+
+TEST(GeorefJson, WritesTheEffectiveOptions) {
+  const SyntheticGeoref s = MakeSyntheticGeoref(TmpDir("options"));
+  GeorefOptions options;
+  options.ground_height_m = s.h0;
+  const std::string path = (s.dir / "georef.json").string();
+  WriteGeorefJson(path, Recover(s, options), JsonFromGeorefOptions(options));
+  const Json j = ReadJsonFile(path);
+  EXPECT_EQ(j["options"]["ground_height_m"].get<double>(), s.h0);
+  EXPECT_EQ(j["options"]["grid_samples"], 9);
+}
+
 TEST(ComputeGeoref, GpsPriorGivesTheVerticalReference) {
   const SyntheticGeoref s = MakeSyntheticGeoref(TmpDir("gps"));
   GeorefInputs in = InputsOf(s);

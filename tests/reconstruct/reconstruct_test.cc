@@ -97,6 +97,45 @@ TEST(ReconstructBadInput, InvalidOptionsAreUsageErrors) {
   EXPECT_FALSE(o.IsValid(&error));
 }
 
+// The report is returned and written (reconstruct.json, with status and
+// reason) also when the reconstruction fails; the caller maps it to an exit code.
+TEST(ReconstructReportOnFailure, WrittenWithStatusAndReason) {
+  const fs::path root = testing::FreshTmp("report_on_failure");
+  fs::create_directories(root / "empty dir");
+  const ReconstructReport r = ReconstructWorkspace({}, root / "empty dir", root / "ws");
+  EXPECT_EQ(r.status, ReconstructStatus::kBadInput);
+  EXPECT_EQ(ExitCodeOf(r.status), ExitCode::kBadInput);
+  EXPECT_NE(r.reason.find("no files"), std::string::npos) << r.reason;
+  const Json j = ReadJsonFile(root / "ws" / "reconstruct.json");
+  EXPECT_EQ(j["status"], "bad_input");
+  EXPECT_EQ(j["reason"], r.reason);
+  EXPECT_EQ(j["num_files"], 0);
+  EXPECT_TRUE(j.contains("options"));
+  EXPECT_FALSE(fs::exists(root / "ws" / "level.json"));
+  try {
+    ThrowIfFailed(r);
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_EQ(std::string(e.what()), r.reason);
+  }
+  // COLMAP failing: "failed" (exit 4), the stages so far in the report.
+  fs::create_directories(root / "in");
+  for (const char* n : {"a.jpg", "b.jpg", "c.jpg"}) WriteBytes(root / "in" / n, FakeJpeg(64, 48));
+  const fs::path fake = root / "fake colmap";
+  std::ofstream(fake) << "#!/bin/sh\necho \"F1213 boom: $1\" >&2\nexit 3\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  ReconstructOptions o;
+  o.colmap_executable = fake.string();
+  const ReconstructReport f = ReconstructWorkspace(o, root / "in", root / "ws");
+  EXPECT_EQ(f.status, ReconstructStatus::kFailed);
+  EXPECT_EQ(ExitCodeOf(f.status), ExitCode::kNoAnswer);
+  const Json k = ReadJsonFile(root / "ws" / "reconstruct.json");
+  EXPECT_EQ(k["status"], "failed");
+  EXPECT_NE(k["reason"].get<std::string>().find("boom"), std::string::npos) << k.dump();
+  EXPECT_EQ(k["num_images_used"], 3);
+}
+
 TEST(ReconstructColmap, FailureIsNoAnswerWithTheLogTail) {
   const fs::path root = testing::FreshTmp("colmap_fails");
   fs::create_directories(root / "in");
