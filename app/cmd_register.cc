@@ -7,7 +7,7 @@
 #include "core/error.h"
 #include "core/json_io.h"
 #include "georef/raster.h"
-#include "register/image_util.h"
+#include "register/query_image.h"
 #include "register/register.h"
 
 namespace geoalign {
@@ -86,11 +86,7 @@ int RunRegister(int argc, char** argv) {
   if (yaw_deg) h["yaw_deg"] = *yaw_deg, h["yaw_tolerance_deg"] = yaw_tolerance_deg;
   if (prior_lat) h["prior_lat"] = *prior_lat, h["prior_lon"] = *prior_lon, h["prior_radius_px"] = hints.prior_radius_px;
   json["hints"] = h;
-  json["options"] = {{"feature", FeatureTypeName(options.features.type)},
-                     {"rotation_steps", options.rotation_steps},
-                     {"dense_refine", options.dense_refine},
-                     {"dense_search", options.dense_search},
-                     {"min_confidence", options.min_confidence}};
+  json["options"] = RegisterOptionsJson(options);
   WriteJsonFileAtomic(out, json);
   if (!report.ok()) throw NoAnswer("registration rejected: " + report.reason);
   return 0;

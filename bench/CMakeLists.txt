@@ -4,7 +4,9 @@ foreach(src IN LISTS BENCH_SOURCES)
   get_filename_component(stem ${src} NAME_WE)
   string(REGEX REPLACE "_bench$" "" name ${stem})
   add_executable(bench_${name} ${src})
-  target_link_libraries(bench_${name} PRIVATE geoalign_app)
+  # OpenCV for the register benches' synthetic queries (register/ links it privately).
+  target_link_libraries(bench_${name} PRIVATE geoalign_app opencv_core opencv_imgproc opencv_imgcodecs
+                        opencv_features2d opencv_calib3d)
   target_compile_options(bench_${name} PRIVATE ${GEOALIGN_WARNINGS})
   target_compile_definitions(bench_${name} PRIVATE
     GEOALIGN_SHARED_DATA_DIR="${PROJECT_SOURCE_DIR}/../shared/data"

@@ -1,6 +1,7 @@
 #pragma once
 // A generic RANSAC (in the manner of COLMAP's RANSAC<Estimator>), with a
-// final least-squares refit on the inliers and a report instead of a bool.
+// final least-squares refit on the inliers (RansacRefit, also used on its own
+// after another sampler) and a report instead of a bool.
 //
 // An Estimator provides:
 //   using X = ...; using Y = ...; using Model = ...;
@@ -19,6 +20,16 @@
 
 namespace geoalign {
 
+// The local optimisation after the sampling: a least-squares refit on all
+// inliers, repeated while the inlier set grows (stopping at a refit with
+// fewer inliers, which is not kept), at most max_iterations times.
+struct RansacRefitOptions {
+  int max_iterations = 4;
+  // Keep a refit even when it has fewer inliers (then stop): a refit on a
+  // wider set of correspondences than the sampled ones.
+  bool accept_fewer = false;
+};
+
 struct RansacOptions {
   // Residual (in the estimator's units) under which a correspondence is an inlier.
   double max_error = 1.0;
@@ -28,6 +39,8 @@ struct RansacOptions {
   int max_num_trials = 10000;
   // Seed of the sampler; runs are repeatable.
   uint64_t seed = 42;
+  // The refit on the inliers after the sampling.
+  RansacRefitOptions refit;
 
   bool IsValid(std::string* error) const {
     if (!(max_error > 0)) return *error = "max_error must be > 0", false;
@@ -35,6 +48,7 @@ struct RansacOptions {
     if (min_num_trials < 1 || max_num_trials < min_num_trials) {
       return *error = "need 1 <= min_num_trials <= max_num_trials", false;
     }
+    if (refit.max_iterations < 0) return *error = "refit.max_iterations must be >= 0", false;
     return true;
   }
 };
@@ -59,6 +73,57 @@ inline int RansacRequiredTrials(int num_inliers, int num_samples, int sample_siz
   return n > 1e9 ? std::numeric_limits<int>::max() : static_cast<int>(std::ceil(n));
 }
 
+// Marks in *mask the correspondences whose residual under `m` is at most
+// max_error; returns their number.
+template <typename Estimator>
+int RansacCountInliers(const Estimator& estimator, const std::vector<typename Estimator::X>& x,
+                       const std::vector<typename Estimator::Y>& y, double max_error,
+                       const typename Estimator::Model& m, std::vector<char>* mask) {
+  const int n = static_cast<int>(x.size());
+  mask->resize(n);
+  int count = 0;
+  for (int i = 0; i < n; ++i) {
+    const bool in = estimator.Residual(x[i], y[i], m) <= max_error;
+    (*mask)[i] = in;
+    count += in;
+  }
+  return count;
+}
+
+// Refits *model (with *inlier_mask holding its num_inliers inliers among x,
+// y) as RansacRefitOptions says; updates both and returns the inliers' number.
+// The estimator is asked for a fit of however many inliers there are: callers
+// check the minimum first.
+template <typename Estimator>
+int RansacRefit(const Estimator& estimator, const std::vector<typename Estimator::X>& x,
+                const std::vector<typename Estimator::Y>& y, double max_error,
+                const RansacRefitOptions& options, typename Estimator::Model* model,
+                std::vector<char>* inlier_mask, int num_inliers) {
+  using Model = typename Estimator::Model;
+  const int n = static_cast<int>(x.size());
+  std::vector<char> mask(n);
+  for (int iter = 0; iter < options.max_iterations; ++iter) {
+    std::vector<typename Estimator::X> in_x;
+    std::vector<typename Estimator::Y> in_y;
+    for (int i = 0; i < n; ++i) {
+      if ((*inlier_mask)[i]) {
+        in_x.push_back(x[i]);
+        in_y.push_back(y[i]);
+      }
+    }
+    Model refit;
+    if (!estimator.Estimate(in_x, in_y, &refit)) break;
+    const int count = RansacCountInliers(estimator, x, y, max_error, refit, &mask);
+    if (count < num_inliers && !options.accept_fewer) break;
+    const bool grew = count > num_inliers;
+    num_inliers = count;
+    *model = refit;
+    *inlier_mask = mask;
+    if (!grew) break;
+  }
+  return num_inliers;
+}
+
 template <typename Estimator>
 RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
                                                const std::vector<typename Estimator::X>& x,
@@ -77,16 +142,6 @@ RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
   std::vector<typename Estimator::Y> sample_y(k);
   std::vector<char> mask(n);
 
-  auto count_inliers = [&](const Model& m, std::vector<char>* out) {
-    int count = 0;
-    for (int i = 0; i < n; ++i) {
-      const bool in = estimator.Residual(x[i], y[i], m) <= options.max_error;
-      (*out)[i] = in;
-      count += in;
-    }
-    return count;
-  };
-
   int best = -1;
   int needed = options.max_num_trials;
   int trial = 0;
@@ -100,7 +155,7 @@ RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
     }
     Model m;
     if (!estimator.Estimate(sample_x, sample_y, &m)) continue;
-    const int count = count_inliers(m, &mask);
+    const int count = RansacCountInliers(estimator, x, y, options.max_error, m, &mask);
     if (count > best) {
       best = count;
       report.model = m;
@@ -113,25 +168,8 @@ RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
   if (best < k) return report;
 
   // Local optimisation: refit on all inliers while the inlier set grows.
-  for (int iter = 0; iter < 4; ++iter) {
-    std::vector<typename Estimator::X> in_x;
-    std::vector<typename Estimator::Y> in_y;
-    for (int i = 0; i < n; ++i) {
-      if (report.inlier_mask[i]) {
-        in_x.push_back(x[i]);
-        in_y.push_back(y[i]);
-      }
-    }
-    Model refit;
-    if (!estimator.Estimate(in_x, in_y, &refit)) break;
-    const int count = count_inliers(refit, &mask);
-    if (count < best) break;
-    const bool grew = count > best;
-    best = count;
-    report.model = refit;
-    report.inlier_mask = mask;
-    if (!grew) break;
-  }
+  best = RansacRefit(estimator, x, y, options.max_error, options.refit, &report.model,
+                     &report.inlier_mask, best);
   report.num_inliers = best;
   report.success = true;
   return report;

@@ -11,7 +11,7 @@
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/workspace.h"
-#include "register/image_util.h"
+#include "register/query_image.h"
 #include "render/view.h"
 
 namespace geoalign {

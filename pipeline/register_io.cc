@@ -1,9 +1,11 @@
 #include "pipeline/register_io.h"
 
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "register/options_json.h"
 #include "register/overlay.h"
 
 namespace geoalign {
@@ -78,14 +80,29 @@ Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& sate
   return j;
 }
 
+Json RegisterOptionsJson(const RegisterOptions& options) {
+  Json j = {{"feature", FeatureTypeName(options.features.type)},
+            {"rotation_steps", options.rotation_steps},
+            {"dense_refine", options.dense_refine},
+            {"dense_search", options.dense_search},
+            {"min_confidence", options.min_confidence}};
+  for (const auto& [key, value] : RegisterOptionsToJson(options).items()) {
+    if (!j.contains(key)) j[key] = value;
+  }
+  return j;
+}
+
 bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& query,
                               const ImageU8& query_mask, const RasterSource& satellite,
                               const RegistrationReport& report) {
   if (report.num_inliers <= 0) return false;
-  const cv::Mat img = RenderRegistrationOverlay(query, query_mask, satellite,
+  const ImageU8 rgb = RenderRegistrationOverlay(query, query_mask, satellite,
                                                 report.satellite_from_query, report.inliers,
                                                 report.ok());
-  if (img.empty()) return false;
+  if (rgb.empty() || rgb.channels != 3) return false;
+  const cv::Mat wrapped(rgb.height, rgb.width, CV_8UC3, const_cast<uint8_t*>(rgb.data.data()));
+  cv::Mat img;
+  cv::cvtColor(wrapped, img, cv::COLOR_RGB2BGR);
   if (!path.parent_path().empty()) std::filesystem::create_directories(path.parent_path());
   std::vector<uint8_t> jpeg;
   if (!cv::imencode(".jpg", img, jpeg, {cv::IMWRITE_JPEG_QUALITY, 90})) {

@@ -20,6 +20,12 @@ std::filesystem::path OverlayPathFor(const std::filesystem::path& reg_json);
 // satellite_from_query and center: nothing is georeferenced.
 Json RegistrationReportToJson(const RegistrationReport& report, const GeoRaster& satellite);
 
+// REG.json's "options": the five fields `register` always wrote (feature,
+// rotation_steps, dense_refine, dense_search, min_confidence), first and
+// unchanged, then every other effective option (register/options.h
+// RegisterOptionsToJson, the nested stages as objects).
+Json RegisterOptionsJson(const RegisterOptions& options);
+
 // Writes the overlay (JPEG, atomically); returns false when there is nothing to draw.
 bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& query,
                               const ImageU8& query_mask, const RasterSource& satellite,

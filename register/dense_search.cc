@@ -23,17 +23,6 @@ void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Ma
 
 }  // namespace
 
-bool DenseSearchOptions::IsValid(std::string* error) const {
-  auto fail = [&](const std::string& e) { return *error = "dense search: " + e, false; };
-  if (!(rotation_step_deg > 0 && rotation_step_deg <= 90)) return fail("rotation_step_deg must be in (0, 90]");
-  if (!(scale_step > 1.0 && scale_step <= 2.0)) return fail("scale_step must be in (1, 2]");
-  if (!(template_px >= 16 && template_px <= 512)) return fail("template_px must be in [16, 512]");
-  if (!(max_megapixels > 0)) return fail("max_megapixels must be > 0");
-  if (!(tensor_sigma_px >= 0)) return fail("tensor_sigma_px must be >= 0");
-  if (peaks_per_hypothesis < 1 || candidates < 1) return fail("peaks_per_hypothesis and candidates must be >= 1");
-  return true;
-}
-
 const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& region_in,
                                                    double tensor_sigma_px, int max_template_px) {
   const cv::Rect all(0, 0, satellite_.Width(), satellite_.Height());

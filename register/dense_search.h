@@ -20,25 +20,10 @@
 
 #include "core/image.h"
 #include "core/transforms.h"
+#include "register/options.h"
 #include "register/orientation_field.h"
 
 namespace geoalign {
-
-struct DenseSearchOptions {
-  double rotation_step_deg = 10;  // the sweep, or around a heading hint
-  double scale_step = 1.12;       // geometric step of the scale search
-  // The query's inscribed disc spans at least this many level pixels at the
-  // search level (and less than twice it).
-  double template_px = 64;
-  double max_megapixels = 0.35;  // the satellite level searched at most this large
-  double tensor_sigma_px = 1.5;  // the fields' smoothing at the search level
-  int peaks_per_hypothesis = 2;
-  // Distinct poses kept for refinement, plus the best of each octave of scale
-  // that has none among them.
-  int candidates = 12;
-
-  bool IsValid(std::string* error) const;
-};
 
 struct DenseCandidate {
   Sim2 satellite_from_query;

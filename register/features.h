@@ -12,27 +12,9 @@
 #include <opencv2/core.hpp>
 #include <opencv2/features2d.hpp>
 
+#include "register/options.h"
+
 namespace geoalign {
-
-enum class FeatureType { kSift, kRootSift, kAkaze, kOrb };
-// "sift", "rootsift", "akaze", "orb"; false when unknown.
-bool ParseFeatureType(const std::string& name, FeatureType* type);
-const char* FeatureTypeName(FeatureType type);
-inline bool IsBinaryFeature(FeatureType t) { return t == FeatureType::kOrb || t == FeatureType::kAkaze; }
-
-struct FeatureOptions {
-  FeatureType type = FeatureType::kRootSift;
-  // Keypoints kept per million pixels of valid area, strongest per grid cell.
-  double keypoints_per_megapixel = 4000;
-  // An upper bound for one image (or one satellite level), whatever its area.
-  int max_keypoints = 60000;
-  int grid_cell_px = 48;
-  // SIFT: contrast threshold (OpenCV default 0.04; lower finds more in flat areas).
-  double sift_contrast_threshold = 0.03;
-  // Tiles for parallel detection on big images.
-  int tile_px = 1024;
-  int num_threads = 0;
-};
 
 struct FeatureSet {
   std::vector<cv::KeyPoint> keypoints;
@@ -58,14 +40,6 @@ struct Match {
   int query = 0;      // index in the query set
   int satellite = 0;  // index in the satellite set
   float distance = 0;
-};
-
-struct MatchOptions {
-  double ratio = 0.85;     // Lowe's ratio test (<= 0 disables)
-  bool mutual = true;      // the satellite point's nearest query point must be the same
-  // > 0: instead, every query point's `knn` nearest satellite points, without
-  // ratio or mutual test (for voting, where outliers are cheap).
-  int knn = 0;
 };
 
 // A matcher trained on one feature set (kd-trees for float, brute force Hamming

@@ -1,8 +1,8 @@
 #pragma once
-// Conversions between core's ImageU8 and OpenCV, the shared normalisation of
-// both sides (grey + CLAHE), and query loading with its alpha mask.
-
-#include <string>
+// Conversions between core's ImageU8 and OpenCV, and the shared
+// normalisation of both sides (grey + CLAHE). register/ internal (OpenCV types;
+// also used by tests and benches, which link OpenCV themselves): callers
+// outside register/ load queries with register/query_image.h.
 
 #include <opencv2/core.hpp>
 
@@ -53,14 +53,5 @@ cv::Mat WithoutDarkest(const cv::Mat& grey, const cv::Mat& mask, double dark_fra
 // Bounding box (satellite pixels) of a qw x qh query's pixel area under
 // satellite_from_query.
 cv::Rect2d FootprintBounds(const Sim2& satellite_from_query, int qw, int qh);
-
-struct QueryImage {
-  ImageU8 image;  // RGB
-  ImageU8 mask;   // 255 valid; empty = all valid
-};
-
-// Reads a photo or a render (PNG alpha = validity mask, 16-bit scaled to 8).
-// Throws BadInput (exit 3) naming the file when unreadable.
-QueryImage LoadQueryImage(const std::string& path);
 
 }  // namespace geoalign

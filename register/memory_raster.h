@@ -1,7 +1,8 @@
 #pragma once
 // A RasterSource over an image held in memory (tests, benchmarks, synthetic
 // data); and the cutting of a synthetic query out of an image through a known
-// satellite_from_query similarity.
+// satellite_from_query similarity. register/ internal (OpenCV types): for
+// register/'s own use, tests and benches, which link OpenCV themselves.
 
 #include <cstdint>
 

@@ -21,6 +21,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/transforms.h"
+#include "register/options.h"
 
 namespace geoalign {
 
@@ -62,13 +63,6 @@ struct FieldPeak {
 };
 // The `count` highest local maxima of a score map, at least `min_distance_px` apart.
 std::vector<FieldPeak> FindFieldPeaks(const cv::Mat& score, int count, double min_distance_px);
-
-struct FieldAlignOptions {
-  double huber = 0.3;           // on the field difference (unit-disc vectors)
-  int max_iterations = 40;
-  int max_samples = 5000;       // template pixels used, the most coherent first
-  double min_coherence = 0.2;   // template pixels below this are not samples
-};
 
 struct FieldAlignment {
   bool success = false;

@@ -9,7 +9,7 @@
 
 namespace geoalign {
 
-cv::Mat RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mask,
+ImageU8 RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mask,
                                   const RasterSource& satellite, const Sim2& satellite_from_query,
                                   const std::vector<Correspondence>& inliers, bool ok, int max_px) {
   const int qw = query.width, qh = query.height;
@@ -72,7 +72,7 @@ cv::Mat RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mas
     cv::circle(out, a, 3, colour, 1, cv::LINE_AA);
     cv::line(out, a, b, colour, 1, cv::LINE_AA);
   }
-  return out;
+  return ImageU8FromMat(out);
 }
 
 }  // namespace geoalign

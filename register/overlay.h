@@ -5,16 +5,17 @@
 
 #include <vector>
 
-#include <opencv2/core.hpp>
+#include <cstddef>  // core/image.h uses size_t
 
 #include "core/image.h"
 #include "core/transforms.h"
-#include "register/register.h"
+#include "register/register.h"  // Correspondence
 
 namespace geoalign {
 
-// BGR, longer side at most `max_px`. `ok` picks the colours (green / red).
-cv::Mat RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mask,
+// RGB (core's ImageU8: no OpenCV type for callers outside register/), longer
+// side at most `max_px`; empty when there is nothing to draw. `ok` picks the colours (green / red).
+ImageU8 RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mask,
                                   const RasterSource& satellite, const Sim2& satellite_from_query,
                                   const std::vector<Correspondence>& inliers, bool ok,
                                   int max_px = 1400);

@@ -6,7 +6,8 @@
 #include <opencv2/calib3d.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "core/umeyama.h"
+#include "core/estimators.h"
+#include "core/ransac.h"
 
 namespace geoalign {
 
@@ -122,24 +123,23 @@ SimilarityFit FitSimilarityRansac(const std::vector<Eigen::Vector2d>& source,
   fit.target_from_source = Sim2(s, std::atan2(e(1, 0), e(0, 0)), e.col(2));
   Relabel(source, target, threshold_px, &fit);
   // Least-squares refit on the inliers while the set grows.
-  for (int iter = 0; iter < 3 && fit.num_inliers >= 3; ++iter) {
-    std::vector<Eigen::Vector2d> in_s, in_t;
-    for (size_t i = 0; i < source.size(); ++i) {
-      if (fit.inlier_mask[i]) {
-        in_s.push_back(source[i]);
-        in_t.push_back(target[i]);
-      }
-    }
-    auto refit = EstimateSim2Umeyama(in_s, in_t, true);
-    if (!refit) break;
-    SimilarityFit trial = fit;
-    trial.target_from_source = *refit;
-    Relabel(source, target, threshold_px, &trial);
-    if (trial.num_inliers < fit.num_inliers) break;
-    const bool grew = trial.num_inliers > fit.num_inliers;
-    fit = trial;
-    if (!grew) break;
+  if (fit.num_inliers >= 3) {
+    RansacRefitOptions refit;
+    refit.max_iterations = 3;
+    RansacRefit(Sim2Estimator(), source, target, threshold_px, refit, &fit.target_from_source,
+                &fit.inlier_mask, fit.num_inliers);
+    Relabel(source, target, threshold_px, &fit);
   }
+  fit.success = fit.num_inliers >= 3;
+  return fit;
+}
+
+SimilarityFit RelabelSimilarity(const std::vector<Eigen::Vector2d>& source,
+                                const std::vector<Eigen::Vector2d>& target,
+                                const Sim2& target_from_source, double threshold_px) {
+  SimilarityFit fit;
+  fit.target_from_source = target_from_source;
+  Relabel(source, target, threshold_px, &fit);
   fit.success = fit.num_inliers >= 3;
   return fit;
 }

@@ -1,12 +1,12 @@
 #pragma once
 // Robust 4-DoF similarity fits between point sets: RANSAC (OpenCV's
-// estimateAffinePartial2D) and refinement of the inliers with Ceres (Huber loss).
+// estimateAffinePartial2D samples; core's RansacRefit refits on the inliers)
+// and refinement of the inliers with Ceres (Huber loss).
 
 #include <cstdint>
 #include <vector>
 
 #include <Eigen/Core>
-#include <opencv2/core.hpp>
 
 #include "core/transforms.h"
 
@@ -21,10 +21,19 @@ struct SimilarityFit {
 };
 
 // RANSAC similarity with `threshold_px` in the target frame, then a
-// least-squares refit on the inliers.
+// least-squares refit on the inliers while they grow (core/ransac.h
+// RansacRefit, at most 3 times). The sampling stays OpenCV's
+// (estimateAffinePartial2D: its RNG, 2-point subsets and Levenberg-Marquardt
+// polish), which core's Ransac does not reproduce.
 SimilarityFit FitSimilarityRansac(const std::vector<Eigen::Vector2d>& source,
                                   const std::vector<Eigen::Vector2d>& target, double threshold_px,
                                   int max_trials, uint64_t seed);
+
+// The inliers of `target_from_source` at `threshold_px` (mask, number, RMS);
+// success when there are at least 3.
+SimilarityFit RelabelSimilarity(const std::vector<Eigen::Vector2d>& source,
+                                const std::vector<Eigen::Vector2d>& target,
+                                const Sim2& target_from_source, double threshold_px);
 
 // Levenberg-Marquardt (Ceres) over the inliers of `fit` with a Huber loss of
 // width `huber_px`, starting at fit->target_from_source; then re-labels the

@@ -44,6 +44,8 @@ endfunction()
 set(GEOALIGN_SERIAL_SUITES_pipeline Pipeline)
 # Libraries a folder's tests use beyond their own (to make data with known truth).
 set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
+set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d
+    opencv_calib3d)
 set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs)
 set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)
 

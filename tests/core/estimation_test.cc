@@ -104,6 +104,73 @@ TEST(Ransac, RequiredTrials) {
   EXPECT_EQ(RansacRequiredTrials(50, 100, 2, 0.99), 17);
 }
 
+// Points on a line y = 0 (x = 0..9) mapped by a shift of (1, 0), the last
+// three moved off by 5; the identity as the first model.
+struct RefitCase {
+  std::vector<Eigen::Vector2d> src, dst;
+  RefitCase() {
+    for (int i = 0; i < 10; ++i) {
+      src.emplace_back(i, 0);
+      dst.emplace_back(i + 1 + (i >= 7 ? 5 : 0), 0);
+    }
+  }
+};
+
+TEST(RansacRefit, RefitsWhileTheInliersGrow) {
+  const RefitCase c;
+  const Sim2Estimator estimator;
+  // A model close to the truth: (x + 1.2): with threshold 0.5 all 7 good points are in.
+  Sim2 model(1.0, 0.0, Eigen::Vector2d(1.2, 0));
+  std::vector<char> mask;
+  const int n0 = RansacCountInliers(estimator, c.src, c.dst, 0.5, model, &mask);
+  EXPECT_EQ(n0, 7);
+  const int n = RansacRefit(estimator, c.src, c.dst, 0.5, RansacRefitOptions(), &model, &mask, n0);
+  EXPECT_EQ(n, 7);
+  EXPECT_NEAR(model.translation.x(), 1.0, 1e-9);
+  EXPECT_NEAR(model.scale, 1.0, 1e-9);
+  for (int i = 0; i < 10; ++i) EXPECT_EQ(mask[i] != 0, i < 7) << i;
+}
+
+TEST(RansacRefit, StopsAtFewerInliersUnlessAskedToKeepThem) {
+  const RefitCase c;
+  const Sim2Estimator estimator;
+  // All ten marked inliers of the identity's model: the least-squares refit
+  // on them (pulled by the three moved points) keeps fewer at 0.5.
+  const Sim2 start(1.0, 0.0, Eigen::Vector2d(1, 0));
+  std::vector<char> all(10, 1);
+  Sim2 model = start;
+  std::vector<char> mask = all;
+  int n = RansacRefit(estimator, c.src, c.dst, 0.5, RansacRefitOptions(), &model, &mask, 10);
+  EXPECT_EQ(n, 10);  // not kept: the model and mask are unchanged
+  EXPECT_EQ(model.translation.x(), 1.0);
+  EXPECT_EQ(mask, all);
+  RansacRefitOptions keep;
+  keep.max_iterations = 1;
+  keep.accept_fewer = true;
+  n = RansacRefit(estimator, c.src, c.dst, 0.5, keep, &model, &mask, 10);
+  EXPECT_LT(n, 10);  // kept, once
+  EXPECT_NE(model.translation.x(), 1.0);
+}
+
+TEST(Ransac, RecoversSim2With30PercentOutliers) {
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-100, 100);
+  const Sim2 truth(0.5, 1.1, Eigen::Vector2d(30, -7));
+  std::vector<Eigen::Vector2d> src, dst;
+  for (int i = 0; i < 200; ++i) {
+    const Eigen::Vector2d x(u(rng), u(rng));
+    src.push_back(x);
+    dst.push_back(i % 10 < 3 ? Eigen::Vector2d(u(rng), u(rng)) : truth * x);
+  }
+  RansacOptions options;
+  options.max_error = 0.5;
+  const auto report = Ransac<Sim2Estimator>(options, src, dst);
+  ASSERT_TRUE(report.success);
+  EXPECT_NEAR(report.model.scale, 0.5, 1e-9);
+  EXPECT_NEAR(report.model.angle_rad, 1.1, 1e-9);
+  EXPECT_GE(report.num_inliers, 140);
+}
+
 TEST(RansacOptions, Validation) {
   RansacOptions o;
   std::string error;

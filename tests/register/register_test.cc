@@ -8,6 +8,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "register/gate.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
 #include "register/register.h"
@@ -205,31 +206,31 @@ TEST(ConfidenceGate, TermsAreHalfAtTheirThresholds) {
   r.residual_px = 0.1;
   r.dense_score = 0.9;
   r.scale = 1.0;
-  ApplyConfidenceGate(o, {}, &r);
+  ApplyConfidenceGate(o, {}, GateInputsOf(r), &r);
   EXPECT_NEAR(r.confidence_terms["inliers"], 0.5, 1e-12);
   EXPECT_NEAR(r.confidence, 0.5, 1e-12);
   {
     RegistrationReport d = r;
     d.num_inliers = 200;
     d.dense_score = o.min_dense_score;  // the warped query does not look like the satellite
-    ApplyConfidenceGate(o, {}, &d);
+    ApplyConfidenceGate(o, {}, GateInputsOf(d), &d);
     EXPECT_NEAR(d.confidence_terms["dense"], 0.5, 1e-12);
     d.dense_score = 0.5 * o.min_dense_score;
-    ApplyConfidenceGate(o, {}, &d);
+    ApplyConfidenceGate(o, {}, GateInputsOf(d), &d);
     EXPECT_EQ(d.status, "rejected");
     EXPECT_NE(d.reason.find("dense agreement"), std::string::npos) << d.reason;
   }
   r.num_inliers = 200;
   r.second_best_ratio = o.max_second_ratio + 0.01;  // ambiguous
-  ApplyConfidenceGate(o, {}, &r);
+  ApplyConfidenceGate(o, {}, GateInputsOf(r), &r);
   EXPECT_EQ(r.status, "rejected");
   EXPECT_NE(r.reason.find("ambiguous"), std::string::npos) << r.reason;
   r.second_best_ratio = 0.1;
-  ApplyConfidenceGate(o, {}, &r);
+  ApplyConfidenceGate(o, {}, GateInputsOf(r), &r);
   EXPECT_EQ(r.status, "ok");
   RegistrationHints h;
   h.scale = 3.0;  // the found scale 1.0 is implausible under this hint
-  ApplyConfidenceGate(o, h, &r);
+  ApplyConfidenceGate(o, h, GateInputsOf(r), &r);
   EXPECT_EQ(r.status, "rejected");
 }
 

@@ -1,0 +1,47 @@
+#pragma once
+// The confidence gates of registration: each term is 0.5 at its threshold,
+// the confidence is the least term, and the answer is ok when that reaches
+// RegisterOptions::min_confidence.
+
+#include <map>
+#include <string>
+
+#include "register/options.h"
+#include "register/register.h"
+
+namespace geoalign {
+
+// What the feature gate judges, taken explicitly (not read back from a report).
+struct GateInputs {
+  int num_inliers = 0;
+  double inlier_ratio = 0;
+  double coverage = 0;           // inliers' convex hull / valid query area
+  double second_best_ratio = 0;  // second distinct answer's score / best's
+  // RMS of the inliers at the crop's level (in satellite pixels it grows with
+  // the crop factor).
+  double residual_level_px = 0;
+  double dense_score = 0;
+  double scale = 0;  // satellite px per query px
+};
+
+// The figures of `report` (residual_px as the level residual: a report whose
+// crop is at full resolution).
+GateInputs GateInputsOf(const RegistrationReport& report);
+
+// The feature gate: fills confidence, confidence_terms (the terms and
+// residual_level_px), status and reason (cleared when ok).
+void ApplyConfidenceGate(const RegisterOptions& options, const RegistrationHints& hints,
+                         const GateInputs& inputs, RegistrationReport* report);
+
+// The gate's verdict from its terms (each 0.5 at its threshold): the least
+// term is the confidence, and the answer is ok when it reaches min_confidence.
+// Writes the terms, confidence and status (clearing the reason when ok);
+// returns the least term's name, for the reason.
+std::string GateVerdict(const std::map<std::string, double>& terms, double min_confidence,
+                        RegistrationReport* report);
+
+// Gate terms: 0.5 at the threshold t, towards 1 above (Above) or below (Below) it.
+inline double GateAbove(double v, double t) { return v <= 0 ? 0.0 : v / (v + t); }
+double GateBelow(double v, double t);
+
+}  // namespace geoalign
