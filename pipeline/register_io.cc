@@ -86,7 +86,8 @@ Json RegisterOptionsJson(const RegisterOptions& options) {
             {"dense_refine", options.dense_refine},
             {"dense_search", options.dense_search},
             {"min_confidence", options.min_confidence}};
-  for (const auto& [key, value] : RegisterOptionsToJson(options).items()) {
+  const Json all = RegisterOptionsToJson(options);
+  for (const auto& [key, value] : all.items()) {
     if (!j.contains(key)) j[key] = value;
   }
   return j;
