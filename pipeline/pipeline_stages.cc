@@ -14,7 +14,7 @@
 #include "core/nadir_view.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
-#include "register/image_util.h"
+#include "register/query_image.h"
 
 namespace geoalign {
 
