@@ -181,7 +181,7 @@ LitCheck Registrar::CheckWithoutShadows(double max_shift, DenseRefinement* best)
 }
 
 void Registrar::DenseStage(RegistrationReport* report) {
-  const auto t0 = Clock::now();
+  const Stopwatch t0;
   const int qw = query_bgr_.cols, qh = query_bgr_.rows;
   const std::optional<Sim2>& prior = hints_.satellite_from_query_prior;
   // 1. Scales, rotations and region, as narrowed by the hints.
@@ -204,11 +204,11 @@ void Registrar::DenseStage(RegistrationReport* report) {
   ReportProgress(progress_, "register", 1, 2, "dense search");
   const std::vector<DenseCandidate> candidates =
       DenseSearch(query_grey_, query_mask_, sat_, region, scales, rotations, o_.dense, &levels_.dense());
-  timings_["dense_search"] += Seconds(t0);
+  timings_["dense_search"] += t0.Seconds();
   // 3. Refinement of each candidate.
-  const auto t1 = Clock::now();
+  const Stopwatch t1;
   std::vector<RefinedPose> refined = RefineDenseCandidates(candidates, report);
-  timings_["dense_refine"] += Seconds(t1);
+  timings_["dense_refine"] += t1.Seconds();
   if (refined.empty()) {
     report->reason = report->reason + "; dense stage: no pose survived refinement";
     return;

@@ -216,7 +216,7 @@ void Registrar::FeatureAnswer(const FineResult& best, double second_ratio, Regis
 // The polish of an answer of the features by the dense refinement of the
 // orientation fields; a disagreement of the two fits rejects the answer.
 void Registrar::PolishDense(RegistrationReport* report) {
-  const auto t0 = Clock::now();
+  const Stopwatch t0;
   // The coarse pass's wider basin corrects a feature fit off in scale or rotation.
   const DenseRefinement p =
       RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, report->satellite_from_query, o_.field_align);
@@ -247,11 +247,11 @@ void Registrar::PolishDense(RegistrationReport* report) {
     report->dense_refined = true;
   }
   report->confidence_terms["dense_polish_significance"] = p.significance;
-  timings_["dense_polish"] += Seconds(t0);
+  timings_["dense_polish"] += t0.Seconds();
 }
 
 RegistrationReport Registrar::Run() {
-  const auto t_start = Clock::now();
+  const Stopwatch t_start;
   RegistrationReport report;
   report.query_center_px = query_center_;
   const bool full_prior = hints_.satellite_from_query_prior.has_value() ||
@@ -281,7 +281,7 @@ RegistrationReport Registrar::Run() {
                                    best.num_inliers >= o_.trusted_feature_inliers;
   if (!report.ok() && o_.dense_search && !strong_disagreement) DenseStage(&report);
   report.timings_s = timings_;
-  report.time_s = Seconds(t_start);
+  report.time_s = t_start.Seconds();
   report.timings_s["total"] = report.time_s;
   return report;
 }

@@ -4,7 +4,6 @@
 // detail (verify.cc), the answer of the features and its polish (register.cc),
 // the dense stage (dense_stage.cc); the gates in gate.h.
 
-#include <chrono>
 #include <map>
 #include <optional>
 #include <string>
@@ -14,6 +13,7 @@
 #include <opencv2/core.hpp>
 
 #include "core/progress.h"
+#include "core/timer.h"
 #include "core/transforms.h"
 #include "register/dense_search.h"
 #include "register/features.h"
@@ -23,10 +23,6 @@
 
 namespace geoalign::internal {
 
-using Clock = std::chrono::steady_clock;
-inline double Seconds(Clock::time_point a) {
-  return std::chrono::duration<double>(Clock::now() - a).count();
-}
 
 // rotation_deg (CCW on screen) of a pixel-frame similarity (y down).
 double RotationDegOf(const Sim2& s);

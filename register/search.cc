@@ -53,7 +53,7 @@ const QueryLevel& Registrar::QueryAt(double factor) {
   const long key = std::lround(factor * 1e6);
   auto it = query_levels_.find(key);
   if (it != query_levels_.end()) return it->second;
-  const auto t0 = Clock::now();
+  const Stopwatch t0;
   QueryLevel ql;
   ql.factor = factor;
   cv::Mat small = ResizeArea(query_bgr_, factor);
@@ -64,7 +64,7 @@ const QueryLevel& Registrar::QueryAt(double factor) {
   }
   ql.grey = NormalizeForMatching(small, ql.mask, o_.clahe_clip_limit, o_.clahe_tile_px);
   ql.features = DetectFeatures(ql.grey, ql.mask, o_.features);
-  timings_["query_features"] += Seconds(t0);
+  timings_["query_features"] += t0.Seconds();
   return query_levels_.emplace(key, std::move(ql)).first->second;
 }
 
@@ -294,18 +294,18 @@ void Registrar::Search(RegistrationReport* report) {
                    "scale " + std::to_string(s));
     SearchLevel lv;
     if (!PlanSearchLevel(s, w, &lv)) continue;
-    const auto t0 = Clock::now();
+    const Stopwatch t0;
     const SatelliteLevels::Level& sl = levels_.Get(lv.level, lv.region);
-    timings_["satellite_features"] += Seconds(t0);
+    timings_["satellite_features"] += t0.Seconds();
     const QueryLevel& ql = QueryAt(lv.query_factor);
     const size_t min_features = static_cast<size_t>(o_.min_search_features);
     if (ql.features.size() < min_features || sl.features.size() < min_features) continue;
-    const auto t1 = Clock::now();
+    const Stopwatch t1;
     MatchOptions mo = o_.matching;
     mo.knn = o_.search_knn;
     const std::vector<Match> matches = MatchFeatures(ql.features, sl.features, sl.index, mo);
-    timings_["match"] += Seconds(t1);
-    const auto t2 = Clock::now();
+    timings_["match"] += t1.Seconds();
+    const Stopwatch t2;
     // Every match votes (generalised Hough, as Lowe's object recognition) for
     // the landing point of the query centre, from its own keypoint rotation
     // and scale; per rotation sector the strongest vote peaks are fitted.
@@ -316,7 +316,7 @@ void Registrar::Search(RegistrationReport* report) {
     for (double centre : sectors) {
       best_here = std::max(best_here, SearchSector(lv, votes, centre, half_width, cell, report));
     }
-    timings_["ransac"] += Seconds(t2);
+    timings_["ransac"] += t2.Seconds();
     if (best_here >= o_.early_exit_min_inliers &&
         best_here >= o_.early_exit_inlier_ratio * std::max<size_t>(1, ql.features.size())) {
       break;  // clearly good

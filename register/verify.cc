@@ -195,7 +195,7 @@ bool Registrar::GuidedMatchAndFit(const FeatureSet& wq_features, const FeatureSe
 FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat_px,
                              double angular_tolerance_rad) {
   FineResult r;
-  const auto t0 = Clock::now();
+  const Stopwatch t0;
   // 1. The satellite crop.
   VerifyCrop vc;
   if (!ReadVerifyCrop(satellite_from_query, radius_sat_px, &vc)) return r;
@@ -211,22 +211,22 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   warper.Warp(crop_from_query_initial, &wq_grey, &wq_mask);
   if (cv::countNonZero(wq_mask) < kMinWarpedPixels) return r;
   const FeatureSet wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
-  timings_["verify_features"] += Seconds(t0);
+  timings_["verify_features"] += t0.Seconds();
   const size_t min_features = static_cast<size_t>(o_.min_verify_matches);
   if (wq_features.size() < min_features || sat_features.size() < min_features) return r;
   // 3. Guided matching and fitting (crop <- warped query).
-  const auto t1 = Clock::now();
+  const Stopwatch t1;
   const Eigen::Vector2d centre_crop = crop_from_query_initial * query_center_;
   const double r0 = radius_sat_px / vc.factor;
   GuidedFit g;
   if (!GuidedMatchAndFit(wq_features, sat_features, centre_crop, r0, angular_tolerance_rad, &g)) return r;
-  timings_["verify_match_fit"] += Seconds(t1);
+  timings_["verify_match_fit"] += t1.Seconds();
   const Sim2 crop_from_query = g.correction * crop_from_query_initial;
   r.rms_crop_px = g.fit.rms_px;
   // 4. Dense agreement of the answer, and of the in-window second place.
   {
     const DenseScorer dense_of(warper, sat_grey, o_.dense_score_max_px);
-    const auto t3 = Clock::now();
+    const Stopwatch t3;
     r.dense_score = dense_of(crop_from_query);
     if (g.second_correction) {
       // The second place's warp: its correction applied to the initial warp.
@@ -234,7 +234,7 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
       r.second_place_ratio = HypothesisScore(g.second_inliers, d2, o_.dense_floor) /
                              std::max(1e-9, HypothesisScore(g.fit.num_inliers, r.dense_score, o_.dense_floor));
     }
-    timings_["dense_score"] += Seconds(t3);
+    timings_["dense_score"] += t3.Seconds();
   }
   // 5. The answer, and the correspondences in full-resolution frames.
   r.satellite_from_query = vc.full_from_crop * crop_from_query;

@@ -2,7 +2,6 @@
 
 #include <Eigen/Geometry>
 #include <algorithm>
-#include <chrono>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
@@ -10,6 +9,7 @@
 
 #include "core/parallel.h"
 #include "core/sh_basis.h"
+#include "core/timer.h"
 
 namespace geoalign {
 namespace {
@@ -39,10 +39,6 @@ inline uint32_t SortableBits(float f) {
   uint32_t b;
   std::memcpy(&b, &f, 4);
   return (b & 0x80000000u) ? ~b : (b | 0x80000000u);
-}
-
-double Seconds(std::chrono::steady_clock::time_point a, std::chrono::steady_clock::time_point b) {
-  return std::chrono::duration<double>(b - a).count();
 }
 
 void CheckSplats(const GaussianSplats& s) {
@@ -505,25 +501,27 @@ void CompositeTiles(CompositeTileFn composite, const std::vector<Projected>& sor
 template <typename Projection>
 SplatRenderReport Render(const GaussianSplats& splats, const Projection& projection, int width,
                          int height, const SplatRenderOptions& options, RgbaImageF* image) {
-  using Clock = std::chrono::steady_clock;
   SplatRenderReport report;
   report.num_splats = static_cast<int64_t>(splats.size());
   const CompositeTileFn composite = ChooseKernel(options.cpu_dispatch, &report.kernel);
   const int num_threads = EffectiveNumThreads(options.num_threads);
-  const auto t0 = Clock::now();
+  Stopwatch watch;
   std::vector<Projected> proj;
   ProjectSplats(splats, projection, width, height, options, &proj);
-  const auto t1 = Clock::now();
+  report.preprocess_s = watch.Seconds();
+  watch.Restart();
   int64_t peak_sort_bytes = 0;
   const std::vector<Projected> sorted =
       SortByDepth(&proj, options.num_threads, num_threads, &peak_sort_bytes);
-  const auto t2 = Clock::now();
+  report.sort_s = watch.Seconds();
+  watch.Restart();
   const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
   const TileLists lists = BinIntoTiles(sorted, ntx, nty, options.num_threads);
-  const auto t3 = Clock::now();
+  report.binning_s = watch.Seconds();
+  watch.Restart();
   std::vector<TileCounters> counters(num_threads);
   CompositeTiles(composite, sorted, lists, ntx, width, height, options, &counters, image);
-  const auto t4 = Clock::now();
+  report.composite_s = watch.Seconds();
 
   report.num_visible = static_cast<int64_t>(sorted.size());
   for (const TileCounters& c : counters) {
@@ -531,10 +529,6 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
     report.num_blended += c.blended;
   }
   report.num_tile_entries = static_cast<int64_t>(lists.entries.size());
-  report.preprocess_s = Seconds(t0, t1);
-  report.sort_s = Seconds(t1, t2);
-  report.binning_s = Seconds(t2, t3);
-  report.composite_s = Seconds(t3, t4);
   // The peak of the rasterizer's own buffers: during the reordering, or
   // while the tiles are composited.
   report.work_bytes = std::max<int64_t>(

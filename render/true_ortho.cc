@@ -2,13 +2,13 @@
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <stdexcept>
 
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/parallel.h"
+#include "core/timer.h"
 #include "render/image_io.h"
 
 namespace geoalign {
@@ -16,10 +16,6 @@ namespace {
 
 constexpr int kTile = 16;
 constexpr int kMaxCandidates = 16;
-
-double Seconds(std::chrono::steady_clock::time_point a) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - a).count();
-}
 
 struct PhotoGeometry {
   Eigen::Matrix3d r;
@@ -274,7 +270,7 @@ bool TrueOrthoOptions::IsValid(std::string* error) const {
 ImageU8 RenderTrueOrtho(const RayCaster& surface, const std::vector<TrueOrthoPhoto>& photos,
                         const NadirView& view, const TrueOrthoOptions& options,
                         TrueOrthoReport* report, std::vector<int>* best_photo) {
-  const auto t0 = std::chrono::steady_clock::now();
+  const Stopwatch watch;
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument("RenderTrueOrtho: " + error);
   if (!view.IsValid(&error)) throw std::invalid_argument("RenderTrueOrtho: " + error);
@@ -315,7 +311,7 @@ ImageU8 RenderTrueOrtho(const RayCaster& surface, const std::vector<TrueOrthoPho
 
   if (report) {
     FillReport(states, static_cast<int64_t>(width) * height, np, report);
-    report->render_s = Seconds(t0);
+    report->render_s = watch.Seconds();
   }
   return out;
 }
@@ -347,7 +343,7 @@ ImageU8 TrueOrthoFromReconstruction(const PointCloud& leveled_points,
                                     const std::vector<PosedImage>& images, const NadirView& view,
                                     const HeightFieldOptions& surface_options,
                                     const TrueOrthoOptions& options, TrueOrthoReport* report) {
-  const auto t0 = std::chrono::steady_clock::now();
+  Stopwatch watch;
   const HeightField field = BuildHeightField(leveled_points, view, surface_options);
   const TriangleMesh mesh = MeshFromHeightField(field);
   if (mesh.faces.empty()) throw NoAnswer("true ortho: no surface under the view (no points)");
@@ -360,11 +356,11 @@ ImageU8 TrueOrthoFromReconstruction(const PointCloud& leveled_points,
     if (field.valid[k]) zs.push_back(field.z[k]);
   }
   std::nth_element(zs.begin(), zs.begin() + zs.size() / 2, zs.end());
-  const double surface_s = Seconds(t0);
-  const auto t1 = std::chrono::steady_clock::now();
+  const double surface_s = watch.Seconds();
+  watch.Restart();
   const std::vector<TrueOrthoPhoto> photos =
       LoadTrueOrthoPhotos(images, view, zs[zs.size() / 2], 1.5, options.num_threads);
-  const double load_s = Seconds(t1);
+  const double load_s = watch.Seconds();
   TrueOrthoReport rep;
   ImageU8 out = RenderTrueOrtho(caster, photos, view, options, &rep);
   rep.surface_s = surface_s;

@@ -2,7 +2,6 @@
 
 #include <unistd.h>
 
-#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -12,6 +11,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
+#include "core/timer.h"
 #include "georef/dem.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
@@ -24,10 +24,6 @@ namespace geoalign {
 namespace fs = std::filesystem;
 
 namespace {
-
-double Seconds(std::chrono::steady_clock::time_point t0) {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-}
 
 // The truth ground plane under the flight (truth.json's ground_plane_world):
 // the least-squares plane z = a x + b y + c through the terrain sampled on a
@@ -489,7 +485,7 @@ std::string FindSynthPreset(const std::string& name_or_path) {
 }
 
 SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, const ProgressCallback& progress) {
-  const auto t_start = std::chrono::steady_clock::now();
+  const Stopwatch total;
   SynthSurveyOptions options = options_in;
   std::string error;
   if (!options.IsValid(&error)) throw UsageError(error);
@@ -506,23 +502,23 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, cons
   // 2. The flight, then the world it implies.
   ReportProgress(progress, "world", 0, 1, "planning the flight and the world");
   const SurveyPlan plan = PlanSurvey(options);
-  const auto t_world = std::chrono::steady_clock::now();
+  const Stopwatch t_world;
   const SurveyWorld sw = BuildSurveyWorld(options, plan.world_options, texture_raster.get(), site);
   SynthSurveyReport report;
-  report.time_world_s = Seconds(t_world);
+  report.time_world_s = t_world.Seconds();
   ReportProgress(progress, "world", 1, 1, std::to_string(sw.world.buildings().size()) + " buildings, " +
                                              std::to_string(sw.world.trees().size()) + " trees");
 
   // 3. Photos.
-  const auto t_photos = std::chrono::steady_clock::now();
+  const Stopwatch t_photos;
   const Json images = WritePhotos(options, plan.poses, sw, site, out, &report.image_paths, progress);
-  report.time_photos_s = Seconds(t_photos);
+  report.time_photos_s = t_photos.Seconds();
 
   // 4. Satellite image of another day, in the site's UTM CRS.
-  const auto t_sat = std::chrono::steady_clock::now();
+  const Stopwatch t_sat;
   ReportProgress(progress, "satellite", 0, 1, "rendering");
   const SatelliteOutput sat = WriteSatellite(options, plan, sw, site, out);
-  report.time_satellite_s = Seconds(t_sat);
+  report.time_satellite_s = t_sat.Seconds();
   ReportProgress(progress, "satellite", 1, 1, sat.path.string());
 
   // 5. The DEM, 6. the truth and the effective options.
@@ -540,7 +536,7 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, cons
   report.satellite_gsd_m = plan.gsd;
   report.satellite_width = sat.sat.view.width;
   report.satellite_height = sat.sat.view.height;
-  report.time_total_s = Seconds(t_start);
+  report.time_total_s = total.Seconds();
   return report;
 }
 
