@@ -57,13 +57,15 @@ CliSession::~CliSession() { SetLogSink(nullptr); }
 void RequireReadableFile(const std::string& path, const std::string& flag) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw BadInput(path, "no such file (" + flag + ")");
-  if (std::filesystem::is_directory(path, ec)) throw BadInput(path, "is a folder, expected a file (" + flag + ")");
+  if (std::filesystem::is_directory(path, ec))
+    throw BadInput(path, "is a folder, expected a file (" + flag + ")");
   if (::access(path.c_str(), R_OK) != 0) throw BadInput(path, "not readable (" + flag + ")");
 }
 
 void RequireDirectory(const std::string& path, const std::string& flag) {
   std::error_code ec;
-  if (!std::filesystem::is_directory(path, ec)) throw BadInput(path, "no such folder (" + flag + ")");
+  if (!std::filesystem::is_directory(path, ec))
+    throw BadInput(path, "no such folder (" + flag + ")");
 }
 
 void NotImplementedYet(const std::string& what) {

@@ -1,9 +1,9 @@
 #include <cstdio>
 
-#include "pipeline/batch.h"
 #include "app/cli.h"
 #include "app/commands.h"
 #include "core/subprocess.h"
+#include "pipeline/batch.h"
 
 namespace geoalign {
 
@@ -14,7 +14,8 @@ int RunBatch(int argc, char** argv) {
   std::string survey, out;
   BatchOptions options;
   bool force = false;
-  app.add_option("--survey", survey, "Survey folder (one subfolder of photos per flight)")->required();
+  app.add_option("--survey", survey, "Survey folder (one subfolder of photos per flight)")
+      ->required();
   app.add_option("--satellite", options.satellite, "Georeferenced raster")->required();
   app.add_option("--out", out, "Output folder (a workspace per flight)")->required();
   app.add_option("--jobs", options.jobs, "Flights run side by side")->capture_default_str();
@@ -23,7 +24,8 @@ int RunBatch(int argc, char** argv) {
   RequireDirectory(survey, "--survey");
   RequireReadableFile(options.satellite, "--satellite");
   if (force) options.run_args.push_back("--force");
-  if (common.threads > 0) options.run_args.insert(options.run_args.end(), {"--threads", std::to_string(common.threads)});
+  if (common.threads > 0)
+    options.run_args.insert(options.run_args.end(), {"--threads", std::to_string(common.threads)});
 
   CliSession session(common);
   InstallInterruptHandlers();

@@ -18,7 +18,8 @@ int RunMerge(int argc, char** argv) {
   app.add_option("--epsg", options.output_epsg, "Output CRS (default: the first workspace's)");
   app.add_flag("--refine", options.refine, "Tighten the overlap with ICP (before/after reported)");
   app.add_option("--overlap-radius-m", options.overlap_radius_m,
-                 "Points within this of the other model count as overlapping")->capture_default_str();
+                 "Points within this of the other model count as overlapping")
+      ->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   std::vector<std::filesystem::path> paths;
   for (const auto& ws : workspaces) {
@@ -31,7 +32,8 @@ int RunMerge(int argc, char** argv) {
   for (const auto& m : r.models) cams += m.num_cameras;
   std::printf("merged %zu workspaces (%d cameras) in EPSG:%d; overlap residual %s; %s/merge.json\n",
               r.models.size(), cams, r.epsg,
-              r.overlap_residual_m ? (std::to_string(*r.overlap_residual_m) + " m").c_str() : "none (no overlap)",
+              r.overlap_residual_m ? (std::to_string(*r.overlap_residual_m) + " m").c_str()
+                                   : "none (no overlap)",
               out.c_str());
   return 0;
 }

@@ -7,7 +7,8 @@
 namespace geoalign {
 
 int RunReconstruct(int argc, char** argv) {
-  CLI::App app("COLMAP structure from motion on the CPU, ground plane and levelling", "reconstruct");
+  CLI::App app("COLMAP structure from motion on the CPU, ground plane and levelling",
+               "reconstruct");
   CommonFlags common;
   AddCommonFlags(&app, &common);
   std::string images, workspace, matcher = "auto", mixed = "split", level_up = "auto";
@@ -17,22 +18,34 @@ int RunReconstruct(int argc, char** argv) {
   app.add_option("--camera-model", o.camera_model, "COLMAP camera model")->capture_default_str();
   app.add_option("--single-camera", o.single_camera, "One camera for all photos (per size)")
       ->capture_default_str();
-  app.add_option("--mixed-sizes", mixed, "Photos of several sizes: split (a camera per size) or error")
-      ->check(CLI::IsMember({"split", "error"}))->capture_default_str();
-  app.add_option("--max-image-size", o.max_image_size, "SIFT image size (px)")->capture_default_str();
-  app.add_option("--max-num-features", o.max_num_features, "SIFT features per photo")->capture_default_str();
-  app.add_option("--first-octave", o.first_octave, "SIFT first octave (-1 = upsampled)")->capture_default_str();
+  app.add_option("--mixed-sizes", mixed,
+                 "Photos of several sizes: split (a camera per size) or error")
+      ->check(CLI::IsMember({"split", "error"}))
+      ->capture_default_str();
+  app.add_option("--max-image-size", o.max_image_size, "SIFT image size (px)")
+      ->capture_default_str();
+  app.add_option("--max-num-features", o.max_num_features, "SIFT features per photo")
+      ->capture_default_str();
+  app.add_option("--first-octave", o.first_octave, "SIFT first octave (-1 = upsampled)")
+      ->capture_default_str();
   app.add_option("--matcher", matcher, "auto, exhaustive, sequential or spatial")
-      ->check(CLI::IsMember({"auto", "exhaustive", "sequential", "spatial"}))->capture_default_str();
-  app.add_option("--exhaustive-max-images", o.exhaustive_max_images, "auto: exhaustive up to N photos")
+      ->check(CLI::IsMember({"auto", "exhaustive", "sequential", "spatial"}))
+      ->capture_default_str();
+  app.add_option("--exhaustive-max-images", o.exhaustive_max_images,
+                 "auto: exhaustive up to N photos")
       ->capture_default_str();
   app.add_option("--keep-largest-model", o.keep_largest_model,
-                 "Several partial models: keep the largest (else fail)")->capture_default_str();
+                 "Several partial models: keep the largest (else fail)")
+      ->capture_default_str();
   app.add_option("--colmap", o.colmap_executable, "COLMAP executable")->capture_default_str();
   app.add_option("--ground-threshold", o.ground.threshold_fraction,
-                 "Plane inlier threshold, fraction of the scene scale")->capture_default_str();
-  app.add_option("--level-up", level_up, "Levelled +Z: auto (gravity from GPS heights or the gimbal when they are precise, else the ground normal) or ground (always the ground normal)")
-      ->check(CLI::IsMember({"auto", "ground"}))->capture_default_str();
+                 "Plane inlier threshold, fraction of the scene scale")
+      ->capture_default_str();
+  app.add_option("--level-up", level_up,
+                 "Levelled +Z: auto (gravity from GPS heights or the gimbal when they are precise, "
+                 "else the ground normal) or ground (always the ground normal)")
+      ->check(CLI::IsMember({"auto", "ground"}))
+      ->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   RequireDirectory(images, "--images");
   o.num_threads = common.threads;

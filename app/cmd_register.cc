@@ -3,10 +3,10 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
-#include "pipeline/register_io.h"
 #include "core/error.h"
 #include "core/json_io.h"
 #include "georef/raster.h"
+#include "pipeline/register_io.h"
 #include "register/query_image.h"
 #include "register/register.h"
 
@@ -22,25 +22,35 @@ int RunRegister(int argc, char** argv) {
   RegisterOptions options;
   bool no_dense = false;
   bool no_dense_search = false;
-  app.add_option("--query", query, "Nadir image (photo or render; PNG alpha = valid pixels)")->required();
-  app.add_option("--satellite", satellite, "Georeferenced raster (GeoTIFF, world file, ...)")->required();
-  app.add_option("--out", out, "REG.json (the overlay REG.overlay.jpg is written beside it)")->required();
+  app.add_option("--query", query, "Nadir image (photo or render; PNG alpha = valid pixels)")
+      ->required();
+  app.add_option("--satellite", satellite, "Georeferenced raster (GeoTIFF, world file, ...)")
+      ->required();
+  app.add_option("--out", out, "REG.json (the overlay REG.overlay.jpg is written beside it)")
+      ->required();
   app.add_option("--query-gsd", query_gsd, "Ground metres per query pixel (scale known to ~20%)");
-  app.add_option("--yaw-deg", yaw_deg, "Compass bearing of the query's top edge, degrees clockwise from north");
-  app.add_option("--yaw-tolerance-deg", yaw_tolerance_deg, "Uncertainty of --yaw-deg")->capture_default_str();
+  app.add_option("--yaw-deg", yaw_deg,
+                 "Compass bearing of the query's top edge, degrees clockwise from north");
+  app.add_option("--yaw-tolerance-deg", yaw_tolerance_deg, "Uncertainty of --yaw-deg")
+      ->capture_default_str();
   app.add_option("--prior-lat", prior_lat, "Where the query centre should lie: latitude");
   app.add_option("--prior-lon", prior_lon, "... longitude");
   app.add_option("--prior-radius-m", prior_radius_m, "... within this many metres");
   app.add_option("--feature", feature, "rootsift, sift, akaze or orb")->capture_default_str();
-  app.add_option("--rotation-steps", options.rotation_steps, "Rotation sectors of the sweep")->capture_default_str();
+  app.add_option("--rotation-steps", options.rotation_steps, "Rotation sectors of the sweep")
+      ->capture_default_str();
   app.add_option("--min-confidence", options.min_confidence, "The gate")->capture_default_str();
-  app.add_flag("--no-dense", no_dense, "Skip the dense (orientation-field) refinement of a feature answer");
+  app.add_flag("--no-dense", no_dense,
+               "Skip the dense (orientation-field) refinement of a feature answer");
   app.add_flag("--no-dense-search", no_dense_search,
                "Features only: no orientation-field search when the features find no answer");
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
-  if (!ParseFeatureType(feature, &options.features.type)) throw UsageError("--feature: unknown '" + feature + "'");
-  if (prior_lat.has_value() != prior_lon.has_value()) throw UsageError("--prior-lat and --prior-lon go together");
-  if (prior_radius_m && !prior_lat) throw UsageError("--prior-radius-m needs --prior-lat/--prior-lon");
+  if (!ParseFeatureType(feature, &options.features.type))
+    throw UsageError("--feature: unknown '" + feature + "'");
+  if (prior_lat.has_value() != prior_lon.has_value())
+    throw UsageError("--prior-lat and --prior-lon go together");
+  if (prior_radius_m && !prior_lat)
+    throw UsageError("--prior-radius-m needs --prior-lat/--prior-lon");
   RequireReadableFile(query, "--query");
   RequireReadableFile(satellite, "--satellite");
   CliSession session(common);
@@ -57,7 +67,8 @@ int RunRegister(int argc, char** argv) {
   Eigen::Vector2d gsd_at(raster->Width() / 2.0, raster->Height() / 2.0);
   if (prior_lat) {
     const Eigen::Vector2d px = raster->PixelFromCrs(raster->CrsFromWgs84({*prior_lat, *prior_lon}));
-    if (!std::isfinite(px.x()) || !std::isfinite(px.y())) throw UsageError("--prior-lat/--prior-lon: not a position on the raster");
+    if (!std::isfinite(px.x()) || !std::isfinite(px.y()))
+      throw UsageError("--prior-lat/--prior-lon: not a position on the raster");
     gsd_at = px;
     hints.prior_center_px = px;
   }
@@ -73,7 +84,8 @@ int RunRegister(int argc, char** argv) {
   if (prior_lat) hints.prior_radius_px = (prior_radius_m ? *prior_radius_m : 100.0) / sat_gsd;
   if (!hints.IsValid(&error)) throw UsageError(error);
 
-  const RegistrationReport report = Register(q.image, q.mask, *raster, hints, options, session.progress());
+  const RegistrationReport report =
+      Register(q.image, q.mask, *raster, hints, options, session.progress());
   Json json = RegistrationReportToJson(report, *raster);
   const std::filesystem::path overlay = OverlayPathFor(out);
   if (WriteRegistrationOverlay(overlay, q.image, q.mask, *raster, report)) {
@@ -84,7 +96,9 @@ int RunRegister(int argc, char** argv) {
   Json h = Json::object();
   if (hints.scale) h["scale"] = *hints.scale;
   if (yaw_deg) h["yaw_deg"] = *yaw_deg, h["yaw_tolerance_deg"] = yaw_tolerance_deg;
-  if (prior_lat) h["prior_lat"] = *prior_lat, h["prior_lon"] = *prior_lon, h["prior_radius_px"] = hints.prior_radius_px;
+  if (prior_lat)
+    h["prior_lat"] = *prior_lat, h["prior_lon"] = *prior_lon,
+    h["prior_radius_px"] = hints.prior_radius_px;
   json["hints"] = h;
   json["options"] = RegisterOptionsJson(options);
   WriteJsonFileAtomic(out, json);

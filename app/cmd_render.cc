@@ -2,8 +2,8 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
-#include "pipeline/render_nadir.h"
 #include "core/error.h"
+#include "pipeline/render_nadir.h"
 
 namespace geoalign {
 

@@ -23,7 +23,8 @@ int RunPipeline(int argc, char** argv) {
 
   CliSession session(common);
   InstallInterruptHandlers();
-  return ReportPipelineResult(RunWholePipeline(options, images, satellite, out, session.progress()));
+  return ReportPipelineResult(
+      RunWholePipeline(options, images, satellite, out, session.progress()));
 }
 
 }  // namespace geoalign

@@ -11,7 +11,8 @@ namespace geoalign {
 const std::vector<Subcommand>& Subcommands() {
   static const std::vector<Subcommand> table = {
       {"synth", "Generate a synthetic survey with known truth", &RunSynth},
-      {"reconstruct", "COLMAP structure from motion (CPU), ground plane, levelling", &RunReconstruct},
+      {"reconstruct", "COLMAP structure from motion (CPU), ground plane, levelling",
+       &RunReconstruct},
       {"render", "Render a nadir orthographic view of splats, points, a mesh or a workspace",
        &RunRender},
       {"register", "Register a nadir image to a georeferenced satellite raster", &RunRegister},
@@ -31,9 +32,10 @@ void PrintUsage(std::FILE* out) {
                "geoalign: georeference drone reconstructions by registering them to satellite "
                "imagery\n\nUsage: geoalign SUBCOMMAND [OPTIONS]\n\nSubcommands:\n");
   for (const auto& s : Subcommands()) std::fprintf(out, "  %-12s %s\n", s.name, s.summary);
-  std::fprintf(out, "\n'geoalign SUBCOMMAND --help' lists a subcommand's options.\n"
-                    "Exit codes: 0 done, 1 internal error, 2 usage error, 3 bad input, "
-                    "4 no trustworthy answer.\n");
+  std::fprintf(out,
+               "\n'geoalign SUBCOMMAND --help' lists a subcommand's options.\n"
+               "Exit codes: 0 done, 1 internal error, 2 usage error, 3 bad input, "
+               "4 no trustworthy answer.\n");
 }
 
 }  // namespace

@@ -17,24 +17,30 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
         ->capture_default_str();
     app->add_option("--matcher", f->matcher, "auto, exhaustive, sequential or spatial")
         ->capture_default_str();
-    app->add_option("--level-up", f->level_up, "Levelled +Z: auto (gravity from GPS heights or the gimbal when they are precise, else the ground normal) or ground (always the ground normal)")
-        ->check(CLI::IsMember({"auto", "ground"}))->capture_default_str();
+    app->add_option("--level-up", f->level_up,
+                    "Levelled +Z: auto (gravity from GPS heights or the gimbal when they are "
+                    "precise, else the ground normal) or ground (always the ground normal)")
+        ->check(CLI::IsMember({"auto", "ground"}))
+        ->capture_default_str();
   }
   app->add_option("--render-size", o->render_long_side, "Nadir render: longer side in pixels")
       ->capture_default_str();
-  app->add_option("--render-source", o->render_source, "auto, true_ortho or points")->capture_default_str();
+  app->add_option("--render-source", o->render_source, "auto, true_ortho or points")
+      ->capture_default_str();
   app->add_option("--features", f->features, "rootsift, sift, akaze or orb")->capture_default_str();
   app->add_option("--rotation-steps", o->registration.rotation_steps, "Rotation sweep steps")
       ->capture_default_str();
   app->add_option("--min-confidence", o->registration.min_confidence,
-                  "Registration confidence gate (0..1)")->capture_default_str();
+                  "Registration confidence gate (0..1)")
+      ->capture_default_str();
   app->add_option("--prior-lat", f->prior_lat, "Where the flight is: latitude (degrees)");
   app->add_option("--prior-lon", f->prior_lon, "Where the flight is: longitude (degrees)");
   app->add_option("--prior-radius-m", o->prior_radius_m, "Radius of that position hint (m)")
       ->capture_default_str();
   app->add_flag("--no-gps-prior", f->no_gps_prior, "Ignore the photos' EXIF GPS for registration");
-  app->add_flag("--no-dense-search", f->no_dense_search,
-                "Registration by features only: no orientation-field search when they find no answer");
+  app->add_flag(
+      "--no-dense-search", f->no_dense_search,
+      "Registration by features only: no orientation-field search when they find no answer");
   app->add_option("--epsg", o->epsg, "Output CRS (default: the site's UTM zone)");
   app->add_option("--ground-height", f->ground_height,
                   "Ground height above the WGS84 ellipsoid (m), the vertical reference");
@@ -48,7 +54,8 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
   app->add_flag("--force", o->force, "Redo every stage");
 }
 
-void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads, PipelineOptions* o) {
+void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads,
+                        PipelineOptions* o) {
   try {
     o->reconstruct.matcher = MatcherTypeFromName(f.matcher);
   } catch (const std::invalid_argument& e) {
@@ -82,7 +89,8 @@ void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads
 
 int ReportPipelineResult(const PipelineResult& r) {
   if (r.code != ExitCode::kOk) std::fprintf(stderr, "error: %s\n", r.reason.c_str());
-  if (!r.report_html.empty()) std::printf("%s; report: %s\n", r.status.c_str(), r.report_html.c_str());
+  if (!r.report_html.empty())
+    std::printf("%s; report: %s\n", r.status.c_str(), r.report_html.c_str());
   return static_cast<int>(r.code);
 }
 

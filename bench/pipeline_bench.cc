@@ -81,7 +81,8 @@ Decomposition Decompose(const fs::path& ws, const Json& truth) {
       for (const auto& t : truth["images"]) {
         if (t["name"] != im.name) continue;
         src.push_back(im.cam_from_world.Inverse().translation);
-        dst.push_back(Eigen::Vector3d(t["center_crs"][0].get<double>(), t["center_crs"][1].get<double>(),
+        dst.push_back(Eigen::Vector3d(t["center_crs"][0].get<double>(),
+                                      t["center_crs"][1].get<double>(),
                                       t["center_crs"][2].get<double>()));
       }
     }
@@ -91,9 +92,10 @@ Decomposition Decompose(const fs::path& ws, const Json& truth) {
     const Eigen::Vector3d up_best = best->rotation * Eigen::Vector3d::UnitZ();
     d.tilt_deg = geoalign::DegFromRad(std::acos(std::clamp(up_geo.dot(up_best), -1.0, 1.0)));
     const Json& o = truth["origin"];
-    const Eigen::Vector3d ground(o["easting"].get<double>() + truth["flight"]["center_world"][0].get<double>(),
-                                 o["northing"].get<double>() + truth["flight"]["center_world"][1].get<double>(),
-                                 truth["vertical_datum"]["ground_height_at_origin_m"].get<double>());
+    const Eigen::Vector3d ground(
+        o["easting"].get<double>() + truth["flight"]["center_world"][0].get<double>(),
+        o["northing"].get<double>() + truth["flight"]["center_world"][1].get<double>(),
+        truth["vertical_datum"]["ground_height_at_origin_m"].get<double>());
     const Eigen::Vector3d p = best->Inverse() * ground;
     d.ground_m = (crs_from_leveled * p - ground).head<2>().norm();
   } catch (const std::exception&) {
@@ -101,7 +103,8 @@ Decomposition Decompose(const fs::path& ws, const Json& truth) {
   return d;
 }
 
-double Horizontal(const geoalign::LocalEnu& enu, double lat_a, double lon_a, double lat_b, double lon_b) {
+double Horizontal(const geoalign::LocalEnu& enu, double lat_a, double lon_a, double lat_b,
+                  double lon_b) {
   return (enu.EnuFromWgs84(lat_a, lon_a, 0) - enu.EnuFromWgs84(lat_b, lon_b, 0)).head<2>().norm();
 }
 
@@ -113,9 +116,12 @@ int main(int argc, char** argv) {
   std::string bin = GEOALIGN_BINARY;
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
-    if (a == "--out" && i + 1 < argc) out = argv[++i];
-    else if (a == "--only" && i + 1 < argc) only = argv[++i];
-    else if (a == "--geoalign" && i + 1 < argc) bin = argv[++i];
+    if (a == "--out" && i + 1 < argc)
+      out = argv[++i];
+    else if (a == "--only" && i + 1 < argc)
+      only = argv[++i];
+    else if (a == "--geoalign" && i + 1 < argc)
+      bin = argv[++i];
     else {
       std::fprintf(stderr, "usage: %s [--out DIR] [--only NAME,...] [--geoalign BIN]\n", argv[0]);
       return 2;
@@ -133,8 +139,8 @@ int main(int argc, char** argv) {
       {"colorado-grid-nogps", base + " --gps none --texture '" + colorado + "'"},
       {"turku-grid-nogps", base + " --gps none --texture '" + turku + "'"},
   };
-  std::printf("%-24s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s\n", "flight", "georef'd", "median", "p90",
-              "max", "GPS med", "GPS p90", "tilt", "ground m", "status", "time");
+  std::printf("%-24s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s\n", "flight", "georef'd",
+              "median", "p90", "max", "GPS med", "GPS p90", "tilt", "ground m", "status", "time");
   int failures = 0;
   for (const auto& f : flights) {
     if (!only.empty() && ("," + only + ",").find("," + f.name + ",") == std::string::npos) continue;
@@ -152,12 +158,14 @@ int main(int argc, char** argv) {
       continue;
     }
     const auto t0 = std::chrono::steady_clock::now();
-    const int code = Run(bin + " run --images '" + (dir / "survey" / "images").string() + "' --satellite '" +
-                             (dir / "survey" / "satellite.tif").string() + "' --out '" + (dir / "ws").string() + "'",
+    const int code = Run(bin + " run --images '" + (dir / "survey" / "images").string() +
+                             "' --satellite '" + (dir / "survey" / "satellite.tif").string() +
+                             "' --out '" + (dir / "ws").string() + "'",
                          &log);
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const Json truth = geoalign::ReadJsonFile(dir / "survey" / "truth.json");
-    const geoalign::LocalEnu enu(truth["origin"]["lat"].get<double>(), truth["origin"]["lon"].get<double>(), 0);
+    const geoalign::LocalEnu enu(truth["origin"]["lat"].get<double>(),
+                                 truth["origin"]["lon"].get<double>(), 0);
     std::vector<double> err, gps_err;
     for (const auto& t : truth["images"]) {
       const Json& g = t["exif_gps"];
@@ -184,10 +192,11 @@ int main(int argc, char** argv) {
     }
     const Stats s = StatsOf(err), g = StatsOf(gps_err);
     const Decomposition why = code == 0 ? Decompose(dir / "ws", truth) : Decomposition{};
-    const std::string status = code == 0 ? "ok" : (code == 4 ? "rejected" : "failed(" + std::to_string(code) + ")");
-    std::printf("%-24s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7s %5.0fs\n", f.name.c_str(),
-                s.n, truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90, why.tilt_deg, why.ground_m,
-                status.c_str(), dt);
+    const std::string status =
+        code == 0 ? "ok" : (code == 4 ? "rejected" : "failed(" + std::to_string(code) + ")");
+    std::printf("%-24s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7s %5.0fs\n",
+                f.name.c_str(), s.n, truth["images"].size(), s.median, s.p90, s.max, g.median,
+                g.p90, why.tilt_deg, why.ground_m, status.c_str(), dt);
     std::fflush(stdout);
     failures += code != 0;
   }

@@ -39,8 +39,7 @@ void Print(const char* name, const ReconstructReport& r) {
   std::printf("%-24s %10.2f  (2-core estimate from CPU: %.1f s)\n", "total", r.total_time_s,
               r.colmap_cpu_time_s / 2.0 + ours);
   std::printf("level: %d of %d points on the ground plane, rms %.4g (threshold %.4g)\n",
-              r.ground.num_inliers, r.ground.num_points, r.ground.rms_residual,
-              r.ground.threshold);
+              r.ground.num_inliers, r.ground.num_points, r.ground.rms_residual, r.ground.threshold);
   if (r.gps_prior && r.gps_prior->success) {
     std::printf("gps prior: scale %.5f m/unit, heading %.1f deg, rms %.2f m, %d/%d inliers\n",
                 r.gps_prior->scale, r.gps_prior->heading_deg, r.gps_prior->rms_residual_m,
@@ -71,8 +70,8 @@ int main(int argc, char** argv) {
     if (only.empty() || only == "demo") {
       const fs::path survey = work / "demo_survey";
       if (!fs::exists(survey / "truth.json")) {
-        const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset demo --quiet --out '" +
-                                survey.string() + "'";
+        const std::string cmd = std::string(GEOALIGN_BINARY) +
+                                " synth --preset demo --quiet --out '" + survey.string() + "'";
         const int status = std::system(cmd.c_str());
         if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
           std::printf("demo: geoalign synth failed\n");

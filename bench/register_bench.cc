@@ -79,7 +79,8 @@ void Photometric(cv::Mat* img, std::mt19937_64& rng) {
   cv::merge(ch, *img);
   const double gamma = 0.7 + 0.7 * u(rng);
   cv::Mat lut(1, 256, CV_8U);
-  for (int i = 0; i < 256; ++i) lut.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(255 * std::pow(i / 255.0, gamma));
+  for (int i = 0; i < 256; ++i)
+    lut.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(255 * std::pow(i / 255.0, gamma));
   cv::LUT(*img, lut, *img);
   const double blur = 2.0 * u(rng);
   if (blur > 0.3) cv::GaussianBlur(*img, *img, cv::Size(0, 0), blur);
@@ -106,7 +107,8 @@ void Occlude(cv::Mat* img, double max_fraction, std::mt19937_64& rng) {
   while (covered < target) {
     const int w = static_cast<int>(img->cols * (0.1 + 0.25 * u(rng)));
     const int h = static_cast<int>(img->rows * (0.1 + 0.25 * u(rng)));
-    const cv::Rect r(static_cast<int>((img->cols - w) * u(rng)), static_cast<int>((img->rows - h) * u(rng)), w, h);
+    const cv::Rect r(static_cast<int>((img->cols - w) * u(rng)),
+                     static_cast<int>((img->rows - h) * u(rng)), w, h);
     if (u(rng) < 0.5) {
       cv::GaussianBlur((*img)(r), (*img)(r), cv::Size(0, 0), 12);
     } else {
@@ -152,9 +154,9 @@ void MoveShadows(cv::Mat* img, std::mt19937_64& rng) {
 
 // ---- cases -------------------------------------------------------------------
 struct Source {
-  cv::Mat satellite;            // what is registered against
-  cv::Mat query_source;         // what queries are cut from (same grid unless offset)
-  Sim2 satellite_from_source;   // source pixel -> satellite pixel
+  cv::Mat satellite;           // what is registered against
+  cv::Mat query_source;        // what queries are cut from (same grid unless offset)
+  Sim2 satellite_from_source;  // source pixel -> satellite pixel
   bool genuine = true;
   // Region of query_source the query centres are drawn from.
   cv::Rect centre_region;
@@ -225,8 +227,8 @@ struct Baseline {
 
 struct TierStats {
   int genuine = 0, impostor = 0;
-  int ok = 0, wrong = 0, rejected = 0;     // geoalign, no hints
-  int ok_h = 0, wrong_h = 0;               // with heading
+  int ok = 0, wrong = 0, rejected = 0;  // geoalign, no hints
+  int ok_h = 0, wrong_h = 0;            // with heading
   int base_ok = 0, base_wrong = 0;
   int imp_acc = 0, imp_acc_h = 0, imp_acc_base = 0;
   std::vector<double> wall, cpu, wall_h, wall_base;
@@ -246,9 +248,11 @@ struct Config {
   int timing = 0;
   int threads = 0;
   bool verbose = false;
-  bool dense_refine = true;   // --no-dense-refine: without the orientation-field polish of feature answers
-  double fields_dark = -1;    // --fields-dark F: RegisterOptions::fields_dark_fraction (default: the tool's)
-  bool dense_search = true;   // --no-dense-search: features only
+  bool dense_refine =
+      true;  // --no-dense-refine: without the orientation-field polish of feature answers
+  double fields_dark =
+      -1;  // --fields-dark F: RegisterOptions::fields_dark_fraction (default: the tool's)
+  bool dense_search = true;  // --no-dense-search: features only
   std::vector<std::string> tiers;
 };
 
@@ -267,37 +271,58 @@ Sim2 RandomTruth(std::mt19937_64& rng, const cv::Rect& centres, int q, double* r
 
 int main(int argc, char** argv) {
   Config cfg;
-  std::string tiers_arg = "same-source,turku,naip-cross-year,naip-nir,seasonal,coarse-satellite,shadows,decoys,impostor-forest,impostor-fields";
+  std::string tiers_arg =
+      "same-source,turku,naip-cross-year,naip-nir,seasonal,coarse-satellite,shadows,decoys,"
+      "impostor-forest,impostor-fields";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
-      if (i + 1 >= argc) { std::fprintf(stderr, "error: %s needs a value\n", a.c_str()); std::exit(2); }
+      if (i + 1 >= argc) {
+        std::fprintf(stderr, "error: %s needs a value\n", a.c_str());
+        std::exit(2);
+      }
       return argv[++i];
     };
-    if (a == "--cases") cfg.cases = std::stoi(next());
-    else if (a == "--query-px") cfg.query_px = std::stoi(next());
-    else if (a == "--seed") cfg.seed = std::stoull(next());
-    else if (a == "--tiers") tiers_arg = next();
-    else if (a == "--no-heading") cfg.heading = false;
-    else if (a == "--no-baseline") cfg.baseline = false;
-    else if (a == "--timing") cfg.timing = std::stoi(next());
-    else if (a == "--threads") cfg.threads = std::stoi(next());
-    else if (a == "--verbose") cfg.verbose = true;
-    else if (a == "--no-dense-refine") cfg.dense_refine = false;
-    else if (a == "--fields-dark") cfg.fields_dark = std::stod(next());
-    else if (a == "--no-dense-search") cfg.dense_search = false;
-    else { std::fprintf(stderr, "error: unknown flag %s\n", a.c_str()); return 2; }
+    if (a == "--cases")
+      cfg.cases = std::stoi(next());
+    else if (a == "--query-px")
+      cfg.query_px = std::stoi(next());
+    else if (a == "--seed")
+      cfg.seed = std::stoull(next());
+    else if (a == "--tiers")
+      tiers_arg = next();
+    else if (a == "--no-heading")
+      cfg.heading = false;
+    else if (a == "--no-baseline")
+      cfg.baseline = false;
+    else if (a == "--timing")
+      cfg.timing = std::stoi(next());
+    else if (a == "--threads")
+      cfg.threads = std::stoi(next());
+    else if (a == "--verbose")
+      cfg.verbose = true;
+    else if (a == "--no-dense-refine")
+      cfg.dense_refine = false;
+    else if (a == "--fields-dark")
+      cfg.fields_dark = std::stod(next());
+    else if (a == "--no-dense-search")
+      cfg.dense_search = false;
+    else {
+      std::fprintf(stderr, "error: unknown flag %s\n", a.c_str());
+      return 2;
+    }
   }
   std::stringstream ss(tiers_arg);
-  for (std::string t; std::getline(ss, t, ',');) if (!t.empty()) cfg.tiers.push_back(t);
+  for (std::string t; std::getline(ss, t, ',');)
+    if (!t.empty()) cfg.tiers.push_back(t);
   const fs::path data = GEOALIGN_SHARED_DATA_DIR;
   const fs::path colorado = data / "sat_colorado_z18/colorado_z18.tif";
   if (!fs::exists(colorado)) {
     std::fprintf(stderr, "error: no shared data at %s\n", data.c_str());
     return 3;
   }
-  std::printf("bench_register: %d cases per tier, query %d px, seed %llu\nuptime at start: %s\n", cfg.cases,
-              cfg.query_px, static_cast<unsigned long long>(cfg.seed), Uptime().c_str());
+  std::printf("bench_register: %d cases per tier, query %d px, seed %llu\nuptime at start: %s\n",
+              cfg.cases, cfg.query_px, static_cast<unsigned long long>(cfg.seed), Uptime().c_str());
   const auto col_r = GeoRaster::Open(colorado.string());
   const cv::Mat col = ReadWhole(*col_r);
   const auto tk0 = GeoRaster::Open((data / "sat_turku/sat_map_00.tif").string());
@@ -333,9 +358,12 @@ int main(int argc, char** argv) {
     TierStats& st = stats[tier];
     // Per-tier fixed satellite (cached index) unless a case brings its own.
     cv::Mat tier_sat;
-    if (tier == "same-source" || tier == "seasonal" || tier == "shadows") tier_sat = col;
-    else if (tier == "turku" || tier == "impostor-fields") tier_sat = turku0;
-    else if (tier == "impostor-forest") tier_sat = col(cv::Rect(0, 0, 1280, 2560)).clone();
+    if (tier == "same-source" || tier == "seasonal" || tier == "shadows")
+      tier_sat = col;
+    else if (tier == "turku" || tier == "impostor-fields")
+      tier_sat = turku0;
+    else if (tier == "impostor-forest")
+      tier_sat = col(cv::Rect(0, 0, 1280, 2560)).clone();
     std::unique_ptr<MemoryRaster> tier_raster;
     std::unique_ptr<SatelliteIndex> tier_index;
     Baseline base;
@@ -369,7 +397,8 @@ int main(int argc, char** argv) {
         const Sim2 src_truth = RandomTruth(rng, region(src), q, &rot);
         CutQuery(src, src_truth, q, q, &c.query, &c.mask);
         // year a pixel -> year b pixel through the CRS.
-        const Eigen::Vector2d o = naip_r[b]->PixelFromCrs(naip_r[a]->CrsFromPixel(Eigen::Vector2d(0, 0)));
+        const Eigen::Vector2d o =
+            naip_r[b]->PixelFromCrs(naip_r[a]->CrsFromPixel(Eigen::Vector2d(0, 0)));
         c.truth = Sim2(1.0, 0.0, o) * src_truth;
         c.satellite = naip[b];
       } else if (tier == "coarse-satellite" || tier == "decoys") {
@@ -389,12 +418,14 @@ int main(int argc, char** argv) {
           const int side = static_cast<int>(fs * 0.67);
           const Eigen::Vector2d ctr = c.truth * Eigen::Vector2d((q - 1) / 2.0, (q - 1) / 2.0);
           const double half_side = side / 2;  // integer halving, as the cases were drawn
-          cv::Rect from(static_cast<int>(ctr.x() - half_side), static_cast<int>(ctr.y() - half_side), side, side);
+          cv::Rect from(static_cast<int>(ctr.x() - half_side),
+                        static_cast<int>(ctr.y() - half_side), side, side);
           from &= cv::Rect(0, 0, sat.cols, sat.rows);
           for (int tries = 0; tries < 50; ++tries) {
             const cv::Point to(static_cast<int>((sat.cols - from.width) * u(rng)),
                                static_cast<int>((sat.rows - from.height) * u(rng)));
-            const int half_w = from.width / 2, half_h = from.height / 2;  // integer halving, as before
+            const int half_w = from.width / 2,
+                      half_h = from.height / 2;  // integer halving, as before
             if (std::hypot(to.x + half_w - ctr.x(), to.y + half_h - ctr.y()) < 1.2 * fs) continue;
             cv::Mat patch;
             src(from).convertTo(patch, -1, 0.92, 8);
@@ -405,7 +436,9 @@ int main(int argc, char** argv) {
         c.satellite = sat;
       } else if (tier == "impostor-forest") {
         c.genuine = false;
-        const Sim2 t = RandomTruth(rng, cv::Rect(1400 + margin / 2, margin, 2560 - 1400 - margin, 2560 - 2 * margin), q, &rot);
+        const Sim2 t = RandomTruth(
+            rng, cv::Rect(1400 + margin / 2, margin, 2560 - 1400 - margin, 2560 - 2 * margin), q,
+            &rot);
         CutQuery(col, t, q, q, &c.query, &c.mask);
         Photometric(&c.query, rng);
       } else if (tier == "impostor-fields") {
@@ -445,7 +478,8 @@ int main(int argc, char** argv) {
         rh = Register(qi, mi, *raster, h, options, nullptr, index);
         st.wall_h.push_back(WallSeconds() - w0);
       }
-      const bool succ_h = cfg.heading && rh.ok() && c.genuine && Judge(rh.satellite_from_query, c.truth, q, q);
+      const bool succ_h =
+          cfg.heading && rh.ok() && c.genuine && Judge(rh.satellite_from_query, c.truth, q, q);
       bool base_acc = false, base_succ = false;
       if (cfg.baseline) {
         Sim2 bm;
@@ -469,12 +503,21 @@ int main(int argc, char** argv) {
         st.imp_acc_h += cfg.heading && rh.ok();
         st.imp_acc_base += base_acc;
       }
-      std::printf("  case %2d rot %6.1f scale %.3f: geoalign %-8s %s inl %4d conf %.2f  %5.1fs (cpu %5.1fs)%s%s\n", k, rot,
-                  c.truth.scale, r.status.c_str(),
-                  c.genuine ? (succ ? "right" : (r.ok() ? "WRONG" : "-")) : (r.ok() ? "ACCEPTED" : "-"),
-                  r.num_inliers, r.confidence, wall, cpu,
-                  cfg.heading ? (std::string(" | heading: ") + rh.status + (c.genuine ? (succ_h ? " right" : (rh.ok() ? " WRONG" : "")) : "")).c_str() : "",
-                  cfg.baseline ? (std::string(" | baseline: ") + (base_acc ? (c.genuine ? (base_succ ? "right" : "WRONG") : "ACCEPTED") : "none")).c_str() : "");
+      std::printf(
+          "  case %2d rot %6.1f scale %.3f: geoalign %-8s %s inl %4d conf %.2f  %5.1fs (cpu "
+          "%5.1fs)%s%s\n",
+          k, rot, c.truth.scale, r.status.c_str(),
+          c.genuine ? (succ ? "right" : (r.ok() ? "WRONG" : "-")) : (r.ok() ? "ACCEPTED" : "-"),
+          r.num_inliers, r.confidence, wall, cpu,
+          cfg.heading ? (std::string(" | heading: ") + rh.status +
+                         (c.genuine ? (succ_h ? " right" : (rh.ok() ? " WRONG" : "")) : ""))
+                            .c_str()
+                      : "",
+          cfg.baseline
+              ? (std::string(" | baseline: ") +
+                 (base_acc ? (c.genuine ? (base_succ ? "right" : "WRONG") : "ACCEPTED") : "none"))
+                    .c_str()
+              : "");
       if (!r.ok() && !r.reason.empty()) std::printf("           reason: %s\n", r.reason.c_str());
       if (cfg.verbose) {
         std::printf("           method: %s%s; timings", r.method.c_str(),
@@ -486,24 +529,32 @@ int main(int argc, char** argv) {
         auto describe = [&](const char* what, const RegistrationReport& rr) {
           const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
           const Eigen::Vector2d tc = c.truth * qc;
-          std::printf("           %s: truth centre (%.1f %.1f) rot %.1f scale %.3f; terms", what, tc.x(), tc.y(),
-                      WrapDegrees360(-DegFromRad(c.truth.angle_rad)), c.truth.scale);
+          std::printf("           %s: truth centre (%.1f %.1f) rot %.1f scale %.3f; terms", what,
+                      tc.x(), tc.y(), WrapDegrees360(-DegFromRad(c.truth.angle_rad)),
+                      c.truth.scale);
           for (const auto& [k, v] : rr.confidence_terms) std::printf(" %s=%.2f", k.c_str(), v);
           std::printf(" second %.2f", rr.second_best_ratio);
           if (rr.ok()) {
             const Sim2& fm = rr.satellite_from_query;
-            std::printf(" | answer: centre off %.2f px, rotation off %.2f deg, scale off %.2f%%, dense %.3f, polished %d",
-                        (fm * qc - tc).norm(), std::abs(std::remainder(DegFromRad(fm.angle_rad - c.truth.angle_rad), 360.0)),
-                        100 * std::abs(fm.scale / c.truth.scale - 1), rr.dense_score, rr.dense_refined ? 1 : 0);
+            std::printf(
+                " | answer: centre off %.2f px, rotation off %.2f deg, scale off %.2f%%, dense "
+                "%.3f, polished %d",
+                (fm * qc - tc).norm(),
+                std::abs(std::remainder(DegFromRad(fm.angle_rad - c.truth.angle_rad), 360.0)),
+                100 * std::abs(fm.scale / c.truth.scale - 1), rr.dense_score,
+                rr.dense_refined ? 1 : 0);
           }
           std::printf("\n");
           for (const RegistrationHypothesis& h : rr.hypotheses) {
             if (!h.verified) continue;
             const Eigen::Vector2d hc = h.satellite_from_query * qc;
-            std::printf("             %-12s s_hyp %.3f sector %5.1f: coarse %3d/%4d -> verified %3d dense %.3f sig %.1f  centre off %.1f px rot %.1f scale %.3f%s\n",
-                        h.stage.c_str(), h.scale_hypothesis, h.sector_deg, h.num_inliers, h.num_matches,
-                        h.verified_inliers, h.dense_score, h.significance, (hc - tc).norm(), h.rotation_deg, h.scale,
-                        c.genuine && Judge(h.satellite_from_query, c.truth, q, q) ? " (truth)" : "");
+            std::printf(
+                "             %-12s s_hyp %.3f sector %5.1f: coarse %3d/%4d -> verified %3d dense "
+                "%.3f sig %.1f  centre off %.1f px rot %.1f scale %.3f%s\n",
+                h.stage.c_str(), h.scale_hypothesis, h.sector_deg, h.num_inliers, h.num_matches,
+                h.verified_inliers, h.dense_score, h.significance, (hc - tc).norm(), h.rotation_deg,
+                h.scale,
+                c.genuine && Judge(h.satellite_from_query, c.truth, q, q) ? " (truth)" : "");
           }
         };
         describe("no hints", r);
@@ -512,40 +563,62 @@ int main(int argc, char** argv) {
       std::fflush(stdout);
     }
     // One table per tier.
-    std::printf("  %-18s | %5s | %-28s | %-18s | %-18s | %s\n", "tier", "n", "geoalign no hints ok/wrong/rej",
-                "geoalign heading", "baseline ok/wrong", "median s (geoalign, heading, baseline)");
+    std::printf("  %-18s | %5s | %-28s | %-18s | %-18s | %s\n", "tier", "n",
+                "geoalign no hints ok/wrong/rej", "geoalign heading", "baseline ok/wrong",
+                "median s (geoalign, heading, baseline)");
     if (st.genuine) {
-      std::printf("  %-18s | %5d | %6.2f  %4d %4d %4d        | %6.2f  wrong %3d   | %6.2f  wrong %3d   | %.1f %.1f %.1f (cpu %.1f)\n",
-                  tier.c_str(), st.genuine, st.ok / double(st.genuine), st.ok, st.wrong, st.rejected,
-                  st.ok_h / double(st.genuine), st.wrong_h, st.base_ok / double(st.genuine), st.base_wrong,
-                  Median(st.wall), Median(st.wall_h), Median(st.wall_base), Median(st.cpu));
+      std::printf(
+          "  %-18s | %5d | %6.2f  %4d %4d %4d        | %6.2f  wrong %3d   | %6.2f  wrong %3d   | "
+          "%.1f %.1f %.1f (cpu %.1f)\n",
+          tier.c_str(), st.genuine, st.ok / double(st.genuine), st.ok, st.wrong, st.rejected,
+          st.ok_h / double(st.genuine), st.wrong_h, st.base_ok / double(st.genuine), st.base_wrong,
+          Median(st.wall), Median(st.wall_h), Median(st.wall_base), Median(st.cpu));
     } else {
-      std::printf("  %-18s | %5d | impostors accepted %.2f      | %6.2f             | %6.2f             | %.1f %.1f %.1f (cpu %.1f)\n",
-                  tier.c_str(), st.impostor, st.imp_acc / double(st.impostor), st.imp_acc_h / double(st.impostor),
-                  st.imp_acc_base / double(st.impostor), Median(st.wall), Median(st.wall_h), Median(st.wall_base),
-                  Median(st.cpu));
+      std::printf(
+          "  %-18s | %5d | impostors accepted %.2f      | %6.2f             | %6.2f             | "
+          "%.1f %.1f %.1f (cpu %.1f)\n",
+          tier.c_str(), st.impostor, st.imp_acc / double(st.impostor),
+          st.imp_acc_h / double(st.impostor), st.imp_acc_base / double(st.impostor),
+          Median(st.wall), Median(st.wall_h), Median(st.wall_base), Median(st.cpu));
     }
     std::fflush(stdout);
   }
 
   // Summary.
-  int g = 0, ok = 0, okh = 0, wr = 0, wrh = 0, bok = 0, bwr = 0, imp = 0, impa = 0, impah = 0, impab = 0;
+  int g = 0, ok = 0, okh = 0, wr = 0, wrh = 0, bok = 0, bwr = 0, imp = 0, impa = 0, impah = 0,
+      impab = 0;
   int hg = 0, hok = 0, hbok = 0;  // hard (cross-source) tiers
   std::vector<double> walls, cpus;
   for (const auto& [name, st] : stats) {
-    g += st.genuine; ok += st.ok; okh += st.ok_h; wr += st.wrong; wrh += st.wrong_h; bok += st.base_ok; bwr += st.base_wrong;
-    imp += st.impostor; impa += st.imp_acc; impah += st.imp_acc_h; impab += st.imp_acc_base;
-    if (name != "same-source" && name != "turku" && st.genuine) { hg += st.genuine; hok += st.ok; hbok += st.base_ok; }
+    g += st.genuine;
+    ok += st.ok;
+    okh += st.ok_h;
+    wr += st.wrong;
+    wrh += st.wrong_h;
+    bok += st.base_ok;
+    bwr += st.base_wrong;
+    imp += st.impostor;
+    impa += st.imp_acc;
+    impah += st.imp_acc_h;
+    impab += st.imp_acc_base;
+    if (name != "same-source" && name != "turku" && st.genuine) {
+      hg += st.genuine;
+      hok += st.ok;
+      hbok += st.base_ok;
+    }
     walls.insert(walls.end(), st.wall.begin(), st.wall.end());
     cpus.insert(cpus.end(), st.cpu.begin(), st.cpu.end());
   }
-  std::printf("\nSUMMARY genuine %d: geoalign %.3f (wrong %d) | heading %.3f (wrong %d) | baseline %.3f (wrong %d) ; "
-              "hard tiers %d: geoalign %.3f baseline %.3f ; impostors %d accepted: geoalign %.3f heading %.3f baseline %.3f ; "
-              "median %.1fs wall, %.1fs cpu per query (%d px) ; uptime %s\n",
-              g, g ? ok / double(g) : 0, wr, g ? okh / double(g) : 0, wrh, g ? bok / double(g) : 0, bwr, hg,
-              hg ? hok / double(hg) : 0, hg ? hbok / double(hg) : 0, imp, imp ? impa / double(imp) : 0,
-              imp ? impah / double(imp) : 0, imp ? impab / double(imp) : 0, Median(walls), Median(cpus), q,
-              Uptime().c_str());
+  std::printf(
+      "\nSUMMARY genuine %d: geoalign %.3f (wrong %d) | heading %.3f (wrong %d) | baseline %.3f "
+      "(wrong %d) ; "
+      "hard tiers %d: geoalign %.3f baseline %.3f ; impostors %d accepted: geoalign %.3f heading "
+      "%.3f baseline %.3f ; "
+      "median %.1fs wall, %.1fs cpu per query (%d px) ; uptime %s\n",
+      g, g ? ok / double(g) : 0, wr, g ? okh / double(g) : 0, wrh, g ? bok / double(g) : 0, bwr, hg,
+      hg ? hok / double(hg) : 0, hg ? hbok / double(hg) : 0, imp, imp ? impa / double(imp) : 0,
+      imp ? impah / double(imp) : 0, imp ? impab / double(imp) : 0, Median(walls), Median(cpus), q,
+      Uptime().c_str());
 
   // Timing: a 1024 x 1024 query against the whole colorado raster, cold (no cache).
   if (cfg.timing > 0) {
@@ -561,22 +634,27 @@ int main(int argc, char** argv) {
       CutQuery(col, t, 1024, 1024, &qq, &mm);
       Photometric(&qq, rng);
       const double w0 = WallSeconds(), c0 = CpuSeconds();
-      const RegistrationReport r = Register(ImageU8FromMat(qq), ImageU8FromMat(mm), raster, {}, options);
+      const RegistrationReport r =
+          Register(ImageU8FromMat(qq), ImageU8FromMat(mm), raster, {}, options);
       w.push_back(WallSeconds() - w0);
       c.push_back(CpuSeconds() - c0);
       good += r.ok() && Judge(r.satellite_from_query, t, 1024, 1024);
-      std::printf("  timing %d: %s (%s) %.1fs wall, %.1fs cpu;", k, r.status.c_str(), r.method.c_str(), w.back(),
-                  c.back());
+      std::printf("  timing %d: %s (%s) %.1fs wall, %.1fs cpu;", k, r.status.c_str(),
+                  r.method.c_str(), w.back(), c.back());
       for (const auto& [name, v] : r.timings_s) std::printf(" %s=%.2f", name.c_str(), v);
       std::printf("\n");
       if (cfg.verbose) {
         for (const RegistrationHypothesis& h : r.hypotheses) {
-          if (h.verified) std::printf("      verified %s coarse %d -> %d dense %.2f\n", h.stage.c_str(), h.num_inliers, h.verified_inliers, h.dense_score);
+          if (h.verified)
+            std::printf("      verified %s coarse %d -> %d dense %.2f\n", h.stage.c_str(),
+                        h.num_inliers, h.verified_inliers, h.dense_score);
         }
       }
     }
-    std::printf("TIMING 1024x1024 vs colorado 2560x2560, cold: median %.2fs wall, %.2fs cpu (cpu/2 = %.2fs), %d/%d right; uptime %s\n",
-                Median(w), Median(c), Median(c) / 2, good, cfg.timing, Uptime().c_str());
+    std::printf(
+        "TIMING 1024x1024 vs colorado 2560x2560, cold: median %.2fs wall, %.2fs cpu (cpu/2 = "
+        "%.2fs), %d/%d right; uptime %s\n",
+        Median(w), Median(c), Median(c) / 2, good, cfg.timing, Uptime().c_str());
   }
   return 0;
 }

@@ -17,11 +17,11 @@
 #include <string>
 
 #include "render/splat_rasterizer.h"
+#include "render/true_ortho.h"
+#include "render/view.h"
 #include "synth/flight.h"
 #include "synth/photo.h"
 #include "synth/world.h"
-#include "render/true_ortho.h"
-#include "render/view.h"
 
 namespace geoalign {
 namespace {

@@ -10,22 +10,32 @@ namespace geoalign {
 
 int CameraModelNumParams(CameraModelId model) {
   switch (model) {
-    case CameraModelId::kSimplePinhole: return 3;
-    case CameraModelId::kPinhole: return 4;
-    case CameraModelId::kSimpleRadial: return 4;
-    case CameraModelId::kRadial: return 5;
-    case CameraModelId::kOpenCV: return 8;
+    case CameraModelId::kSimplePinhole:
+      return 3;
+    case CameraModelId::kPinhole:
+      return 4;
+    case CameraModelId::kSimpleRadial:
+      return 4;
+    case CameraModelId::kRadial:
+      return 5;
+    case CameraModelId::kOpenCV:
+      return 8;
   }
   throw std::invalid_argument("unknown camera model");
 }
 
 std::string CameraModelName(CameraModelId model) {
   switch (model) {
-    case CameraModelId::kSimplePinhole: return "SIMPLE_PINHOLE";
-    case CameraModelId::kPinhole: return "PINHOLE";
-    case CameraModelId::kSimpleRadial: return "SIMPLE_RADIAL";
-    case CameraModelId::kRadial: return "RADIAL";
-    case CameraModelId::kOpenCV: return "OPENCV";
+    case CameraModelId::kSimplePinhole:
+      return "SIMPLE_PINHOLE";
+    case CameraModelId::kPinhole:
+      return "PINHOLE";
+    case CameraModelId::kSimpleRadial:
+      return "SIMPLE_RADIAL";
+    case CameraModelId::kRadial:
+      return "RADIAL";
+    case CameraModelId::kOpenCV:
+      return "OPENCV";
   }
   throw std::invalid_argument("unknown camera model");
 }

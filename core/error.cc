@@ -4,11 +4,16 @@ namespace geoalign {
 
 int ExitCodeSeverity(ExitCode code) {
   switch (code) {
-    case ExitCode::kOk: return 0;
-    case ExitCode::kNoAnswer: return 1;
-    case ExitCode::kUsage: return 2;
-    case ExitCode::kBadInput: return 3;
-    case ExitCode::kInternal: return 4;
+    case ExitCode::kOk:
+      return 0;
+    case ExitCode::kNoAnswer:
+      return 1;
+    case ExitCode::kUsage:
+      return 2;
+    case ExitCode::kBadInput:
+      return 3;
+    case ExitCode::kInternal:
+      return 4;
   }
   return 4;
 }

@@ -19,8 +19,7 @@ enum class ExitCode : int {
 // An error that maps to a documented exit code. The message is one line.
 class Error : public std::runtime_error {
  public:
-  Error(ExitCode code, const std::string& message)
-      : std::runtime_error(message), code_(code) {}
+  Error(ExitCode code, const std::string& message) : std::runtime_error(message), code_(code) {}
   ExitCode code() const { return code_; }
 
  private:
@@ -32,13 +31,9 @@ inline Error BadInput(const std::string& file, const std::string& problem) {
   return Error(ExitCode::kBadInput, file + ": " + problem);
 }
 // Exit 2.
-inline Error UsageError(const std::string& message) {
-  return Error(ExitCode::kUsage, message);
-}
+inline Error UsageError(const std::string& message) { return Error(ExitCode::kUsage, message); }
 // Exit 4: no trustworthy answer.
-inline Error NoAnswer(const std::string& message) {
-  return Error(ExitCode::kNoAnswer, message);
-}
+inline Error NoAnswer(const std::string& message) { return Error(ExitCode::kNoAnswer, message); }
 
 // The more serious of two exit codes, for batch summaries:
 // internal (1) > bad input (3) > no answer (4) > usage (2) > ok (0) is not

@@ -29,7 +29,8 @@ AtomicOutput::AtomicOutput(fs::path final_path)
   if (final_path_.has_parent_path()) {
     std::error_code ec;
     fs::create_directories(final_path_.parent_path(), ec);
-    if (ec) throw BadInput(final_path_.parent_path().string(), "cannot create folder: " + ec.message());
+    if (ec)
+      throw BadInput(final_path_.parent_path().string(), "cannot create folder: " + ec.message());
   }
 }
 

@@ -34,7 +34,7 @@ struct RasterWindow {
 class RasterSource {
  public:
   virtual ~RasterSource() = default;
-  virtual int Width() const = 0;   // full-resolution pixels
+  virtual int Width() const = 0;  // full-resolution pixels
   virtual int Height() const = 0;
   // The window [x0, x0 + w) x [y0, y0 + h) of the full-resolution raster,
   // resampled (area average, overviews where present) to out_w x out_h.

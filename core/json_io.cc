@@ -51,7 +51,8 @@ Eigen::MatrixXd MatrixFromJson(const Json& j, int rows, int cols, const std::str
 }
 
 const Json& RequireField(const Json& j, const std::string& key) {
-  if (!j.is_object() || !j.contains(key)) throw std::invalid_argument("missing field '" + key + "'");
+  if (!j.is_object() || !j.contains(key))
+    throw std::invalid_argument("missing field '" + key + "'");
   return j.at(key);
 }
 

@@ -41,9 +41,8 @@ void ThreadPool::WorkerLoop() {
   }
 }
 
-void ParallelFor(int64_t begin, int64_t end,
-                 const std::function<void(int64_t, int)>& fn, int num_threads,
-                 int64_t grain) {
+void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t, int)>& fn,
+                 int num_threads, int64_t grain) {
   if (end <= begin) return;
   grain = std::max<int64_t>(1, grain);
   const int64_t chunks = (end - begin + grain - 1) / grain;

@@ -702,7 +702,7 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
   const size_t n = static_cast<size_t>(v.count);
   const int k = s.NumShCoefficients();
   s.positions.resize(3 * n);
-  s.sh.resize(3 * k * n);
+  s.sh.resize(3 * static_cast<size_t>(k) * n);
   s.opacity_logit.resize(n);
   s.log_scales.resize(3 * n);
   s.rotations.resize(4 * n);

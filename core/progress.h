@@ -12,9 +12,9 @@
 namespace geoalign {
 
 struct ProgressEvent {
-  std::string stage;     // e.g. "extract", "match", "render"
+  std::string stage;  // e.g. "extract", "match", "render"
   int64_t done = 0;
-  int64_t total = 0;     // 0 when unknown
+  int64_t total = 0;  // 0 when unknown
   std::string message;
 };
 

@@ -160,8 +160,8 @@ RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
       best = count;
       report.model = m;
       report.inlier_mask = mask;
-      needed = std::min(options.max_num_trials,
-                        RansacRequiredTrials(count, n, k, options.confidence));
+      needed =
+          std::min(options.max_num_trials, RansacRequiredTrials(count, n, k, options.confidence));
     }
   }
   report.num_trials = trial;

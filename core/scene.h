@@ -37,10 +37,10 @@ struct GaussianSplats {
 // Coloured points (e.g. a COLMAP model's points, or a point PLY).
 struct PointCloud {
   Eigen::Vector3d origin = Eigen::Vector3d::Zero();
-  std::vector<Eigen::Vector3d> positions;  // relative to origin
+  std::vector<Eigen::Vector3d> positions;            // relative to origin
   std::vector<Eigen::Matrix<uint8_t, 3, 1>> colors;  // RGB; empty or one per point
-  std::vector<Eigen::Vector3f> normals;    // empty or one per point
-  std::vector<uint32_t> track_lengths;     // empty or one per point (COLMAP track length)
+  std::vector<Eigen::Vector3f> normals;              // empty or one per point
+  std::vector<uint32_t> track_lengths;               // empty or one per point (COLMAP track length)
   size_t size() const { return positions.size(); }
 };
 

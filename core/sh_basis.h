@@ -29,7 +29,8 @@ constexpr double kC3[7] = {-0.5900435899266435, 2.890611442640554,   -0.45704579
 // double; the constants are rounded to T.
 template <typename T>
 inline void ShBasis(int degree, T x, T y, T z, T* out) {
-  using namespace sh_basis;
+  using namespace sh_basis;  // NOLINT(google-build-using-namespace): the table of constants, in
+                             // this function only
   out[0] = static_cast<T>(kC0);
   if (degree < 1) return;
   out[1] = -static_cast<T>(kC1) * y;

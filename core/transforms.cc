@@ -119,7 +119,8 @@ Sim2 Sim2::FromMatrix(const Eigen::Matrix<double, 2, 3>& m, double tolerance) {
 }
 
 Sim3 Sim3FromSim2AboutZ(const Sim2& xy, double z_translation) {
-  return Sim3(xy.scale, Eigen::Quaterniond(Eigen::AngleAxisd(xy.angle_rad, Eigen::Vector3d::UnitZ())),
+  return Sim3(xy.scale,
+              Eigen::Quaterniond(Eigen::AngleAxisd(xy.angle_rad, Eigen::Vector3d::UnitZ())),
               Eigen::Vector3d(xy.translation.x(), xy.translation.y(), z_translation));
 }
 

@@ -16,9 +16,7 @@ struct Rigid3 {
   Rigid3(const Eigen::Quaterniond& r, const Eigen::Vector3d& t)
       : rotation(r.normalized()), translation(t) {}
 
-  Eigen::Vector3d operator*(const Eigen::Vector3d& x) const {
-    return rotation * x + translation;
-  }
+  Eigen::Vector3d operator*(const Eigen::Vector3d& x) const { return rotation * x + translation; }
   // c_from_a = c_from_b * b_from_a.
   Rigid3 operator*(const Rigid3& b_from_a) const;
   Rigid3 Inverse() const;
@@ -61,8 +59,7 @@ struct Sim2 {
   Eigen::Vector2d translation = Eigen::Vector2d::Zero();
 
   Sim2() = default;
-  Sim2(double s, double a, const Eigen::Vector2d& t)
-      : scale(s), angle_rad(a), translation(t) {}
+  Sim2(double s, double a, const Eigen::Vector2d& t) : scale(s), angle_rad(a), translation(t) {}
 
   Eigen::Matrix2d LinearPart() const;  // s * R
   Eigen::Vector2d operator*(const Eigen::Vector2d& x) const {

@@ -13,7 +13,7 @@ bool Degenerate(const Eigen::Matrix<double, D, Eigen::Dynamic>& pts, int min_ran
   const Eigen::Matrix<double, D, 1> mean = pts.rowwise().mean();
   const Eigen::Matrix<double, D, Eigen::Dynamic> centred = pts.colwise() - mean;
   Eigen::JacobiSVD<Eigen::Matrix<double, D, D>> svd(centred * centred.transpose());
-  const auto sv = svd.singularValues();
+  const auto& sv = svd.singularValues();
   if (!(sv(0) > 0)) return true;
   return sv(min_rank - 1) < 1e-12 * sv(0);
 }

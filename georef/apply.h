@@ -3,9 +3,10 @@
 // types of core/scene.h. Positions stay relative to a double-precision
 // origin: world_target = target_from_source * (origin + p) = new_origin + p'.
 
-#include <Eigen/Core>
 #include <optional>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "core/scene.h"
 #include "core/transforms.h"

@@ -1,10 +1,10 @@
 #include "georef/crs.h"
 
-#include <cpl_conv.h>
-#include <ogr_spatialref.h>
-
 #include <mutex>
 #include <stdexcept>
+
+#include <cpl_conv.h>
+#include <ogr_spatialref.h>
 
 #include "georef/gdal_util.h"
 
@@ -49,9 +49,7 @@ std::string CrsTransform::Name() const {
   return name ? name : "";
 }
 
-std::string CrsTransform::Wkt() const {
-  return Wkt2Of(impl_->srs);
-}
+std::string CrsTransform::Wkt() const { return Wkt2Of(impl_->srs); }
 
 Eigen::Vector2d CrsTransform::CrsFromWgs84(double lat_deg, double lon_deg) const {
   double x = lon_deg, y = lat_deg;

@@ -4,10 +4,11 @@
 // (x = easting/longitude, y = northing/latitude). Heights pass through
 // unchanged (metres above the WGS84 ellipsoid).
 
-#include <Eigen/Core>
 #include <memory>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 namespace geoalign {
 

@@ -1,14 +1,14 @@
 #include "georef/dem.h"
 
-#include <gdal_priv.h>
-#include <ogr_spatialref.h>
-
 #include <algorithm>
 #include <array>
-#include <cstdlib>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <mutex>
+
+#include <gdal_priv.h>
+#include <ogr_spatialref.h>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -33,7 +33,8 @@ int ParseEpsg(const std::string& s) {
 
 bool DemOptions::IsValid(std::string* error) const {
   if (vertical == "auto" || vertical == "ellipsoid" || ParseEpsg(vertical) > 0) return true;
-  if (error) *error = "vertical must be \"auto\", \"ellipsoid\" or \"EPSG:NNNN\", not \"" + vertical + "\"";
+  if (error)
+    *error = "vertical must be \"auto\", \"ellipsoid\" or \"EPSG:NNNN\", not \"" + vertical + "\"";
   return false;
 }
 
@@ -66,13 +67,16 @@ std::unique_ptr<DemRaster> DemRaster::Open(const std::string& path, const DemOpt
   EnsureGdalRegistered();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw BadInput(path, "DEM not found");
-  if (std::filesystem::is_directory(path, ec)) throw BadInput(path, "is a folder, not a DEM raster");
+  if (std::filesystem::is_directory(path, ec))
+    throw BadInput(path, "is a folder, not a DEM raster");
   QuietGdalErrors quiet;
   std::unique_ptr<DemRaster> dem(new DemRaster());
   Impl& d = *dem->impl_;
   d.path = path;
   d.dataset.reset(GDALDataset::Open(path.c_str(), GDAL_OF_RASTER | GDAL_OF_READONLY));
-  if (!d.dataset) throw BadInput(path, "not a raster GDAL can read (" + quiet.LastMessage("unknown format") + ")");
+  if (!d.dataset)
+    throw BadInput(path,
+                   "not a raster GDAL can read (" + quiet.LastMessage("unknown format") + ")");
   if (d.dataset->GetRasterCount() != 1) {
     throw BadInput(path, "has " + std::to_string(d.dataset->GetRasterCount()) +
                              " bands; a DEM has one band of heights");
@@ -85,7 +89,8 @@ std::unique_ptr<DemRaster> DemRaster::Open(const std::string& path, const DemOpt
   if (d.dataset->GetGeoTransform(gt.data()) != CE_None) {
     throw BadInput(path, "has no geotransform: the DEM is not georeferenced");
   }
-  if (!GDALInvGeoTransform(gt.data(), d.inv_gt.data())) throw BadInput(path, "has a singular geotransform");
+  if (!GDALInvGeoTransform(gt.data(), d.inv_gt.data()))
+    throw BadInput(path, "has a singular geotransform");
   const OGRSpatialReference* srs = d.dataset->GetSpatialRef();
   if (srs == nullptr || srs->IsEmpty()) throw BadInput(path, "has no CRS");
   int has_nodata = 0;
@@ -96,7 +101,8 @@ std::unique_ptr<DemRaster> DemRaster::Open(const std::string& path, const DemOpt
   int vertical_epsg = 0;
   if (srs->IsCompound()) {
     const char* code = srs->GetAuthorityCode("VERT_CS");
-    if (code == nullptr) throw BadInput(path, "its compound CRS has a vertical CRS without an EPSG code");
+    if (code == nullptr)
+      throw BadInput(path, "its compound CRS has a vertical CRS without an EPSG code");
     vertical_epsg = std::atoi(code);
   }
   if (vertical_epsg == 0) {
@@ -115,7 +121,9 @@ std::unique_ptr<DemRaster> DemRaster::Open(const std::string& path, const DemOpt
   d.wgs84.importFromEPSG(4326);
   d.wgs84.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
   d.dem_from_wgs84.reset(OGRCreateCoordinateTransformation(&d.wgs84, &d.horizontal));
-  if (!d.dem_from_wgs84) throw BadInput(path, "its CRS cannot be reached from WGS84 (" + quiet.LastMessage("PROJ") + ")");
+  if (!d.dem_from_wgs84)
+    throw BadInput(path,
+                   "its CRS cannot be reached from WGS84 (" + quiet.LastMessage("PROJ") + ")");
 
   if (vertical_epsg != 0) {
     OGRSpatialReference vertical, source, target;
@@ -123,7 +131,8 @@ std::unique_ptr<DemRaster> DemRaster::Open(const std::string& path, const DemOpt
       throw BadInput(path, "EPSG:" + std::to_string(vertical_epsg) + " is not a vertical CRS");
     }
     const char* name = vertical.GetName();
-    d.vertical_datum = std::string(name ? name : "vertical CRS") + " (EPSG:" + std::to_string(vertical_epsg) + ")";
+    d.vertical_datum =
+        std::string(name ? name : "vertical CRS") + " (EPSG:" + std::to_string(vertical_epsg) + ")";
     OGRSpatialReference wgs84_2d;
     wgs84_2d.importFromEPSG(4326);
     source.SetCompoundCS(("WGS 84 + " + d.vertical_datum).c_str(), &wgs84_2d, &vertical);
@@ -131,18 +140,22 @@ std::unique_ptr<DemRaster> DemRaster::Open(const std::string& path, const DemOpt
     source.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
     target.SetAxisMappingStrategy(OAMS_TRADITIONAL_GIS_ORDER);
     OGRCoordinateTransformationOptions ct_options;
-    ct_options.SetBallparkAllowed(false);  // a missing geoid grid must fail, not pass heights through
-    d.ellipsoidal_from_dem_height.reset(OGRCreateCoordinateTransformation(&source, &target, ct_options));
+    ct_options.SetBallparkAllowed(
+        false);  // a missing geoid grid must fail, not pass heights through
+    d.ellipsoidal_from_dem_height.reset(
+        OGRCreateCoordinateTransformation(&source, &target, ct_options));
     // Check the conversion once, at the DEM's centre.
     double x = gt[0] + 0.5 * d.width * gt[1] + 0.5 * d.height * gt[2];
     double y = gt[3] + 0.5 * d.width * gt[4] + 0.5 * d.height * gt[5];
     std::unique_ptr<OGRCoordinateTransformation> wgs84_from_dem(
         OGRCreateCoordinateTransformation(&d.horizontal, &d.wgs84));
     double z = 0;
-    if (!d.ellipsoidal_from_dem_height || !wgs84_from_dem || !wgs84_from_dem->Transform(1, &x, &y) ||
+    if (!d.ellipsoidal_from_dem_height || !wgs84_from_dem ||
+        !wgs84_from_dem->Transform(1, &x, &y) ||
         !d.ellipsoidal_from_dem_height->Transform(1, &x, &y, &z) || !std::isfinite(z)) {
-      throw BadInput(path, "PROJ cannot turn " + d.vertical_datum +
-                               " heights into ellipsoidal heights here (is its geoid grid installed?)");
+      throw BadInput(path,
+                     "PROJ cannot turn " + d.vertical_datum +
+                         " heights into ellipsoidal heights here (is its geoid grid installed?)");
     }
   }
   return dem;
@@ -168,18 +181,21 @@ std::optional<double> DemRaster::EllipsoidalHeightAt(double lat, double lon) con
   for (double p : post) {
     if (!std::isfinite(p) || (d.has_nodata && p == d.nodata)) return std::nullopt;
   }
-  double h = (1 - fy) * ((1 - fx) * post[0] + fx * post[1]) + fy * ((1 - fx) * post[2] + fx * post[3]);
+  double h =
+      (1 - fy) * ((1 - fx) * post[0] + fx * post[1]) + fy * ((1 - fx) * post[2] + fx * post[3]);
   if (d.ellipsoidal_from_dem_height) {
     double lo = lon, la = lat;
-    if (!d.ellipsoidal_from_dem_height->Transform(1, &lo, &la, &h) || !std::isfinite(h)) return std::nullopt;
+    if (!d.ellipsoidal_from_dem_height->Transform(1, &lo, &la, &h) || !std::isfinite(h))
+      return std::nullopt;
   }
   return h;
 }
 
-void WriteDemGeoTiff(const std::string& path, const std::vector<float>& heights, int width, int height,
-                     const GeoTransform& gt, const std::string& crs, float nodata) {
+void WriteDemGeoTiff(const std::string& path, const std::vector<float>& heights, int width,
+                     int height, const GeoTransform& gt, const std::string& crs, float nodata) {
   if (width < 2 || height < 2 || heights.size() != static_cast<size_t>(width) * height) {
-    throw std::invalid_argument("WriteDemGeoTiff: need width x height >= 2 x 2 heights for " + path);
+    throw std::invalid_argument("WriteDemGeoTiff: need width x height >= 2 x 2 heights for " +
+                                path);
   }
   EnsureGdalRegistered();
   QuietGdalErrors quiet;
@@ -199,15 +215,18 @@ void WriteDemGeoTiff(const std::string& path, const std::vector<float>& heights,
   co.SetNameValue("TILED", "YES");
   AtomicOutput out(path);
   {
-    GDALDatasetUniquePtr ds(driver->Create(out.temp_path().c_str(), width, height, 1, GDT_Float32, co.List()));
-    if (!ds) throw BadInput(path, "cannot write the DEM (" + quiet.LastMessage("create failed") + ")");
+    GDALDatasetUniquePtr ds(
+        driver->Create(out.temp_path().c_str(), width, height, 1, GDT_Float32, co.List()));
+    if (!ds)
+      throw BadInput(path, "cannot write the DEM (" + quiet.LastMessage("create failed") + ")");
     GeoTransform g = gt;
     ds->SetGeoTransform(g.data());
     ds->SetSpatialRef(&srs);
     GDALRasterBand* band = ds->GetRasterBand(1);
     band->SetNoDataValue(nodata);
     CPLErrorReset();
-    if (band->RasterIO(GF_Write, 0, 0, width, height, posts.data(), width, height, GDT_Float32, 0, 0) != CE_None) {
+    if (band->RasterIO(GF_Write, 0, 0, width, height, posts.data(), width, height, GDT_Float32, 0,
+                       0) != CE_None) {
       throw BadInput(path, "cannot write the DEM (" + quiet.LastMessage("write failed") + ")");
     }
     ds->FlushCache();

@@ -59,7 +59,8 @@ class DemRaster {
 // centres of `gt` in `crs` (e.g. "EPSG:32613"; "EPSG:32613+5773" for
 // orthometric heights). Non-finite heights and `nodata` mark holes. Throws
 // BadInput naming the file when it cannot be written (e.g. a full disk).
-void WriteDemGeoTiff(const std::string& path, const std::vector<float>& heights, int width, int height,
-                     const GeoTransform& gt, const std::string& crs, float nodata = -9999.0f);
+void WriteDemGeoTiff(const std::string& path, const std::vector<float>& heights, int width,
+                     int height, const GeoTransform& gt, const std::string& crs,
+                     float nodata = -9999.0f);
 
 }  // namespace geoalign

@@ -58,6 +58,7 @@ std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& im
   std::vector<GeolocatedCamera> out;
   out.reserve(images.size());
   std::vector<Eigen::Vector3d> centers;
+  centers.reserve(images.size());
   for (const PosedImage& im : images) centers.push_back(CameraCenter(im));
   const std::vector<Eigen::Vector3d> crs = ExactCrsFromModel(georef, centers);
   for (size_t i = 0; i < images.size(); ++i) {

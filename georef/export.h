@@ -3,9 +3,10 @@
 // cameras.csv, cameras.geojson, footprint.geojson, ortho.tif, model_geo.ply.
 // GeoJSON is RFC 7946: WGS84, positions [longitude, latitude(, height)].
 
-#include <Eigen/Core>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "core/image.h"
 #include "core/scene.h"

@@ -1,9 +1,9 @@
 #include "georef/gdal_util.h"
 
-#include <gdal_priv.h>
-
 #include <cstdlib>
 #include <mutex>
+
+#include <gdal_priv.h>
 
 namespace geoalign {
 

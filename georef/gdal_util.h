@@ -1,10 +1,10 @@
 #pragma once
 // GDAL helpers internal to georef/ (GDAL headers stay out of the public API).
 
+#include <string>
+
 #include <cpl_error.h>
 #include <ogr_spatialref.h>
-
-#include <string>
 
 namespace geoalign {
 

@@ -1,14 +1,15 @@
 #include "georef/geodesy.h"
 
+#include <cmath>
+#include <stdexcept>
+#include <string>
+
 #include <GeographicLib/Constants.hpp>
 #include <GeographicLib/Geocentric.hpp>
 #include <GeographicLib/LocalCartesian.hpp>
 #include <GeographicLib/PolarStereographic.hpp>
 #include <GeographicLib/TransverseMercator.hpp>
 #include <GeographicLib/UTMUPS.hpp>
-#include <cmath>
-#include <stdexcept>
-#include <string>
 
 namespace geoalign {
 

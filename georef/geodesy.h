@@ -7,9 +7,9 @@
 namespace geoalign {
 
 struct UtmZone {
-  int zone = 0;        // 1..60, 0 for UPS
+  int zone = 0;  // 1..60, 0 for UPS
   bool north = true;
-  int Epsg() const;    // 326zz / 327zz (32661 / 32761 for UPS)
+  int Epsg() const;  // 326zz / 327zz (32661 / 32761 for UPS)
 };
 
 // The standard zone for a WGS84 position.

@@ -89,7 +89,8 @@ bool GeorefOptions::IsValid(std::string* error) const {
     return fail("ground_height_m out of range");
   if (grid_samples < 3 || grid_samples > 101) return fail("grid_samples must be in 3..101");
   if (!(max_fit_residual_m > 0)) return fail("max_fit_residual_m must be positive");
-  if (!(min_dem_coverage > 0 && min_dem_coverage <= 1)) return fail("min_dem_coverage must be in (0, 1]");
+  if (!(min_dem_coverage > 0 && min_dem_coverage <= 1))
+    return fail("min_dem_coverage must be in (0, 1]");
   return true;
 }
 
@@ -164,7 +165,9 @@ void DemVerticalReference(const RenderChain& chain, const LatLon& center_ll,
                                    FormatDouble(center_ll.lon, 6) + "): not the flight's area");
   }
   std::sort(heights.begin(), heights.end());
-  auto Percentile = [&](double q) { return heights[static_cast<size_t>(q * (heights.size() - 1) + 0.5)]; };
+  auto Percentile = [&](double q) {
+    return heights[static_cast<size_t>(std::lround(q * static_cast<double>(heights.size() - 1)))];
+  };
   out->ground_height_m = Percentile(0.5);
   out->dem_height_p10_m = Percentile(0.1);
   out->dem_height_p90_m = Percentile(0.9);
@@ -177,9 +180,10 @@ void DemVerticalReference(const RenderChain& chain, const LatLon& center_ll,
                             dem.vertical_datum() + "); say otherwise with --dem-vertical");
   }
   if (out->dem_height_p90_m - out->dem_height_p10_m > 5) {
-    out->warnings.push_back("the ground under the render spans " +
-                            FormatDouble(out->dem_height_p90_m - out->dem_height_p10_m, 1) +
-                            " m (DEM, 10th-90th percentile); the levelled ground is put at the median");
+    out->warnings.push_back(
+        "the ground under the render spans " +
+        FormatDouble(out->dem_height_p90_m - out->dem_height_p10_m, 1) +
+        " m (DEM, 10th-90th percentile); the levelled ground is put at the median");
   }
 }
 
@@ -193,7 +197,8 @@ void GpsVerticalReference(const GeorefInputs& in, const Eigen::Vector2d& center_
     // The cameras' mean GPS height less their mean height above the
     // levelled ground, in metres through the registration's scale (the
     // prior's own scale and tilt come from noisy GPS and move this by metres).
-    const double metres_per_unit = out->satellite_ground_gsd_m * in.registration.scale / in.nadir.gsd;
+    const double metres_per_unit =
+        out->satellite_ground_gsd_m * in.registration.scale / in.nadir.gsd;
     enu.z() = g.camera_mean_enu->z() - metres_per_unit * g.camera_mean_leveled->z();
   }
   out->ground_height_m = LocalEnu(g.origin_lat, g.origin_lon, g.origin_h).Wgs84FromEnu(enu).z();
@@ -239,8 +244,9 @@ double FitRms(const Sim2& b_from_a, const std::vector<Eigen::Vector2d>& a,
 
 // 4. The exact chain on the grid, fitted by a 2D similarity and lifted to
 // enu_from_leveled. Returns the grid's leveled XY.
-std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain, const GeorefOptions& options,
-                                               GeorefResult* out, Sim2* enu_from_leveled_2d) {
+std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain,
+                                               const GeorefOptions& options, GeorefResult* out,
+                                               Sim2* enu_from_leveled_2d) {
   const LocalEnu enu(out->origin_lat, out->origin_lon, out->origin_h);
   std::vector<Eigen::Vector2d> leveled_xy, enu_xy;
   for (int a = 0; a < chain.n; ++a) {
@@ -292,10 +298,11 @@ std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain, const G
 // Vertical: crs z is the ellipsoidal height, z = h0 + s_crs * z_leveled (a
 // Sim3 has one scale, so heights carry the projection's point scale k =
 // s_crs / s_enu; ~0.9996 for UTM. Exact heights: Wgs84FromModel, ExactCrsFromModel).
-void FitCrsFromModel(const std::vector<Eigen::Vector2d>& leveled_xy, const Sim2& enu_from_leveled_2d,
-                     const Sim3& leveled_from_model, const GeorefOptions& options, GeorefResult* out) {
-  out->epsg =
-      options.output_epsg ? options.output_epsg : UtmZoneFor(out->origin_lat, out->origin_lon).Epsg();
+void FitCrsFromModel(const std::vector<Eigen::Vector2d>& leveled_xy,
+                     const Sim2& enu_from_leveled_2d, const Sim3& leveled_from_model,
+                     const GeorefOptions& options, GeorefResult* out) {
+  out->epsg = options.output_epsg ? options.output_epsg
+                                  : UtmZoneFor(out->origin_lat, out->origin_lon).Epsg();
   const CrsTransform crs(out->epsg);
   if (crs.IsGeographic()) {
     throw UsageError("EPSG:" + std::to_string(out->epsg) +
@@ -368,9 +375,10 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   OriginAndVerticalReference(chain, options, &out);  // 2, 3
   Sim2 enu_from_leveled_2d;
   const std::vector<Eigen::Vector2d> leveled_xy =
-      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);  // 4
+      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);                       // 4
   FitCrsFromModel(leveled_xy, enu_from_leveled_2d, in.leveled_from_model, options, &out);  // 5
-  out.registration = RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
+  out.registration =
+      RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
   for (const std::string& w : out.warnings) LogWarning("georef: " + w);
   return out;
 }

@@ -23,11 +23,12 @@
 // volume (its residual is reported); latitude/longitude outputs go through
 // enu_from_model and LocalEnu, not through crs_from_model.
 
-#include <Eigen/Core>
 #include <memory>
 #include <optional>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "core/json_io.h"
 #include "core/nadir_view.h"

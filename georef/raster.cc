@@ -1,18 +1,18 @@
 #include "georef/raster.h"
 
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+#include <vector>
+
+#include <GeographicLib/Geodesic.hpp>
 #include <cpl_conv.h>
 #include <cpl_error.h>
 #include <cpl_string.h>
 #include <gdal_priv.h>
 #include <gdalwarper.h>
 #include <ogr_spatialref.h>
-
-#include <GeographicLib/Geodesic.hpp>
-#include <algorithm>
-#include <cmath>
-#include <filesystem>
-#include <mutex>
-#include <vector>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -190,9 +190,7 @@ const std::string& GeoRaster::path() const { return impl_->path; }
 int GeoRaster::Epsg() const { return impl_->epsg; }
 const GeoTransform& GeoRaster::geo_transform() const { return impl_->gt; }
 
-std::string GeoRaster::CrsWkt() const {
-  return Wkt2Of(impl_->srs);
-}
+std::string GeoRaster::CrsWkt() const { return Wkt2Of(impl_->srs); }
 
 RasterWindow GeoRaster::Read(int x0, int y0, int w, int h, int out_w, int out_h) const {
   if (w <= 0 || h <= 0 || out_w <= 0 || out_h <= 0) {

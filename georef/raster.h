@@ -40,7 +40,7 @@ class GeoRaster : public RasterSource {
   RasterWindow Read(int x0, int y0, int w, int h, int out_w, int out_h) const override;
 
   const std::string& path() const;
-  int Epsg() const;           // 0 when the CRS has no EPSG code
+  int Epsg() const;  // 0 when the CRS has no EPSG code
   std::string CrsWkt() const;
   const GeoTransform& geo_transform() const;
 

@@ -1,9 +1,10 @@
 #include "georef/sh_rotation.h"
 
-#include <Eigen/Dense>
 #include <cmath>
 #include <stdexcept>
 #include <vector>
+
+#include <Eigen/Dense>
 
 #include "core/sh_basis.h"
 
@@ -57,6 +58,7 @@ Eigen::Vector3d EvaluateSh(int degree, const float* sh, const Eigen::Vector3d& d
 ShRotation::ShRotation(const Eigen::Matrix3d& rotation) {
   const std::vector<Eigen::Vector3d>& dirs = SampleDirections();
   std::vector<Eigen::Vector3d> rotated_dirs;
+  rotated_dirs.reserve(dirs.size());
   const Eigen::Matrix3d r_inv = rotation.transpose();
   for (const Eigen::Vector3d& d : dirs) rotated_dirs.push_back(r_inv * d);
   per_degree[0] = Eigen::MatrixXd::Identity(1, 1);

@@ -12,8 +12,9 @@
 // directions (least squares on an invariant subspace is exact), which ties it
 // to the very basis functions used for rendering, signs included.
 
-#include <Eigen/Core>
 #include <array>
+
+#include <Eigen/Core>
 
 namespace geoalign {
 

@@ -82,7 +82,8 @@ double KthNeighbourSpacing(const Cloud& b, const pcl::KdTreeFLANN<pcl::PointXYZ>
   std::vector<double> d;
   const size_t step = std::max<size_t>(1, b.size() / 1000);
   for (size_t i = 0; i < b.size(); i += step) {
-    if (tree_b.nearestKSearch(b[i], k + 1, idx, dist2) == k + 1) d.push_back(std::sqrt(dist2.back()));
+    if (tree_b.nearestKSearch(b[i], k + 1, idx, dist2) == k + 1)
+      d.push_back(std::sqrt(dist2.back()));
   }
   if (d.empty()) return 0.0;
   std::nth_element(d.begin(), d.begin() + d.size() / 2, d.end());
@@ -94,11 +95,13 @@ double KthNeighbourSpacing(const Cloud& b, const pcl::KdTreeFLANN<pcl::PointXYZ>
 // b's own neighbour spacing so that a sparse SfM model still counts.
 std::vector<double> SurfaceDistances(const Cloud& a, const Cloud::Ptr& b,
                                      const pcl::KdTreeFLANN<pcl::PointXYZ>& tree_b,
-                                     const MergeOptions& o, std::vector<int>* overlapping = nullptr) {
+                                     const MergeOptions& o,
+                                     std::vector<int>* overlapping = nullptr) {
   std::vector<double> d;
   std::vector<int> idx;
   std::vector<float> dist2;
-  const double r = std::max(o.overlap_radius_m, 2.0 * KthNeighbourSpacing(*b, tree_b, o.plane_neighbors));
+  const double r =
+      std::max(o.overlap_radius_m, 2.0 * KthNeighbourSpacing(*b, tree_b, o.plane_neighbors));
   const float r2 = static_cast<float>(r * r);
   for (int i = 0; i < static_cast<int>(a.size()); ++i) {
     if (tree_b.nearestKSearch(a[i], o.plane_neighbors, idx, dist2) < o.plane_neighbors) continue;
@@ -125,7 +128,8 @@ double Median(std::vector<double> v) {
 }
 
 // Pairwise and pooled overlap residuals.
-std::optional<double> OverlapResiduals(const std::vector<LoadedModel>& models, const MergeOptions& o,
+std::optional<double> OverlapResiduals(const std::vector<LoadedModel>& models,
+                                       const MergeOptions& o,
                                        std::vector<MergePairResidual>* pairs) {
   std::vector<Cloud::Ptr> clouds;
   std::vector<pcl::KdTreeFLANN<pcl::PointXYZ>> trees(models.size());
@@ -142,7 +146,8 @@ std::optional<double> OverlapResiduals(const std::vector<LoadedModel>& models, c
       const std::vector<double> back = SurfaceDistances(*clouds[b], clouds[a], trees[a], o);
       d.insert(d.end(), back.begin(), back.end());
       if (static_cast<int>(d.size()) < o.min_overlap_points) continue;
-      pairs->push_back({static_cast<int>(a), static_cast<int>(b), static_cast<int>(d.size()), Median(d)});
+      pairs->push_back(
+          {static_cast<int>(a), static_cast<int>(b), static_cast<int>(d.size()), Median(d)});
       pooled.insert(pooled.end(), d.begin(), d.end());
     }
   }
@@ -192,7 +197,8 @@ LoadedModel LoadModel(const fs::path& ws, const LocalEnu* common) {
   const fs::path georef_json = ws / "georef.json";
   std::error_code ec;
   if (!fs::exists(georef_json, ec)) {
-    throw BadInput(ws.string(), "not georeferenced (no georef.json): run geoalign run or georef first");
+    throw BadInput(ws.string(),
+                   "not georeferenced (no georef.json): run geoalign run or georef first");
   }
   m.georef = ReadGeorefJson(georef_json.string());
   const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
@@ -224,7 +230,8 @@ std::vector<LoadedModel> LoadModels(const std::vector<fs::path>& workspaces,
 }
 
 // 2. The overlap residual, and with `refine` ICP of every model onto the first.
-void OverlapAndRefine(const MergeOptions& o, std::vector<LoadedModel>* models, MergeReport* report) {
+void OverlapAndRefine(const MergeOptions& o, std::vector<LoadedModel>* models,
+                      MergeReport* report) {
   const int n = static_cast<int>(models->size());
   report->overlap_residual_m = OverlapResiduals(*models, o, &report->pairs);
   if (!o.refine || n < 2) return;
@@ -319,7 +326,9 @@ void WriteMergedSplats(const std::vector<LoadedModel>& models, const LocalEnu& c
       report->warnings.push_back(m.workspace.string() + "/splats.ply: SH degree differs, skipped");
       continue;
     }
-    auto append = [](std::vector<float>* a, const std::vector<float>& b) { a->insert(a->end(), b.begin(), b.end()); };
+    auto append = [](std::vector<float>* a, const std::vector<float>& b) {
+      a->insert(a->end(), b.begin(), b.end());
+    };
     append(&all.positions, s.positions);
     append(&all.sh, s.sh);
     append(&all.opacity_logit, s.opacity_logit);
@@ -378,8 +387,10 @@ Json MergeReportToJson(const MergeReport& r) {
   j["origin"] = {{"lat", r.origin_lat}, {"lon", r.origin_lon}, {"h", r.origin_h}};
   Json models = Json::array();
   for (const auto& m : r.models) {
-    models.push_back({{"workspace", m.workspace}, {"num_cameras", m.num_cameras},
-                      {"num_points", m.num_points}, {"has_splats", m.has_splats}});
+    models.push_back({{"workspace", m.workspace},
+                      {"num_cameras", m.num_cameras},
+                      {"num_points", m.num_points},
+                      {"has_splats", m.has_splats}});
   }
   j["models"] = models;
   j["overlap_residual_m"] = r.overlap_residual_m ? Json(*r.overlap_residual_m) : Json();
@@ -389,7 +400,9 @@ Json MergeReportToJson(const MergeReport& r) {
   }
   Json pairs = Json::array();
   for (const auto& p : r.pairs) {
-    pairs.push_back({{"a", p.a}, {"b", p.b}, {"num_overlap_points", p.num_overlap_points},
+    pairs.push_back({{"a", p.a},
+                     {"b", p.b},
+                     {"num_overlap_points", p.num_overlap_points},
                      {"median_m", p.median_m}});
   }
   j["pairs"] = pairs;

@@ -50,8 +50,8 @@ struct MergeReport {
   double origin_lat = 0, origin_lon = 0, origin_h = 0;
   std::vector<MergeModelSummary> models;
   std::vector<MergePairResidual> pairs;
-  std::optional<double> overlap_residual_m;          // after refinement when refined
-  std::optional<double> overlap_residual_before_m;   // with --refine
+  std::optional<double> overlap_residual_m;         // after refinement when refined
+  std::optional<double> overlap_residual_before_m;  // with --refine
   std::vector<std::string> warnings;
   double time_s = 0;
   Json options;  // the effective MergeOptions

@@ -6,11 +6,11 @@
 #include <mutex>
 #include <thread>
 
-#include "pipeline/html.h"
 #include "core/file_util.h"
 #include "core/options.h"
 #include "core/subprocess.h"
 #include "core/timer.h"
+#include "pipeline/html.h"
 
 namespace geoalign {
 
@@ -24,7 +24,8 @@ bool BatchOptions::IsValid(std::string* error) const {
 
 bool IsPhotoFileName(const fs::path& path) {
   std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return std::tolower(c); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return std::tolower(c); });
   return ext == ".jpg" || ext == ".jpeg" || ext == ".png" || ext == ".tif" || ext == ".tiff";
 }
 
@@ -46,11 +47,16 @@ std::string StatusForExitCode(int code) {
 
 ExitCode ExitCodeFromInt(int code) {
   switch (code) {
-    case 0: return ExitCode::kOk;
-    case 2: return ExitCode::kUsage;
-    case 3: return ExitCode::kBadInput;
-    case 4: return ExitCode::kNoAnswer;
-    default: return ExitCode::kInternal;
+    case 0:
+      return ExitCode::kOk;
+    case 2:
+      return ExitCode::kUsage;
+    case 3:
+      return ExitCode::kBadInput;
+    case 4:
+      return ExitCode::kNoAnswer;
+    default:
+      return ExitCode::kInternal;
   }
 }
 
@@ -115,8 +121,11 @@ FlightResult RunFlight(BatchRun* run, size_t i) {
   const Stopwatch watch;
   fs::create_directories(result.workspace);
   SubprocessOptions so;
-  so.argv = {run->exe, "run", "--images", flight.images_dir.string(), "--satellite",
-             run->options.satellite, "--out", result.workspace.string(), "--json-progress"};
+  so.argv = {run->exe,         "run",
+             "--images",       flight.images_dir.string(),
+             "--satellite",    run->options.satellite,
+             "--out",          result.workspace.string(),
+             "--json-progress"};
   so.argv.insert(so.argv.end(), run->options.run_args.begin(), run->options.run_args.end());
   so.log_path = (result.workspace / "run.log").string();
   std::string last_error;
@@ -140,7 +149,8 @@ FlightResult RunFlight(BatchRun* run, size_t i) {
     result.reason = "could not start geoalign run: " + r.error;
   } else if (r.term_signal != 0) {
     result.exit_code = 1;
-    result.reason = (r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal));
+    result.reason =
+        (r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal));
   } else {
     result.exit_code = r.exit_code;
     result.reason = r.exit_code == 0 ? "" : (last_error.empty() ? r.TailText() : last_error);
@@ -180,8 +190,8 @@ void FinishBatch(BatchReport* report) {
 
 }  // namespace
 
-BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir, const fs::path& out_dir,
-                     const ProgressCallback& progress) {
+BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir,
+                     const fs::path& out_dir, const ProgressCallback& progress) {
   ThrowIfInvalid(options, "batch options");
   const Stopwatch watch;
   const std::vector<Flight> flights = FindFlights(survey_dir);
@@ -241,19 +251,24 @@ std::string BatchSummaryHtml(const BatchReport& report) {
   for (const auto& f : report.flights) ok += f.status == "ok";
   std::string body = "<h1>geoalign batch summary</h1>\n<p>" + std::to_string(ok) + " of " +
                      std::to_string(report.flights.size()) + " flights georeferenced.</p>\n";
-  body += "<table><tr><th>flight</th><th>status</th><th>exit code</th><th>figures</th>"
-          "<th>reason</th><th>overlay</th></tr>\n";
+  body +=
+      "<table><tr><th>flight</th><th>status</th><th>exit code</th><th>figures</th>"
+      "<th>reason</th><th>overlay</th></tr>\n";
   for (const auto& f : report.flights) {
     std::string figures;
     for (const auto& [k, v] : f.figures.items()) {
-      figures += HtmlEscape(k) + ": " + HtmlEscape(v.is_string() ? v.get<std::string>() : v.dump()) + "<br>";
+      figures += HtmlEscape(k) + ": " +
+                 HtmlEscape(v.is_string() ? v.get<std::string>() : v.dump()) + "<br>";
     }
-    const std::string thumb = ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
+    const std::string thumb =
+        ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
     body += "<tr><td><a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\">" +
             HtmlEscape(f.flight.name) + "</a></td><td class=\"" + HtmlEscape(f.status) + "\">" +
-            HtmlEscape(f.status) + "</td><td>" + std::to_string(f.exit_code) + "</td><td>" + figures +
-            "</td><td>" + HtmlEscape(f.reason) + "</td><td>" +
-            (thumb.empty() ? std::string("&mdash;") : "<img alt=\"overlay " + HtmlEscape(f.flight.name) + "\" src=\"" + thumb + "\">") +
+            HtmlEscape(f.status) + "</td><td>" + std::to_string(f.exit_code) + "</td><td>" +
+            figures + "</td><td>" + HtmlEscape(f.reason) + "</td><td>" +
+            (thumb.empty() ? std::string("&mdash;")
+                           : "<img alt=\"overlay " + HtmlEscape(f.flight.name) + "\" src=\"" +
+                                 thumb + "\">") +
             "</td></tr>\n";
   }
   body += "</table>\n";

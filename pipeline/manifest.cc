@@ -39,7 +39,7 @@ std::string FingerprintOfFiles(const std::vector<fs::path>& files) {
   return FingerprintOf(all);
 }
 
-Manifest::Manifest(fs::path workspace) : path_(std::move(workspace) / "manifest.json") {
+Manifest::Manifest(const fs::path& workspace) : path_(workspace / "manifest.json") {
   std::error_code ec;
   if (!fs::exists(path_, ec)) return;
   try {

@@ -22,16 +22,16 @@ struct StageRecord {
   std::string status;       // "running", "done", "failed"
   std::string fingerprint;  // inputs + options
   double time_s = 0;
-  std::string reason;       // when failed
-  Json options;             // effective options
-  Json figures;             // the stage's numbers, for the report
+  std::string reason;  // when failed
+  Json options;        // effective options
+  Json figures;        // the stage's numbers, for the report
 };
 
 class Manifest {
  public:
   // Loads WS/manifest.json if present (a corrupt one is discarded with a
   // warning: it only costs a recomputation).
-  explicit Manifest(std::filesystem::path workspace);
+  explicit Manifest(const std::filesystem::path& workspace);
 
   // True when the stage is done with this fingerprint and every output exists.
   bool IsUpToDate(const std::string& stage, const std::string& fingerprint,

@@ -5,13 +5,13 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/log.h"
+#include "core/timer.h"
+#include "georef/dem.h"
 #include "pipeline/batch.h"
 #include "pipeline/manifest.h"
 #include "pipeline/pipeline_stages.h"
 #include "pipeline/report.h"
-#include "core/log.h"
-#include "core/timer.h"
-#include "georef/dem.h"
 
 namespace geoalign {
 
@@ -116,8 +116,10 @@ class StageRunner {
   // own inputs; the fingerprint chains the previous stage's, so any upstream
   // change reruns everything after it.
   template <typename Fn>
-  void Run(const std::string& stage, const std::string& inputs, const Json& stage_options, Fn&& fn) {
-    const std::string fp = FingerprintOf(previous_ + "|" + stage + "|" + inputs + "|" + stage_options.dump());
+  void Run(const std::string& stage, const std::string& inputs, const Json& stage_options,
+           Fn&& fn) {
+    const std::string fp =
+        FingerprintOf(previous_ + "|" + stage + "|" + inputs + "|" + stage_options.dump());
     previous_ = fp;
     Json entry = {{"stage", stage}};
     if (manifest_.IsUpToDate(stage, fp, StageOutputs(ws_, stage))) {
@@ -162,17 +164,19 @@ void RunGeorefStages(const PipelineOptions& o, const fs::path& satellite, const 
   runner->Run("render", "", RenderStageOptionsJson(o),
               [&] { return RunRenderStage(o, ws, progress); });
   runner->Run("register", FingerprintOfFiles({satellite}) + fs::absolute(satellite).string(),
-              RegisterStageOptionsJson(o), [&] { return RunRegisterStage(o, satellite, ws, progress); });
-  runner->Run("georef", o.dem.empty() ? "" : FingerprintOfFiles({o.dem}) + fs::absolute(o.dem).string(),
-              GeorefStageOptionsJson(o),
-              [&] { return RunGeorefStage(o, satellite, ws, progress); });
+              RegisterStageOptionsJson(o),
+              [&] { return RunRegisterStage(o, satellite, ws, progress); });
+  runner->Run(
+      "georef", o.dem.empty() ? "" : FingerprintOfFiles({o.dem}) + fs::absolute(o.dem).string(),
+      GeorefStageOptionsJson(o), [&] { return RunGeorefStage(o, satellite, ws, progress); });
 }
 
 PipelineResult Finish(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                       RunReport* report, ExitCode code, const std::string& reason) {
   PipelineResult result;
   result.code = code;
-  result.status = code == ExitCode::kOk ? "ok" : (code == ExitCode::kNoAnswer ? "rejected" : "failed");
+  result.status =
+      code == ExitCode::kOk ? "ok" : (code == ExitCode::kNoAnswer ? "rejected" : "failed");
   result.reason = reason;
   report->status = result.status;
   report->reason = reason;
@@ -219,7 +223,8 @@ PipelineResult Guarded(const PipelineOptions& o, bool with_reconstruct, const fs
   } catch (const std::bad_alloc&) {
     return Finish(o, satellite, ws, &report, ExitCode::kInternal, "out of memory");
   } catch (const std::exception& e) {
-    return Finish(o, satellite, ws, &report, ExitCode::kInternal, std::string("internal: ") + e.what());
+    return Finish(o, satellite, ws, &report, ExitCode::kInternal,
+                  std::string("internal: ") + e.what());
   }
   return Finish(o, satellite, ws, &report, ExitCode::kOk, "");
 }
@@ -235,12 +240,14 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
     const fs::path images = fs::weakly_canonical(images_dir);
     runner.Run("reconstruct", FingerprintOfFiles(PhotoFiles(images)) + images.string(),
                JsonFromReconstructOptions(o.reconstruct), [&] {
-                 const ReconstructReport r = ReconstructWorkspace(o.reconstruct, images_dir, ws, progress);
+                 const ReconstructReport r =
+                     ReconstructWorkspace(o.reconstruct, images_dir, ws, progress);
                  ThrowIfFailed(r);
                  return ReconstructStageFigures(r);
                });
     RunGeorefStages(o, satellite, ws, progress, &runner);
-    runner.Run("export", "", Json::object(), [&] { return RunExportStage(o, satellite, ws, progress); });
+    runner.Run("export", "", Json::object(),
+               [&] { return RunExportStage(o, satellite, ws, progress); });
   });
 }
 
@@ -249,9 +256,10 @@ PipelineResult RunGeorefPipeline(const PipelineOptions& o, const fs::path& satel
   return Guarded(o, /*with_reconstruct=*/false, satellite, ws, [&](RunReport* report) {
     StageRunner runner(o, ws, report);
     // The reconstruction is an input here: fingerprint what it left.
-    runner.Run("inputs", FingerprintOfFiles({ws / "level.json", ws / "reconstruct.json",
-                                             ws / "model_leveled" / "images.bin",
-                                             ws / "model_leveled" / "points3D.bin"}),
+    runner.Run("inputs",
+               FingerprintOfFiles({ws / "level.json", ws / "reconstruct.json",
+                                   ws / "model_leveled" / "images.bin",
+                                   ws / "model_leveled" / "points3D.bin"}),
                Json::object(), [] { return Json::object(); });
     RunGeorefStages(o, satellite, ws, progress, &runner);
   });

@@ -39,7 +39,7 @@ struct PipelineOptions {
   // Georeference: output EPSG (0 = the site's UTM zone); vertical reference.
   int epsg = 0;
   std::optional<double> ground_height_m;
-  std::string dem;                 // DEM raster (`--dem`): the ground height under the render
+  std::string dem;                    // DEM raster (`--dem`): the ground height under the render
   std::string dem_vertical = "auto";  // what its values are: DemOptions::vertical
 
   bool force = false;  // redo every stage

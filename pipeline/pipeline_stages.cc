@@ -7,11 +7,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/register_io.h"
 #include "core/log.h"
+#include "core/nadir_view.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
-#include "core/nadir_view.h"
+#include "pipeline/register_io.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
 #include "register/query_image.h"
@@ -71,7 +71,8 @@ std::optional<GpsPriorReport> UsableGpsPrior(const fs::path& reconstruct_json) {
   try {
     return GpsPriorReportFromJson(rec.contains("gps_prior") ? rec["gps_prior"] : Json());
   } catch (const std::exception& e) {
-    LogWarning(reconstruct_json.string() + ": GPS prior unusable, searching without it (" + e.what() + ")");
+    LogWarning(reconstruct_json.string() + ": GPS prior unusable, searching without it (" +
+               e.what() + ")");
     return std::nullopt;
   }
 }
@@ -98,16 +99,17 @@ void AddGpsPriorHints(const PipelineOptions& o, const GpsPriorReport& gps, const
   hints->rotation_deg = WrapDegrees360(-(yaw - up));
   hints->rotation_tolerance_deg = o.gps_yaw_tolerance_deg;
   hints->prior_center_px = center_px;
-  hints->prior_radius_px = std::max(o.gps_radius_floor_m, 3.0 * gps.rms_residual_m + 20.0) / sat_gsd;
+  hints->prior_radius_px =
+      std::max(o.gps_radius_floor_m, 3.0 * gps.rms_residual_m + 20.0) / sat_gsd;
   (*notes)["gps_prior"] = {{"query_gsd_m", query_gsd_m}, {"satellite_gsd_m", sat_gsd},
-                           {"heading_deg", yaw}, {"center_lat", lla.x()}, {"center_lon", lla.y()},
-                           {"radius_px", hints->prior_radius_px}};
+                           {"heading_deg", yaw},         {"center_lat", lla.x()},
+                           {"center_lon", lla.y()},      {"radius_px", hints->prior_radius_px}};
 }
 
 // Registration hints for the nadir render: the GPS prior (scale, heading,
 // position) and the user's position hint.
-RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, const NadirView& view,
-                                 const GeoRaster& raster, Json* notes) {
+RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws,
+                                 const NadirView& view, const GeoRaster& raster, Json* notes) {
   RegistrationHints hints;
   const fs::path reconstruct_json = ws / "reconstruct.json";
   if (o.use_gps_prior && fs::exists(reconstruct_json)) {
@@ -123,10 +125,12 @@ RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws, c
     }
   }
   if (o.prior_lat) {
-    const Eigen::Vector2d px = raster.PixelFromCrs(raster.CrsFromWgs84({*o.prior_lat, *o.prior_lon}));
+    const Eigen::Vector2d px =
+        raster.PixelFromCrs(raster.CrsFromWgs84({*o.prior_lat, *o.prior_lon}));
     hints.prior_center_px = px;
     hints.prior_radius_px = o.prior_radius_m / raster.GroundGsdAt(px);
-    (*notes)["user_prior"] = {{"lat", *o.prior_lat}, {"lon", *o.prior_lon}, {"radius_m", o.prior_radius_m}};
+    (*notes)["user_prior"] = {
+        {"lat", *o.prior_lat}, {"lon", *o.prior_lon}, {"radius_m", o.prior_radius_m}};
   }
   return hints;
 }
@@ -140,11 +144,13 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
   Json notes = Json::object();
   const RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
-  const RegistrationReport r = Register(query.image, query.mask, *raster, hints, o.registration, progress);
+  const RegistrationReport r =
+      Register(query.image, query.mask, *raster, hints, o.registration, progress);
   Json j = RegistrationReportToJson(r, *raster);
   j["hints"] = notes;
   WriteJsonFileAtomic(ws / "register.json", j);
-  WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), query.image, query.mask, *raster, r);
+  WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), query.image, query.mask, *raster,
+                           r);
   if (!r.ok()) throw NoAnswer("registration rejected: " + r.reason);
   Json f;
   f["mode"] = r.mode;
@@ -236,15 +242,18 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
     s["photos_registered"] = rec.value("num_registered", 0);
     s["points"] = rec.value("num_points", 0);
     s["gps_prior"] = rec.contains("gps_prior") && rec["gps_prior"].is_object()
-                         ? rec["gps_prior"].value("status", "none") : "none";
+                         ? rec["gps_prior"].value("status", "none")
+                         : "none";
     if (rec.contains("warnings")) {
-      for (const auto& w : rec["warnings"]) report->warnings.push_back("reconstruct: " + w.get<std::string>());
+      for (const auto& w : rec["warnings"])
+        report->warnings.push_back("reconstruct: " + w.get<std::string>());
     }
   }
   const Json reg = ReadIfPresent(ws / "register.json");
   if (reg.is_object()) {
     report->registration = reg;
-    for (const char* k : {"confidence", "num_inliers", "inlier_ratio", "residual_px", "scale", "rotation_deg"}) {
+    for (const char* k :
+         {"confidence", "num_inliers", "inlier_ratio", "residual_px", "scale", "rotation_deg"}) {
       if (reg.contains(k)) s[std::string("registration_") + k] = reg[k];
     }
     if (reg.contains("center") && reg["center"].is_object()) {
@@ -256,7 +265,8 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
   if (geo.is_object()) {
     s["epsg"] = geo.value("epsg", 0);
     if (geo.contains("warnings")) {
-      for (const auto& w : geo["warnings"]) report->warnings.push_back("georef: " + w.get<std::string>());
+      for (const auto& w : geo["warnings"])
+        report->warnings.push_back("georef: " + w.get<std::string>());
     }
   }
   if (report->status == "ok") {
@@ -271,8 +281,9 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
   // Pictures.
   const fs::path overlay = OverlayPathFor(ws / "register.json");
   if (fs::exists(overlay)) {
-    report->figures.push_back({"overlay", "The render warped onto the satellite image, with the inlier matches",
-                               cv::imread(overlay.string(), cv::IMREAD_COLOR)});
+    report->figures.push_back(
+        {"overlay", "The render warped onto the satellite image, with the inlier matches",
+         cv::imread(overlay.string(), cv::IMREAD_COLOR)});
   }
   if (fs::exists(ws / "nadir.png")) {
     cv::Mat nadir = cv::imread((ws / "nadir.png").string(), cv::IMREAD_UNCHANGED);
@@ -288,7 +299,8 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
       }
       nadir = bgr;
     }
-    report->figures.push_back({"nadir", "The nadir render of the levelled model (grey: no data)", nadir});
+    report->figures.push_back(
+        {"nadir", "The nadir render of the levelled model (grey: no data)", nadir});
   }
   if (reg.is_object() && reg.value("status", "") == "ok" && fs::exists(ws / "nadir.json")) {
     try {
@@ -301,7 +313,8 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
         const Eigen::Vector3d c = im.cam_from_world.Inverse().translation;
         cams.push_back(c.head<2>());
       }
-      report->figures.push_back({"map", "Footprint (yellow) and cameras (red) on the satellite image",
+      report->figures.push_back({"map",
+                                 "Footprint (yellow) and cameras (red) on the satellite image",
                                  MapFigure(*raster, sfq, view, cams)});
     } catch (const std::exception& e) {
       report->warnings.push_back(std::string("map figure: ") + e.what());
@@ -311,4 +324,3 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
 }
 
 }  // namespace geoalign
-

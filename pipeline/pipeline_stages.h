@@ -6,10 +6,10 @@
 #include <filesystem>
 #include <vector>
 
-#include "pipeline/pipeline.h"
-#include "pipeline/report.h"
 #include "core/json_io.h"
 #include "georef/georef.h"
+#include "pipeline/pipeline.h"
+#include "pipeline/report.h"
 
 namespace geoalign {
 

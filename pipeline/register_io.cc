@@ -36,8 +36,8 @@ Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& sate
   if (ok) {
     const Eigen::Vector2d crs = satellite.CrsFromPixel(r.center_px);
     const LatLon ll = satellite.Wgs84FromPixel(r.center_px);
-    j["center"] = {{"x", r.center_px.x()}, {"y", r.center_px.y()}, {"lat", ll.lat},
-                   {"lon", ll.lon},         {"crs_x", crs.x()},     {"crs_y", crs.y()},
+    j["center"] = {{"x", r.center_px.x()},    {"y", r.center_px.y()}, {"lat", ll.lat},
+                   {"lon", ll.lon},           {"crs_x", crs.x()},     {"crs_y", crs.y()},
                    {"epsg", satellite.Epsg()}};
   } else {
     j["center"] = nullptr;
@@ -69,7 +69,8 @@ Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& sate
   Json terms = Json::object();
   for (const auto& [k, v] : r.confidence_terms) terms[k] = v;
   j["confidence_terms"] = terms;
-  if (!ok && r.num_inliers > 0) j["best_rejected_satellite_from_query"] = SimJson(r.satellite_from_query);
+  if (!ok && r.num_inliers > 0)
+    j["best_rejected_satellite_from_query"] = SimJson(r.satellite_from_query);
   Json timings = Json::object();
   for (const auto& [k, v] : r.timings_s) timings[k] = v;
   j["timings_s"] = timings;
@@ -97,9 +98,8 @@ bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& 
                               const ImageU8& query_mask, const RasterSource& satellite,
                               const RegistrationReport& report) {
   if (report.num_inliers <= 0) return false;
-  const ImageU8 rgb = RenderRegistrationOverlay(query, query_mask, satellite,
-                                                report.satellite_from_query, report.inliers,
-                                                report.ok());
+  const ImageU8 rgb = RenderRegistrationOverlay(
+      query, query_mask, satellite, report.satellite_from_query, report.inliers, report.ok());
   if (rgb.empty() || rgb.channels != 3) return false;
   const cv::Mat wrapped(rgb.height, rgb.width, CV_8UC3, const_cast<uint8_t*>(rgb.data.data()));
   cv::Mat img;

@@ -80,7 +80,9 @@ Json JsonFromNadirRenderRequest(const NadirRenderRequest& r) {
   const PartialNadirView& v = r.view;
   Json j;
   for (const auto& [key, path] : {std::pair<const char*, const std::string&>{"splats", r.splats},
-                                  {"points", r.points}, {"mesh", r.mesh}, {"workspace", r.workspace}}) {
+                                  {"points", r.points},
+                                  {"mesh", r.mesh},
+                                  {"workspace", r.workspace}}) {
     if (!path.empty()) j[key] = path;
   }
   j["view"] = {{"center", v.has_center ? Json({v.center.x(), v.center.y()}) : Json()},

@@ -3,8 +3,9 @@
 // the source, complete the view, render, write IMG.png (RGBA, alpha 0 = no
 // data) and IMG.json (the view, docs/workspace.md) atomically.
 
-#include <Eigen/Core>
 #include <string>
+
+#include <Eigen/Core>
 
 #include "core/image.h"
 #include "core/json_io.h"

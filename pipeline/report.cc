@@ -6,9 +6,9 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/html.h"
 #include "core/error.h"
 #include "core/file_util.h"
+#include "pipeline/html.h"
 
 namespace geoalign {
 
@@ -59,13 +59,16 @@ std::string RunReportToHtml(const RunReport& report) {
   std::string body = "<h1>geoalign report</h1>\n";
   body += "<p>Status: <span id=\"status\" class=\"" + HtmlEscape(report.status) + "\">" +
           HtmlEscape(report.status) + "</span>";
-  if (!report.reason.empty()) body += " &mdash; <span id=\"reason\">" + HtmlEscape(report.reason) + "</span>";
+  if (!report.reason.empty())
+    body += " &mdash; <span id=\"reason\">" + HtmlEscape(report.reason) + "</span>";
   body += "</p>\n";
   if (report.status != "ok") {
-    body += "<p class=\"warn\">No georeference was written: the result was not trustworthy or a "
-            "stage failed. The figures below show how far it got.</p>\n";
+    body +=
+        "<p class=\"warn\">No georeference was written: the result was not trustworthy or a "
+        "stage failed. The figures below show how far it got.</p>\n";
   }
-  for (const auto& w : report.warnings) body += "<p class=\"warn\">Warning: " + HtmlEscape(w) + "</p>\n";
+  for (const auto& w : report.warnings)
+    body += "<p class=\"warn\">Warning: " + HtmlEscape(w) + "</p>\n";
   body += "<h2>Summary</h2>\n" + KeyValueTable(report.summary);
   for (const auto& f : report.figures) {
     if (f.image.empty()) continue;
@@ -79,7 +82,8 @@ std::string RunReportToHtml(const RunReport& report) {
       if (!v.is_array() && !v.is_object()) flat[k] = v;
     }
     if (report.registration.contains("confidence_terms")) {
-      for (const auto& [k, v] : report.registration["confidence_terms"].items()) flat["gate: " + k] = v;
+      for (const auto& [k, v] : report.registration["confidence_terms"].items())
+        flat["gate: " + k] = v;
     }
     body += KeyValueTable(flat);
     if (report.registration.contains("hypotheses")) {
@@ -91,7 +95,9 @@ std::string RunReportToHtml(const RunReport& report) {
       body += "</table>\n";
     }
   }
-  body += "<h2>Stages</h2>\n<table><tr><th>stage</th><th>status</th><th>time (s)</th><th>figures</th></tr>\n";
+  body +=
+      "<h2>Stages</h2>\n<table><tr><th>stage</th><th>status</th><th>time "
+      "(s)</th><th>figures</th></tr>\n";
   for (const auto& s : report.stages) {
     std::string figures;
     if (s.contains("figures") && s["figures"].is_object()) {
@@ -99,8 +105,9 @@ std::string RunReportToHtml(const RunReport& report) {
         if (!v.is_object() && !v.is_array()) figures += HtmlEscape(k) + ": " + Cell(v) + "<br>";
       }
     }
-    body += "<tr><td>" + Cell(s.value("stage", Json())) + "</td><td>" + Cell(s.value("status", Json())) +
-            "</td><td>" + Cell(s.value("time_s", Json())) + "</td><td>" + figures + "</td></tr>\n";
+    body += "<tr><td>" + Cell(s.value("stage", Json())) + "</td><td>" +
+            Cell(s.value("status", Json())) + "</td><td>" + Cell(s.value("time_s", Json())) +
+            "</td><td>" + figures + "</td></tr>\n";
   }
   body += "</table>\n";
   return HtmlPage("geoalign report", body);
@@ -123,7 +130,8 @@ void WriteRunReport(const fs::path& dir, const RunReport& report) {
 }
 
 cv::Mat DrawMapFigure(const cv::Mat& satellite_crop, const Eigen::Vector2d& crop_origin,
-                      const std::vector<Eigen::Vector2d>& footprint, const std::vector<Eigen::Vector2d>& cameras) {
+                      const std::vector<Eigen::Vector2d>& footprint,
+                      const std::vector<Eigen::Vector2d>& cameras) {
   cv::Mat img = satellite_crop.clone();
   if (img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
   if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
@@ -133,6 +141,7 @@ cv::Mat DrawMapFigure(const cv::Mat& satellite_crop, const Eigen::Vector2d& crop
   };
   if (footprint.size() >= 3) {
     std::vector<cv::Point> poly;
+    poly.reserve(footprint.size());
     for (const auto& p : footprint) poly.push_back(to_px(p));
     cv::polylines(img, poly, true, cv::Scalar(0, 255, 255), thick * 2, cv::LINE_AA);
   }

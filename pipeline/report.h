@@ -15,9 +15,9 @@
 namespace geoalign {
 
 struct ReportFigure {
-  std::string name;     // file stem when saved, e.g. "overlay"
+  std::string name;  // file stem when saved, e.g. "overlay"
   std::string caption;
-  cv::Mat image;        // BGR or BGRA
+  cv::Mat image;  // BGR or BGRA
 };
 
 struct RunReport {
@@ -28,7 +28,7 @@ struct RunReport {
   Json registration;              // register.json, when there is one
   std::vector<std::string> warnings;
   std::vector<ReportFigure> figures;
-  Json options;                   // the run's effective options, by stage
+  Json options;  // the run's effective options, by stage
 };
 
 Json RunReportToJson(const RunReport& report);

@@ -1,11 +1,10 @@
 // The georef and export stages: WS/georef.json, then WS/outputs/.
-#include <opencv2/imgcodecs.hpp>
 #include <cstring>
 #include <optional>
 
+#include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "pipeline/pipeline_stages.h"
 #include "core/error.h"
 #include "core/nadir_view.h"
 #include "core/options.h"
@@ -13,6 +12,7 @@
 #include "georef/export.h"
 #include "georef/georef.h"
 #include "georef/raster.h"
+#include "pipeline/pipeline_stages.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
 
@@ -103,8 +103,8 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
 }
 
 std::vector<fs::path> ExportOutputs(const fs::path& dir) {
-  return {dir / "cameras.csv", dir / "cameras.geojson", dir / "footprint.geojson", dir / "ortho.tif",
-          dir / "model_geo.ply"};
+  return {dir / "cameras.csv", dir / "cameras.geojson", dir / "footprint.geojson",
+          dir / "ortho.tif", dir / "model_geo.ply"};
 }
 
 Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,

@@ -13,7 +13,8 @@ Json RenderStageOptionsJson(const PipelineOptions& o) {
   return {{"long_side", o.render_long_side}, {"source", o.render_source}};
 }
 
-Json RunRenderStage(const PipelineOptions& o, const fs::path& ws, const ProgressCallback& progress) {
+Json RunRenderStage(const PipelineOptions& o, const fs::path& ws,
+                    const ProgressCallback& progress) {
   NadirRenderRequest request;
   request.workspace = ws.string();
   request.workspace_source = o.render_source;

@@ -4,8 +4,8 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <cstdlib>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <regex>
 #include <stdexcept>
@@ -30,7 +30,7 @@ std::string FindExecutable(const std::string& name) {
   while (start <= dirs.size()) {
     const size_t end = std::min(dirs.find(':', start), dirs.size());
     const std::string dir = dirs.substr(start, end - start);
-    const std::string candidate = (dir.empty() ? "." : dir) + "/" + name;
+    std::string candidate = (dir.empty() ? "." : dir) + "/" + name;
     if (::access(candidate.c_str(), X_OK) == 0) return candidate;
     start = end + 1;
   }
@@ -81,8 +81,9 @@ ColmapStageReport RunColmapStage(const std::string& stage, const std::vector<std
   if (argv.empty()) throw std::invalid_argument("RunColmapStage: empty argv");
   const std::string program = FindExecutable(argv[0]);
   if (program.empty()) {
-    throw BadInput(argv[0], "cannot run COLMAP (not found or not executable); install the "
-                            "'colmap' package or pass its path");
+    throw BadInput(argv[0],
+                   "cannot run COLMAP (not found or not executable); install the "
+                   "'colmap' package or pass its path");
   }
   SubprocessOptions sub;
   sub.argv = argv;

@@ -101,8 +101,8 @@ bool ColmapModel::IsConsistent(std::string* error) const {
       const auto& im = images[it->second];
       if (t.point2D_idx >= im.points2D.size() ||
           im.points2D[t.point2D_idx].point3D_id != static_cast<int64_t>(p.point3D_id)) {
-        return *error = "point3D " + std::to_string(p.point3D_id) +
-                        " track disagrees with image " + std::to_string(t.image_id),
+        return *error = "point3D " + std::to_string(p.point3D_id) + " track disagrees with image " +
+                        std::to_string(t.image_id),
                false;
       }
     }
@@ -157,8 +157,8 @@ class BinaryReader {
   }
   bool AtEnd() const { return pos_ == data_.size(); }
   [[noreturn]] void Fail(const std::string& what) const {
-    throw BadInput(path_.string(), "corrupt COLMAP binary file: " + what + " at byte " +
-                                       std::to_string(pos_));
+    throw BadInput(path_.string(),
+                   "corrupt COLMAP binary file: " + what + " at byte " + std::to_string(pos_));
   }
 
  private:
@@ -300,9 +300,9 @@ std::vector<Camera> ReadCamerasText(const fs::path& path) {
     double v;
     while (s >> v) c.params.push_back(v);
     if (static_cast<int>(c.params.size()) != CameraModelNumParams(c.model)) {
-      FailText(path, line.number, model + " needs " +
-                                      std::to_string(CameraModelNumParams(c.model)) +
-                                      " parameters, found " + std::to_string(c.params.size()));
+      FailText(path, line.number,
+               model + " needs " + std::to_string(CameraModelNumParams(c.model)) +
+                   " parameters, found " + std::to_string(c.params.size()));
     }
     cameras.push_back(std::move(c));
   }
@@ -405,8 +405,7 @@ std::string ImagesText(const ColmapModel& model) {
     const auto& q = im.cam_from_world.rotation;
     const auto& t = im.cam_from_world.translation;
     out << im.image_id << " " << q.w() << " " << q.x() << " " << q.y() << " " << q.z() << " "
-        << t.x() << " " << t.y() << " " << t.z() << " " << im.camera_id << " " << im.name
-        << "\n";
+        << t.x() << " " << t.y() << " " << t.z() << " " << im.camera_id << " " << im.name << "\n";
     bool first = true;
     for (const auto& p : im.points2D) {
       if (!first) out << " ";
@@ -451,7 +450,7 @@ ColmapModelFormat DetectColmapModelFormat(const fs::path& dir) {
 
 ColmapModel ReadColmapModel(const fs::path& dir) {
   return DetectColmapModelFormat(dir) == ColmapModelFormat::kBinary ? ReadColmapModelBinary(dir)
-                                                                     : ReadColmapModelText(dir);
+                                                                    : ReadColmapModelText(dir);
 }
 
 ColmapModel ReadColmapModelBinary(const fs::path& dir) {

@@ -57,11 +57,11 @@ struct ColmapPoint3D {
 };
 
 struct ColmapModel {
-  std::vector<Camera> cameras;       // Camera::camera_id is COLMAP's id
-  std::vector<ColmapImage> images;   // registered images only (as COLMAP writes them)
+  std::vector<Camera> cameras;      // Camera::camera_id is COLMAP's id
+  std::vector<ColmapImage> images;  // registered images only (as COLMAP writes them)
   std::vector<ColmapPoint3D> points;
 
-  size_t NumObservations() const;   // sum of track lengths
+  size_t NumObservations() const;  // sum of track lengths
   double MeanTrackLength() const;
   double MeanObservationsPerImage() const;
   // nullptr when absent. Linear search; use the index maps for many look-ups.

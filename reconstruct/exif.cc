@@ -105,8 +105,7 @@ std::optional<ImageMetadata> ReadImageMetadata(const std::filesystem::path& path
       if (lat && lon && !(*lat == 0.0 && *lon == 0.0)) {
         GpsFix fix;
         fix.latitude_deg = ExifString(exif, "Exif.GPSInfo.GPSLatitudeRef") == "S" ? -*lat : *lat;
-        fix.longitude_deg =
-            ExifString(exif, "Exif.GPSInfo.GPSLongitudeRef") == "W" ? -*lon : *lon;
+        fix.longitude_deg = ExifString(exif, "Exif.GPSInfo.GPSLongitudeRef") == "W" ? -*lon : *lon;
         if (auto alt = ExifNumber(exif, "Exif.GPSInfo.GPSAltitude")) {
           auto ref = exif.findKey(Exiv2::ExifKey("Exif.GPSInfo.GPSAltitudeRef"));
           const bool below = ref != exif.end() && ref->count() > 0 && ref->toLong(0) == 1;

@@ -11,14 +11,14 @@
 namespace geoalign {
 
 struct GpsFix {
-  double latitude_deg = 0.0;   // WGS84, north positive
-  double longitude_deg = 0.0;  // WGS84, east positive
+  double latitude_deg = 0.0;         // WGS84, north positive
+  double longitude_deg = 0.0;        // WGS84, east positive
   std::optional<double> altitude_m;  // EXIF GPSAltitude (nominally above sea level)
 };
 
 struct ImageMetadata {
   std::string path;
-  int width = 0;   // pixels, from the image itself (0 when unknown)
+  int width = 0;  // pixels, from the image itself (0 when unknown)
   int height = 0;
   std::string make, model;
   std::optional<double> focal_length_mm;

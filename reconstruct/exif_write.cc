@@ -42,7 +42,8 @@ void WriteExif(const std::string& jpeg_path, const ExifWriteData& data) {
       exif["Exif.Photo.FocalLengthIn35mmFilm"] = static_cast<uint16_t>(data.focal_length_35mm);
     }
     if (data.focal_plane_px_per_mm > 0) {
-      const Exiv2::URational per_cm(static_cast<uint32_t>(std::lround(data.focal_plane_px_per_mm * 10 * 1000)), 1000);
+      const Exiv2::URational per_cm(
+          static_cast<uint32_t>(std::lround(data.focal_plane_px_per_mm * 10 * 1000)), 1000);
       exif["Exif.Photo.FocalPlaneXResolution"] = per_cm;
       exif["Exif.Photo.FocalPlaneYResolution"] = per_cm;
       exif["Exif.Photo.FocalPlaneResolutionUnit"] = static_cast<uint16_t>(3);  // centimetre
@@ -59,8 +60,8 @@ void WriteExif(const std::string& jpeg_path, const ExifWriteData& data) {
       exif["Exif.GPSInfo.GPSLongitudeRef"] = std::string(g.lon_deg >= 0 ? "E" : "W");
       exif["Exif.GPSInfo.GPSLongitude"] = ExifDmsRationals(g.lon_deg);
       exif["Exif.GPSInfo.GPSAltitudeRef"] = std::string(g.altitude_m >= 0 ? "0" : "1");
-      exif["Exif.GPSInfo.GPSAltitude"] =
-          Exiv2::URational(static_cast<uint32_t>(std::llround(std::abs(g.altitude_m) * 1000)), 1000);
+      exif["Exif.GPSInfo.GPSAltitude"] = Exiv2::URational(
+          static_cast<uint32_t>(std::llround(std::abs(g.altitude_m) * 1000)), 1000);
       exif["Exif.GPSInfo.GPSMapDatum"] = std::string("WGS-84");
     }
     image->setExifData(exif);

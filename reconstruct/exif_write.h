@@ -8,21 +8,21 @@
 namespace geoalign {
 
 struct ExifGps {
-  double lat_deg = 0;   // WGS84, north positive
-  double lon_deg = 0;   // east positive
+  double lat_deg = 0;     // WGS84, north positive
+  double lon_deg = 0;     // east positive
   double altitude_m = 0;  // written as GPSAltitude with GPSAltitudeRef 0/1 (above/below)
 };
 
 struct ExifWriteData {
   std::string make = "geoalign";
   std::string model = "synth";
-  double focal_length_mm = 0;      // Exif.Photo.FocalLength (0 = not written)
-  int focal_length_35mm = 0;       // Exif.Photo.FocalLengthIn35mmFilm (0 = not written)
+  double focal_length_mm = 0;        // Exif.Photo.FocalLength (0 = not written)
+  int focal_length_35mm = 0;         // Exif.Photo.FocalLengthIn35mmFilm (0 = not written)
   double focal_plane_px_per_mm = 0;  // FocalPlaneX/YResolution in pixels per cm (0 = not written)
-  int width = 0;                   // Exif.Photo.PixelXDimension / PixelYDimension
+  int width = 0;                     // Exif.Photo.PixelXDimension / PixelYDimension
   int height = 0;
-  std::string datetime_original;   // "YYYY:MM:DD HH:MM:SS" (empty = not written)
-  std::optional<ExifGps> gps;      // none: no GPS tags at all
+  std::string datetime_original;  // "YYYY:MM:DD HH:MM:SS" (empty = not written)
+  std::optional<ExifGps> gps;     // none: no GPS tags at all
 };
 
 // Replaces the EXIF block of an existing JPEG at `jpeg_path` in place (call

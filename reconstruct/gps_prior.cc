@@ -5,8 +5,8 @@
 
 #include "core/error.h"
 #include "core/estimators.h"
-#include "core/umeyama.h"
 #include "core/ransac.h"
+#include "core/umeyama.h"
 
 namespace geoalign {
 
@@ -42,7 +42,9 @@ struct LeveledSim3Estimator {
   // horizontal fix. Judged in 3D, height errors dropped cameras whose
   // horizontal fixes were good (3 of the 15 of the synthetic test survey),
   // and that subset alone moved the scale by 2.8%.
-  double Residual(const X& x, const Y& y, const Model& m) const { return (m * x - y).head<2>().norm(); }
+  double Residual(const X& x, const Y& y, const Model& m) const {
+    return (m * x - y).head<2>().norm();
+  }
 };
 
 }  // namespace
@@ -65,9 +67,9 @@ Rigid3 EnuFromEcef(double origin_lat_deg, double origin_lon_deg, double origin_h
   const double lat = RadFromDeg(origin_lat_deg), lon = RadFromDeg(origin_lon_deg);
   const double sl = std::sin(lat), cl = std::cos(lat), so = std::sin(lon), co = std::cos(lon);
   Eigen::Matrix3d r;
-  r << -so, co, 0.0,            // east
-      -sl * co, -sl * so, cl,   // north
-      cl * co, cl * so, sl;     // up
+  r << -so, co, 0.0,           // east
+      -sl * co, -sl * so, cl,  // north
+      cl * co, cl * so, sl;    // up
   const Eigen::Vector3d origin = EcefFromLla(origin_lat_deg, origin_lon_deg, origin_h_m);
   return Rigid3(Eigen::Quaterniond(r), -(r * origin));
 }
@@ -108,7 +110,8 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
   std::vector<Eigen::Vector3d> enu(n), src(leveled_centers.begin(), leveled_centers.begin() + n);
   Eigen::Vector2d lo(1e300, 1e300), hi(-1e300, -1e300);
   for (int i = 0; i < n; ++i) {
-    enu[i] = enu_from_ecef * EcefFromLla(lat_lon_alt[i].x(), lat_lon_alt[i].y(), lat_lon_alt[i].z());
+    enu[i] =
+        enu_from_ecef * EcefFromLla(lat_lon_alt[i].x(), lat_lon_alt[i].y(), lat_lon_alt[i].z());
     lo = lo.cwiseMin(enu[i].head<2>());
     hi = hi.cwiseMax(enu[i].head<2>());
   }
@@ -129,7 +132,8 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
   if (!result.success || result.num_inliers < min_inliers) {
     report.reason = "no consistent similarity: " + std::to_string(result.num_inliers) + " of " +
                     std::to_string(n) + " cameras agree within " +
-                    std::to_string(options.inlier_threshold_m) + " m (collinear flight or bad GPS?)";
+                    std::to_string(options.inlier_threshold_m) +
+                    " m (collinear flight or bad GPS?)";
     report.num_inliers = result.num_inliers;
     return report;
   }
@@ -144,7 +148,8 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
   int num_in_height = 0;
   for (int pass = 0; pass < 2 && num_in_height == 0; ++pass) {
     for (int i = 0; i < n; ++i) {
-      const bool height_ok = std::abs((result.model * src[i] - enu[i]).z()) <= options.inlier_threshold_m;
+      const bool height_ok =
+          std::abs((result.model * src[i] - enu[i]).z()) <= options.inlier_threshold_m;
       if (result.inlier_mask[i] && (height_ok || pass == 1)) {
         report.camera_mean_leveled += src[i];
         report.camera_mean_enu += enu[i];
@@ -186,7 +191,9 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
   j["reason"] = r.reason;
   j["frame"] = "enu_from_leveled";
   j["enu_from_leveled"] = JsonFromSim3(r.enu_from_leveled);
-  j["enu_origin"] = {{"lat", r.origin_lat_deg}, {"lon", r.origin_lon_deg}, {"h", r.origin_h_m},
+  j["enu_origin"] = {{"lat", r.origin_lat_deg},
+                     {"lon", r.origin_lon_deg},
+                     {"h", r.origin_h_m},
                      {"height_datum", r.height_datum}};
   j["scale_m_per_unit"] = r.scale;
   j["heading_deg"] = r.heading_deg;
@@ -197,9 +204,8 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
   j["camera_mean_leveled"] = {r.camera_mean_leveled.x(), r.camera_mean_leveled.y(),
                               r.camera_mean_leveled.z()};
   j["camera_mean_enu"] = {r.camera_mean_enu.x(), r.camera_mean_enu.y(), r.camera_mean_enu.z()};
-  j["residuals_m"] = {{"rms", r.rms_residual_m},
-                      {"median", r.median_residual_m},
-                      {"max", r.max_residual_m}};
+  j["residuals_m"] = {
+      {"rms", r.rms_residual_m}, {"median", r.median_residual_m}, {"max", r.max_residual_m}};
   j["note"] = "coarse prior from EXIF GPS; not a georeference";
   return j;
 }

@@ -13,9 +13,7 @@
 
 namespace geoalign {
 
-std::string LevelUpName(LevelUp up) {
-  return up == LevelUp::kGroundNormal ? "ground" : "auto";
-}
+std::string LevelUpName(LevelUp up) { return up == LevelUp::kGroundNormal ? "ground" : "auto"; }
 
 LevelUp LevelUpFromName(const std::string& name) {
   if (name == "auto") return LevelUp::kAuto;
@@ -24,15 +22,18 @@ LevelUp LevelUpFromName(const std::string& name) {
 }
 
 bool GravityOptions::IsValid(std::string* error) const {
-  if (!(gps_inlier_threshold_m > 0)) return *error = "gravity gps_inlier_threshold_m must be > 0", false;
+  if (!(gps_inlier_threshold_m > 0))
+    return *error = "gravity gps_inlier_threshold_m must be > 0", false;
   if (min_num_cameras < 4) return *error = "gravity min_num_cameras must be >= 4", false;
   if (!(max_gps_sigma_deg > 0)) return *error = "gravity max_gps_sigma_deg must be > 0", false;
   if (!(min_gimbal_fraction > 0 && min_gimbal_fraction <= 1)) {
     return *error = "gravity min_gimbal_fraction must be in (0, 1]", false;
   }
   if (!(gimbal_outlier_deg > 0)) return *error = "gravity gimbal_outlier_deg must be > 0", false;
-  if (!(max_gimbal_sigma_deg > 0)) return *error = "gravity max_gimbal_sigma_deg must be > 0", false;
-  if (!(max_disagreement_deg > 0)) return *error = "gravity max_disagreement_deg must be > 0", false;
+  if (!(max_gimbal_sigma_deg > 0))
+    return *error = "gravity max_gimbal_sigma_deg must be > 0", false;
+  if (!(max_disagreement_deg > 0))
+    return *error = "gravity max_disagreement_deg must be > 0", false;
   return true;
 }
 
@@ -69,15 +70,16 @@ GravityEstimate GravityFromGps(const std::vector<Eigen::Vector3d>& model_centers
   const Rigid3 enu_from_ecef = EnuFromEcef(mean_lla.x(), mean_lla.y(), mean_lla.z());
   std::vector<Eigen::Vector3d> enu(n), src(model_centers.begin(), model_centers.begin() + n);
   for (int i = 0; i < n; ++i) {
-    enu[i] = enu_from_ecef * EcefFromLla(lat_lon_alt[i].x(), lat_lon_alt[i].y(), lat_lon_alt[i].z());
+    enu[i] =
+        enu_from_ecef * EcefFromLla(lat_lon_alt[i].x(), lat_lon_alt[i].y(), lat_lon_alt[i].z());
   }
   RansacOptions ransac;
   ransac.max_error = options.gps_inlier_threshold_m;
   ransac.max_num_trials = 2000;
   const auto fit = Ransac<Sim3Estimator>(ransac, src, enu);
   if (!fit.success || fit.num_inliers < options.min_num_cameras) {
-    g.reason = "no similarity from the model to GPS: " + std::to_string(fit.num_inliers) +
-               " of " + std::to_string(n) + " cameras agree";
+    g.reason = "no similarity from the model to GPS: " + std::to_string(fit.num_inliers) + " of " +
+               std::to_string(n) + " cameras agree";
     return g;
   }
   std::vector<Eigen::Vector3d> in_src, in_enu;
@@ -114,8 +116,8 @@ GravityEstimate GravityFromGps(const std::vector<Eigen::Vector3d>& model_centers
   g.up_model = (enu_from_model.rotation.conjugate() * Eigen::Vector3d::UnitZ()).normalized();
   if (g.sigma_deg > options.max_gps_sigma_deg) {
     g.reason = "the GPS vertical is uncertain to " + std::to_string(g.sigma_deg) +
-               " deg (heights scatter by " + std::to_string(g.rms_residual) + " m over a spread of " +
-               std::to_string(std::sqrt(lambda_min / m)) + " m)";
+               " deg (heights scatter by " + std::to_string(g.rms_residual) +
+               " m over a spread of " + std::to_string(std::sqrt(lambda_min / m)) + " m)";
     return g;
   }
   g.success = true;

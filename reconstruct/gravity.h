@@ -63,8 +63,8 @@ struct GravityEstimate {
   std::string source;  // "gps_vertical" or "gimbal"
   std::string reason;  // why not usable (also set, with success, for nothing)
   Eigen::Vector3d up_model = Eigen::Vector3d::Zero();  // unit, model frame
-  double sigma_deg = 0.0;  // standard error of the direction
-  int num_cameras = 0;     // used (inliers)
+  double sigma_deg = 0.0;                              // standard error of the direction
+  int num_cameras = 0;                                 // used (inliers)
   // gps_vertical: rms of the vertical residuals (m); gimbal: rms angle of the
   // photos' gravity directions about their mean (deg).
   double rms_residual = 0.0;

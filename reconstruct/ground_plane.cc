@@ -124,7 +124,8 @@ bool RansacPlane(const std::vector<Eigen::Vector3d>& points, const std::vector<i
   seg.setInputCloud(cloud);
   pcl::ModelCoefficients coefficients;
   seg.segment(*inliers, coefficients);
-  return coefficients.values.size() == 4 && static_cast<int>(inliers->indices.size()) >= min_inliers;
+  return coefficients.values.size() == 4 &&
+         static_cast<int>(inliers->indices.size()) >= min_inliers;
 }
 
 // A plane oriented towards the cameras, with the figures that decide
@@ -190,7 +191,8 @@ std::optional<Eigen::Vector4d> SearchGroundPlane(const std::vector<Eigen::Vector
   for (int attempt = 0; attempt < options.max_planes; ++attempt) {
     if (static_cast<int>(remaining.size()) < min_inliers) break;
     pcl::PointIndices inliers;
-    if (!RansacPlane(points, remaining, threshold, options.ransac_iterations, min_inliers, &inliers)) {
+    if (!RansacPlane(points, remaining, threshold, options.ransac_iterations, min_inliers,
+                     &inliers)) {
       break;
     }
     // Refit in double on the inliers (least squares), back in model coordinates.

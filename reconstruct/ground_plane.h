@@ -62,8 +62,8 @@ struct GroundPlaneReport {
   Eigen::Vector4d plane = Eigen::Vector4d::Zero();
   int num_points = 0;
   int num_inliers = 0;
-  double scene_scale = 0.0;  // model units
-  double threshold = 0.0;    // model units
+  double scene_scale = 0.0;   // model units
+  double threshold = 0.0;     // model units
   double rms_residual = 0.0;  // of the inliers, model units
   std::vector<char> inlier_mask;
   std::vector<PlaneCandidate> candidates;

@@ -58,8 +58,8 @@ bool CheckJpeg(const std::string& b, int* width, int* height, std::string* reaso
     if (length < 2 || i + 2 + length > b.size()) {
       return *reason = "truncated JPEG (segment runs past the end of the file)", false;
     }
-    const bool sof = marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 &&
-                     marker != 0xCC;
+    const bool sof =
+        marker >= 0xC0 && marker <= 0xCF && marker != 0xC4 && marker != 0xC8 && marker != 0xCC;
     if (sof) {
       if (length < 8) return *reason = "corrupt JPEG (short frame header)", false;
       *height = U16(b, i + 5);
@@ -117,8 +117,8 @@ bool CheckImageFile(const fs::path& path, int* width, int* height, std::string* 
   if (b.size() >= 8 && std::memcmp(b.data(), "\x89PNG\r\n\x1a\n", 8) == 0) {
     return CheckPng(b, width, height, reason);
   }
-  if (b.size() >= 4 && (std::memcmp(b.data(), "II*\0", 4) == 0 ||
-                        std::memcmp(b.data(), "MM\0*", 4) == 0)) {
+  if (b.size() >= 4 &&
+      (std::memcmp(b.data(), "II*\0", 4) == 0 || std::memcmp(b.data(), "MM\0*", 4) == 0)) {
     std::string error;
     auto meta = ReadImageMetadata(path, &error);
     if (!meta || meta->width <= 0 || meta->height <= 0) {

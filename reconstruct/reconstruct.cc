@@ -18,10 +18,14 @@ namespace fs = std::filesystem;
 
 std::string MatcherTypeName(MatcherType type) {
   switch (type) {
-    case MatcherType::kAuto: return "auto";
-    case MatcherType::kExhaustive: return "exhaustive";
-    case MatcherType::kSequential: return "sequential";
-    case MatcherType::kSpatial: return "spatial";
+    case MatcherType::kAuto:
+      return "auto";
+    case MatcherType::kExhaustive:
+      return "exhaustive";
+    case MatcherType::kSequential:
+      return "sequential";
+    case MatcherType::kSpatial:
+      return "spatial";
   }
   return "auto";
 }
@@ -236,18 +240,24 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
 
 std::string ReconstructStatusName(ReconstructStatus status) {
   switch (status) {
-    case ReconstructStatus::kOk: return "ok";
-    case ReconstructStatus::kBadInput: return "bad_input";
-    case ReconstructStatus::kFailed: return "failed";
+    case ReconstructStatus::kOk:
+      return "ok";
+    case ReconstructStatus::kBadInput:
+      return "bad_input";
+    case ReconstructStatus::kFailed:
+      return "failed";
   }
   return "failed";
 }
 
 ExitCode ExitCodeOf(ReconstructStatus status) {
   switch (status) {
-    case ReconstructStatus::kOk: return ExitCode::kOk;
-    case ReconstructStatus::kBadInput: return ExitCode::kBadInput;
-    case ReconstructStatus::kFailed: return ExitCode::kNoAnswer;
+    case ReconstructStatus::kOk:
+      return ExitCode::kOk;
+    case ReconstructStatus::kBadInput:
+      return ExitCode::kBadInput;
+    case ReconstructStatus::kFailed:
+      return ExitCode::kNoAnswer;
   }
   return ExitCode::kInternal;
 }
@@ -260,6 +270,8 @@ namespace {
 
 // What the steps of one reconstruction share.
 struct ReconstructRun {
+  ReconstructRun(const ReconstructOptions& o, const ProgressCallback& p, ReconstructReport* r)
+      : options(o), progress(p), report(r) {}
   const ReconstructOptions& options;
   const ProgressCallback& progress;
   ReconstructReport* report;
@@ -295,12 +307,12 @@ void ScanPhotos(ReconstructRun* run) {
                    "no usable photos (" + SkippedList(report.scan.skipped) + ")");
   }
   if (num_usable < run->options.min_num_images) {
-    throw BadInput(report.images_dir,
-                   "only " + std::to_string(num_usable) + " usable photo(s), need at least " +
-                       std::to_string(run->options.min_num_images) +
-                       (report.scan.skipped.empty()
-                            ? std::string()
-                            : " (skipped: " + SkippedList(report.scan.skipped) + ")"));
+    throw BadInput(
+        report.images_dir,
+        "only " + std::to_string(num_usable) + " usable photo(s), need at least " +
+            std::to_string(run->options.min_num_images) +
+            (report.scan.skipped.empty() ? std::string()
+                                         : " (skipped: " + SkippedList(report.scan.skipped) + ")"));
   }
   ReportProgress(run->progress, "scan", num_usable, num_usable, "usable photos");
   for (const auto& im : report.scan.images) run->by_size[{im.width, im.height}].push_back(&im);
@@ -345,13 +357,20 @@ void ExtractFeatures(ReconstructRun* run) {
     std::string text;
     for (const auto* im : ims) text += im->name + "\n";
     WriteFileAtomic(list, text);
-    std::vector<std::string> argv = {options.colmap_executable, "feature_extractor",
-                                     "--database_path", run->database,
-                                     "--image_path", run->images_abs.string(),
-                                     "--image_list_path", list.string(),
-                                     "--ImageReader.camera_model", options.camera_model,
-                                     "--SiftExtraction.use_gpu", "0",
-                                     "--SiftExtraction.num_threads", Threads(options.num_threads),
+    std::vector<std::string> argv = {options.colmap_executable,
+                                     "feature_extractor",
+                                     "--database_path",
+                                     run->database,
+                                     "--image_path",
+                                     run->images_abs.string(),
+                                     "--image_list_path",
+                                     list.string(),
+                                     "--ImageReader.camera_model",
+                                     options.camera_model,
+                                     "--SiftExtraction.use_gpu",
+                                     "0",
+                                     "--SiftExtraction.num_threads",
+                                     Threads(options.num_threads),
                                      "--SiftExtraction.max_image_size",
                                      std::to_string(options.max_image_size),
                                      "--SiftExtraction.max_num_features",
@@ -384,9 +403,14 @@ void MatchFeatures(ReconstructRun* run) {
   const ReconstructOptions& options = run->options;
   ReconstructReport& report = *run->report;
   report.matcher = options.ResolveMatcher(run->num_usable, run->num_with_gps);
-  std::vector<std::string> argv = {options.colmap_executable, "", "--database_path", run->database,
-                                   "--SiftMatching.use_gpu", "0",
-                                   "--SiftMatching.num_threads", Threads(options.num_threads)};
+  std::vector<std::string> argv = {options.colmap_executable,
+                                   "",
+                                   "--database_path",
+                                   run->database,
+                                   "--SiftMatching.use_gpu",
+                                   "0",
+                                   "--SiftMatching.num_threads",
+                                   Threads(options.num_threads)};
   int64_t total = 0;
   switch (report.matcher) {
     case MatcherType::kAuto:
@@ -404,11 +428,11 @@ void MatchFeatures(ReconstructRun* run) {
       break;
     case MatcherType::kSpatial:
       argv[1] = "spatial_matcher";
-      argv.insert(argv.end(), {"--SpatialMatching.is_gps", "1", "--SpatialMatching.ignore_z",
-                               "1", "--SpatialMatching.max_num_neighbors",
-                               std::to_string(options.spatial_max_neighbors),
-                               "--SpatialMatching.max_distance",
-                               std::to_string(options.spatial_max_distance_m)});
+      argv.insert(
+          argv.end(),
+          {"--SpatialMatching.is_gps", "1", "--SpatialMatching.ignore_z", "1",
+           "--SpatialMatching.max_num_neighbors", std::to_string(options.spatial_max_neighbors),
+           "--SpatialMatching.max_distance", std::to_string(options.spatial_max_distance_m)});
       total = run->num_usable;
       break;
   }
@@ -422,11 +446,16 @@ void MapModels(ReconstructRun* run) {
   ReconstructReport& report = *run->report;
   std::error_code ec;
   fs::create_directories(run->sparse, ec);
-  std::vector<std::string> argv = {options.colmap_executable, "mapper",
-                                   "--database_path", run->database,
-                                   "--image_path", run->images_abs.string(),
-                                   "--output_path", run->sparse.string(),
-                                   "--Mapper.num_threads", Threads(options.num_threads)};
+  std::vector<std::string> argv = {options.colmap_executable,
+                                   "mapper",
+                                   "--database_path",
+                                   run->database,
+                                   "--image_path",
+                                   run->images_abs.string(),
+                                   "--output_path",
+                                   run->sparse.string(),
+                                   "--Mapper.num_threads",
+                                   Threads(options.num_threads)};
   report.stages.push_back(
       RunColmapStage("map", argv, run->MapLog(), run->num_usable, run->progress));
   for (const auto& s : report.stages) {
@@ -441,8 +470,8 @@ void ReadModels(ReconstructRun* run) {
   std::error_code ec;
   std::vector<fs::path> model_dirs;
   for (fs::directory_iterator it(run->sparse, ec), end; !ec && it != end; it.increment(ec)) {
-    if (it->is_directory() && (fs::exists(it->path() / "cameras.bin") ||
-                               fs::exists(it->path() / "cameras.txt"))) {
+    if (it->is_directory() &&
+        (fs::exists(it->path() / "cameras.bin") || fs::exists(it->path() / "cameras.txt"))) {
       model_dirs.push_back(it->path());
     }
   }
@@ -456,8 +485,7 @@ void ReadModels(ReconstructRun* run) {
     ColmapModel m = ReadColmapModel(model_dirs[i]);
     report.models.push_back({model_dirs[i].string(), static_cast<int>(m.images.size()),
                              static_cast<int>(m.points.size()), m.NumObservations()});
-    if (report.chosen_model < 0 ||
-        m.images.size() > model.images.size() ||
+    if (report.chosen_model < 0 || m.images.size() > model.images.size() ||
         (m.images.size() == model.images.size() && m.points.size() > model.points.size())) {
       report.chosen_model = static_cast<int>(i);
       model = std::move(m);
@@ -474,8 +502,8 @@ void ChooseModel(ReconstructRun* run) {
     std::string others;
     for (size_t i = 0; i < report.models.size(); ++i) {
       if (static_cast<int>(i) == report.chosen_model) continue;
-      others += (others.empty() ? "" : ", ") + std::to_string(report.models[i].num_images) +
-                " photos";
+      others +=
+          (others.empty() ? "" : ", ") + std::to_string(report.models[i].num_images) + " photos";
     }
     if (!run->options.keep_largest_model) {
       throw NoAnswer("COLMAP split the flight into " + std::to_string(report.models.size()) +
@@ -495,7 +523,8 @@ void ChooseModel(ReconstructRun* run) {
   }
   report.num_points = static_cast<int>(model.points.size());
   const int num_registered = static_cast<int>(model.images.size());
-  if (num_registered < 3 || num_registered < run->options.min_registered_fraction * run->num_usable) {
+  if (num_registered < 3 ||
+      num_registered < run->options.min_registered_fraction * run->num_usable) {
     throw NoAnswer("COLMAP registered only " + std::to_string(num_registered) + " of " +
                    std::to_string(run->num_usable) + " photos; see " + run->MapLog());
   }
@@ -634,7 +663,7 @@ void WriteLeveledOutputs(ReconstructRun* run) {
 }
 
 void ReconstructSteps(ReconstructRun* run) {
-  ScanPhotos(run);  // 1
+  ScanPhotos(run);            // 1
   PrepareColmapFolders(run);  // 2
   ExtractFeatures(run);
   MatchFeatures(run);
@@ -643,8 +672,8 @@ void ReconstructSteps(ReconstructRun* run) {
   ReadModels(run);
   ChooseModel(run);
   run->report->model_io_time_s += watch.Seconds();
-  LevelModel(run);  // 4
-  FitPrior(run);  // 5
+  LevelModel(run);           // 4
+  FitPrior(run);             // 5
   WriteLeveledOutputs(run);  // 6
 }
 
@@ -665,8 +694,9 @@ void WriteReconstructReport(const ReconstructReport& report, const ReconstructOp
 
 }  // namespace
 
-ReconstructReport ReconstructWorkspace(const ReconstructOptions& options, const fs::path& images_dir,
-                                       const fs::path& workspace, const ProgressCallback& progress) {
+ReconstructReport ReconstructWorkspace(const ReconstructOptions& options,
+                                       const fs::path& images_dir, const fs::path& workspace,
+                                       const ProgressCallback& progress) {
   const Stopwatch total;
   ThrowIfInvalid(options, "invalid reconstruct options");
   ReconstructReport report;
@@ -682,8 +712,8 @@ ReconstructReport ReconstructWorkspace(const ReconstructOptions& options, const 
     report.status = ReconstructStatus::kOk;
   } catch (const Error& e) {
     if (e.code() != ExitCode::kBadInput && e.code() != ExitCode::kNoAnswer) throw;
-    report.status = e.code() == ExitCode::kBadInput ? ReconstructStatus::kBadInput
-                                                    : ReconstructStatus::kFailed;
+    report.status =
+        e.code() == ExitCode::kBadInput ? ReconstructStatus::kBadInput : ReconstructStatus::kFailed;
     report.reason = e.what();
   }
   report.total_time_s = total.Seconds();

@@ -21,9 +21,9 @@
 #include "core/json_io.h"
 #include "core/progress.h"
 #include "reconstruct/colmap_driver.h"
-#include "reconstruct/ground_plane.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/gravity.h"
+#include "reconstruct/ground_plane.h"
 #include "reconstruct/image_scan.h"
 
 namespace geoalign {
@@ -111,13 +111,13 @@ struct ReconstructReport {
   int num_cameras = 0;     // COLMAP cameras (size groups)
   MatcherType matcher = MatcherType::kExhaustive;
   std::vector<ColmapStageReport> stages;
-  std::vector<ModelSummary> models;  // every model COLMAP made
-  int chosen_model = -1;             // index into models
+  std::vector<ModelSummary> models;       // every model COLMAP made
+  int chosen_model = -1;                  // index into models
   std::vector<std::string> registered;    // names
   std::vector<std::string> unregistered;  // usable but not in the chosen model
   int num_points = 0;
   GroundPlaneReport ground;
-  LevelingReport leveling;  // the up direction chosen, leveled_from_model
+  LevelingReport leveling;                  // the up direction chosen, leveled_from_model
   std::optional<GpsPriorReport> gps_prior;  // when photos carry GPS
   // Heights the prior was fitted on: "dji_relative_altitude" (XMP, above
   // take-off), "exif_gps_altitude" or "none" (0 for all).
@@ -130,8 +130,7 @@ struct ReconstructReport {
   double total_time_s = 0.0;
 };
 
-Json JsonFromReconstructReport(const ReconstructReport& report,
-                               const ReconstructOptions& options);
+Json JsonFromReconstructReport(const ReconstructReport& report, const ReconstructOptions& options);
 
 // level.json: the ground plane, leveled_from_model and how up was chosen.
 Json JsonFromLevel(const ReconstructReport& report, const ReconstructOptions& options);

@@ -50,7 +50,8 @@ LevelFile ReadLevelJson(const fs::path& path) {
     level.leveled_from_model = Sim3::FromMatrix(m.topRows<3>());
     if (j.contains("plane")) {
       const Json& plane = j["plane"];
-      if (!plane.is_array() || plane.size() != 4) throw std::invalid_argument("plane needs 4 values");
+      if (!plane.is_array() || plane.size() != 4)
+        throw std::invalid_argument("plane needs 4 values");
       Eigen::Vector4d p;
       for (int k = 0; k < 4; ++k) p[k] = plane[k].get<double>();
       level.plane_in_model = p;

@@ -14,11 +14,11 @@
 namespace geoalign {
 
 struct LeveledWorkspace {
-  std::string images_dir;  // where the photos are (from reconstruct.json)
+  std::string images_dir;   // where the photos are (from reconstruct.json)
   Sim3 leveled_from_model;  // level.json
   Eigen::Vector4d plane_in_model = Eigen::Vector4d::Zero();
-  PointCloud points;                // levelled frame, colours and track lengths
-  std::vector<PosedImage> images;   // cam_from_world with world = levelled frame
+  PointCloud points;               // levelled frame, colours and track lengths
+  std::vector<PosedImage> images;  // cam_from_world with world = levelled frame
 };
 
 // level.json (docs/workspace.md), the fields the later stages use; written

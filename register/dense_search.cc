@@ -13,7 +13,8 @@ namespace {
 
 // The satellite window `crop_full` at factor f (an integer power of two):
 // grey and validity mask.
-void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Mat* grey, cv::Mat* mask) {
+void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Mat* grey,
+               cv::Mat* mask) {
   const int w = std::max(1, crop_full.width / f), h = std::max(1, crop_full.height / f);
   const RasterWindow win = sat.Read(crop_full.x, crop_full.y, w * f, h * f, w, h);
   *grey = GreyOf(MatFromImageU8(win.image));
@@ -27,8 +28,9 @@ const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& re
                                                    double tensor_sigma_px, int max_template_px) {
   const cv::Rect all(0, 0, satellite_.Width(), satellite_.Height());
   const cv::Rect region = region_in.empty() ? all : (region_in & all);
-  const auto key = std::make_tuple(level, region.x, region.y, region.width, region.height,
-                                   static_cast<int>(std::lround(tensor_sigma_px * 100)), max_template_px);
+  const auto key =
+      std::make_tuple(level, region.x, region.y, region.width, region.height,
+                      static_cast<int>(std::lround(tensor_sigma_px * 100)), max_template_px);
   std::lock_guard<std::mutex> lock(mu_);
   auto it = levels_.find(key);
   if (it != levels_.end()) return *it->second;
@@ -36,102 +38,28 @@ const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& re
   lv->level = level;
   lv->region_full = region;
   const int f = 1 << level;
-  cv::Rect crop(region.x, region.y, (region.width + f - 1) / f * f, (region.height + f - 1) / f * f);
+  cv::Rect crop(region.x, region.y, (region.width + f - 1) / f * f,
+                (region.height + f - 1) / f * f);
   cv::Mat grey, mask;
   ReadLevel(satellite_, crop, f, &grey, &mask);
   lv->field = ComputeOrientationField(grey, mask, 1.0, tensor_sigma_px);
-  lv->correlator = std::make_unique<FieldCorrelator>(lv->field, cv::Size(max_template_px, max_template_px));
+  lv->correlator =
+      std::make_unique<FieldCorrelator>(lv->field, cv::Size(max_template_px, max_template_px));
   return *levels_.emplace(key, std::move(lv)).first->second;
 }
 
-std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::Mat& query_mask,
-                                        const RasterSource& sat, const cv::Rect& region_in,
-                                        const std::vector<double>& scales,
-                                        const std::vector<double>& rotations_deg,
-                                        const DenseSearchOptions& o, DenseLevelCache* cache) {
-  const cv::Mat query_grey = GreyOf(query_grey_in);
-  const cv::Rect all(0, 0, sat.Width(), sat.Height());
-  const cv::Rect region = region_in.empty() ? all : (region_in & all);
-  std::vector<DenseCandidate> found;
-  if (region.empty()) return found;
-  const double qd = std::min(query_grey.cols, query_grey.rows);  // inscribed disc, query px
-  const int max_template = static_cast<int>(2 * o.template_px) + 8;
-  int min_level = 0;
-  while (double(region.width) * region.height / std::pow(4.0, min_level) > o.max_megapixels * 1e6) ++min_level;
-  std::mutex mu;
-  for (double s : scales) {
-    int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
-    level = std::max({level, min_level, 0});
-    const int f = 1 << level;
-    if (region.width / f < 16 || region.height / f < 16) continue;
-    const double qf = s / f;  // work (level-resolution query) px per query px
-    const double diameter = qd * qf;
-    if (diameter < 0.5 * o.template_px || diameter > max_template - 6) continue;
-    const DenseLevelCache::Level& lv = cache->Get(level, region, o.tensor_sigma_px, max_template);
-    const cv::Mat work = ResizeArea(query_grey, qf);  // area average, or linear when enlarging
-    const cv::Mat work_mask =
-        ResizeArea(query_mask.empty() ? cv::Mat(query_grey.size(), CV_8U, cv::Scalar(255)) : query_mask, qf,
-                   cv::INTER_NEAREST);
-    const Eigen::Vector2d wc((work.cols - 1) / 2.0, (work.rows - 1) / 2.0);
-    const double radius = diameter / 2.0;
-    const int rc = static_cast<int>(std::ceil(radius)) + 1;
-    const int side = 2 * rc + 1;
-    cv::Mat disc = cv::Mat::zeros(side, side, CV_8U);
-    cv::circle(disc, cv::Point(rc, rc), static_cast<int>(std::floor(radius)), cv::Scalar(255), cv::FILLED);
-    const Sim2 full_from_level = FullFromLevel(f, Eigen::Vector2d(lv.region_full.x, lv.region_full.y));
-    const Sim2 work_from_query = ResizedFromFull(qf);
-    cv::parallel_for_(cv::Range(0, static_cast<int>(rotations_deg.size())), [&](const cv::Range& range) {
-      for (int k = range.start; k < range.end; ++k) {
-        const double rot = rotations_deg[k];
-        const double a = RadFromDeg(-rot);  // pixel-frame angle of satellite_from_query
-        const double ca = std::cos(a), sa = std::sin(a);
-        // template = R(a) (work - wc) + (rc, rc)
-        cv::Mat M = (cv::Mat_<double>(2, 3) << ca, -sa, rc - (ca * wc.x() - sa * wc.y()), sa, ca,
-                     rc - (sa * wc.x() + ca * wc.y()));
-        cv::Mat tg, tm;
-        cv::warpAffine(work, tg, M, cv::Size(side, side), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-        cv::warpAffine(work_mask, tm, M, cv::Size(side, side), cv::INTER_NEAREST, cv::BORDER_CONSTANT,
-                       cv::Scalar(0));
-        cv::bitwise_and(tm, disc, tm);
-        if (cv::countNonZero(tm) < 0.3 * M_PI * radius * radius) continue;
-        cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
-        // Zero mean inside the disc: a dominant orientation (one sun's
-        // shadows, crop rows) then correlates with nothing in particular.
-        {
-          cv::Mat valid;  // where ComputeOrientationField left the field (the mask eroded by 3 px)
-          cv::erode(tm, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
-          const cv::Scalar mean = cv::mean(field, valid);
-          cv::subtract(field, cv::Scalar(mean[0], mean[1]), field, valid);
-        }
-        const cv::Mat score = lv.correlator->Correlate(field, cv::Point2d(rc, rc), radius);
-        const std::vector<FieldPeak> peaks = FindFieldPeaks(score, o.peaks_per_hypothesis, 0.5 * radius);
-        std::lock_guard<std::mutex> lock(mu);
-        for (const FieldPeak& p : peaks) {
-          DenseCandidate c;
-          const Eigen::Vector2d at(p.location.x, p.location.y);
-          const Sim2 rotation(1.0, a, Eigen::Vector2d::Zero());
-          const Sim2 level_from_work(1.0, a, at - rotation * wc);
-          c.satellite_from_query = full_from_level * level_from_work * work_from_query;
-          c.score = p.score;
-          c.significance = p.score * radius / (2.0 * std::max(0.5, o.tensor_sigma_px));
-          c.level = level;
-          c.rotation_deg = rot;
-          c.scale = s;
-          found.push_back(c);
-        }
-      }
-    });
-  }
-  std::sort(found.begin(), found.end(), [](const DenseCandidate& a, const DenseCandidate& b) {
-    if (a.significance != b.significance) return a.significance > b.significance;
-    return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic
-  });
+namespace {
+
+// The best candidates of a list sorted by significance that are distinct poses,
+// and the best of every octave of scale that has none among them.
+std::vector<DenseCandidate> DistinctCandidates(const std::vector<DenseCandidate>& found,
+                                               const Eigen::Vector2d& qc, double qd,
+                                               const DenseSearchOptions& o) {
   // Distinct poses: another place, rotation or scale hypothesis. Peaks of one
   // place at neighbouring scale hypotheses stay apart: the search level
   // changes between them, and the significance's radius factor with it, so
   // the best-ranked of them is not always the one nearest the true scale, and
   // the refinement's basin does not reach a scale 10-20% off.
-  const Eigen::Vector2d qc((query_grey.cols - 1) / 2.0, (query_grey.rows - 1) / 2.0);
   const double same_scale = std::sqrt(o.scale_step);
   auto duplicates = [&](const DenseCandidate& c, const DenseCandidate& d) {
     const double tol = std::max(2.0 * (1 << d.level), 0.15 * d.satellite_from_query.scale * qd);
@@ -154,7 +82,8 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
   // templates, whose significance is lower at the right place than that of
   // larger wrong ones; the refinement at full detail decides.
   std::map<int, bool> octave_has;
-  for (const DenseCandidate& d : distinct) octave_has[static_cast<int>(std::floor(std::log2(d.scale)))] = true;
+  for (const DenseCandidate& d : distinct)
+    octave_has[static_cast<int>(std::floor(std::log2(d.scale)))] = true;
   for (size_t i = 0; i < found.size(); ++i) {
     const int octave = static_cast<int>(std::floor(std::log2(found[i].scale)));
     if (taken[i] || octave_has[octave]) continue;
@@ -164,9 +93,102 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
   return distinct;
 }
 
-DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_mask, const RasterSource& sat,
-                            const Sim2& initial, double target_diameter_px, double tensor_sigma_px,
-                            const FieldAlignOptions& options) {
+}  // namespace
+
+std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::Mat& query_mask,
+                                        const RasterSource& sat, const cv::Rect& region_in,
+                                        const std::vector<double>& scales,
+                                        const std::vector<double>& rotations_deg,
+                                        const DenseSearchOptions& o, DenseLevelCache* cache) {
+  const cv::Mat query_grey = GreyOf(query_grey_in);
+  const cv::Rect all(0, 0, sat.Width(), sat.Height());
+  const cv::Rect region = region_in.empty() ? all : (region_in & all);
+  std::vector<DenseCandidate> found;
+  if (region.empty()) return found;
+  const double qd = std::min(query_grey.cols, query_grey.rows);  // inscribed disc, query px
+  const int max_template = static_cast<int>(2 * o.template_px) + 8;
+  int min_level = 0;
+  while (double(region.width) * region.height / std::pow(4.0, min_level) > o.max_megapixels * 1e6)
+    ++min_level;
+  std::mutex mu;
+  for (double s : scales) {
+    int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
+    level = std::max({level, min_level, 0});
+    const int f = 1 << level;
+    if (region.width / f < 16 || region.height / f < 16) continue;
+    const double qf = s / f;  // work (level-resolution query) px per query px
+    const double diameter = qd * qf;
+    if (diameter < 0.5 * o.template_px || diameter > max_template - 6) continue;
+    const DenseLevelCache::Level& lv = cache->Get(level, region, o.tensor_sigma_px, max_template);
+    const cv::Mat work = ResizeArea(query_grey, qf);  // area average, or linear when enlarging
+    const cv::Mat work_mask = ResizeArea(
+        query_mask.empty() ? cv::Mat(query_grey.size(), CV_8U, cv::Scalar(255)) : query_mask, qf,
+        cv::INTER_NEAREST);
+    const Eigen::Vector2d wc((work.cols - 1) / 2.0, (work.rows - 1) / 2.0);
+    const double radius = diameter / 2.0;
+    const int rc = static_cast<int>(std::ceil(radius)) + 1;
+    const int side = 2 * rc + 1;
+    cv::Mat disc = cv::Mat::zeros(side, side, CV_8U);
+    cv::circle(disc, cv::Point(rc, rc), static_cast<int>(std::floor(radius)), cv::Scalar(255),
+               cv::FILLED);
+    const Sim2 full_from_level =
+        FullFromLevel(f, Eigen::Vector2d(lv.region_full.x, lv.region_full.y));
+    const Sim2 work_from_query = ResizedFromFull(qf);
+    cv::parallel_for_(cv::Range(0, static_cast<int>(rotations_deg.size())), [&](const cv::Range&
+                                                                                    range) {
+      for (int k = range.start; k < range.end; ++k) {
+        const double rot = rotations_deg[k];
+        const double a = RadFromDeg(-rot);  // pixel-frame angle of satellite_from_query
+        const double ca = std::cos(a), sa = std::sin(a);
+        // template = R(a) (work - wc) + (rc, rc)
+        cv::Mat M = (cv::Mat_<double>(2, 3) << ca, -sa, rc - (ca * wc.x() - sa * wc.y()), sa, ca,
+                     rc - (sa * wc.x() + ca * wc.y()));
+        cv::Mat tg, tm;
+        cv::warpAffine(work, tg, M, cv::Size(side, side), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+        cv::warpAffine(work_mask, tm, M, cv::Size(side, side), cv::INTER_NEAREST,
+                       cv::BORDER_CONSTANT, cv::Scalar(0));
+        cv::bitwise_and(tm, disc, tm);
+        if (cv::countNonZero(tm) < 0.3 * M_PI * radius * radius) continue;
+        cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
+        // Zero mean inside the disc: a dominant orientation (one sun's
+        // shadows, crop rows) then correlates with nothing in particular.
+        {
+          cv::Mat valid;  // where ComputeOrientationField left the field (the mask eroded by 3 px)
+          cv::erode(tm, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
+          const cv::Scalar mean = cv::mean(field, valid);
+          cv::subtract(field, cv::Scalar(mean[0], mean[1]), field, valid);
+        }
+        const cv::Mat score = lv.correlator->Correlate(field, cv::Point2d(rc, rc), radius);
+        const std::vector<FieldPeak> peaks =
+            FindFieldPeaks(score, o.peaks_per_hypothesis, 0.5 * radius);
+        std::lock_guard<std::mutex> lock(mu);
+        for (const FieldPeak& p : peaks) {
+          DenseCandidate c;
+          const Eigen::Vector2d at(p.location.x, p.location.y);
+          const Sim2 rotation(1.0, a, Eigen::Vector2d::Zero());
+          const Sim2 level_from_work(1.0, a, at - rotation * wc);
+          c.satellite_from_query = full_from_level * level_from_work * work_from_query;
+          c.score = p.score;
+          c.significance = p.score * radius / (2.0 * std::max(0.5, o.tensor_sigma_px));
+          c.level = level;
+          c.rotation_deg = rot;
+          c.scale = s;
+          found.push_back(c);
+        }
+      }
+    });
+  }
+  std::sort(found.begin(), found.end(), [](const DenseCandidate& a, const DenseCandidate& b) {
+    if (a.significance != b.significance) return a.significance > b.significance;
+    return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic
+  });
+  const Eigen::Vector2d qc((query_grey.cols - 1) / 2.0, (query_grey.rows - 1) / 2.0);
+  return DistinctCandidates(found, qc, qd, o);
+}
+
+DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_mask,
+                            const RasterSource& sat, const Sim2& initial, double target_diameter_px,
+                            double tensor_sigma_px, const FieldAlignOptions& options) {
   DenseRefinement out;
   const cv::Mat query_grey = GreyOf(query_grey_in);
   const int qw = query_grey.cols, qh = query_grey.rows;
@@ -177,11 +199,14 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
   const cv::Rect2d fp = FootprintBounds(initial, qw, qh);
   const double x0 = fp.x, y0 = fp.y, x1 = fp.x + fp.width, y1 = fp.y + fp.height;
   const double margin = 0.1 * std::max(x1 - x0, y1 - y0) + 8.0 * (1 << level);
-  while (std::max(x1 - x0, y1 - y0) + 2 * margin > 1400.0 * (1 << level)) ++level;  // crop <= ~1400 px
+  while (std::max(x1 - x0, y1 - y0) + 2 * margin > 1400.0 * (1 << level))
+    ++level;  // crop <= ~1400 px
   const int f = 1 << level;
   const cv::Rect all(0, 0, sat.Width(), sat.Height());
-  cv::Rect crop = cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)), static_cast<int>(std::floor(y0 - margin))),
-                           cv::Point(static_cast<int>(std::ceil(x1 + margin)), static_cast<int>(std::ceil(y1 + margin)))) &
+  cv::Rect crop = cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)),
+                                     static_cast<int>(std::floor(y0 - margin))),
+                           cv::Point(static_cast<int>(std::ceil(x1 + margin)),
+                                     static_cast<int>(std::ceil(y1 + margin)))) &
                   all;
   if (crop.width < 16 * f || crop.height < 16 * f) return out;
   crop.width = crop.width / f * f;
@@ -191,7 +216,8 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
   const cv::Mat ref = ComputeOrientationField(sg, sm, 1.0, tensor_sigma_px);
   const double qf = s / f;
   cv::Mat work = ResizeArea(query_grey, qf);
-  cv::Mat work_mask = query_mask.empty() ? cv::Mat() : ResizeArea(query_mask, qf, cv::INTER_NEAREST);
+  cv::Mat work_mask =
+      query_mask.empty() ? cv::Mat() : ResizeArea(query_mask, qf, cv::INTER_NEAREST);
   const cv::Mat templ = ComputeOrientationField(work, work_mask, 1.0, tensor_sigma_px);
   const Sim2 full_from_crop = FullFromLevel(f, Eigen::Vector2d(crop.x, crop.y));
   const Sim2 work_from_query = ResizedFromFull(qf);
@@ -202,7 +228,9 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
   out.satellite_from_query = full_from_crop * a.reference_from_template * work_from_query;
   out.agreement = a.agreement;
   out.significance =
-      a.agreement * std::sqrt(std::max(0, a.num_samples) / (4 * M_PI * std::max(0.5, tensor_sigma_px) * std::max(0.5, tensor_sigma_px)));
+      a.agreement *
+      std::sqrt(std::max(0, a.num_samples) /
+                (4 * M_PI * std::max(0.5, tensor_sigma_px) * std::max(0.5, tensor_sigma_px)));
   out.num_samples = a.num_samples;
   out.num_agreeing = a.num_agreeing;
   out.rms = a.rms;
@@ -213,9 +241,11 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
 DenseRefinement RefineDenseCoarseToFine(const cv::Mat& query_grey, const cv::Mat& query_mask,
                                         const RasterSource& sat, const Sim2& initial,
                                         const FieldAlignOptions& options) {
-  const DenseRefinement coarse = RefineDense(query_grey, query_mask, sat, initial, 160, 2.0, options);
-  const DenseRefinement fine = RefineDense(query_grey, query_mask, sat,
-                                           coarse.success ? coarse.satellite_from_query : initial, 512, 1.5, options);
+  const DenseRefinement coarse =
+      RefineDense(query_grey, query_mask, sat, initial, 160, 2.0, options);
+  const DenseRefinement fine =
+      RefineDense(query_grey, query_mask, sat,
+                  coarse.success ? coarse.satellite_from_query : initial, 512, 1.5, options);
   return fine.success ? fine : coarse;
 }
 

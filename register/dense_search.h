@@ -48,7 +48,8 @@ class DenseLevelCache {
     cv::Mat field;
     std::unique_ptr<FieldCorrelator> correlator;
   };
-  const Level& Get(int level, const cv::Rect& region_full, double tensor_sigma_px, int max_template_px);
+  const Level& Get(int level, const cv::Rect& region_full, double tensor_sigma_px,
+                   int max_template_px);
 
  private:
   const RasterSource& satellite_;

@@ -28,7 +28,8 @@ std::vector<double> Registrar::DenseScales(double* hi_out) const {
   std::vector<double> scales;
   for (double v = lo; v <= hi * 1.0001; v *= o_.dense.scale_step) {
     if (!hints_.scale && !prior &&
-        v * std::min(qw, qh) > o_.max_footprint_over_raster * std::max(sat_.Width(), sat_.Height())) {
+        v * std::min(qw, qh) >
+            o_.max_footprint_over_raster * std::max(sat_.Width(), sat_.Height())) {
       continue;
     }
     scales.push_back(v);
@@ -51,7 +52,8 @@ std::vector<double> Registrar::DenseRotations() const {
   if (heading) {
     const double half = heading_tol + 0.5 * step;
     const int n = static_cast<int>(std::ceil(2 * half / step));
-    for (int k = 0; k <= n; ++k) rotations.push_back(WrapDegrees360(*heading - half + 2 * half * k / n));
+    for (int k = 0; k <= n; ++k)
+      rotations.push_back(WrapDegrees360(*heading - half + 2 * half * k / n));
   } else {
     for (double d = 0; d < 360 - 1e-9; d += step) rotations.push_back(d);
   }
@@ -60,12 +62,12 @@ std::vector<double> Registrar::DenseRotations() const {
 
 // Refinement of each candidate, coarse then fine; each recorded as a
 // hypothesis. The plausible ones (scale, prior window).
-std::vector<RefinedPose> Registrar::RefineDenseCandidates(const std::vector<DenseCandidate>& candidates,
-                                                          RegistrationReport* report) {
+std::vector<RefinedPose> Registrar::RefineDenseCandidates(
+    const std::vector<DenseCandidate>& candidates, RegistrationReport* report) {
   std::vector<RefinedPose> refined;
   for (const DenseCandidate& c : candidates) {
-    const DenseRefinement r =
-        RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, c.satellite_from_query, o_.field_align);
+    const DenseRefinement r = RefineDenseCoarseToFine(query_grey_, query_mask_, sat_,
+                                                      c.satellite_from_query, o_.field_align);
     RegistrationHypothesis h;
     h.stage = "dense";
     h.scale_hypothesis = c.scale;
@@ -99,7 +101,8 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   double second = 0;
   const double tol = std::max(8.0, 0.05 * best.satellite_from_query.scale * std::hypot(qw, qh));
   for (const RefinedPose& other : refined) {
-    if (SameAnswer(other.r.satellite_from_query, best.satellite_from_query, query_center_, tol)) continue;
+    if (SameAnswer(other.r.satellite_from_query, best.satellite_from_query, query_center_, tol))
+      continue;
     second = std::max(second, other.r.significance);
   }
   const double second_ratio = best.significance > 0 ? second / best.significance : 1.0;
@@ -107,7 +110,8 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   terms["significance"] = GateAbove(best.significance, o_.min_dense_significance);
   terms["margin"] = GateAbove(1.0 - second_ratio, 1.0 - o_.max_dense_second_ratio);
   report->confidence_terms.clear();
-  if (restart_significance > 0) report->confidence_terms["dense_restart_from_lit"] = restart_significance;
+  if (restart_significance > 0)
+    report->confidence_terms["dense_restart_from_lit"] = restart_significance;
   if (lit_shift > 0) report->confidence_terms["dense_lit_shift_px"] = lit_shift;
   report->confidence_terms["dense_second_ratio"] = second_ratio;
   report->confidence_terms["dense_agreement"] = best.agreement;
@@ -138,8 +142,8 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
     why << "ambiguous: a distinct pose has " << second_ratio << " of the best's significance (> "
         << o_.max_dense_second_ratio << ")";
   } else if (worst == "lit_agreement") {
-    why << "the fit without the query's darkest " << o_.fields_dark_fraction << " (its shadows) lies "
-        << shadow_move << " satellite px away (> " << max_shift << ")";
+    why << "the fit without the query's darkest " << o_.fields_dark_fraction
+        << " (its shadows) lies " << shadow_move << " satellite px away (> " << max_shift << ")";
   } else {
     why << "significance " << best.significance << " under " << o_.min_dense_significance
         << " (field agreement " << best.agreement << ")";
@@ -159,14 +163,14 @@ LitCheck Registrar::CheckWithoutShadows(double max_shift, DenseRefinement* best)
   const int qw = query_bgr_.cols, qh = query_bgr_.rows;
   LitCheck c;
   if (!(o_.fields_dark_fraction > 0)) return c;
-  const DenseRefinement lit =
-      RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, best->satellite_from_query, o_.field_align);
+  const DenseRefinement lit = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_,
+                                                      best->satellite_from_query, o_.field_align);
   if (!lit.success || !(lit.significance >= o_.min_dense_significance)) return c;
   c.shadow_move = LargestMove(best->satellite_from_query, lit.satellite_from_query, qw, qh);
   c.lit_shift = c.shadow_move;
   if (!(c.shadow_move > max_shift)) return c;
-  const DenseRefinement again =
-      RefineDenseCoarseToFine(query_grey_, query_mask_, sat_, lit.satellite_from_query, o_.field_align);
+  const DenseRefinement again = RefineDenseCoarseToFine(query_grey_, query_mask_, sat_,
+                                                        lit.satellite_from_query, o_.field_align);
   if (again.success && again.significance > best->significance &&
       PlausibleScale(again.satellite_from_query.scale) &&
       InsidePrior(again.satellite_from_query, 3 * again.level_factor)) {
@@ -202,8 +206,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
   }
   // 2. The search.
   ReportProgress(progress_, "register", 1, 2, "dense search");
-  const std::vector<DenseCandidate> candidates =
-      DenseSearch(query_grey_, query_mask_, sat_, region, scales, rotations, o_.dense, &levels_.dense());
+  const std::vector<DenseCandidate> candidates = DenseSearch(
+      query_grey_, query_mask_, sat_, region, scales, rotations, o_.dense, &levels_.dense());
   timings_["dense_search"] += t0.Seconds();
   // 3. Refinement of each candidate.
   const Stopwatch t1;
@@ -213,14 +217,16 @@ void Registrar::DenseStage(RegistrationReport* report) {
     report->reason = report->reason + "; dense stage: no pose survived refinement";
     return;
   }
-  std::stable_sort(refined.begin(), refined.end(),
-                   [](const RefinedPose& a, const RefinedPose& b) { return a.r.significance > b.r.significance; });
+  std::stable_sort(refined.begin(), refined.end(), [](const RefinedPose& a, const RefinedPose& b) {
+    return a.r.significance > b.r.significance;
+  });
   DenseRefinement best = refined[0].r;
   // 4. The fit again without the query's own shadows.
   const double max_shift = MaxFitShift(best.satellite_from_query.scale);
   const LitCheck lit = CheckWithoutShadows(max_shift, &best);
   // 5. The dense gate.
-  DenseGate(refined, best, lit.shadow_move, lit.lit_shift, lit.restart_significance, max_shift, report);
+  DenseGate(refined, best, lit.shadow_move, lit.lit_shift, lit.restart_significance, max_shift,
+            report);
 }
 
 }  // namespace geoalign::internal

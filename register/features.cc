@@ -23,10 +23,14 @@ bool ParseFeatureType(const std::string& name, FeatureType* type) {
 
 const char* FeatureTypeName(FeatureType type) {
   switch (type) {
-    case FeatureType::kSift: return "sift";
-    case FeatureType::kRootSift: return "rootsift";
-    case FeatureType::kAkaze: return "akaze";
-    case FeatureType::kOrb: return "orb";
+    case FeatureType::kSift:
+      return "sift";
+    case FeatureType::kRootSift:
+      return "rootsift";
+    case FeatureType::kAkaze:
+      return "akaze";
+    case FeatureType::kOrb:
+      return "orb";
   }
   return "?";
 }
@@ -44,8 +48,7 @@ void ApplyRootSift(cv::Mat* desc) {
 }
 
 // Detection on one image with a soft cap on the count.
-FeatureSet DetectOne(const cv::Mat& grey, const cv::Mat& mask, const FeatureOptions& o,
-                     int cap) {
+FeatureSet DetectOne(const cv::Mat& grey, const cv::Mat& mask, const FeatureOptions& o, int cap) {
   FeatureSet fs;
   fs.binary = IsBinaryFeature(o.type);
   cv::Ptr<cv::Feature2D> det;
@@ -67,12 +70,13 @@ FeatureSet DetectOne(const cv::Mat& grey, const cv::Mat& mask, const FeatureOpti
     return fs;
   }
   if (o.type == FeatureType::kRootSift) ApplyRootSift(&fs.descriptors);
-  if (!fs.binary && fs.descriptors.type() != CV_32F) fs.descriptors.convertTo(fs.descriptors, CV_32F);
+  if (!fs.binary && fs.descriptors.type() != CV_32F)
+    fs.descriptors.convertTo(fs.descriptors, CV_32F);
   return fs;
 }
 
 // Keeps the strongest keypoints per grid cell and at most max_keypoints overall.
-FeatureSet ApplyBudget(const FeatureSet& in, int width, int height, const FeatureOptions& o) {
+FeatureSet ApplyBudget(const FeatureSet& in, int width, const FeatureOptions& o) {
   const int cell = std::max(8, o.grid_cell_px);
   const int per_cell =
       std::max(1, static_cast<int>(std::lround(o.keypoints_per_megapixel * cell * cell / 1e6)));
@@ -86,15 +90,13 @@ FeatureSet ApplyBudget(const FeatureSet& in, int width, int height, const Featur
   }
   std::vector<int> keep;
   for (auto& [key, idx] : cells) {
-    std::sort(idx.begin(), idx.end(), [&](int a, int b) {
-      return in.keypoints[a].response > in.keypoints[b].response;
-    });
+    std::sort(idx.begin(), idx.end(),
+              [&](int a, int b) { return in.keypoints[a].response > in.keypoints[b].response; });
     for (int k = 0; k < std::min<int>(per_cell, idx.size()); ++k) keep.push_back(idx[k]);
   }
   if (static_cast<int>(keep.size()) > o.max_keypoints) {
-    std::sort(keep.begin(), keep.end(), [&](int a, int b) {
-      return in.keypoints[a].response > in.keypoints[b].response;
-    });
+    std::sort(keep.begin(), keep.end(),
+              [&](int a, int b) { return in.keypoints[a].response > in.keypoints[b].response; });
     keep.resize(o.max_keypoints);
   }
   std::sort(keep.begin(), keep.end());
@@ -137,7 +139,8 @@ FeatureSet DetectFeaturesTiled(int width, int height, const TileReader& read,
         if (grey.empty()) return;
         if (!mask.empty() && cv::countNonZero(mask) == 0) return;
         const double area = static_cast<double>(cx1 - cx0) * (cy1 - cy0);
-        const int cap = static_cast<int>(tile_cap_factor * o.keypoints_per_megapixel * area / 1e6) + 50;
+        const int cap =
+            static_cast<int>(tile_cap_factor * o.keypoints_per_megapixel * area / 1e6) + 50;
         FeatureSet fs = DetectOne(grey, mask, o, cap);
         std::vector<int> keep;
         for (int i = 0; i < static_cast<int>(fs.keypoints.size()); ++i) {
@@ -158,7 +161,7 @@ FeatureSet DetectFeaturesTiled(int width, int height, const TileReader& read,
     descs.push_back(p.descriptors);
   }
   if (!descs.empty()) cv::vconcat(descs, all.descriptors);
-  return ApplyBudget(all, width, height, o);
+  return ApplyBudget(all, width, o);
 }
 
 FeatureSet DetectFeatures(const cv::Mat& grey, const cv::Mat& mask, const FeatureOptions& o) {
@@ -218,6 +221,7 @@ std::vector<Match> MatchFeatures(const FeatureSet& query, const FeatureSet& sate
   if (!o.mutual || candidates.empty()) return candidates;
   // Reverse nearest neighbours of the satellite points that were hit.
   std::vector<int> sat_ids;
+  sat_ids.reserve(candidates.size());
   for (const Match& m : candidates) sat_ids.push_back(m.satellite);
   std::sort(sat_ids.begin(), sat_ids.end());
   sat_ids.erase(std::unique(sat_ids.begin(), sat_ids.end()), sat_ids.end());
@@ -258,7 +262,8 @@ inline float DescriptorDistance(const cv::Mat& a, int ia, const cv::Mat& b, int 
 
 }  // namespace
 
-std::vector<Match> GuidedMatch(const FeatureSet& query, const std::vector<Eigen::Vector2d>& predicted,
+std::vector<Match> GuidedMatch(const FeatureSet& query,
+                               const std::vector<Eigen::Vector2d>& predicted,
                                const std::vector<double>& radius, const FeatureSet& satellite,
                                const MatchOptions& o) {
   std::vector<Match> out;
@@ -272,7 +277,8 @@ std::vector<Match> GuidedMatch(const FeatureSet& query, const std::vector<Eigen:
   auto key = [](int64_t cx, int64_t cy) { return (cx << 32) ^ (cy & 0xffffffff); };
   for (int j = 0; j < ns; ++j) {
     const cv::Point2f& p = satellite.keypoints[j].pt;
-    grid[key(static_cast<int64_t>(std::floor(p.x / cell)), static_cast<int64_t>(std::floor(p.y / cell)))]
+    grid[key(static_cast<int64_t>(std::floor(p.x / cell)),
+             static_cast<int64_t>(std::floor(p.y / cell)))]
         .push_back(j);
   }
   std::vector<int> best_sat(nq, -1);
@@ -297,8 +303,8 @@ std::vector<Match> GuidedMatch(const FeatureSet& query, const std::vector<Eigen:
           const cv::Point2f& p = satellite.keypoints[j].pt;
           const double dx = p.x - c.x(), dy = p.y - c.y();
           if (dx * dx + dy * dy > r * r) continue;
-          const float d = DescriptorDistance(query.descriptors, i, satellite.descriptors, j,
-                                             query.binary);
+          const float d =
+              DescriptorDistance(query.descriptors, i, satellite.descriptors, j, query.binary);
           if (d < sat_best[j]) {
             sat_best[j] = d;
             sat_best_query[j] = i;

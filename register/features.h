@@ -62,7 +62,8 @@ std::vector<Match> MatchFeatures(const FeatureSet& query, const FeatureSet& sate
 // Guided matching: query point i may only match satellite points within
 // `radius(i)` pixels of `predicted[i]` (satellite frame). Best descriptor
 // among those, ratio test among those, mutual within the windows.
-std::vector<Match> GuidedMatch(const FeatureSet& query, const std::vector<Eigen::Vector2d>& predicted,
+std::vector<Match> GuidedMatch(const FeatureSet& query,
+                               const std::vector<Eigen::Vector2d>& predicted,
                                const std::vector<double>& radius, const FeatureSet& satellite,
                                const MatchOptions& options);
 

@@ -1,11 +1,11 @@
 #include "register/image_util.h"
 
-#include <opencv2/imgcodecs.hpp>
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
 
@@ -90,7 +90,7 @@ cv::Mat ResizeArea(const cv::Mat& img, double g, int interp) {
   cv::Mat out;
   cv::resize(img, out, cv::Size(), g, g,
              g < 1 || interp == cv::INTER_NEAREST || interp == cv::INTER_CUBIC ? interp
-                                                                              : cv::INTER_LINEAR);
+                                                                               : cv::INTER_LINEAR);
   return out;
 }
 
@@ -120,7 +120,8 @@ cv::Mat WithoutDarkest(const cv::Mat& grey_in, const cv::Mat& mask, double dark_
   while (threshold < 255 && below + hist[threshold] <= want) below += hist[threshold++];
   cv::Mat dark;
   cv::compare(grey, threshold, dark, cv::CMP_LT);
-  cv::morphologyEx(dark, dark, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
+  cv::morphologyEx(dark, dark, cv::MORPH_OPEN,
+                   cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3)));
   cv::Mat out;
   cv::bitwise_and(valid, ~dark, out);
   return out;
@@ -128,8 +129,9 @@ cv::Mat WithoutDarkest(const cv::Mat& grey_in, const cv::Mat& mask, double dark_
 
 cv::Rect2d FootprintBounds(const Sim2& m, int qw, int qh) {
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
-  for (const Eigen::Vector2d& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
-                                   Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
+  for (const Eigen::Vector2d& c :
+       {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
+        Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
     const Eigen::Vector2d p = m * c;
     x0 = std::min(x0, p.x());
     y0 = std::min(y0, p.y());

@@ -8,7 +8,8 @@
 
 namespace geoalign {
 
-MemoryRaster::MemoryRaster(cv::Mat bgr, cv::Mat mask) : image_(std::move(bgr)), mask_(std::move(mask)) {}
+MemoryRaster::MemoryRaster(cv::Mat bgr, cv::Mat mask)
+    : image_(std::move(bgr)), mask_(std::move(mask)) {}
 
 RasterWindow MemoryRaster::Read(int x0, int y0, int w, int h, int out_w, int out_h) const {
   // The window, padded with invalid pixels outside the image.
@@ -26,7 +27,8 @@ RasterWindow MemoryRaster::Read(int x0, int y0, int w, int h, int out_w, int out
   }
   cv::Mat out = win, mout = mwin;
   if (out_w != w || out_h != h) {
-    cv::resize(win, out, cv::Size(out_w, out_h), 0, 0, out_w < w ? cv::INTER_AREA : cv::INTER_LINEAR);
+    cv::resize(win, out, cv::Size(out_w, out_h), 0, 0,
+               out_w < w ? cv::INTER_AREA : cv::INTER_LINEAR);
     cv::resize(mwin, mout, cv::Size(out_w, out_h), 0, 0, cv::INTER_AREA);
     cv::threshold(mout, mout, 254, 255, cv::THRESH_BINARY);
   }
@@ -48,11 +50,11 @@ void CutQuery(const cv::Mat& satellite_bgr, const Sim2& satellite_from_query, in
   cv::Mat M(2, 3, CV_64F);
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 3; ++c) M.at<double>(r, c) = m(r, c);
-  cv::warpAffine(src, *query_bgr, M, cv::Size(width, height), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT);
+  cv::warpAffine(src, *query_bgr, M, cv::Size(width, height),
+                 cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT);
   cv::Mat ones(satellite_bgr.size(), CV_8U, cv::Scalar(255));
-  cv::warpAffine(ones, *query_mask, M, cv::Size(width, height), cv::INTER_NEAREST | cv::WARP_INVERSE_MAP,
-                 cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::warpAffine(ones, *query_mask, M, cv::Size(width, height),
+                 cv::INTER_NEAREST | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT, cv::Scalar(0));
 }
 
 cv::Mat ProceduralTexture(int w, int h, uint64_t seed) {

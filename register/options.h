@@ -18,7 +18,9 @@ enum class FeatureType { kSift, kRootSift, kAkaze, kOrb };
 // "sift", "rootsift", "akaze", "orb"; false when unknown.
 bool ParseFeatureType(const std::string& name, FeatureType* type);
 const char* FeatureTypeName(FeatureType type);
-inline bool IsBinaryFeature(FeatureType t) { return t == FeatureType::kOrb || t == FeatureType::kAkaze; }
+inline bool IsBinaryFeature(FeatureType t) {
+  return t == FeatureType::kOrb || t == FeatureType::kAkaze;
+}
 
 // Local features (register/features.h).
 struct FeatureOptions {
@@ -39,8 +41,8 @@ struct FeatureOptions {
 
 // Matching of local features (register/features.h).
 struct MatchOptions {
-  double ratio = 0.85;     // Lowe's ratio test (<= 0 disables)
-  bool mutual = true;      // the satellite point's nearest query point must be the same
+  double ratio = 0.85;  // Lowe's ratio test (<= 0 disables)
+  bool mutual = true;   // the satellite point's nearest query point must be the same
   // > 0: instead, every query point's `knn` nearest satellite points, without
   // ratio or mutual test (for voting, where outliers are cheap).
   int knn = 0;
@@ -67,10 +69,10 @@ struct DenseSearchOptions {
 
 // Dense least squares of orientation fields (register/orientation_field.h).
 struct FieldAlignOptions {
-  double huber = 0.3;           // on the field difference (unit-disc vectors)
+  double huber = 0.3;  // on the field difference (unit-disc vectors)
   int max_iterations = 40;
-  int max_samples = 5000;       // template pixels used, the most coherent first
-  double min_coherence = 0.2;   // template pixels below this are not samples
+  int max_samples = 5000;      // template pixels used, the most coherent first
+  double min_coherence = 0.2;  // template pixels below this are not samples
 
   bool IsValid(std::string* error) const;
 };
@@ -222,7 +224,7 @@ struct RegisterOptions {
   // prior_heading_tolerance_deg.
   double prior_scale_range = 1.25;
   double prior_heading_tolerance_deg = 10.0;
-  double min_dense_significance = 7.0;  // DenseRefinement::significance; 0.5 at this
+  double min_dense_significance = 7.0;   // DenseRefinement::significance; 0.5 at this
   double max_dense_second_ratio = 0.65;  // second distinct pose's significance / best's
 
   int num_threads = 0;  // 0 = all cores

@@ -15,9 +15,12 @@ Json FeatureOptionsToJson(const FeatureOptions& f) {
 }
 
 Json DenseSearchOptionsToJson(const DenseSearchOptions& d) {
-  return {{"rotation_step_deg", d.rotation_step_deg}, {"scale_step", d.scale_step},
-          {"template_px", d.template_px},             {"max_megapixels", d.max_megapixels},
-          {"tensor_sigma_px", d.tensor_sigma_px},     {"peaks_per_hypothesis", d.peaks_per_hypothesis},
+  return {{"rotation_step_deg", d.rotation_step_deg},
+          {"scale_step", d.scale_step},
+          {"template_px", d.template_px},
+          {"max_megapixels", d.max_megapixels},
+          {"tensor_sigma_px", d.tensor_sigma_px},
+          {"peaks_per_hypothesis", d.peaks_per_hypothesis},
           {"candidates", d.candidates}};
 }
 
@@ -107,7 +110,8 @@ void FineOptionsToJson(const RegisterOptions& o, Json* j) {
 Json RegisterOptionsToJson(const RegisterOptions& o) {
   Json j = Json::object();
   j["features"] = FeatureOptionsToJson(o.features);
-  j["matching"] = {{"ratio", o.matching.ratio}, {"mutual", o.matching.mutual}, {"knn", o.matching.knn}};
+  j["matching"] = {
+      {"ratio", o.matching.ratio}, {"mutual", o.matching.mutual}, {"knn", o.matching.knn}};
   SearchOptionsToJson(o, &j);
   FineOptionsToJson(o, &j);
   return j;

@@ -25,7 +25,8 @@ cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double
   cv::Mat valid;
   if (!mask.empty()) {
     const int r = 2 + static_cast<int>(std::ceil(gradient_sigma_px));
-    cv::erode(mask, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
+    cv::erode(mask, valid,
+              cv::getStructuringElement(cv::MORPH_RECT, cv::Size(2 * r + 1, 2 * r + 1)));
   }
   cv::Mat a = gx.mul(gx) - gy.mul(gy), b = 2 * gx.mul(gy), e = gx.mul(gx) + gy.mul(gy);
   if (!valid.empty()) {
@@ -91,7 +92,8 @@ cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
   for (int dy = -r; dy <= r; ++dy) {
     for (int dx = -r; dx <= r; ++dx) {
       if (dx * dx + dy * dy > radius_px * radius_px) continue;
-      const int x = (dx + dft_size_.width) % dft_size_.width, y = (dy + dft_size_.height) % dft_size_.height;
+      const int x = (dx + dft_size_.width) % dft_size_.width,
+                y = (dy + dft_size_.height) % dft_size_.height;
       disc.at<cv::Vec2f>(y, x)[0] = 1.0f;
     }
   }
@@ -104,10 +106,12 @@ cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
   return e;
 }
 
-cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& centre, double radius_px) const {
+cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& centre,
+                                   double radius_px) const {
   CV_Assert(templ.type() == CV_32FC2);
   cv::Mat tp = cv::Mat::zeros(dft_size_, CV_32FC2);
-  const cv::Rect tr(0, 0, std::min(templ.cols, dft_size_.width), std::min(templ.rows, dft_size_.height));
+  const cv::Rect tr(0, 0, std::min(templ.cols, dft_size_.width),
+                    std::min(templ.rows, dft_size_.height));
   templ(tr).copyTo(tp(tr));
   cv::Mat ts, prod, corr;
   cv::dft(tp, ts, cv::DFT_COMPLEX_OUTPUT);
@@ -115,12 +119,14 @@ cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& cent
   cv::idft(prod, corr, cv::DFT_SCALE);
   std::vector<cv::Mat> tpl_planes;
   cv::split(templ, tpl_planes);
-  const double e_t = cv::sum(tpl_planes[0].mul(tpl_planes[0]) + tpl_planes[1].mul(tpl_planes[1]))[0];
+  const double e_t =
+      cv::sum(tpl_planes[0].mul(tpl_planes[0]) + tpl_planes[1].mul(tpl_planes[1]))[0];
   cv::Mat score = cv::Mat::zeros(ref_size_, CV_32F);
   if (e_t <= 0) return score;
   const cv::Mat e_r = EnergyUnderDisc(radius_px);
   const double floor_e = 0.25 * M_PI * radius_px * radius_px * mean_energy_;
-  const int cx = static_cast<int>(std::lround(centre.x)), cy = static_cast<int>(std::lround(centre.y));
+  const int cx = static_cast<int>(std::lround(centre.x)),
+            cy = static_cast<int>(std::lround(centre.y));
   const int nw = dft_size_.width, nh = dft_size_.height;
   for (int y = 0; y < ref_size_.height; ++y) {
     const int ty = ((y - cy) % nh + nh) % nh;
@@ -167,8 +173,8 @@ inline bool SampleBilinear(const cv::Mat& f, double x, double y, double* c, doub
 }
 
 struct FieldResidual {
-  FieldResidual(const ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>* interp, double x, double y,
-                double c, double s)
+  FieldResidual(const ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>>* interp, double x,
+                double y, double c, double s)
       : interp_(interp), x_(x), y_(y), c_(c), s_(s) {}
   template <typename T>
   bool operator()(const T* p, T* r) const {
@@ -179,7 +185,7 @@ struct FieldResidual {
     interp_->Evaluate(Y, X, f);
     const T n2 = p[0] * p[0] + p[1] * p[1];
     const T c2 = (p[0] * p[0] - p[1] * p[1]) / n2;  // cos 2 angle
-    const T s2 = T(2.0) * p[0] * p[1] / n2;           // sin 2 angle
+    const T s2 = T(2.0) * p[0] * p[1] / n2;         // sin 2 angle
     r[0] = f[0] - (c2 * c_ - s2 * s_);
     r[1] = f[1] - (s2 * c_ + c2 * s_);
     return true;
@@ -190,8 +196,8 @@ struct FieldResidual {
 
 }  // namespace
 
-double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2& m, int* num_samples,
-                      int* num_agreeing) {
+double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2& m,
+                      int* num_samples, int* num_agreeing) {
   const int stride = std::max(1, static_cast<int>(std::sqrt(templ.total() / 60000.0)));
   const Eigen::Matrix2d A = m.LinearPart();
   const double c2 = std::cos(2 * m.angle_rad), s2 = std::sin(2 * m.angle_rad);
@@ -245,10 +251,12 @@ FieldAlignment AlignFields(const cv::Mat& templ, const cv::Mat& reference, const
   int eligible = 0;
   for (int y = 0; y < templ.rows; ++y) {
     const cv::Vec2f* row = templ.ptr<cv::Vec2f>(y);
-    for (int x = 0; x < templ.cols; ++x) eligible += row[x][0] * row[x][0] + row[x][1] * row[x][1] >= min_m2;
+    for (int x = 0; x < templ.cols; ++x)
+      eligible += row[x][0] * row[x][0] + row[x][1] * row[x][1] >= min_m2;
   }
   if (eligible < 50) return out;
-  const int stride = std::max(1, static_cast<int>(std::ceil(std::sqrt(eligible / double(o.max_samples)))));
+  const int stride =
+      std::max(1, static_cast<int>(std::ceil(std::sqrt(eligible / double(o.max_samples)))));
   ceres::Grid2D<float, 2> grid(reference.ptr<float>(), 0, reference.rows, 0, reference.cols);
   ceres::BiCubicInterpolator<ceres::Grid2D<float, 2>> interp(grid);
   const Eigen::Matrix2d A = initial.LinearPart();
@@ -277,7 +285,8 @@ FieldAlignment AlignFields(const cv::Mat& templ, const cv::Mat& reference, const
   ceres::Solver::Summary summary;
   ceres::Solve(so, &problem, &summary);
   const double scale = std::hypot(p[0], p[1]);
-  if (!summary.IsSolutionUsable() || !(scale > 0) || !std::isfinite(p[2]) || !std::isfinite(p[3])) return out;
+  if (!summary.IsSolutionUsable() || !(scale > 0) || !std::isfinite(p[2]) || !std::isfinite(p[3]))
+    return out;
   out.reference_from_template = Sim2(scale, std::atan2(p[1], p[0]), Eigen::Vector2d(p[2], p[3]));
   out.agreement = FieldAgreement(templ, reference, out.reference_from_template, &out.num_samples,
                                  &out.num_agreeing);

@@ -79,8 +79,9 @@ struct FieldAlignment {
 // reference: about 0 for unrelated structure, 1 for identical fields.
 // `num_samples`: template pixels where both fields are coherent (> 0.2);
 // `num_agreeing`: those whose orientations agree within 25 degrees.
-double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2& reference_from_template,
-                      int* num_samples = nullptr, int* num_agreeing = nullptr);
+double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference,
+                      const Sim2& reference_from_template, int* num_samples = nullptr,
+                      int* num_agreeing = nullptr);
 
 // Dense least squares (Ceres, Huber) of the similarity that maps the template
 // field onto the reference field, from `initial` (which must lie within about

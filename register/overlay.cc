@@ -26,8 +26,9 @@ ImageU8 RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mas
     y1 = std::max(y1, c.y());
   }
   const double m = 0.25 * std::max(x1 - x0, y1 - y0) + 16;
-  cv::Rect win(cv::Point(static_cast<int>(std::floor(x0 - m)), static_cast<int>(std::floor(y0 - m))),
-               cv::Point(static_cast<int>(std::ceil(x1 + m)), static_cast<int>(std::ceil(y1 + m))));
+  cv::Rect win(
+      cv::Point(static_cast<int>(std::floor(x0 - m)), static_cast<int>(std::floor(y0 - m))),
+      cv::Point(static_cast<int>(std::ceil(x1 + m)), static_cast<int>(std::ceil(y1 + m))));
   win &= cv::Rect(0, 0, satellite.Width(), satellite.Height());
   if (win.width < 2 || win.height < 2) win = cv::Rect(0, 0, satellite.Width(), satellite.Height());
   const double f = std::max(1.0, std::max(win.width, win.height) / static_cast<double>(max_px));
@@ -47,7 +48,8 @@ ImageU8 RenderRegistrationOverlay(const ImageU8& query, const ImageU8& query_mas
   cv::Mat q = MatFromImageU8(query);
   if (q.channels() == 1) cv::cvtColor(q, q, cv::COLOR_GRAY2BGR);
   if (q.channels() == 4) cv::cvtColor(q, q, cv::COLOR_BGRA2BGR);
-  cv::Mat qm = query_mask.empty() ? cv::Mat(q.size(), CV_8U, cv::Scalar(255)) : MatFromImageU8(query_mask);
+  cv::Mat qm =
+      query_mask.empty() ? cv::Mat(q.size(), CV_8U, cv::Scalar(255)) : MatFromImageU8(query_mask);
   cv::Mat warped, wmask;
   cv::warpAffine(q, warped, M, sat.size(), cv::INTER_AREA);
   cv::warpAffine(qm, wmask, M, sat.size(), cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));

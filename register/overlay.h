@@ -3,9 +3,8 @@
 // footprint, the query warped onto it (half transparent), the footprint
 // outline and the inlier correspondences.
 
-#include <vector>
-
 #include <cstddef>  // core/image.h uses size_t
+#include <vector>
 
 #include "core/image.h"
 #include "core/transforms.h"

@@ -1,9 +1,8 @@
 #pragma once
 // Query loading with its alpha mask, in core's ImageU8 (no OpenCV type).
 
-#include <string>
-
 #include <cstddef>  // core/image.h uses size_t
+#include <string>
 
 #include "core/image.h"
 

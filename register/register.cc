@@ -39,16 +39,17 @@ double RotationDegOf(const Sim2& s) { return WrapDegrees360(-DegFromRad(s.angle_
 
 bool SameAnswer(const Sim2& a, const Sim2& b, const Eigen::Vector2d& query_center, double tol_px) {
   if ((a * query_center - b * query_center).norm() > tol_px) return false;
-  if (std::abs(WrapDegrees180(DegFromRad(a.angle_rad - b.angle_rad))) > kSameAnswerRotationDeg) return false;
+  if (std::abs(WrapDegrees180(DegFromRad(a.angle_rad - b.angle_rad))) > kSameAnswerRotationDeg)
+    return false;
   const double r = a.scale / b.scale;
   return r < kSameAnswerScaleRatio && r > 0.8;  // 0.8 = 1 / kSameAnswerScaleRatio
 }
 
 double LargestMove(const Sim2& a, const Sim2& b, int qw, int qh) {
   double d = 0;
-  for (const Eigen::Vector2d& q : {Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0), Eigen::Vector2d(0, 0),
-                                   Eigen::Vector2d(qw - 1, 0), Eigen::Vector2d(0, qh - 1),
-                                   Eigen::Vector2d(qw - 1, qh - 1)}) {
+  for (const Eigen::Vector2d& q :
+       {Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0), Eigen::Vector2d(0, 0),
+        Eigen::Vector2d(qw - 1, 0), Eigen::Vector2d(0, qh - 1), Eigen::Vector2d(qw - 1, qh - 1)}) {
     d = std::max(d, (a * q - b * q).norm());
   }
   return d;
@@ -99,7 +100,8 @@ void Registrar::RunPrior(RegistrationReport* report, FineResult* best, double* s
     prior = Sim2(*hints_.scale, RadFromDeg(-*hints_.rotation_deg), Eigen::Vector2d::Zero());
     prior.translation = *hints_.prior_center_px - prior * query_center_;
   }
-  const double radius = hints_.prior_radius_px > 0 ? hints_.prior_radius_px : o_.default_prior_radius_px;
+  const double radius =
+      hints_.prior_radius_px > 0 ? hints_.prior_radius_px : o_.default_prior_radius_px;
   const double ang = RadFromDeg(hints_.rotation_tolerance_deg) + hints_.scale_tolerance;
   *best = Verify(prior, radius, ang);
   RegistrationHypothesis h;
@@ -126,7 +128,8 @@ std::vector<Registrar::Candidate> Registrar::DistinctCandidates() {
   for (const Candidate& c : candidates_) {
     bool dup = false;
     for (const Candidate& d : distinct) {
-      const double tol = std::max(8.0, 0.1 * d.model.scale * std::hypot(query_bgr_.cols, query_bgr_.rows));
+      const double tol =
+          std::max(8.0, 0.1 * d.model.scale * std::hypot(query_bgr_.cols, query_bgr_.rows));
       if (SameAnswer(c.model, d.model, query_center_, tol)) dup = true;
     }
     if (!dup) distinct.push_back(c);
@@ -136,8 +139,8 @@ std::vector<Registrar::Candidate> Registrar::DistinctCandidates() {
 
 // The strongest distinct candidates verified at full detail (result,
 // hypothesis index), until one is clearly good with no runner-up close enough.
-std::vector<std::pair<FineResult, int>> Registrar::VerifyCandidates(const std::vector<Candidate>& distinct,
-                                                                    RegistrationReport* report) {
+std::vector<std::pair<FineResult, int>> Registrar::VerifyCandidates(
+    const std::vector<Candidate>& distinct, RegistrationReport* report) {
   std::vector<std::pair<FineResult, int>> verified;
   const double best_coarse = distinct.empty() ? 0 : distinct[0].inliers;
   for (size_t k = 0; k < distinct.size() && static_cast<int>(k) < o_.max_verified; ++k) {
@@ -155,7 +158,9 @@ std::vector<std::pair<FineResult, int>> Registrar::VerifyCandidates(const std::v
                        fr.second_place_ratio < 1.0 - o_.max_second_ratio;
     if (fr.success) verified.emplace_back(std::move(fr), c.hypothesis);
     // Clearly good, and no runner-up close enough to compete: stop.
-    if (clear && (distinct.size() < 2 || distinct[1].inliers < o_.clear_runner_up_ratio * best_coarse)) break;
+    if (clear &&
+        (distinct.size() < 2 || distinct[1].inliers < o_.clear_runner_up_ratio * best_coarse))
+      break;
   }
   return verified;
 }
@@ -190,7 +195,8 @@ void Registrar::RunSearch(RegistrationReport* report, FineResult* best, double* 
 }
 
 // The answer of the features, through the gate.
-void Registrar::FeatureAnswer(const FineResult& best, double second_ratio, RegistrationReport* report) {
+void Registrar::FeatureAnswer(const FineResult& best, double second_ratio,
+                              RegistrationReport* report) {
   report->method = "features";
   report->satellite_from_query = best.satellite_from_query;
   report->scale = best.satellite_from_query.scale;
@@ -218,11 +224,12 @@ void Registrar::FeatureAnswer(const FineResult& best, double second_ratio, Regis
 void Registrar::PolishDense(RegistrationReport* report) {
   const Stopwatch t0;
   // The coarse pass's wider basin corrects a feature fit off in scale or rotation.
-  const DenseRefinement p =
-      RefineDenseCoarseToFine(query_grey_, LitMask(), sat_, report->satellite_from_query, o_.field_align);
+  const DenseRefinement p = RefineDenseCoarseToFine(query_grey_, LitMask(), sat_,
+                                                    report->satellite_from_query, o_.field_align);
   double shift = 0;
   if (p.success) {
-    shift = LargestMove(report->satellite_from_query, p.satellite_from_query, query_bgr_.cols, query_bgr_.rows);
+    shift = LargestMove(report->satellite_from_query, p.satellite_from_query, query_bgr_.cols,
+                        query_bgr_.rows);
     report->confidence_terms["dense_polish_shift_px"] = shift;
   }
   const double max_shift = MaxFitShift(report->scale);
@@ -267,8 +274,9 @@ RegistrationReport Registrar::Run() {
   // 2. The answer of the features, gated, then polished.
   if (!best.success) {
     report.status = "rejected";
-    report.reason = report.hypotheses.empty() ? "no features to match"
-                                              : "no hypothesis survived verification at full detail";
+    report.reason = report.hypotheses.empty()
+                        ? "no features to match"
+                        : "no hypothesis survived verification at full detail";
   } else {
     FeatureAnswer(best, second_ratio, &report);
     if (report.ok() && o_.dense_refine) PolishDense(&report);
@@ -297,7 +305,8 @@ RegistrationReport Register(const ImageU8& query, const ImageU8& query_mask,
   if (!hints.IsValid(&error)) throw UsageError("register hints: " + error);
   // A broken invariant of the caller (LoadQueryImage never returns these).
   if (query.empty()) throw std::invalid_argument("register: empty query image");
-  if (!query_mask.empty() && (query_mask.width != query.width || query_mask.height != query.height)) {
+  if (!query_mask.empty() &&
+      (query_mask.width != query.width || query_mask.height != query.height)) {
     throw std::invalid_argument("register: the query mask's size differs from the query's");
   }
   std::unique_ptr<SatelliteIndex> own;

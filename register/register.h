@@ -39,9 +39,9 @@
 namespace geoalign {
 
 struct RegistrationHypothesis {
-  std::string stage;           // "search", "second-place", "prior", "dense"
+  std::string stage;            // "search", "second-place", "prior", "dense"
   double scale_hypothesis = 0;  // the scale level tried (satellite px per query px)
-  double sector_deg = 0;       // centre of the rotation sector tried (CCW)
+  double sector_deg = 0;        // centre of the rotation sector tried (CCW)
   int num_matches = 0;
   int num_inliers = 0;
   double rotation_deg = 0;  // of the fitted model (CCW)
@@ -49,7 +49,7 @@ struct RegistrationHypothesis {
   Sim2 satellite_from_query;
   bool verified = false;  // checked at full detail
   int verified_inliers = 0;
-  double dense_score = 0;  // GradientAgreement after verification (dense stage: field agreement)
+  double dense_score = 0;   // GradientAgreement after verification (dense stage: field agreement)
   double significance = 0;  // dense stage: DenseRefinement::significance
 };
 
@@ -75,7 +75,7 @@ struct RegistrationReport {
   double second_best_ratio = 0;  // score (inliers x dense) of the second distinct answer / best
   double dense_score = 0;        // GradientAgreement of the answer
   double field_agreement = 0;    // orientation-field agreement (dense stage)
-  bool dense_refined = false;  // polished (features) or found (dense) by the orientation fields
+  bool dense_refined = false;    // polished (features) or found (dense) by the orientation fields
   Eigen::Vector2d query_center_px = Eigen::Vector2d::Zero();  // query centre
   Eigen::Vector2d center_px = Eigen::Vector2d::Zero();        // its satellite position
   std::map<std::string, double> confidence_terms;

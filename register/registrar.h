@@ -23,7 +23,6 @@
 
 namespace geoalign::internal {
 
-
 // rotation_deg (CCW on screen) of a pixel-frame similarity (y down).
 double RotationDegOf(const Sim2& s);
 
@@ -55,8 +54,8 @@ struct FineResult {
   Sim2 satellite_from_query;
   int num_matches = 0;
   int num_inliers = 0;
-  double rms_sat_px = 0;      // satellite pixels (full resolution)
-  double rms_crop_px = 0;     // crop pixels
+  double rms_sat_px = 0;          // satellite pixels (full resolution)
+  double rms_crop_px = 0;         // crop pixels
   double second_place_ratio = 0;  // by score (inliers x dense)
   double dense_score = 0;
   std::vector<Correspondence> inliers;
@@ -75,7 +74,7 @@ struct SearchLevel {
 // A match's vote (generalised Hough) for the landing point of the query centre.
 struct Vote {
   Eigen::Vector2d src, dst, centre;  // query working px, satellite level px, level px
-  double angle_deg;  // pixel-frame angle (CCW on screen = minus this)
+  double angle_deg;                  // pixel-frame angle (CCW on screen = minus this)
 };
 
 // A search fit of one vote peak: the full-frame model and its inliers among
@@ -114,8 +113,8 @@ struct RefinedPose {
 
 // The dense answer fitted again without the query's darkest share.
 struct LitCheck {
-  double shadow_move = 0;  // satellite px between the answer and the lit fit
-  double lit_shift = 0;    // the same, before a restart
+  double shadow_move = 0;           // satellite px between the answer and the lit fit
+  double lit_shift = 0;             // the same, before a restart
   double restart_significance = 0;  // > 0: the restart from the lit fit replaced the answer
 };
 
@@ -158,10 +157,12 @@ class Registrar {
   void Search(RegistrationReport* report);
   bool PlanSearchLevel(double s, double w, SearchLevel* out) const;
   std::vector<Vote> CollectVotes(const QueryLevel& ql, const SatelliteLevels::Level& sl,
-                                 const std::vector<Match>& matches, const Eigen::Vector2d& qc_work) const;
+                                 const std::vector<Match>& matches,
+                                 const Eigen::Vector2d& qc_work) const;
   int SearchSector(const SearchLevel& lv, const std::vector<Vote>& votes, double centre,
                    double half_width, double cell, RegistrationReport* report);
-  std::optional<SearchFit> FitVotePeak(const SearchLevel& lv, const std::vector<Eigen::Vector2d>& src,
+  std::optional<SearchFit> FitVotePeak(const SearchLevel& lv,
+                                       const std::vector<Eigen::Vector2d>& src,
                                        const std::vector<Eigen::Vector2d>& dst,
                                        const std::vector<Eigen::Vector2d>& all_src,
                                        const std::vector<Eigen::Vector2d>& all_dst, size_t peak,
@@ -170,7 +171,8 @@ class Registrar {
   // verify.cc
   FineResult Verify(const Sim2& satellite_from_query, double radius_sat_px,
                     double angular_tolerance_rad);
-  bool ReadVerifyCrop(const Sim2& satellite_from_query, double radius_sat_px, VerifyCrop* out) const;
+  bool ReadVerifyCrop(const Sim2& satellite_from_query, double radius_sat_px,
+                      VerifyCrop* out) const;
   bool GuidedMatchAndFit(const FeatureSet& wq_features, const FeatureSet& sat_features,
                          const Eigen::Vector2d& centre_crop, double r0,
                          double angular_tolerance_rad, GuidedFit* out) const;

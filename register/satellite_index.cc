@@ -34,7 +34,8 @@ const SatelliteLevels::Level& SatelliteLevels::Get(int level, const cv::Rect& re
   const int f = 1 << level;
   // Level pixels of the whole raster: level pixel (i) covers full pixels [i f, (i+1) f).
   const int lx0 = region.x / f, ly0 = region.y / f;
-  const int lx1 = (region.x + region.width + f - 1) / f, ly1 = (region.y + region.height + f - 1) / f;
+  const int lx1 = (region.x + region.width + f - 1) / f,
+            ly1 = (region.y + region.height + f - 1) / f;
   std::mutex read_mu;
   const RasterSource& sat = satellite_;
   const RegisterOptions& o = options_;
@@ -50,7 +51,8 @@ const SatelliteLevels::Level& SatelliteLevels::Get(int level, const cv::Rect& re
       cv::threshold(m, m, 127, 255, cv::THRESH_BINARY);
       m = ErodeMask(m, 3);
     }
-    *grey = img.empty() ? cv::Mat() : NormalizeForMatching(img, m, o.clahe_clip_limit, o.clahe_tile_px);
+    *grey =
+        img.empty() ? cv::Mat() : NormalizeForMatching(img, m, o.clahe_clip_limit, o.clahe_tile_px);
     *mask = m;
   };
   lv->features = DetectFeaturesTiled(lx1 - lx0, ly1 - ly0, read, o.features);

@@ -5,9 +5,8 @@
 // Not thread-safe. No OpenCV type here: the levels themselves are internal to
 // register/ (register/satellite_levels.h).
 
-#include <memory>
-
 #include <cstddef>  // core/image.h uses size_t
+#include <memory>
 
 #include "core/image.h"
 #include "register/options.h"

@@ -20,7 +20,7 @@ class SatelliteLevels {
   DenseLevelCache& dense() { return dense_; }
   int MaxLevel() const;
   struct Level {
-    FeatureSet features;     // positions in level pixels of the whole raster
+    FeatureSet features;  // positions in level pixels of the whole raster
     FeatureIndex index;
   };
   // region_full empty = whole raster.

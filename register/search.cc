@@ -40,10 +40,12 @@ std::vector<std::pair<int, VoteKey>> VotePeaks(const VoteGrid& grid, int min_vot
   std::vector<std::pair<int, VoteKey>> peaks;
   for (const auto& [key, ids] : grid) {
     int n = 0;
-    ForNeighbourCells(grid, key, [&](const std::vector<int>& v) { n += static_cast<int>(v.size()); });
+    ForNeighbourCells(grid, key,
+                      [&](const std::vector<int>& v) { n += static_cast<int>(v.size()); });
     if (n >= min_votes) peaks.push_back({n, key});
   }
-  std::sort(peaks.begin(), peaks.end(), [](const auto& a, const auto& b) { return a.first > b.first; });
+  std::sort(peaks.begin(), peaks.end(),
+            [](const auto& a, const auto& b) { return a.first > b.first; });
   return peaks;
 }
 
@@ -88,6 +90,7 @@ std::vector<double> Registrar::SectorCentres() const {
   if (hints_.rotation_deg) return {WrapDegrees360(*hints_.rotation_deg)};
   std::vector<double> c;
   const int n = std::max(1, o_.rotation_steps);
+  c.reserve(n);
   for (int k = 0; k < n; ++k) c.push_back(360.0 * k / n);
   return c;
 }
@@ -159,7 +162,8 @@ std::vector<Vote> Registrar::CollectVotes(const QueryLevel& ql, const SatelliteL
                                           const Eigen::Vector2d& qc_work) const {
   std::vector<Vote> votes;
   votes.reserve(matches.size());
-  const double max_log_scale = hints_.scale ? o_.search_vote_octaves_hinted : o_.search_vote_octaves;
+  const double max_log_scale =
+      hints_.scale ? o_.search_vote_octaves_hinted : o_.search_vote_octaves;
   for (const Match& m : matches) {
     const cv::KeyPoint& a = ql.features.keypoints[m.query];
     const cv::KeyPoint& b = sl.features.keypoints[m.satellite];
@@ -188,28 +192,33 @@ std::optional<SearchFit> Registrar::FitVotePeak(const SearchLevel& lv,
                                                 const std::vector<Eigen::Vector2d>& dst,
                                                 const std::vector<Eigen::Vector2d>& all_src,
                                                 const std::vector<Eigen::Vector2d>& all_dst,
-                                                size_t peak, double centre, double half_width) const {
-  const SimilarityFit fit =
-      FitSimilarityRansac(src, dst, o_.ransac_threshold_px,
-                          std::min(o_.ransac_max_trials, o_.search_ransac_max_trials), o_.seed + peak);
+                                                size_t peak, double centre,
+                                                double half_width) const {
+  const SimilarityFit fit = FitSimilarityRansac(
+      src, dst, o_.ransac_threshold_px, std::min(o_.ransac_max_trials, o_.search_ransac_max_trials),
+      o_.seed + peak);
   if (!fit.success) return std::nullopt;
   // Inliers among all of the sector's matches; one more refit, kept whatever its inliers.
   const Sim2Estimator estimator;
   Sim2 level_from_work = fit.target_from_source;
   std::vector<char> mask;
-  const int n0 = RansacCountInliers(estimator, all_src, all_dst, o_.ransac_threshold_px, level_from_work, &mask);
+  const int n0 = RansacCountInliers(estimator, all_src, all_dst, o_.ransac_threshold_px,
+                                    level_from_work, &mask);
   RansacRefitOptions once;
   once.max_iterations = 1;
   once.accept_fewer = true;
-  RansacRefit(estimator, all_src, all_dst, o_.ransac_threshold_px, once, &level_from_work, &mask, n0);
-  const SimilarityFit full = RelabelSimilarity(all_src, all_dst, level_from_work, o_.ransac_threshold_px);
+  RansacRefit(estimator, all_src, all_dst, o_.ransac_threshold_px, once, &level_from_work, &mask,
+              n0);
+  const SimilarityFit full =
+      RelabelSimilarity(all_src, all_dst, level_from_work, o_.ransac_threshold_px);
   const Sim2 full_from_level = FullFromLevel(lv.factor, Eigen::Vector2d::Zero());
   const Sim2 model = full_from_level * full.target_from_source * ResizedFromFull(lv.query_factor);
   const double rot_off = std::abs(WrapDegrees180(RotationDegOf(model) - centre));
   if (!PlausibleScale(model.scale) || rot_off > half_width || !InsidePrior(model, 3 * lv.factor)) {
     return std::nullopt;
   }
-  if (!hints_.scale && std::abs(std::log2(model.scale / lv.scale)) > o_.max_scale_octaves_from_level) {
+  if (!hints_.scale &&
+      std::abs(std::log2(model.scale / lv.scale)) > o_.max_scale_octaves_from_level) {
     return std::nullopt;
   }
   return SearchFit{model, full.num_inliers, full.rms_px};
@@ -226,7 +235,8 @@ int Registrar::SearchSector(const SearchLevel& lv, const std::vector<Vote>& vote
   h.sector_deg = centre;
   std::vector<int> in_sector;
   for (int k = 0; k < static_cast<int>(votes.size()); ++k) {
-    if (std::abs(WrapDegrees180(-votes[k].angle_deg - centre)) <= half_width) in_sector.push_back(k);
+    if (std::abs(WrapDegrees180(-votes[k].angle_deg - centre)) <= half_width)
+      in_sector.push_back(k);
   }
   h.num_matches = static_cast<int>(in_sector.size());
   // Vote grid (centre cell x 30-degree angle bin).
@@ -253,18 +263,21 @@ int Registrar::SearchSector(const SearchLevel& lv, const std::vector<Vote>& vote
       }
     });
     if (src.size() < 4) continue;
-    const std::optional<SearchFit> fit = FitVotePeak(lv, src, dst, all_src, all_dst, p, centre, half_width);
+    const std::optional<SearchFit> fit =
+        FitVotePeak(lv, src, dst, all_src, all_dst, p, centre, half_width);
     if (!fit) continue;
     bool dup = false;
     for (SearchFit& g : fitted) {
-      if (SameAnswer(g.model, fit->model, query_center_, std::max(3 * lv.factor, 0.1 * fit->model.scale * max_dim))) {
+      if (SameAnswer(g.model, fit->model, query_center_,
+                     std::max(3 * lv.factor, 0.1 * fit->model.scale * max_dim))) {
         dup = true;
         if (fit->inliers > g.inliers) g = *fit;
       }
     }
     if (!dup) fitted.push_back(*fit);
   }
-  std::sort(fitted.begin(), fitted.end(), [](const SearchFit& a, const SearchFit& b) { return a.inliers > b.inliers; });
+  std::sort(fitted.begin(), fitted.end(),
+            [](const SearchFit& a, const SearchFit& b) { return a.inliers > b.inliers; });
   int best = 0;
   for (size_t k = 0; k < fitted.size() && k < 2; ++k) {
     RegistrationHypothesis hk = h;
@@ -309,7 +322,8 @@ void Registrar::Search(RegistrationReport* report) {
     // Every match votes (generalised Hough, as Lowe's object recognition) for
     // the landing point of the query centre, from its own keypoint rotation
     // and scale; per rotation sector the strongest vote peaks are fitted.
-    const double cell = std::max(o_.vote_cell_px, o_.vote_cell_query_fraction * lv.query_factor * max_dim);
+    const double cell =
+        std::max(o_.vote_cell_px, o_.vote_cell_query_fraction * lv.query_factor * max_dim);
     const Eigen::Vector2d qc_work = ResizedFromFull(lv.query_factor) * query_center_;
     const std::vector<Vote> votes = CollectVotes(ql, sl, matches, qc_work);
     int best_here = 0;

@@ -112,8 +112,8 @@ SimilarityFit FitSimilarityRansac(const std::vector<Eigen::Vector2d>& source,
   }
   cv::theRNG().state = seed;
   cv::Mat inliers;
-  cv::Mat m = cv::estimateAffinePartial2D(a, b, inliers, cv::RANSAC, threshold_px, max_trials,
-                                          0.999, 10);
+  cv::Mat m =
+      cv::estimateAffinePartial2D(a, b, inliers, cv::RANSAC, threshold_px, max_trials, 0.999, 10);
   if (m.empty()) return fit;
   Eigen::Matrix<double, 2, 3> e;
   for (int r = 0; r < 2; ++r)

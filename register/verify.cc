@@ -54,7 +54,8 @@ class QueryWarper {
     cv::warpAffine(qsmall_bgr_, warped, M, size_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
     cv::Mat src_mask =
         qsmall_mask_.empty() ? cv::Mat(qsmall_bgr_.size(), CV_8U, cv::Scalar(255)) : qsmall_mask_;
-    cv::warpAffine(src_mask, wmask, M, size_, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
+    cv::warpAffine(src_mask, wmask, M, size_, cv::INTER_NEAREST, cv::BORDER_CONSTANT,
+                   cv::Scalar(0));
     wmask = ErodeMask(wmask, 2);
     cv::bitwise_and(wmask, sat_valid_, wmask);
     *mask = wmask;
@@ -102,11 +103,13 @@ bool Registrar::ReadVerifyCrop(const Sim2& satellite_from_query, double radius_s
   const double s = satellite_from_query.scale;
   const cv::Rect2d fp = FootprintBounds(satellite_from_query, query_bgr_.cols, query_bgr_.rows);
   const double x0 = fp.x, y0 = fp.y, x1 = fp.x + fp.width, y1 = fp.y + fp.height;
-  const double margin = o_.verify_margin_fraction * std::max(x1 - x0, y1 - y0) + radius_sat_px + o_.verify_margin_px;
-  const cv::Rect crop_full =
-      cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)), static_cast<int>(std::floor(y0 - margin))),
-               cv::Point(static_cast<int>(std::ceil(x1 + margin)), static_cast<int>(std::ceil(y1 + margin)))) &
-      cv::Rect(0, 0, sat_.Width(), sat_.Height());
+  const double margin =
+      o_.verify_margin_fraction * std::max(x1 - x0, y1 - y0) + radius_sat_px + o_.verify_margin_px;
+  const cv::Rect crop_full = cv::Rect(cv::Point(static_cast<int>(std::floor(x0 - margin)),
+                                                static_cast<int>(std::floor(y0 - margin))),
+                                      cv::Point(static_cast<int>(std::ceil(x1 + margin)),
+                                                static_cast<int>(std::ceil(y1 + margin)))) &
+                             cv::Rect(0, 0, sat_.Width(), sat_.Height());
   if (crop_full.width < 16 || crop_full.height < 16) return false;
   // Crop pixels per satellite pixel: the query's detail where it is coarser;
   // a small footprint is upsampled (up to 4x) so that both sides yield enough
@@ -123,10 +126,11 @@ bool Registrar::ReadVerifyCrop(const Sim2& satellite_from_query, double radius_s
     out->crop = MatFromImageU8(win.image);
     out->crop_mask = win.mask.empty() ? cv::Mat() : MatFromImageU8(win.mask);
   } else {
-    const RasterWindow win = sat_.Read(crop_full.x, crop_full.y, crop_full.width,
-                                       crop_full.height, crop_full.width, crop_full.height);
+    const RasterWindow win = sat_.Read(crop_full.x, crop_full.y, crop_full.width, crop_full.height,
+                                       crop_full.width, crop_full.height);
     out->crop = ResizeArea(MatFromImageU8(win.image), 1.0 / f, cv::INTER_CUBIC);
-    if (!win.mask.empty()) out->crop_mask = ResizeArea(MatFromImageU8(win.mask), 1.0 / f, cv::INTER_NEAREST);
+    if (!win.mask.empty())
+      out->crop_mask = ResizeArea(MatFromImageU8(win.mask), 1.0 / f, cv::INTER_NEAREST);
   }
   if (out->crop.empty()) return false;
   out->factor = f;
@@ -147,7 +151,7 @@ void Registrar::FindSecondPlace(const Eigen::Vector2d& centre_crop, double r0, G
   const SimilarityFit f2 = FitSimilarityRansac(s2, d2, o_.fine_threshold_px, o_.ransac_max_trials,
                                                o_.seed + kSecondPlaceSeedOffset);
   if (!f2.success) return;
-  const Eigen::Vector2d c = centre_crop;
+  const Eigen::Vector2d& c = centre_crop;
   if ((f2.target_from_source * c - g->fit.target_from_source * c).norm() >
       std::max(4 * o_.fine_threshold_px, 0.5 * r0)) {
     g->second_correction = f2.target_from_source;
@@ -177,14 +181,16 @@ bool Registrar::GuidedMatchAndFit(const FeatureSet& wq_features, const FeatureSe
     g->dst.clear();
     for (const Match& m : g->matches) {
       g->src.emplace_back(wq_features.keypoints[m.query].pt.x, wq_features.keypoints[m.query].pt.y);
-      g->dst.emplace_back(sat_features.keypoints[m.satellite].pt.x, sat_features.keypoints[m.satellite].pt.y);
+      g->dst.emplace_back(sat_features.keypoints[m.satellite].pt.x,
+                          sat_features.keypoints[m.satellite].pt.y);
     }
     if (g->src.size() < static_cast<size_t>(o_.min_verify_matches)) return false;
     SimilarityFit trial = FitSimilarityRansac(
         g->src, g->dst, o_.fine_threshold_px * (pass == 0 ? kFirstPassThresholdFactor : 1.0),
         o_.ransac_max_trials, o_.seed + kPassSeedOffset + pass);
     if (!trial.success) return false;
-    if (o_.ceres_refine) RefineSimilarityCeres(g->src, g->dst, o_.huber_px, o_.fine_threshold_px, &trial);
+    if (o_.ceres_refine)
+      RefineSimilarityCeres(g->src, g->dst, o_.huber_px, o_.fine_threshold_px, &trial);
     g->fit = trial;
     if (pass == 0) FindSecondPlace(centre_crop, r0, g);
     g->correction = g->fit.target_from_source;
@@ -205,7 +211,8 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
       vc.crop_mask.empty() ? cv::Mat(vc.crop.size(), CV_8U, cv::Scalar(255)) : vc.crop_mask.clone();
   const QueryWarper warper(query_bgr_, query_mask_, std::min(1.0, crop_from_query_initial.scale),
                            vc.crop.size(), sat_valid, o_);
-  const cv::Mat sat_grey = NormalizeForMatching(vc.crop, vc.crop_mask, o_.clahe_clip_limit, o_.clahe_tile_px);
+  const cv::Mat sat_grey =
+      NormalizeForMatching(vc.crop, vc.crop_mask, o_.clahe_clip_limit, o_.clahe_tile_px);
   const FeatureSet sat_features = DetectFeatures(sat_grey, ErodeMask(sat_valid, 2), o_.features);
   cv::Mat wq_grey, wq_mask;
   warper.Warp(crop_from_query_initial, &wq_grey, &wq_mask);
@@ -219,7 +226,8 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   const Eigen::Vector2d centre_crop = crop_from_query_initial * query_center_;
   const double r0 = radius_sat_px / vc.factor;
   GuidedFit g;
-  if (!GuidedMatchAndFit(wq_features, sat_features, centre_crop, r0, angular_tolerance_rad, &g)) return r;
+  if (!GuidedMatchAndFit(wq_features, sat_features, centre_crop, r0, angular_tolerance_rad, &g))
+    return r;
   timings_["verify_match_fit"] += t1.Seconds();
   const Sim2 crop_from_query = g.correction * crop_from_query_initial;
   r.rms_crop_px = g.fit.rms_px;
@@ -231,8 +239,9 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
     if (g.second_correction) {
       // The second place's warp: its correction applied to the initial warp.
       const double d2 = dense_of(*g.second_correction * crop_from_query_initial);
-      r.second_place_ratio = HypothesisScore(g.second_inliers, d2, o_.dense_floor) /
-                             std::max(1e-9, HypothesisScore(g.fit.num_inliers, r.dense_score, o_.dense_floor));
+      r.second_place_ratio =
+          HypothesisScore(g.second_inliers, d2, o_.dense_floor) /
+          std::max(1e-9, HypothesisScore(g.fit.num_inliers, r.dense_score, o_.dense_floor));
     }
     timings_["dense_score"] += t3.Seconds();
   }

@@ -67,7 +67,7 @@ void CellHeights(const PointCloud& points, double percentile, HeightField* field
   for (size_t k = 0; k < n; ++k) {
     const uint32_t a = start[k], b = start[k + 1];
     if (a == b) continue;
-    const uint32_t m = a + static_cast<uint32_t>(percentile * (b - a - 1) + 0.5);
+    const uint32_t m = a + static_cast<uint32_t>(std::lround(percentile * (b - a - 1)));
     std::nth_element(zs.begin() + a, zs.begin() + m, zs.begin() + b);
     f.z[k] = zs[m];
     f.valid[k] = 1;

@@ -6,6 +6,7 @@
 #include <filesystem>
 #include <string_view>
 #include <vector>
+
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -39,7 +40,8 @@ void WriteImageAtomic(const std::string& path, const ImageU8& image, int jpeg_qu
     throw BadInput(path, std::string("cannot encode image: ") + e.what());
   }
   if (!ok) throw BadInput(path, "cannot encode image (unknown extension?)");
-  WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
+  WriteFileAtomic(path,
+                  std::string_view(reinterpret_cast<const char*>(bytes.data()), bytes.size()));
 }
 
 ImageU8 ReadPhotoScaled(const std::string& path, double scale) {

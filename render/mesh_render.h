@@ -14,7 +14,7 @@ namespace geoalign {
 struct MeshRenderOptions {
   Eigen::Vector3f background = Eigen::Vector3f::Zero();  // 0..1
   int num_threads = 0;                                   // 0 = all cores
-  bool IsValid(std::string* error) const;                 // background 0..1, threads >= 0
+  bool IsValid(std::string* error) const;                // background 0..1, threads >= 0
 };
 
 // RGBA 8 bits. Throws std::invalid_argument for an invalid view or mesh.

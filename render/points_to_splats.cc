@@ -1,12 +1,13 @@
 #include "render/points_to_splats.h"
 
-#include <Eigen/Eigenvalues>
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <array>
 #include <cmath>
-#include <nanoflann.hpp>
 #include <stdexcept>
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+#include <nanoflann.hpp>
 
 #include "core/parallel.h"
 #include "core/timer.h"

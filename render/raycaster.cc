@@ -1,12 +1,12 @@
 #include "render/raycaster.h"
 
-#include <embree3/rtcore.h>
-
 #include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <mutex>
 #include <stdexcept>
+
+#include <embree3/rtcore.h>
 
 #include "core/parallel.h"
 
@@ -382,8 +382,8 @@ RayGenerator PinholeRays(const Camera& camera, const Rigid3& cam_from_world) {
       !(camera.model == CameraModelId::kSimplePinhole || camera.model == CameraModelId::kPinhole);
   const double fx = camera.FocalX(), fy = camera.FocalY();
   const double cx = camera.PrincipalX(), cy = camera.PrincipalY();
-  return [camera, world_from_cam_r, center, spread, distorted, fx, fy, cx, cy](
-             double x, double y, Ray* ray) {
+  return [camera, world_from_cam_r, center, spread, distorted, fx, fy, cx, cy](double x, double y,
+                                                                               Ray* ray) {
     Eigen::Vector3d d_cam;
     if (distorted) {
       d_cam = CamFromImg(camera, ColmapFromPixel(Eigen::Vector2d(x, y)));

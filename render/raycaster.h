@@ -47,24 +47,25 @@ struct Ray {
 
 struct RayHit {
   bool hit = false;
-  double distance = std::numeric_limits<double>::infinity();  // t along the ray
+  double distance = std::numeric_limits<double>::infinity();   // t along the ray
   Eigen::Vector3d position = Eigen::Vector3d::Zero();          // world frame
   Eigen::Vector3f geometric_normal = Eigen::Vector3f::Zero();  // unit, facing the ray
   Eigen::Vector3f normal = Eigen::Vector3f::Zero();  // shading normal (vertex normals when the
                                                      // mesh has them), unit, facing the ray
-  int geometry_id = -1;   // as returned by AddMesh / AddHeightGrid
-  int primitive_id = -1;  // triangle index within the geometry
-  int material_id = -1;   // MeshAttributes::face_materials[primitive] (or the default)
-  Eigen::Vector2f barycentric = Eigen::Vector2f::Zero();  // Embree's (u, v): p = (1-u-v)p0+u p1+v p2
+  int geometry_id = -1;                              // as returned by AddMesh / AddHeightGrid
+  int primitive_id = -1;                             // triangle index within the geometry
+  int material_id = -1;  // MeshAttributes::face_materials[primitive] (or the default)
+  Eigen::Vector2f barycentric =
+      Eigen::Vector2f::Zero();                   // Embree's (u, v): p = (1-u-v)p0+u p1+v p2
   Eigen::Vector2f uv = Eigen::Vector2f::Zero();  // interpolated texture coordinates (0 when none)
 };
 
 // Optional per-vertex and per-face data of a mesh.
 struct MeshAttributes {
-  std::vector<Eigen::Vector2f> uvs;         // empty or one per vertex
-  std::vector<Eigen::Vector3f> normals;     // empty or one per vertex (shading normals)
-  std::vector<int32_t> face_materials;      // empty or one per face
-  int default_material = 0;                 // when face_materials is empty
+  std::vector<Eigen::Vector2f> uvs;      // empty or one per vertex
+  std::vector<Eigen::Vector3f> normals;  // empty or one per vertex (shading normals)
+  std::vector<int32_t> face_materials;   // empty or one per face
+  int default_material = 0;              // when face_materials is empty
 };
 
 // A regular grid of heights: sample (col c, row r) is at

@@ -1,11 +1,12 @@
 #include "render/splat_rasterizer.h"
 
-#include <Eigen/Geometry>
 #include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <stdexcept>
 #include <string>
+
+#include <Eigen/Geometry>
 
 #include "core/parallel.h"
 #include "core/sh_basis.h"
@@ -400,7 +401,8 @@ std::vector<Projected> SortByDepth(std::vector<Projected>* proj, int num_threads
       0, (nv + 4095) / 4096,
       [&](int64_t b, int) {
         const int64_t end = std::min(nv, (b + 1) * 4096);
-        for (int64_t r = b * 4096; r < end; ++r) sorted[r] = (*proj)[static_cast<uint32_t>(order[r])];
+        for (int64_t r = b * 4096; r < end; ++r)
+          sorted[r] = (*proj)[static_cast<uint32_t>(order[r])];
       },
       num_threads_option);
   *peak_bytes = static_cast<int64_t>((proj->size() + sorted.size()) * sizeof(Projected) +

@@ -31,10 +31,11 @@
 // std::exp; an AVX2+FMA build of the same code chosen at run time when the
 // CPU has it, else the x86-64 baseline build).
 
-#include <Eigen/Core>
 #include <cstdint>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "core/image.h"
 #include "core/scene.h"

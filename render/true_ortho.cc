@@ -15,6 +15,7 @@ namespace geoalign {
 namespace {
 
 constexpr int kTile = 16;
+constexpr size_t kTilePixels = static_cast<size_t>(kTile) * kTile;
 constexpr int kMaxCandidates = 16;
 
 struct PhotoGeometry {
@@ -89,8 +90,8 @@ std::vector<PhotoGeometry> PhotoGeometries(const std::vector<TrueOrthoPhoto>& ph
 // The surface points under a tile's pixels (ray cast from `z_top`) and their
 // bounding box; false when no ray hits.
 struct TileSurface {
-  std::array<Eigen::Vector3d, kTile * kTile> position;
-  std::array<bool, kTile * kTile> hit;
+  std::array<Eigen::Vector3d, kTilePixels> position;
+  std::array<bool, kTilePixels> hit;
   Eigen::Vector3d lo, hi;
 };
 bool CastTile(const RayCaster& surface, const NadirView& view, int x0, int y0, int tw, int th,
@@ -172,8 +173,8 @@ int BestCandidates(const OrthoScene& scene, const Eigen::Vector3d& p, const int*
     const double f = std::min(1.0, border / options.feather_px);
     const double feather = f * f * (3 - 2 * f);
     const double res = g.focal / pc.z();
-    const double w =
-        feather * std::pow(cos_nadir, options.nadir_power) * std::pow(res, options.resolution_power);
+    const double w = feather * std::pow(cos_nadir, options.nadir_power) *
+                     std::pow(res, options.resolution_power);
     if (!(w > 0)) continue;
     Candidate cd{i, w, px.x(), px.y()};
     if (nbest < options.max_candidates) {
@@ -239,7 +240,8 @@ int TrueOrthoPixel(const OrthoScene& scene, const Eigen::Vector3d& p, const int*
 void FillReport(const std::vector<ThreadState>& states, int64_t num_pixels, int num_photos,
                 TrueOrthoReport* report) {
   report->num_pixels = num_pixels;
-  report->num_surface = report->num_with_data = report->num_occlusion_rays = report->num_occluded = 0;
+  report->num_surface = report->num_with_data = report->num_occlusion_rays = report->num_occluded =
+      0;
   int64_t blended = 0;
   for (const ThreadState& s : states) {
     const Counters& c = s.counters;

@@ -3,9 +3,10 @@
 // (`geoalign render`; the type and its nadir.json are core/nadir_view.h),
 // chosen to cover an extent, and a pinhole view (a core Camera at a pose).
 
-#include <Eigen/Core>
 #include <string>
 #include <vector>
+
+#include <Eigen/Core>
 
 #include "core/camera.h"
 #include "core/nadir_view.h"

@@ -9,8 +9,8 @@
 
 namespace geoalign {
 
-DrapedTexture DrapeRaster(const GeoRaster& raster, const UtmZone& zone, const Eigen::Vector2d& origin_en,
-                          double half_extent, double texel) {
+DrapedTexture DrapeRaster(const GeoRaster& raster, const UtmZone& zone,
+                          const Eigen::Vector2d& origin_en, double half_extent, double texel) {
   DrapedTexture tex;
   const int n = static_cast<int>(std::ceil(2 * half_extent / texel));
   tex.texel_m = texel;
@@ -36,7 +36,8 @@ DrapedTexture DrapeRaster(const GeoRaster& raster, const UtmZone& zone, const Ei
   const int y0 = std::max(0, static_cast<int>(std::floor(lo.y())) - 1);
   const int x1 = std::min(raster.Width(), static_cast<int>(std::ceil(hi.x())) + 2);
   const int y1 = std::min(raster.Height(), static_cast<int>(std::ceil(hi.y())) + 2);
-  if (x1 - x0 < 2 || y1 - y0 < 2) throw BadInput(raster.path(), "the raster does not cover the site");
+  if (x1 - x0 < 2 || y1 - y0 < 2)
+    throw BadInput(raster.path(), "the raster does not cover the site");
   const RasterWindow window = raster.Read(x0, y0, x1 - x0, y1 - y0, x1 - x0, y1 - y0);
   const ImageU8& src = window.image;
   tex.image = ImageU8(n, n, 3, 0);
@@ -55,8 +56,9 @@ DrapedTexture DrapeRaster(const GeoRaster& raster, const UtmZone& zone, const Ei
       const double ax = sx - ix, ay = sy - iy;
       for (int c = 0; c < 3; ++c) {
         const int cc = std::min(c, src.channels - 1);
-        const double v = (1 - ay) * ((1 - ax) * src.Pixel(ix, iy)[cc] + ax * src.Pixel(ix + 1, iy)[cc]) +
-                         ay * ((1 - ax) * src.Pixel(ix, iy + 1)[cc] + ax * src.Pixel(ix + 1, iy + 1)[cc]);
+        const double v =
+            (1 - ay) * ((1 - ax) * src.Pixel(ix, iy)[cc] + ax * src.Pixel(ix + 1, iy)[cc]) +
+            ay * ((1 - ax) * src.Pixel(ix, iy + 1)[cc] + ax * src.Pixel(ix + 1, iy + 1)[cc]);
         tex.image.Pixel(x, y)[c] = static_cast<uint8_t>(std::lround(v));
       }
     }

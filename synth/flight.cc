@@ -19,10 +19,14 @@ FlightPattern FlightPatternFromName(const std::string& name) {
 
 std::string FlightPatternName(FlightPattern pattern) {
   switch (pattern) {
-    case FlightPattern::kGrid: return "grid";
-    case FlightPattern::kOrbit: return "orbit";
-    case FlightPattern::kSpiral: return "spiral";
-    case FlightPattern::kNadirLine: return "nadir-line";
+    case FlightPattern::kGrid:
+      return "grid";
+    case FlightPattern::kOrbit:
+      return "orbit";
+    case FlightPattern::kSpiral:
+      return "spiral";
+    case FlightPattern::kNadirLine:
+      return "nadir-line";
   }
   return "?";
 }
@@ -32,7 +36,8 @@ bool SynthCameraOptions::IsValid(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (width < 16 || height < 16 || width > 20000 || height > 20000) return fail("image size must be in 16..20000 px");
+  if (width < 16 || height < 16 || width > 20000 || height > 20000)
+    return fail("image size must be in 16..20000 px");
   if (!(focal_px > 1)) return fail("focal length must be > 1 px");
   if (std::abs(k1) > 0.5 || std::abs(k2) > 0.5) return fail("distortion |k1|, |k2| must be <= 0.5");
   if (!(sensor_width_mm > 0)) return fail("sensor width must be > 0 mm");
@@ -67,11 +72,13 @@ bool FlightOptions::IsValid(std::string* error) const {
   if (pattern == FlightPattern::kSpiral && !(altitude_end_m > 1 && altitude_end_m < 20000)) {
     return fail("spiral end altitude must be in 1..20000 m");
   }
-  if (!(front_overlap >= 0 && front_overlap < 0.98)) return fail("front overlap must be in [0, 0.98)");
+  if (!(front_overlap >= 0 && front_overlap < 0.98))
+    return fail("front overlap must be in [0, 0.98)");
   if (!(side_overlap >= 0 && side_overlap < 0.98)) return fail("side overlap must be in [0, 0.98)");
   if (!(tilt_deg >= 0 && tilt_deg < 80)) return fail("tilt must be in [0, 80) degrees");
   if (radius_m < 0) return fail("radius must be >= 0");
-  if (!(attitude_noise_deg >= 0 && attitude_noise_deg < 20)) return fail("attitude noise must be in [0, 20) degrees");
+  if (!(attitude_noise_deg >= 0 && attitude_noise_deg < 20))
+    return fail("attitude noise must be in [0, 20) degrees");
   return true;
 }
 
@@ -127,9 +134,11 @@ FlightLines LinesOf(const FlightOptions& options, const SynthCameraOptions& came
 }
 
 // Grid: serpentine strips along the heading.
-void GridWaypoints(const FlightOptions& options, const FlightLines& l, std::vector<Waypoint>* plans) {
+void GridWaypoints(const FlightOptions& options, const FlightLines& l,
+                   std::vector<Waypoint>* plans) {
   const int n = options.num_images;
-  int strips = std::max(1, static_cast<int>(std::lround(std::sqrt(n * l.step_along / l.step_across))));
+  int strips =
+      std::max(1, static_cast<int>(std::lround(std::sqrt(n * l.step_along / l.step_across))));
   strips = std::min(strips, n);
   const int per_strip = (n + strips - 1) / strips;
   for (int s = 0; s < strips; ++s) {
@@ -145,7 +154,8 @@ void GridWaypoints(const FlightOptions& options, const FlightLines& l, std::vect
 }
 
 // Orbit or spiral around the centre, looking at it.
-void OrbitWaypoints(const FlightOptions& options, const FlightLines& l, std::vector<Waypoint>* plans) {
+void OrbitWaypoints(const FlightOptions& options, const FlightLines& l,
+                    std::vector<Waypoint>* plans) {
   const int n = options.num_images;
   const double alt = l.alt;
   const double tilt = options.tilt_deg > 0 ? options.tilt_deg : 45.0;
@@ -180,7 +190,8 @@ std::vector<FlightPose> PlanFlight(const FlightOptions& options, const SynthCame
       const int n = options.num_images;
       for (int k = 0; k < n; ++k) {
         const Eigen::Vector2d p = lines.c0 + (k - (n - 1) / 2.0) * lines.step_along * lines.along;
-        plans.push_back({Eigen::Vector3d(p.x(), p.y(), lines.alt), options.heading_deg, options.tilt_deg});
+        plans.push_back(
+            {Eigen::Vector3d(p.x(), p.y(), lines.alt), options.heading_deg, options.tilt_deg});
       }
       break;
     }
@@ -217,11 +228,13 @@ double FlightHalfExtent(const std::vector<FlightPose>& poses, const SynthCameraO
   double half = 0;
   const Camera cam = camera.ToCamera();
   for (const FlightPose& pose : poses) {
-    const Eigen::Matrix3d world_from_cam = pose.cam_from_world.rotation.toRotationMatrix().transpose();
+    const Eigen::Matrix3d world_from_cam =
+        pose.cam_from_world.rotation.toRotationMatrix().transpose();
     for (double u : {0.0, 1.0}) {
       for (double v : {0.0, 1.0}) {
         const Eigen::Vector3d d_cam(((u * camera.width) - cam.PrincipalX()) / camera.focal_px,
-                                    ((v * camera.height) - cam.PrincipalY()) / camera.focal_px, 1.0);
+                                    ((v * camera.height) - cam.PrincipalY()) / camera.focal_px,
+                                    1.0);
         const Eigen::Vector3d d = world_from_cam * d_cam;
         // Corner rays that do not come down within 80 degrees count at that angle.
         const double dz = std::min(d.z(), -0.17 * d.head<2>().norm());

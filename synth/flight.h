@@ -39,16 +39,16 @@ struct SynthCameraOptions {
 struct FlightOptions {
   FlightPattern pattern = FlightPattern::kGrid;
   int num_images = 30;
-  double altitude_m = 100;       // above z = 0 (the ground at the origin); spiral: start
-  double altitude_end_m = 121.5; // spiral: end altitude
-  double front_overlap = 0.75;   // grid / nadir-line, along track
-  double side_overlap = 0.65;    // grid, between strips
-  double heading_deg = 0;        // compass bearing of the flight lines (grid, nadir-line)
-  double tilt_deg = 0;           // grid / nadir-line: forward tilt from nadir;
-                                 // orbit / spiral: tilt towards the centre (0 = 45)
-  double radius_m = 0;           // orbit / spiral radius; 0 = altitude * tan(tilt)
+  double altitude_m = 100;        // above z = 0 (the ground at the origin); spiral: start
+  double altitude_end_m = 121.5;  // spiral: end altitude
+  double front_overlap = 0.75;    // grid / nadir-line, along track
+  double side_overlap = 0.65;     // grid, between strips
+  double heading_deg = 0;         // compass bearing of the flight lines (grid, nadir-line)
+  double tilt_deg = 0;            // grid / nadir-line: forward tilt from nadir;
+                                  // orbit / spiral: tilt towards the centre (0 = 45)
+  double radius_m = 0;            // orbit / spiral radius; 0 = altitude * tan(tilt)
   double spiral_turns = 1.5;
-  double attitude_noise_deg = 1.0;  // random roll/pitch/yaw of each photo (sigma)
+  double attitude_noise_deg = 1.0;                   // random roll/pitch/yaw of each photo (sigma)
   Eigen::Vector2d center = Eigen::Vector2d::Zero();  // world x, y of the flight's centre
   bool IsValid(std::string* error) const;
 };
@@ -56,8 +56,9 @@ struct FlightOptions {
 struct FlightPose {
   Rigid3 cam_from_world;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  // world frame
-  double grid_yaw_deg = 0;  // bearing from grid north (+y) of the image's up direction on the ground
-  double tilt_deg = 0;      // angle between the optical axis and straight down
+  double grid_yaw_deg =
+      0;                // bearing from grid north (+y) of the image's up direction on the ground
+  double tilt_deg = 0;  // angle between the optical axis and straight down
 };
 
 // Deterministic in (options, camera, seed).

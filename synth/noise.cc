@@ -8,13 +8,14 @@ namespace {
 inline double Fade(double t) { return t * t * t * (t * (t * 6 - 15) + 10); }
 
 inline double Grad(uint64_t seed, int64_t i, int64_t j, double dx, double dy) {
-  const uint64_t h = HashCombine(HashCombine(seed, static_cast<uint64_t>(i)), static_cast<uint64_t>(j));
+  const uint64_t h =
+      HashCombine(HashCombine(seed, static_cast<uint64_t>(i)), static_cast<uint64_t>(j));
   // 16 directions on the unit circle.
   static const double kDirs[16][2] = {
-      {1, 0},         {0.92388, 0.38268},   {0.70711, 0.70711},   {0.38268, 0.92388},
-      {0, 1},         {-0.38268, 0.92388},  {-0.70711, 0.70711},  {-0.92388, 0.38268},
-      {-1, 0},        {-0.92388, -0.38268}, {-0.70711, -0.70711}, {-0.38268, -0.92388},
-      {0, -1},        {0.38268, -0.92388},  {0.70711, -0.70711},  {0.92388, -0.38268}};
+      {1, 0},  {0.92388, 0.38268},   {0.70711, 0.70711},   {0.38268, 0.92388},
+      {0, 1},  {-0.38268, 0.92388},  {-0.70711, 0.70711},  {-0.92388, 0.38268},
+      {-1, 0}, {-0.92388, -0.38268}, {-0.70711, -0.70711}, {-0.38268, -0.92388},
+      {0, -1}, {0.38268, -0.92388},  {0.70711, -0.70711},  {0.92388, -0.38268}};
   const double* g = kDirs[h & 15];
   return g[0] * dx + g[1] * dy;
 }

@@ -16,11 +16,16 @@ inline uint64_t HashU64(uint64_t x) {
   x = (x ^ (x >> 27)) * 0x94D049BB133111EBull;
   return x ^ (x >> 31);
 }
-inline uint64_t HashCombine(uint64_t a, uint64_t b) { return HashU64(a ^ (HashU64(b) + 0x632BE59BD9B4E019ull)); }
+inline uint64_t HashCombine(uint64_t a, uint64_t b) {
+  return HashU64(a ^ (HashU64(b) + 0x632BE59BD9B4E019ull));
+}
 // Uniform in [0, 1) from a hash.
-inline double HashUnit(uint64_t h) { return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0); }
+inline double HashUnit(uint64_t h) {
+  return static_cast<double>(h >> 11) * (1.0 / 9007199254740992.0);
+}
 inline double HashUnit2(uint64_t seed, int64_t i, int64_t j) {
-  return HashUnit(HashCombine(HashCombine(seed, static_cast<uint64_t>(i)), static_cast<uint64_t>(j)));
+  return HashUnit(
+      HashCombine(HashCombine(seed, static_cast<uint64_t>(i)), static_cast<uint64_t>(j)));
 }
 
 // Gradient (Perlin-style) noise in about [-1, 1], period 1 lattice.

@@ -16,7 +16,8 @@ namespace geoalign {
 namespace {
 
 cv::Mat MatFromImage(const ImageU8& image) {
-  cv::Mat rgb(image.height, image.width, CV_8UC(image.channels), const_cast<uint8_t*>(image.data.data()));
+  cv::Mat rgb(image.height, image.width, CV_8UC(image.channels),
+              const_cast<uint8_t*>(image.data.data()));
   return rgb.clone();
 }
 
@@ -58,7 +59,8 @@ SynthAppearance SurveyDayLook(uint64_t seed) {
   SynthAppearance look;
   const double az = RadFromDeg(120 + 60 * HashUnit(HashU64(seed ^ 0x5A11)));
   const double el = RadFromDeg(45 + 15 * HashUnit(HashU64(seed ^ 0x5A12)));
-  look.sun_direction = Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
+  look.sun_direction =
+      Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
   look.sun_intensity = 0.8f;
   look.ambient = 0.35f;
   look.season = 0.0f;
@@ -69,7 +71,8 @@ SynthAppearance SatelliteDayLook(uint64_t seed) {
   SynthAppearance look;
   const double az = RadFromDeg(190 + 40 * HashUnit(HashU64(seed ^ 0x5B11)));
   const double el = RadFromDeg(28 + 12 * HashUnit(HashU64(seed ^ 0x5B12)));
-  look.sun_direction = Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
+  look.sun_direction =
+      Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
   look.sun_intensity = 0.7f;
   look.ambient = 0.42f;
   look.season = 0.55f;                               // drier vegetation
@@ -101,9 +104,11 @@ ImageU8 RenderSynthPhoto(const SynthWorld& world, const RayCaster& caster, const
       uint8_t* p = image.Pixel(x, y);
       // A cheap approximately Gaussian noise: sum of three uniforms.
       const uint64_t h = HashCombine(noise_seed, static_cast<uint64_t>(y) * camera.width + x);
-      const double u = (HashUnit(h) + HashUnit(h >> 7 | h << 57) + HashUnit(HashU64(h)) - 1.5) * 2.0;
+      const double u =
+          (HashUnit(h) + HashUnit(h >> 7 | h << 57) + HashUnit(HashU64(h)) - 1.5) * 2.0;
       const double n = options.noise_sigma * u;
-      for (int c = 0; c < 3; ++c) p[c] = static_cast<uint8_t>(std::clamp(std::lround(p[c] * gain + n), 0L, 255L));
+      for (int c = 0; c < 3; ++c)
+        p[c] = static_cast<uint8_t>(std::clamp(std::lround(p[c] * gain + n), 0L, 255L));
     }
   }
   return image;
@@ -115,9 +120,11 @@ ImageU8 RenderSynthSatellite(const SynthWorld& world, const RayCaster& caster,
   std::string error;
   if (!options.IsValid(&error)) throw std::invalid_argument("SatelliteRenderOptions: " + error);
   OrthoView view = options.view;
-  const double off = RadFromDeg(options.off_nadir_deg), az = RadFromDeg(options.off_nadir_azimuth_deg);
+  const double off = RadFromDeg(options.off_nadir_deg),
+               az = RadFromDeg(options.off_nadir_azimuth_deg);
   // Rays travel from the satellite (at bearing az, elevation 90 - off) to the ground.
-  view.direction = -Eigen::Vector3d(std::sin(az) * std::sin(off), std::cos(az) * std::sin(off), std::cos(off));
+  view.direction =
+      -Eigen::Vector3d(std::sin(az) * std::sin(off), std::cos(az) * std::sin(off), std::cos(off));
   view.aim_z = [&world](double x, double y) { return world.TerrainHeight(x, y); };
   view.z_top = caster.BoundsMax().z() + 10.0;
   RenderOptions render;

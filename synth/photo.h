@@ -15,9 +15,9 @@
 namespace geoalign {
 
 struct PhotoRenderOptions {
-  int samples_per_axis = 2;    // supersampling (n x n per pixel)
-  double vignetting = 0.12;    // brightness loss at the image corners
-  double noise_sigma = 1.5;    // sensor noise, grey levels
+  int samples_per_axis = 2;  // supersampling (n x n per pixel)
+  double vignetting = 0.12;  // brightness loss at the image corners
+  double noise_sigma = 1.5;  // sensor noise, grey levels
   int num_threads = 0;
   bool IsValid(std::string* error) const;
 };
@@ -33,12 +33,12 @@ ImageU8 RenderSynthPhoto(const SynthWorld& world, const RayCaster& caster, const
 // colour, blur, and JPEG noise. `buildings` are that day's buildings and
 // `caster` must hold them (SynthWorld::BuildCaster(&buildings)).
 struct SatelliteRenderOptions {
-  OrthoView view;                   // extent and GSD (direction is set from off_nadir)
+  OrthoView view;  // extent and GSD (direction is set from off_nadir)
   double off_nadir_deg = 4.0;
   double off_nadir_azimuth_deg = 250.0;  // bearing of the satellite seen from the ground
-  SynthAppearance look;             // another day's light and colour
+  SynthAppearance look;                  // another day's light and colour
   double blur_sigma_px = 0.7;
-  int jpeg_quality = 45;            // 0 = no JPEG round trip
+  int jpeg_quality = 45;  // 0 = no JPEG round trip
   int samples_per_axis = 2;
   int num_threads = 0;
   bool IsValid(std::string* error) const;

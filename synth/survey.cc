@@ -29,7 +29,8 @@ namespace {
 // the least-squares plane z = a x + b y + c through the terrain sampled on a
 // 41 x 41 lattice over [-h, h]^2 around `center`, as [nx, ny, nz, d] with
 // n.p + d = 0, |n| = 1, nz > 0. Not a RANSAC fit (reconstruct/ground_plane.h).
-Eigen::Vector4d TruthGroundPlaneUnderFlight(const SynthWorld& world, const Eigen::Vector2d& center, double h) {
+Eigen::Vector4d TruthGroundPlaneUnderFlight(const SynthWorld& world, const Eigen::Vector2d& center,
+                                            double h) {
   Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
   Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   const int n = 40;
@@ -62,13 +63,16 @@ std::unique_ptr<GeoRaster> OpenTextureAndPlaceSite(SynthSurveyOptions* options) 
   const Eigen::Vector2d px = texture_raster->PixelFromCrs(
       texture_raster->CrsFromWgs84(LatLon{options->lat_deg, options->lon_deg}));
   const double margin = 0.25;
-  if (!(px.x() > margin * texture_raster->Width() && px.x() < (1 - margin) * texture_raster->Width() &&
-        px.y() > margin * texture_raster->Height() && px.y() < (1 - margin) * texture_raster->Height())) {
+  if (!(px.x() > margin * texture_raster->Width() &&
+        px.x() < (1 - margin) * texture_raster->Width() &&
+        px.y() > margin * texture_raster->Height() &&
+        px.y() < (1 - margin) * texture_raster->Height())) {
     const LatLon c = texture_raster->Wgs84FromPixel(
         Eigen::Vector2d(texture_raster->Width() / 2.0 - 0.5, texture_raster->Height() / 2.0 - 0.5));
     options->lat_deg = c.lat;
     options->lon_deg = c.lon;
-    LogInfo("synth: site moved to the texture's centre " + std::to_string(c.lat) + ", " + std::to_string(c.lon));
+    LogInfo("synth: site moved to the texture's centre " + std::to_string(c.lat) + ", " +
+            std::to_string(c.lon));
   }
   return texture_raster;
 }
@@ -92,7 +96,9 @@ SurveyPlan PlanSurvey(const SynthSurveyOptions& options) {
   const double sat_half = plan.sat_half =
       std::ceil(std::max(flight_half * options.satellite_extent_factor, 100.0) / gsd) * gsd;
   SynthWorldOptions& world_options = plan.world_options;
-  world_options.half_extent_m = std::max(std::abs(options.flight.center.x()), std::abs(options.flight.center.y())) + sat_half + 40;
+  world_options.half_extent_m =
+      std::max(std::abs(options.flight.center.x()), std::abs(options.flight.center.y())) +
+      sat_half + 40;
   world_options.terrain_spacing_m = std::max(2.0, 2 * world_options.half_extent_m / 3000);
   world_options.relief_m = options.relief_m;
   world_options.building_density = options.building_density;
@@ -100,7 +106,8 @@ SurveyPlan PlanSurvey(const SynthSurveyOptions& options) {
   world_options.num_ponds = options.num_ponds;
   world_options.buildings_and_trees = options.texture_path.empty();
   std::string error;
-  if (!world_options.IsValid(&error)) throw UsageError("the flight is too large for a synthetic world: " + error);
+  if (!world_options.IsValid(&error))
+    throw UsageError("the flight is too large for a synthetic world: " + error);
   return plan;
 }
 
@@ -113,17 +120,21 @@ struct SurveyWorld {
   std::unique_ptr<RayCaster> caster, sat_caster;
 };
 
-SurveyWorld BuildSurveyWorld(const SynthSurveyOptions& options, const SynthWorldOptions& world_options,
+SurveyWorld BuildSurveyWorld(const SynthSurveyOptions& options,
+                             const SynthWorldOptions& world_options,
                              const GeoRaster* texture_raster, const Site& site) {
   SurveyWorld sw{SynthWorld::Generate(world_options, options.seed), {}, {}, nullptr, nullptr};
   if (texture_raster) {
-    const double texel = std::clamp(texture_raster->GroundGsdAt(Eigen::Vector2d(
-                                        texture_raster->Width() / 2.0, texture_raster->Height() / 2.0)),
-                                    0.1, 2.0);
-    sw.world.SetTexture(DrapeRaster(*texture_raster, site.zone, site.origin_en, world_options.half_extent_m, texel));
+    const double texel =
+        std::clamp(texture_raster->GroundGsdAt(Eigen::Vector2d(texture_raster->Width() / 2.0,
+                                                               texture_raster->Height() / 2.0)),
+                   0.1, 2.0);
+    sw.world.SetTexture(DrapeRaster(*texture_raster, site.zone, site.origin_en,
+                                    world_options.half_extent_m, texel));
   }
-  sw.sat_buildings = sw.world.ChangedBuildings(
-      options.satellite_buildings_removed, options.satellite_buildings_added, options.seed ^ 0xBADC0DEull, &sw.removed);
+  sw.sat_buildings = sw.world.ChangedBuildings(options.satellite_buildings_removed,
+                                               options.satellite_buildings_added,
+                                               options.seed ^ 0xBADC0DEull, &sw.removed);
   sw.caster = sw.world.BuildCaster();
   sw.sat_caster = sw.world.BuildCaster(&sw.sat_buildings);
   return sw;
@@ -141,8 +152,8 @@ ExifWriteData PhotoExif(const SynthSurveyOptions& options, const Camera& camera,
   exif.width = camera.width;
   exif.height = camera.height;
   char datetime[32];
-  std::snprintf(datetime, sizeof(datetime), "2026:06:21 10:%02d:%02d", static_cast<int>(k * 2 / 60) % 60,
-                static_cast<int>(k * 2) % 60);
+  std::snprintf(datetime, sizeof(datetime), "2026:06:21 10:%02d:%02d",
+                static_cast<int>(k * 2 / 60) % 60, static_cast<int>(k * 2) % 60);
   exif.datetime_original = datetime;
   return exif;
 }
@@ -157,26 +168,30 @@ struct GpsNoise {
 // The GPS of a photo's EXIF for its true centre (UTM `en`, ellipsoidal `h`):
 // the centre plus the next Gaussian noise, or none. Sets exif->gps; returns
 // truth.json's exif_gps (null when none).
-Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen::Vector2d& en, double h,
-                GpsNoise* noise, ExifWriteData* exif) {
+Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen::Vector2d& en,
+                double h, GpsNoise* noise, ExifWriteData* exif) {
   if (options.gps != "noisy") return nullptr;
   std::mt19937_64& gps_rng = noise->rng;
   std::normal_distribution<double>& gauss = noise->gauss;
-  const Eigen::Vector2d en_noisy = en + options.gps_noise_m * Eigen::Vector2d(gauss(gps_rng), gauss(gps_rng));
+  const Eigen::Vector2d en_noisy =
+      en + options.gps_noise_m * Eigen::Vector2d(gauss(gps_rng), gauss(gps_rng));
   const Eigen::Vector2d ll_noisy = Wgs84FromUtm(en_noisy, site.zone);
   const double h_noisy = h + options.gps_vertical_noise_m * gauss(gps_rng);
   exif->gps = ExifGps{ll_noisy.x(), ll_noisy.y(), h_noisy};
-  return Json{{"lat", ll_noisy.x()}, {"lon", ll_noisy.y()}, {"alt_m", h_noisy},
+  return Json{{"lat", ll_noisy.x()},
+              {"lon", ll_noisy.y()},
+              {"alt_m", h_noisy},
               {"error_m", {en_noisy.x() - en.x(), en_noisy.y() - en.y(), h_noisy - h}}};
 }
 
 // Renders, writes (JPEG with EXIF, atomically) photo k and returns its
 // truth.json entry.
-Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const Site& site, const Camera& camera,
-                const SynthAppearance& look, const PhotoRenderOptions& photo_options, const FlightPose& pose,
-                size_t k, const fs::path& path, GpsNoise* gps_noise) {
-  const ImageU8 photo = RenderSynthPhoto(sw.world, *sw.caster, camera, pose.cam_from_world, look, photo_options,
-                                         HashCombine(options.seed, k));
+Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const Site& site,
+                const Camera& camera, const SynthAppearance& look,
+                const PhotoRenderOptions& photo_options, const FlightPose& pose, size_t k,
+                const fs::path& path, GpsNoise* gps_noise) {
+  const ImageU8 photo = RenderSynthPhoto(sw.world, *sw.caster, camera, pose.cam_from_world, look,
+                                         photo_options, HashCombine(options.seed, k));
   const Eigen::Vector2d en = site.origin_en + pose.center.head<2>();
   const Eigen::Vector2d ll = Wgs84FromUtm(en, site.zone);
   const double h = options.origin_height_m + pose.center.z();
@@ -198,7 +213,8 @@ Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const 
   im["lat"] = ll.x();
   im["lon"] = ll.y();
   im["height_m"] = h;
-  im["height_above_ground_m"] = pose.center.z() - sw.world.TerrainHeight(pose.center.x(), pose.center.y());
+  im["height_above_ground_m"] =
+      pose.center.z() - sw.world.TerrainHeight(pose.center.x(), pose.center.y());
   im["yaw_deg"] = WrapDegrees360(pose.grid_yaw_deg + convergence);
   im["grid_yaw_deg"] = pose.grid_yaw_deg;
   im["tilt_deg"] = pose.tilt_deg;
@@ -208,9 +224,9 @@ Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const 
 
 // Every photo of the flight into OUT/images (paths appended to `paths`);
 // returns truth.json's images.
-Json WritePhotos(const SynthSurveyOptions& options, const std::vector<FlightPose>& poses, const SurveyWorld& sw,
-                 const Site& site, const fs::path& out, std::vector<std::string>* paths,
-                 const ProgressCallback& progress) {
+Json WritePhotos(const SynthSurveyOptions& options, const std::vector<FlightPose>& poses,
+                 const SurveyWorld& sw, const Site& site, const fs::path& out,
+                 std::vector<std::string>* paths, const ProgressCallback& progress) {
   const Camera camera = options.camera.ToCamera();
   const SynthAppearance look = SurveyDayLook(options.seed);
   PhotoRenderOptions photo_options;
@@ -223,9 +239,11 @@ Json WritePhotos(const SynthSurveyOptions& options, const std::vector<FlightPose
     char name[32];
     std::snprintf(name, sizeof(name), "img_%04zu.jpg", k + 1);
     const fs::path path = out / "images" / name;
-    images.push_back(WritePhoto(options, sw, site, camera, look, photo_options, poses[k], k, path, &gps_noise));
+    images.push_back(
+        WritePhoto(options, sw, site, camera, look, photo_options, poses[k], k, path, &gps_noise));
     paths->push_back(path.string());
-    ReportProgress(progress, "photos", static_cast<int64_t>(k + 1), static_cast<int64_t>(poses.size()), name);
+    ReportProgress(progress, "photos", static_cast<int64_t>(k + 1),
+                   static_cast<int64_t>(poses.size()), name);
   }
   return images;
 }
@@ -237,8 +255,8 @@ struct SatelliteOutput {
   fs::path path;
 };
 
-SatelliteOutput WriteSatellite(const SynthSurveyOptions& options, const SurveyPlan& plan, const SurveyWorld& sw,
-                               const Site& site, const fs::path& out) {
+SatelliteOutput WriteSatellite(const SynthSurveyOptions& options, const SurveyPlan& plan,
+                               const SurveyWorld& sw, const Site& site, const fs::path& out) {
   SatelliteOutput s;
   SatelliteRenderOptions& sat = s.sat;
   const double gsd = plan.gsd;
@@ -250,7 +268,7 @@ SatelliteOutput WriteSatellite(const SynthSurveyOptions& options, const SurveyPl
   sat.jpeg_quality = options.satellite_jpeg_quality;
   sat.num_threads = options.num_threads;
   const ImageU8 sat_image = RenderSynthSatellite(sw.world, *sw.sat_caster, sw.sat_buildings, sat);
-  s.gt = {site.origin_en.x() + sat.view.center.x() - sat.view.width * gsd / 2, gsd, 0.0,
+  s.gt = {site.origin_en.x() + sat.view.center.x() - sat.view.width * gsd / 2,  gsd, 0.0,
           site.origin_en.y() + sat.view.center.y() + sat.view.height * gsd / 2, 0.0, -gsd};
   s.path = out / "satellite.tif";
   WriteGeoTiff(s.path.string(), sat_image, s.gt, "EPSG:" + std::to_string(site.zone.Epsg()));
@@ -273,15 +291,19 @@ void WriteTruthDem(const SynthSurveyOptions& options, const SynthWorldOptions& w
           world.TerrainHeight(dem_x0 + (c + 0.5) * dem_spacing, dem_y1 - (r + 0.5) * dem_spacing));
     }
   }
-  const GeoTransform dem_gt = {site.origin_en.x() + dem_x0, dem_spacing, 0.0, site.origin_en.y() + dem_y1, 0.0, -dem_spacing};
+  const GeoTransform dem_gt = {site.origin_en.x() + dem_x0, dem_spacing, 0.0,
+                               site.origin_en.y() + dem_y1, 0.0,         -dem_spacing};
   WriteDemGeoTiff((out / "dem.tif").string(), dem_heights, dem_n, dem_n, dem_gt,
                   "EPSG:" + std::to_string(site.zone.Epsg()));
 }
 
 // truth.json's camera, satellite and world entries.
 Json CameraTruth(const SynthSurveyOptions& options, const Camera& camera) {
-  return {{"model", CameraModelName(camera.model)}, {"width", camera.width}, {"height", camera.height},
-          {"params", camera.params}, {"pixel_convention", "colmap (top-left pixel centre at 0.5, 0.5)"},
+  return {{"model", CameraModelName(camera.model)},
+          {"width", camera.width},
+          {"height", camera.height},
+          {"params", camera.params},
+          {"pixel_convention", "colmap (top-left pixel centre at 0.5, 0.5)"},
           {"focal_length_mm", options.camera.FocalLengthMm()},
           {"focal_length_35mm", options.camera.FocalLength35mm()},
           {"sensor_width_mm", options.camera.sensor_width_mm}};
@@ -290,44 +312,61 @@ Json CameraTruth(const SynthSurveyOptions& options, const Camera& camera) {
 Json SatelliteTruth(const SatelliteOutput& s, const SurveyWorld& sw, const Site& site, double gsd) {
   const SatelliteRenderOptions& sat = s.sat;
   const GeoTransform& gt = s.gt;
-  return {{"path", "satellite.tif"}, {"epsg", site.zone.Epsg()}, {"width", sat.view.width},
-          {"height", sat.view.height}, {"gsd_m", gsd},
+  return {{"path", "satellite.tif"},
+          {"epsg", site.zone.Epsg()},
+          {"width", sat.view.width},
+          {"height", sat.view.height},
+          {"gsd_m", gsd},
           {"geo_transform", {gt[0], gt[1], gt[2], gt[3], gt[4], gt[5]}},
-          {"off_nadir_deg", sat.off_nadir_deg}, {"buildings_removed", sw.removed},
+          {"off_nadir_deg", sat.off_nadir_deg},
+          {"buildings_removed", sw.removed},
           {"buildings_added", static_cast<int>(sw.sat_buildings.size() + sw.removed.size()) -
                                   static_cast<int>(sw.world.buildings().size())}};
 }
 
 // truth.json (synth/survey.h lists its fields).
-Json TruthJson(const SynthSurveyOptions& options, const SurveyPlan& plan, const SurveyWorld& sw, const Site& site,
-               const Json& images, const SatelliteOutput& sat) {
+Json TruthJson(const SynthSurveyOptions& options, const SurveyPlan& plan, const SurveyWorld& sw,
+               const Site& site, const Json& images, const SatelliteOutput& sat) {
   const SynthWorld& world = sw.world;
   const UtmZone& zone = site.zone;
-  const Eigen::Vector4d plane = TruthGroundPlaneUnderFlight(world, options.flight.center, plan.flight_half);
+  const Eigen::Vector4d plane =
+      TruthGroundPlaneUnderFlight(world, options.flight.center, plan.flight_half);
   Json truth;
   truth["generator"] = "geoalign synth";
   truth["seed"] = options.seed;
   truth["crs"] = {{"epsg", zone.Epsg()}, {"utm_zone", zone.zone}, {"north", zone.north}};
-  truth["origin"] = {{"lat", options.lat_deg}, {"lon", options.lon_deg}, {"height_m", options.origin_height_m},
-                     {"easting", site.origin_en.x()}, {"northing", site.origin_en.y()}};
+  truth["origin"] = {{"lat", options.lat_deg},
+                     {"lon", options.lon_deg},
+                     {"height_m", options.origin_height_m},
+                     {"easting", site.origin_en.x()},
+                     {"northing", site.origin_en.y()}};
   truth["world_frame"] =
       "x = easting - origin.easting, y = northing - origin.northing (UTM grid metres), "
       "z = ellipsoidal height - origin.height_m";
-  truth["vertical_datum"] = {{"heights", "WGS84 ellipsoidal metres"},
-                             {"ground_height_at_origin_m", options.origin_height_m + world.TerrainHeight(0, 0)},
-                             {"exif_gps_altitude", "ellipsoidal"}};
-  truth["dem"] = {{"path", "dem.tif"}, {"heights", "WGS84 ellipsoidal metres of the bare terrain"},
-                  {"spacing_m", plan.world_options.terrain_spacing_m}, {"epsg", zone.Epsg()}};
+  truth["vertical_datum"] = {
+      {"heights", "WGS84 ellipsoidal metres"},
+      {"ground_height_at_origin_m", options.origin_height_m + world.TerrainHeight(0, 0)},
+      {"exif_gps_altitude", "ellipsoidal"}};
+  truth["dem"] = {{"path", "dem.tif"},
+                  {"heights", "WGS84 ellipsoidal metres of the bare terrain"},
+                  {"spacing_m", plan.world_options.terrain_spacing_m},
+                  {"epsg", zone.Epsg()}};
   truth["ground_plane_world"] = {plane[0], plane[1], plane[2], plane[3]};
   truth["camera"] = CameraTruth(options, options.camera.ToCamera());
-  truth["flight"] = {{"pattern", FlightPatternName(options.flight.pattern)}, {"num_images", static_cast<int>(plan.poses.size())},
-                     {"altitude_m", options.flight.altitude_m}, {"half_extent_m", plan.flight_half},
+  truth["flight"] = {{"pattern", FlightPatternName(options.flight.pattern)},
+                     {"num_images", static_cast<int>(plan.poses.size())},
+                     {"altitude_m", options.flight.altitude_m},
+                     {"half_extent_m", plan.flight_half},
                      {"center_world", {options.flight.center.x(), options.flight.center.y()}}};
-  truth["gps"] = {{"mode", options.gps}, {"noise_m", options.gps_noise_m}, {"vertical_noise_m", options.gps_vertical_noise_m}};
+  truth["gps"] = {{"mode", options.gps},
+                  {"noise_m", options.gps_noise_m},
+                  {"vertical_noise_m", options.gps_vertical_noise_m}};
   truth["images"] = images;
   truth["satellite"] = SatelliteTruth(sat, sw, site, plan.gsd);
-  truth["world"] = {{"half_extent_m", plan.world_options.half_extent_m}, {"num_buildings", world.buildings().size()},
-                    {"num_trees", world.trees().size()}, {"num_ponds", world.ponds().size()},
+  truth["world"] = {{"half_extent_m", plan.world_options.half_extent_m},
+                    {"num_buildings", world.buildings().size()},
+                    {"num_trees", world.trees().size()},
+                    {"num_ponds", world.ponds().size()},
                     {"texture", options.texture_path}};
   return truth;
 }
@@ -357,16 +396,22 @@ bool SynthSurveyOptions::IsValid(std::string* error) const {
     return false;
   };
   if (out_dir.empty()) return fail("--out is required");
-  if (!(std::abs(lat_deg) <= 84 && std::abs(lon_deg) <= 180)) return fail("--lat must be within +-84 (UTM) and --lon within +-180");
+  if (!(std::abs(lat_deg) <= 84 && std::abs(lon_deg) <= 180))
+    return fail("--lat must be within +-84 (UTM) and --lon within +-180");
   if (!camera.IsValid(error) || !flight.IsValid(error)) return false;
   if (gps != "noisy" && gps != "none") return fail("--gps must be 'noisy' or 'none'");
   if (gps_noise_m < 0 || gps_vertical_noise_m < 0) return fail("GPS noise must be >= 0");
-  if (!(satellite_gsd_m >= 0.05 && satellite_gsd_m <= 100)) return fail("--satellite-gsd must be in 0.05..100 m");
-  if (!(satellite_extent_factor >= 1 && satellite_extent_factor <= 20)) return fail("satellite extent factor must be in 1..20");
-  if (satellite_buildings_removed < 0 || satellite_buildings_added < 0) return fail("building changes must be >= 0");
+  if (!(satellite_gsd_m >= 0.05 && satellite_gsd_m <= 100))
+    return fail("--satellite-gsd must be in 0.05..100 m");
+  if (!(satellite_extent_factor >= 1 && satellite_extent_factor <= 20))
+    return fail("satellite extent factor must be in 1..20");
+  if (satellite_buildings_removed < 0 || satellite_buildings_added < 0)
+    return fail("building changes must be >= 0");
   if (jpeg_quality < 10 || jpeg_quality > 100) return fail("--jpeg-quality must be in 10..100");
-  if (photo_samples_per_axis < 1 || photo_samples_per_axis > 8) return fail("photo samples must be in 1..8");
-  if (relief_m < 0 || building_density < 0 || tree_density < 0 || num_ponds < 0) return fail("world parameters must be >= 0");
+  if (photo_samples_per_axis < 1 || photo_samples_per_axis > 8)
+    return fail("photo samples must be in 1..8");
+  if (relief_m < 0 || building_density < 0 || tree_density < 0 || num_ponds < 0)
+    return fail("world parameters must be >= 0");
   return true;
 }
 
@@ -375,48 +420,90 @@ void ApplySynthOptionsJson(const Json& j, SynthSurveyOptions* o) {
     const std::string& k = it.key();
     const Json& v = it.value();
     try {
-      if (k == "comment") continue;
-      else if (k == "seed") o->seed = v.get<uint64_t>();
-      else if (k == "lat") o->lat_deg = v.get<double>();
-      else if (k == "lon") o->lon_deg = v.get<double>();
-      else if (k == "origin_height_m") o->origin_height_m = v.get<double>();
-      else if (k == "flight") o->flight.pattern = FlightPatternFromName(v.get<std::string>());
-      else if (k == "num_images") o->flight.num_images = v.get<int>();
-      else if (k == "altitude_m") o->flight.altitude_m = v.get<double>();
-      else if (k == "altitude_end_m") o->flight.altitude_end_m = v.get<double>();
-      else if (k == "front_overlap") o->flight.front_overlap = v.get<double>();
-      else if (k == "side_overlap") o->flight.side_overlap = v.get<double>();
-      else if (k == "heading_deg") o->flight.heading_deg = v.get<double>();
-      else if (k == "tilt_deg") o->flight.tilt_deg = v.get<double>();
-      else if (k == "radius_m") o->flight.radius_m = v.get<double>();
-      else if (k == "spiral_turns") o->flight.spiral_turns = v.get<double>();
-      else if (k == "attitude_noise_deg") o->flight.attitude_noise_deg = v.get<double>();
-      else if (k == "width") o->camera.width = v.get<int>();
-      else if (k == "height") o->camera.height = v.get<int>();
-      else if (k == "focal_px") o->camera.focal_px = v.get<double>();
-      else if (k == "k1") o->camera.k1 = v.get<double>();
-      else if (k == "k2") o->camera.k2 = v.get<double>();
-      else if (k == "sensor_width_mm") o->camera.sensor_width_mm = v.get<double>();
-      else if (k == "make") o->make = v.get<std::string>();
-      else if (k == "model") o->model = v.get<std::string>();
-      else if (k == "gps") o->gps = v.get<std::string>();
-      else if (k == "gps_noise_m") o->gps_noise_m = v.get<double>();
-      else if (k == "gps_vertical_noise_m") o->gps_vertical_noise_m = v.get<double>();
-      else if (k == "satellite_gsd_m") o->satellite_gsd_m = v.get<double>();
-      else if (k == "satellite_extent_factor") o->satellite_extent_factor = v.get<double>();
-      else if (k == "satellite_buildings_removed") o->satellite_buildings_removed = v.get<int>();
-      else if (k == "satellite_buildings_added") o->satellite_buildings_added = v.get<int>();
-      else if (k == "satellite_off_nadir_deg") o->satellite_off_nadir_deg = v.get<double>();
-      else if (k == "satellite_jpeg_quality") o->satellite_jpeg_quality = v.get<int>();
-      else if (k == "relief_m") o->relief_m = v.get<double>();
-      else if (k == "building_density") o->building_density = v.get<double>();
-      else if (k == "tree_density") o->tree_density = v.get<double>();
-      else if (k == "num_ponds") o->num_ponds = v.get<int>();
-      else if (k == "texture") o->texture_path = v.get<std::string>();
-      else if (k == "photo_samples_per_axis") o->photo_samples_per_axis = v.get<int>();
-      else if (k == "jpeg_quality") o->jpeg_quality = v.get<int>();
-      else if (k == "photo_noise_sigma") o->photo_noise_sigma = v.get<double>();
-      else throw std::invalid_argument("unknown field '" + k + "'");
+      if (k == "comment")
+        continue;
+      else if (k == "seed")
+        o->seed = v.get<uint64_t>();
+      else if (k == "lat")
+        o->lat_deg = v.get<double>();
+      else if (k == "lon")
+        o->lon_deg = v.get<double>();
+      else if (k == "origin_height_m")
+        o->origin_height_m = v.get<double>();
+      else if (k == "flight")
+        o->flight.pattern = FlightPatternFromName(v.get<std::string>());
+      else if (k == "num_images")
+        o->flight.num_images = v.get<int>();
+      else if (k == "altitude_m")
+        o->flight.altitude_m = v.get<double>();
+      else if (k == "altitude_end_m")
+        o->flight.altitude_end_m = v.get<double>();
+      else if (k == "front_overlap")
+        o->flight.front_overlap = v.get<double>();
+      else if (k == "side_overlap")
+        o->flight.side_overlap = v.get<double>();
+      else if (k == "heading_deg")
+        o->flight.heading_deg = v.get<double>();
+      else if (k == "tilt_deg")
+        o->flight.tilt_deg = v.get<double>();
+      else if (k == "radius_m")
+        o->flight.radius_m = v.get<double>();
+      else if (k == "spiral_turns")
+        o->flight.spiral_turns = v.get<double>();
+      else if (k == "attitude_noise_deg")
+        o->flight.attitude_noise_deg = v.get<double>();
+      else if (k == "width")
+        o->camera.width = v.get<int>();
+      else if (k == "height")
+        o->camera.height = v.get<int>();
+      else if (k == "focal_px")
+        o->camera.focal_px = v.get<double>();
+      else if (k == "k1")
+        o->camera.k1 = v.get<double>();
+      else if (k == "k2")
+        o->camera.k2 = v.get<double>();
+      else if (k == "sensor_width_mm")
+        o->camera.sensor_width_mm = v.get<double>();
+      else if (k == "make")
+        o->make = v.get<std::string>();
+      else if (k == "model")
+        o->model = v.get<std::string>();
+      else if (k == "gps")
+        o->gps = v.get<std::string>();
+      else if (k == "gps_noise_m")
+        o->gps_noise_m = v.get<double>();
+      else if (k == "gps_vertical_noise_m")
+        o->gps_vertical_noise_m = v.get<double>();
+      else if (k == "satellite_gsd_m")
+        o->satellite_gsd_m = v.get<double>();
+      else if (k == "satellite_extent_factor")
+        o->satellite_extent_factor = v.get<double>();
+      else if (k == "satellite_buildings_removed")
+        o->satellite_buildings_removed = v.get<int>();
+      else if (k == "satellite_buildings_added")
+        o->satellite_buildings_added = v.get<int>();
+      else if (k == "satellite_off_nadir_deg")
+        o->satellite_off_nadir_deg = v.get<double>();
+      else if (k == "satellite_jpeg_quality")
+        o->satellite_jpeg_quality = v.get<int>();
+      else if (k == "relief_m")
+        o->relief_m = v.get<double>();
+      else if (k == "building_density")
+        o->building_density = v.get<double>();
+      else if (k == "tree_density")
+        o->tree_density = v.get<double>();
+      else if (k == "num_ponds")
+        o->num_ponds = v.get<int>();
+      else if (k == "texture")
+        o->texture_path = v.get<std::string>();
+      else if (k == "photo_samples_per_axis")
+        o->photo_samples_per_axis = v.get<int>();
+      else if (k == "jpeg_quality")
+        o->jpeg_quality = v.get<int>();
+      else if (k == "photo_noise_sigma")
+        o->photo_noise_sigma = v.get<double>();
+      else
+        throw std::invalid_argument("unknown field '" + k + "'");
     } catch (const nlohmann::json::exception& e) {
       throw std::invalid_argument("field '" + k + "': " + e.what());
     }
@@ -480,11 +567,13 @@ std::string FindSynthPreset(const std::string& name_or_path) {
     if (fs::is_regular_file(p, ec)) return p.string();
     tried += (tried.empty() ? "" : ", ") + d.string();
   }
-  throw BadInput("preset '" + name_or_path + "'", "no " + name_or_path + ".json in " +
-                                                      (tried.empty() ? std::string("any folder") : tried));
+  throw BadInput(
+      "preset '" + name_or_path + "'",
+      "no " + name_or_path + ".json in " + (tried.empty() ? std::string("any folder") : tried));
 }
 
-SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, const ProgressCallback& progress) {
+SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in,
+                                      const ProgressCallback& progress) {
   const Stopwatch total;
   SynthSurveyOptions options = options_in;
   std::string error;
@@ -506,12 +595,14 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in, cons
   const SurveyWorld sw = BuildSurveyWorld(options, plan.world_options, texture_raster.get(), site);
   SynthSurveyReport report;
   report.time_world_s = t_world.Seconds();
-  ReportProgress(progress, "world", 1, 1, std::to_string(sw.world.buildings().size()) + " buildings, " +
-                                             std::to_string(sw.world.trees().size()) + " trees");
+  ReportProgress(progress, "world", 1, 1,
+                 std::to_string(sw.world.buildings().size()) + " buildings, " +
+                     std::to_string(sw.world.trees().size()) + " trees");
 
   // 3. Photos.
   const Stopwatch t_photos;
-  const Json images = WritePhotos(options, plan.poses, sw, site, out, &report.image_paths, progress);
+  const Json images =
+      WritePhotos(options, plan.poses, sw, site, out, &report.image_paths, progress);
   report.time_photos_s = t_photos.Seconds();
 
   // 4. Satellite image of another day, in the site's UTM CRS.

@@ -3,7 +3,8 @@
 // at a real place, flies a drone over it, and writes
 //   OUT/images/*.jpg   photos with EXIF (Make, Model, focal, size; GPS unless --gps none)
 //   OUT/satellite.tif  a GeoTIFF in the site's UTM CRS, several times wider than the flight,
-//                      "another day": other sun, colour, season, blur, changed buildings, JPEG noise
+//                      "another day": other sun, colour, season, blur, changed buildings, JPEG
+//                      noise
 //   OUT/truth.json     every camera's true pose, the camera, CRS, origin, vertical datum,
 //                      the satellite's geotransform; fields: generator, seed, crs {epsg, utm_zone,
 //                      north}, origin {lat, lon, height_m, easting, northing}, world_frame,

@@ -17,8 +17,8 @@ Eigen::Vector3f Mix(const Eigen::Vector3f& a, const Eigen::Vector3f& b, double t
   return a + static_cast<float>(t) * (b - a);
 }
 
-double DistanceToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a, const Eigen::Vector2d& b,
-                         double* along) {
+double DistanceToSegment(const Eigen::Vector2d& p, const Eigen::Vector2d& a,
+                         const Eigen::Vector2d& b, double* along) {
   const Eigen::Vector2d ab = b - a;
   const double len2 = ab.squaredNorm();
   const double t = len2 > 0 ? std::clamp((p - a).dot(ab) / len2, 0.0, 1.0) : 0.0;
@@ -112,7 +112,8 @@ void AddTree(const SynthTree& t, int index, MeshBuilder* mb) {
                                     t.center.y() + t.crown_radius * std::sin(a), z0},
                                    n));
     }
-    for (int k = 0; k < segments; ++k) mb->AddTriangle(ring[k], ring[(k + 1) % segments], apex, crown);
+    for (int k = 0; k < segments; ++k)
+      mb->AddTriangle(ring[k], ring[(k + 1) % segments], apex, crown);
     return;
   }
   // Ellipsoidal crown as a UV sphere.
@@ -124,7 +125,8 @@ void AddTree(const SynthTree& t, int index, MeshBuilder* mb) {
     const double phi = kPi * i / stacks;  // 0 = top
     for (int k = 0; k < segments; ++k) {
       const double a = 2 * kPi * k / segments;
-      const Eigen::Vector3d d(std::sin(phi) * std::cos(a), std::sin(phi) * std::sin(a), std::cos(phi));
+      const Eigen::Vector3d d(std::sin(phi) * std::cos(a), std::sin(phi) * std::sin(a),
+                              std::cos(phi));
       const Eigen::Vector3d p(t.center.x() + t.crown_radius * d.x(),
                               t.center.y() + t.crown_radius * d.y(), zc + rz * d.z());
       grid.push_back(mb->AddVertex(p, d.cast<float>()));
@@ -161,7 +163,8 @@ bool DrapedTexture::Sample(double x, double y, Eigen::Vector3f* rgb) const {
     const int cc = std::min(c, ch - 1);
     const float v00 = image.Pixel(x0, y0)[cc], v10 = image.Pixel(x0 + 1, y0)[cc];
     const float v01 = image.Pixel(x0, y0 + 1)[cc], v11 = image.Pixel(x0 + 1, y0 + 1)[cc];
-    (*rgb)[c] = ((1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11)) / 255.0f;
+    (*rgb)[c] =
+        ((1 - ay) * ((1 - ax) * v00 + ax * v10) + ay * ((1 - ax) * v01 + ax * v11)) / 255.0f;
   }
   return true;
 }
@@ -171,9 +174,11 @@ bool SynthWorldOptions::IsValid(std::string* error) const {
     if (error) *error = m;
     return false;
   };
-  if (!(half_extent_m >= 20 && half_extent_m <= 20000)) return fail("world half extent must be in 20..20000 m");
+  if (!(half_extent_m >= 20 && half_extent_m <= 20000))
+    return fail("world half extent must be in 20..20000 m");
   if (!(terrain_spacing_m > 0.1)) return fail("terrain spacing must be > 0.1 m");
-  if (half_extent_m * 2 / terrain_spacing_m > 8000) return fail("terrain grid too large (> 8000^2)");
+  if (half_extent_m * 2 / terrain_spacing_m > 8000)
+    return fail("terrain grid too large (> 8000^2)");
   if (!(relief_m >= 0 && relief_m < 500)) return fail("relief must be in 0..500 m");
   if (building_density < 0 || tree_density < 0) return fail("densities must be >= 0");
   if (num_ponds < 0 || num_ponds > 50) return fail("num_ponds must be in 0..50");
@@ -240,7 +245,8 @@ struct WorldBuilder {
   void Roads() {
     for (int k = 0; k < 4; ++k) {
       const bool ns = k % 2 == 0;
-      const double offset = k < 2 ? uniform(-0.15, 0.15) * h : uniform(0.35, 0.7) * h * (unit(rng) < 0.5 ? -1 : 1);
+      const double offset =
+          k < 2 ? uniform(-0.15, 0.15) * h : uniform(0.35, 0.7) * h * (unit(rng) < 0.5 ? -1 : 1);
       const double angle = (ns ? kPi / 2 : 0.0) + uniform(-0.25, 0.25);
       const Eigen::Vector2d dir(std::cos(angle), std::sin(angle));
       const Eigen::Vector2d normal(-dir.y(), dir.x());
@@ -263,13 +269,15 @@ struct WorldBuilder {
         pond.yaw_rad = uniform(0, kPi);
         if (NearRoad(pond.center, pond.radius_x + 10)) continue;
         bool clash = false;
-        for (const SynthPond& q : ponds) clash |= (q.center - pond.center).norm() < q.radius_x + pond.radius_x + 20;
+        for (const SynthPond& q : ponds)
+          clash |= (q.center - pond.center).norm() < q.radius_x + pond.radius_x + 20;
         if (clash) continue;
         double rim = 1e9;
         for (int i = 0; i < 32; ++i) {
           const double a = 2 * kPi * i / 32, c = std::cos(pond.yaw_rad), s = std::sin(pond.yaw_rad);
           const double u = pond.radius_x * std::cos(a), v = pond.radius_y * std::sin(a);
-          rim = std::min(rim, TerrainHeight(pond.center.x() + c * u - s * v, pond.center.y() + s * u + c * v));
+          rim = std::min(
+              rim, TerrainHeight(pond.center.x() + c * u - s * v, pond.center.y() + s * u + c * v));
         }
         pond.level = rim - 0.3;
         ponds.push_back(pond);
@@ -289,7 +297,8 @@ struct WorldBuilder {
           if (rr < 1.15) {
             float& z = g.heights[static_cast<size_t>(r) * g.cols + c];
             const double bottom = pond.level - 0.2 - 2.0 * std::max(0.0, 1 - rr * rr);
-            z = static_cast<float>(std::min<double>(z, bottom + (z - bottom) * SmoothStep(0.9, 1.15, rr)));
+            z = static_cast<float>(
+                std::min<double>(z, bottom + (z - bottom) * SmoothStep(0.9, 1.15, rr)));
           }
         }
       }
@@ -308,7 +317,8 @@ struct WorldBuilder {
     const double radius = 0.5 * std::hypot(b.length, b.width);
     if (NearRoad(center, radius + 1) || InPond(center, 1.0 + radius / 15)) return false;
     for (const SynthBuilding& o : buildings) {
-      if ((o.center - center).norm() < radius + 0.5 * std::hypot(o.length, o.width) + 3) return false;
+      if ((o.center - center).norm() < radius + 0.5 * std::hypot(o.length, o.width) + 3)
+        return false;
     }
     double zmin = 1e9, zmax = -1e9;
     for (double u : {-0.5, 0.5}) {
@@ -348,7 +358,8 @@ struct WorldBuilder {
     for (int k = 0; k < farms; ++k) {
       const Eigen::Vector2d c(uniform(-0.9, 0.9) * h, uniform(-0.9, 0.9) * h);
       const double yaw = uniform(0, kPi);
-      for (int j = 0; j < 4; ++j) TryBuilding(c + Eigen::Vector2d(uniform(-30, 30), uniform(-30, 30)), yaw);
+      for (int j = 0; j < 4; ++j)
+        TryBuilding(c + Eigen::Vector2d(uniform(-30, 30), uniform(-30, 30)), yaw);
     }
   }
 
@@ -427,7 +438,8 @@ SynthWorld SynthWorld::Generate(const SynthWorldOptions& options, uint64_t seed)
   return w;
 }
 
-std::vector<SynthBuilding> SynthWorld::ChangedBuildings(int num_removed, int num_added, uint64_t seed,
+std::vector<SynthBuilding> SynthWorld::ChangedBuildings(int num_removed, int num_added,
+                                                        uint64_t seed,
                                                         std::vector<int>* removed_indices) const {
   std::mt19937_64 rng(HashU64(seed));
   std::vector<int> order(buildings_.size());
@@ -455,9 +467,11 @@ std::vector<SynthBuilding> SynthWorld::ChangedBuildings(int num_removed, int num
     b.width = 7 + unit(rng) * 6;
     const double radius = 0.5 * std::hypot(b.length, b.width);
     bool ok = true;
-    for (const SynthRoad& r : roads_) ok &= DistanceToSegment(b.center, r.a, r.b, nullptr) > r.width / 2 + radius + 2;
+    for (const SynthRoad& r : roads_)
+      ok &= DistanceToSegment(b.center, r.a, r.b, nullptr) > r.width / 2 + radius + 2;
     for (const SynthPond& q : ponds_) ok &= q.RadiusAt(b.center) > 1.0 + radius / 10;
-    for (const SynthBuilding& o : out) ok &= (o.center - b.center).norm() > radius + 0.5 * std::hypot(o.length, o.width) + 3;
+    for (const SynthBuilding& o : out)
+      ok &= (o.center - b.center).norm() > radius + 0.5 * std::hypot(o.length, o.width) + 3;
     for (const SynthTree& t : trees_) ok &= (t.center - b.center).norm() > radius + t.crown_radius;
     if (!ok) continue;
     const double z = TerrainHeight(b.center.x(), b.center.y());
@@ -471,7 +485,8 @@ std::vector<SynthBuilding> SynthWorld::ChangedBuildings(int num_removed, int num
   return out;
 }
 
-std::unique_ptr<RayCaster> SynthWorld::BuildCaster(const std::vector<SynthBuilding>* buildings) const {
+std::unique_ptr<RayCaster> SynthWorld::BuildCaster(
+    const std::vector<SynthBuilding>* buildings) const {
   if (!buildings) buildings = &buildings_;
   auto caster = std::make_unique<RayCaster>();
   caster->AddHeightGrid(terrain_, SynthMaterialId(SynthKind::kTerrain, 0));
@@ -486,17 +501,20 @@ std::unique_ptr<RayCaster> SynthWorld::BuildCaster(const std::vector<SynthBuildi
       for (int i = 0; i < n; ++i) {
         const double a = 2 * kPi * i / n;
         const double u = 1.1 * p.radius_x * std::cos(a), v = 1.1 * p.radius_y * std::sin(a);
-        ring.push_back(water.AddVertex({p.center.x() + c * u - s * v, p.center.y() + s * u + c * v, p.level}));
+        ring.push_back(
+            water.AddVertex({p.center.x() + c * u - s * v, p.center.y() + s * u + c * v, p.level}));
       }
       for (int i = 0; i < n; ++i) {
-        water.AddTriangle(centre, ring[i], ring[(i + 1) % n], SynthMaterialId(SynthKind::kWater, static_cast<int>(k)));
+        water.AddTriangle(centre, ring[i], ring[(i + 1) % n],
+                          SynthMaterialId(SynthKind::kWater, static_cast<int>(k)));
       }
     }
     caster->AddMesh(water.mesh, water.attributes);
   }
   if (!buildings->empty()) {
     MeshBuilder mb;
-    for (size_t i = 0; i < buildings->size(); ++i) AddBuilding((*buildings)[i], static_cast<int>(i), &mb);
+    for (size_t i = 0; i < buildings->size(); ++i)
+      AddBuilding((*buildings)[i], static_cast<int>(i), &mb);
     caster->AddMesh(mb.mesh, mb.attributes);
   }
   if (!trees_.empty()) {
@@ -509,12 +527,14 @@ std::unique_ptr<RayCaster> SynthWorld::BuildCaster(const std::vector<SynthBuildi
   return caster;
 }
 
-Eigen::Vector3f SynthWorld::VegetationTint(Eigen::Vector3f green, float season) const {
-  const Eigen::Vector3f dry(green.mean() * 1.25f + 0.06f, green.mean() * 1.05f + 0.03f, green.mean() * 0.55f);
+Eigen::Vector3f SynthWorld::VegetationTint(const Eigen::Vector3f& green, float season) const {
+  const Eigen::Vector3f dry(green.mean() * 1.25f + 0.06f, green.mean() * 1.05f + 0.03f,
+                            green.mean() * 0.55f);
   return Mix(green, dry, season);
 }
 
-Eigen::Vector3f SynthWorld::GroundAlbedo(double x, double y, double fp, const SynthAppearance& look) const {
+Eigen::Vector3f SynthWorld::GroundAlbedo(double x, double y, double fp,
+                                         const SynthAppearance& look) const {
   Eigen::Vector3f rgb;
   if (!texture_.empty()) {
     if (texture_.Sample(x, y, &rgb)) return rgb;
@@ -537,24 +557,29 @@ Eigen::Vector3f SynthWorld::ParcelAlbedo(double x, double y, double fp, double f
   const double wx = x + 18 * Fbm2(HashCombine(s, 1), x, y, 200, 50, 0);
   const double wy = y + 18 * Fbm2(HashCombine(s, 2), x, y, 200, 50, 0);
   const double parcel = 70;
-  const int64_t pi = static_cast<int64_t>(std::floor(wx / parcel)), pj = static_cast<int64_t>(std::floor(wy / parcel));
-  const uint64_t ph = HashCombine(HashCombine(s, 3 + static_cast<uint64_t>(pi)), static_cast<uint64_t>(pj));
+  const int64_t pi = static_cast<int64_t>(std::floor(wx / parcel)),
+                pj = static_cast<int64_t>(std::floor(wy / parcel));
+  const uint64_t ph =
+      HashCombine(HashCombine(s, 3 + static_cast<uint64_t>(pi)), static_cast<uint64_t>(pj));
   const double kind = HashUnit(ph);
   // Distance to the parcel edge (hedges / tracks).
-  const double ex = std::abs(wx / parcel - std::floor(wx / parcel) - 0.5), ey = std::abs(wy / parcel - std::floor(wy / parcel) - 0.5);
+  const double ex = std::abs(wx / parcel - std::floor(wx / parcel) - 0.5),
+               ey = std::abs(wy / parcel - std::floor(wy / parcel) - 0.5);
   *edge_m = (0.5 - std::max(ex, ey)) * parcel;
   if (kind < 0.35) {  // meadow
     rgb = VegetationTint(Mix(Rgb(86, 120, 52), Rgb(120, 140, 70), HashUnit(ph >> 3)), look.season);
     rgb *= static_cast<float>(1 + 0.22 * fine + 0.15 * mid);
     // Clumps and flowers.
     const double clump = ValueNoise2(HashCombine(s, 6), x / 0.9, y / 0.9);
-    if (clump > 0.8) rgb = Mix(rgb, Rgb(150, 145, 90), 0.6 * DetailWeight(0.9, fp) * SmoothStep(0.8, 0.9, clump));
+    if (clump > 0.8)
+      rgb = Mix(rgb, Rgb(150, 145, 90), 0.6 * DetailWeight(0.9, fp) * SmoothStep(0.8, 0.9, clump));
   } else if (kind < 0.65) {  // crop rows
     const double angle = HashUnit(ph >> 5) * kPi;
     const double period = 0.8 + 1.0 * HashUnit(ph >> 7);
     const double along = x * std::cos(angle) + y * std::sin(angle);
     const double row = 0.5 + 0.5 * std::sin(2 * kPi * along / period);
-    const Eigen::Vector3f plant = VegetationTint(Mix(Rgb(70, 110, 40), Rgb(140, 150, 60), HashUnit(ph >> 9)), look.season);
+    const Eigen::Vector3f plant =
+        VegetationTint(Mix(Rgb(70, 110, 40), Rgb(140, 150, 60), HashUnit(ph >> 9)), look.season);
     const Eigen::Vector3f soil = Mix(Rgb(120, 95, 70), Rgb(150, 120, 85), HashUnit(ph >> 11));
     rgb = Mix(soil, plant, 0.5 + (row - 0.5) * DetailWeight(period, fp));
     rgb *= static_cast<float>(1 + 0.18 * fine + 0.1 * mid);
@@ -570,19 +595,21 @@ Eigen::Vector3f SynthWorld::ParcelAlbedo(double x, double y, double fp, double f
     rgb = Mix(Rgb(150, 145, 135), Rgb(175, 165, 150), HashUnit(ph >> 15));
     rgb *= static_cast<float>(1 + 0.3 * fine + 0.15 * mid);
     const double patch = ValueNoise2(HashCombine(s, 8), x / 3.0, y / 3.0);
-    if (patch > 0.7) rgb = Mix(rgb, VegetationTint(Rgb(90, 115, 60), look.season), SmoothStep(0.7, 0.8, patch));
+    if (patch > 0.7)
+      rgb = Mix(rgb, VegetationTint(Rgb(90, 115, 60), look.season), SmoothStep(0.7, 0.8, patch));
   }
   return rgb;
 }
 
-Eigen::Vector3f SynthWorld::WithMarginsAndStones(Eigen::Vector3f rgb, double x, double y, double fp, double edge,
-                                                 const SynthAppearance& look) const {
+Eigen::Vector3f SynthWorld::WithMarginsAndStones(Eigen::Vector3f rgb, double x, double y, double fp,
+                                                 double edge, const SynthAppearance& look) const {
   const uint64_t s = seed_;
   // Field margins: a darker strip with bushes.
   if (edge < 1.5) {
     const double bush = Fbm2(HashCombine(s, 9), x, y, 4, 0.25, fp);
-    rgb = Mix(rgb, VegetationTint(Rgb(60, 80, 40), look.season) * static_cast<float>(1 + 0.4 * bush),
-              SmoothStep(1.5, 0.5, edge));
+    rgb =
+        Mix(rgb, VegetationTint(Rgb(60, 80, 40), look.season) * static_cast<float>(1 + 0.4 * bush),
+            SmoothStep(1.5, 0.5, edge));
   }
   // Scattered stones / spots: blob features at several scales.
   for (int k = 0; k < 3; ++k) {
@@ -590,15 +617,18 @@ Eigen::Vector3f SynthWorld::WithMarginsAndStones(Eigen::Vector3f rgb, double x, 
     if (DetailWeight(size, fp) <= 0) continue;
     const double v = ValueNoise2(HashCombine(s, 20 + k), x / size, y / size);
     if (v > 0.86) {
-      const float shade = HashUnit2(s, static_cast<int64_t>(x / size), static_cast<int64_t>(y / size)) < 0.5 ? 0.55f : 1.45f;
+      const float shade =
+          HashUnit2(s, static_cast<int64_t>(x / size), static_cast<int64_t>(y / size)) < 0.5
+              ? 0.55f
+              : 1.45f;
       rgb = Mix(rgb, rgb * shade, DetailWeight(size, fp) * SmoothStep(0.86, 0.92, v));
     }
   }
   return rgb;
 }
 
-Eigen::Vector3f SynthWorld::WithRoads(Eigen::Vector3f rgb, double x, double y, double fp, double fine,
-                                      double mid) const {
+Eigen::Vector3f SynthWorld::WithRoads(Eigen::Vector3f rgb, double x, double y, double fp,
+                                      double fine, double mid) const {
   const uint64_t s = seed_;
   const Eigen::Vector2d p(x, y);
   // Roads with markings.
@@ -646,13 +676,16 @@ Eigen::Vector3f SynthWorld::Albedo(const RayHit& hit, double fp, const SynthAppe
     case SynthKind::kWall: {
       const SynthBuilding& b = (*buildings)[index];
       const uint64_t st = b.style_seed;
-      static const Eigen::Vector3f kWalls[4] = {Rgb(215, 205, 185), Rgb(175, 95, 70), Rgb(200, 200, 195), Rgb(190, 170, 130)};
-      rgb = kWalls[st % 4] * static_cast<float>(1 + 0.1 * Fbm2(HashCombine(st, 1), x + z, y - z, 3, 0.2, fp));
+      static const Eigen::Vector3f kWalls[4] = {Rgb(215, 205, 185), Rgb(175, 95, 70),
+                                                Rgb(200, 200, 195), Rgb(190, 170, 130)};
+      rgb = kWalls[st % 4] *
+            static_cast<float>(1 + 0.1 * Fbm2(HashCombine(st, 1), x + z, y - z, 3, 0.2, fp));
       // Windows: a grid on the wall (horizontal coordinate along the wall, z).
       const Eigen::Vector2d l = BuildingLocal(b, hit.position.head<2>());
       const double hcoord = std::abs(std::abs(l.x()) - b.length / 2) < 0.05 ? l.y() : l.x();
       const double fx = std::fmod(hcoord + 100.0, 3.0), fz = std::fmod(z - b.base_z + 0.4, 3.0);
-      if (fx > 0.9 && fx < 2.1 && fz > 1.4 && fz < 2.6 && z < b.eave_z - 0.5) rgb = Rgb(50, 60, 75) * static_cast<float>(1 + 0.3 * HashUnit(st >> 5));
+      if (fx > 0.9 && fx < 2.1 && fz > 1.4 && fz < 2.6 && z < b.eave_z - 0.5)
+        rgb = Rgb(50, 60, 75) * static_cast<float>(1 + 0.3 * HashUnit(st >> 5));
       break;
     }
     case SynthKind::kRoof: {
@@ -661,7 +694,8 @@ Eigen::Vector3f SynthWorld::Albedo(const RayHit& hit, double fp, const SynthAppe
       const Eigen::Vector2d l = BuildingLocal(b, hit.position.head<2>());
       const double fine = Fbm2(HashCombine(st, 2), x, y, 4, 0.1, fp);
       if (b.ridge_height > 0) {
-        static const Eigen::Vector3f kRoofs[4] = {Rgb(150, 60, 45), Rgb(90, 90, 95), Rgb(110, 70, 50), Rgb(60, 75, 90)};
+        static const Eigen::Vector3f kRoofs[4] = {Rgb(150, 60, 45), Rgb(90, 90, 95),
+                                                  Rgb(110, 70, 50), Rgb(60, 75, 90)};
         rgb = kRoofs[(st >> 8) % 4];
         // Tile rows across the slope and a ridge cap.
         const double rows = std::sin(2 * kPi * std::abs(l.y()) / 0.35);
@@ -671,18 +705,24 @@ Eigen::Vector3f SynthWorld::Albedo(const RayHit& hit, double fp, const SynthAppe
         rgb = Mix(Rgb(120, 120, 115), Rgb(170, 168, 160), HashUnit(st >> 12));
         rgb *= static_cast<float>(1 + 0.25 * fine);
         // Parapet and rooftop units.
-        if (b.length / 2 - std::abs(l.x()) < 0.4 || b.width / 2 - std::abs(l.y()) < 0.4) rgb = Rgb(200, 200, 195);
+        if (b.length / 2 - std::abs(l.x()) < 0.4 || b.width / 2 - std::abs(l.y()) < 0.4)
+          rgb = Rgb(200, 200, 195);
         const double ux = std::fmod(l.x() + 100.0, 7.0), uy = std::fmod(l.y() + 100.0, 5.0);
-        if (ux > 2 && ux < 3.5 && uy > 1 && uy < 2.2) rgb = Rgb(210, 212, 215) * static_cast<float>(0.9 + 0.1 * fine);
+        if (ux > 2 && ux < 3.5 && uy > 1 && uy < 2.2)
+          rgb = Rgb(210, 212, 215) * static_cast<float>(0.9 + 0.1 * fine);
       }
       break;
     }
     case SynthKind::kTree:
     case SynthKind::kTrunk: {
       const SynthTree& t = trees_[std::min<size_t>(index, trees_.size() - 1)];
-      const Eigen::Vector3f base = t.conifer ? Rgb(40, 70, 45) : Mix(Rgb(55, 95, 40), Rgb(85, 115, 50), HashUnit(t.style_seed));
-      const double leaves = Fbm2(HashCombine(t.style_seed, 3), x + 0.7 * z, y - 0.7 * z, 2.5, 0.15, fp);
-      rgb = VegetationTint(base, look.season * (t.conifer ? 0.2f : 1.0f)) * static_cast<float>(1 + 0.35 * leaves);
+      const Eigen::Vector3f base =
+          t.conifer ? Rgb(40, 70, 45)
+                    : Mix(Rgb(55, 95, 40), Rgb(85, 115, 50), HashUnit(t.style_seed));
+      const double leaves =
+          Fbm2(HashCombine(t.style_seed, 3), x + 0.7 * z, y - 0.7 * z, 2.5, 0.15, fp);
+      rgb = VegetationTint(base, look.season * (t.conifer ? 0.2f : 1.0f)) *
+            static_cast<float>(1 + 0.35 * leaves);
       break;
     }
     default:
@@ -695,7 +735,8 @@ Eigen::Vector3f SynthWorld::Shade(const RayCaster& caster, const Ray& ray, const
                                   const SynthAppearance& look,
                                   const std::vector<SynthBuilding>* buildings) const {
   const double footprint = ray.FootprintRadiusAt(hit.distance) /
-                           std::max(0.2, std::abs(static_cast<double>(hit.normal.cast<double>().dot(ray.direction.normalized()))));
+                           std::max(0.2, std::abs(static_cast<double>(hit.normal.cast<double>().dot(
+                                             ray.direction.normalized()))));
   const Eigen::Vector3f albedo = Albedo(hit, footprint, look, buildings);
   if (!hit.hit) return albedo * look.exposure;
   const Eigen::Vector3d sun = look.sun_direction.normalized();
@@ -723,10 +764,12 @@ TriangleMesh SynthWorld::ToMesh(const std::vector<SynthBuilding>* buildings) con
     const int base = static_cast<int>(mesh.vertices.size());
     for (const auto& v : mb.mesh.vertices) mesh.vertices.push_back(v - mesh.origin);
     for (const auto& f : mb.mesh.faces) mesh.faces.emplace_back(f.array() + base);
-    materials.insert(materials.end(), mb.attributes.face_materials.begin(), mb.attributes.face_materials.end());
+    materials.insert(materials.end(), mb.attributes.face_materials.begin(),
+                     mb.attributes.face_materials.end());
   };
   MeshBuilder mb;
-  for (size_t i = 0; i < buildings->size(); ++i) AddBuilding((*buildings)[i], static_cast<int>(i), &mb);
+  for (size_t i = 0; i < buildings->size(); ++i)
+    AddBuilding((*buildings)[i], static_cast<int>(i), &mb);
   append(mb);
   MeshBuilder tb;
   for (size_t i = 0; i < trees_.size(); ++i) AddTree(trees_[i], static_cast<int>(i), &tb);
@@ -744,7 +787,8 @@ TriangleMesh SynthWorld::ToMesh(const std::vector<SynthBuilding>* buildings) con
       hit.position = mesh.origin + mesh.vertices[v];
       hit.material_id = materials[f];
       const Eigen::Vector3f c = Albedo(hit, 1.0, look, buildings) * 255.0f;
-      for (int ch = 0; ch < 3; ++ch) mesh.colors[v][ch] = static_cast<uint8_t>(std::clamp(c[ch], 0.0f, 255.0f));
+      for (int ch = 0; ch < 3; ++ch)
+        mesh.colors[v][ch] = static_cast<uint8_t>(std::clamp(c[ch], 0.0f, 255.0f));
     }
   }
   return mesh;

@@ -59,10 +59,10 @@ struct SynthPond {
 
 // A georeferenced raster resampled to a north-up world grid.
 struct DrapedTexture {
-  ImageU8 image;           // RGB; row 0 is the northern edge
-  double origin_x = 0;     // world x of the centre of pixel (0, 0)
-  double origin_y = 0;     // world y of the centre of pixel (0, 0)
-  double texel_m = 1;      // metres per pixel
+  ImageU8 image;        // RGB; row 0 is the northern edge
+  double origin_x = 0;  // world x of the centre of pixel (0, 0)
+  double origin_y = 0;  // world y of the centre of pixel (0, 0)
+  double texel_m = 1;   // metres per pixel
   bool empty() const { return image.empty(); }
   // Bilinear colour at world (x, y), 0..1; false outside.
   bool Sample(double x, double y, Eigen::Vector3f* rgb) const;
@@ -86,13 +86,22 @@ struct SynthAppearance {
   float ambient = 0.35f;
   bool shadows = true;
   Eigen::Vector3f tint = Eigen::Vector3f::Ones();  // multiplies every colour
-  float season = 0.0f;   // 0 = summer green .. 1 = dry late summer/autumn vegetation
+  float season = 0.0f;  // 0 = summer green .. 1 = dry late summer/autumn vegetation
   float exposure = 1.0f;
 };
 
 // Material ids in the ray caster: kind << 24 | object index.
-enum class SynthKind : int { kTerrain = 0, kWater = 1, kWall = 2, kRoof = 3, kTree = 4, kTrunk = 5 };
-inline int SynthMaterialId(SynthKind kind, int index) { return static_cast<int>(kind) << 24 | index; }
+enum class SynthKind : int {
+  kTerrain = 0,
+  kWater = 1,
+  kWall = 2,
+  kRoof = 3,
+  kTree = 4,
+  kTrunk = 5
+};
+inline int SynthMaterialId(SynthKind kind, int index) {
+  return static_cast<int>(kind) << 24 | index;
+}
 inline SynthKind SynthKindOf(int material_id) { return static_cast<SynthKind>(material_id >> 24); }
 inline int SynthIndexOf(int material_id) { return material_id & 0xFFFFFF; }
 
@@ -121,7 +130,8 @@ class SynthWorld {
 
   // The geometry as meshes (material ids per face as SynthMaterialId).
   // `buildings` defaults to this world's buildings.
-  std::unique_ptr<RayCaster> BuildCaster(const std::vector<SynthBuilding>* buildings = nullptr) const;
+  std::unique_ptr<RayCaster> BuildCaster(
+      const std::vector<SynthBuilding>* buildings = nullptr) const;
   // The whole world as one mesh with vertex colours (albedo at vertices): for
   // other renderers' tests and for viewing in a mesh viewer.
   TriangleMesh ToMesh(const std::vector<SynthBuilding>* buildings = nullptr) const;
@@ -136,7 +146,8 @@ class SynthWorld {
                         const std::vector<SynthBuilding>* buildings = nullptr) const;
 
  private:
-  Eigen::Vector3f GroundAlbedo(double x, double y, double footprint, const SynthAppearance& look) const;
+  Eigen::Vector3f GroundAlbedo(double x, double y, double footprint,
+                               const SynthAppearance& look) const;
   // GroundAlbedo's steps: the parcel's own pattern (and the distance to its
   // edge), then the field margins and stones, then the roads over them.
   Eigen::Vector3f ParcelAlbedo(double x, double y, double footprint, double fine, double mid,
@@ -145,7 +156,7 @@ class SynthWorld {
                                        double edge_m, const SynthAppearance& look) const;
   Eigen::Vector3f WithRoads(Eigen::Vector3f rgb, double x, double y, double footprint, double fine,
                             double mid) const;
-  Eigen::Vector3f VegetationTint(Eigen::Vector3f green, float season) const;
+  Eigen::Vector3f VegetationTint(const Eigen::Vector3f& green, float season) const;
 
   SynthWorldOptions options_;
   uint64_t seed_ = 0;

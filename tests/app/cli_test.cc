@@ -17,8 +17,8 @@ using geoalign::RunCli;
 TEST(Cli, HelpListsEverySubcommandOfTheContract) {
   const Result r = RunCli("--help");
   EXPECT_EQ(r.code, 0);
-  for (const char* sub :
-       {"synth", "reconstruct", "render", "register", "georef", "run", "merge", "batch", "version"}) {
+  for (const char* sub : {"synth", "reconstruct", "render", "register", "georef", "run", "merge",
+                          "batch", "version"}) {
     EXPECT_NE(r.out.find(std::string("  ") + sub + " "), std::string::npos) << sub;
     const Result h = RunCli(std::string(sub) + " --help");
     EXPECT_EQ(h.code, 0) << sub << ": " << h.out;
@@ -41,7 +41,8 @@ TEST(Cli, MissingRequiredFlagIsUsageError) {
 }
 
 TEST(Cli, LevelUpTakesAutoOrGround) {
-  for (const char* cmd : {"reconstruct --images /tmp --workspace /tmp/x", "run --images /tmp --satellite s.tif --out /tmp/x"}) {
+  for (const char* cmd : {"reconstruct --images /tmp --workspace /tmp/x",
+                          "run --images /tmp --satellite s.tif --out /tmp/x"}) {
     const Result r = RunCli(std::string(cmd) + " --level-up sideways");
     EXPECT_EQ(r.code, 2) << cmd;
     EXPECT_NE(r.out.find("--level-up"), std::string::npos) << r.out;
@@ -55,8 +56,8 @@ TEST(Cli, UnknownSubcommandIsUsageError) {
 }
 
 TEST(Cli, UnreadableFileIsBadInputNamingTheFile) {
-  const Result r =
-      RunCli("register --query /nonexistent/q.png --satellite /nonexistent/s.tif --out /tmp/r.json");
+  const Result r = RunCli(
+      "register --query /nonexistent/q.png --satellite /nonexistent/s.tif --out /tmp/r.json");
   EXPECT_EQ(r.code, 3);
   EXPECT_NE(r.out.find("error: /nonexistent/q.png"), std::string::npos) << r.out;
 }

@@ -1,9 +1,9 @@
 // `geoalign georef` through the CLI: invalid options are usage errors (exit 2)
 // before any stage runs.
-#include <gtest/gtest.h>
-
 #include <filesystem>
 #include <string>
+
+#include <gtest/gtest.h>
 
 #include "core/file_util.h"
 #include "tests/cli_runner.h"

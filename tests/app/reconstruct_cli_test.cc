@@ -36,10 +36,12 @@ fs::path Tmp(const std::string& name) {
 // Three structurally valid JPEGs (markers intact; COLMAP is a stand-in here).
 void WriteFakePhotos(const fs::path& dir) {
   fs::create_directories(dir);
-  const std::string jpeg("\xFF\xD8\xFF\xC0\x00\x0B\x08\x00\x30\x00\x40\x01\x01\x11\x00"
-                         "\xFF\xDA\x00\x08\x01\x01\x00\x00\x3F\x00\x12\x34\xFF\xD9",
-                         29);
-  for (const char* n : {"a.jpg", "b.jpg", "c.jpg"}) std::ofstream(dir / n, std::ios::binary) << jpeg;
+  const std::string jpeg(
+      "\xFF\xD8\xFF\xC0\x00\x0B\x08\x00\x30\x00\x40\x01\x01\x11\x00"
+      "\xFF\xDA\x00\x08\x01\x01\x00\x00\x3F\x00\x12\x34\xFF\xD9",
+      29);
+  for (const char* n : {"a.jpg", "b.jpg", "c.jpg"})
+    std::ofstream(dir / n, std::ios::binary) << jpeg;
 }
 
 fs::path WriteScript(const fs::path& path, const std::string& body) {
@@ -67,7 +69,8 @@ TEST(ReconstructCli, UsageErrors) {
 
 TEST(ReconstructCli, BadInputNamesTheFolder) {
   const fs::path dir = Tmp("bad");
-  Result r = RunCli("reconstruct --images " + Q(dir / "missing dir") + " --workspace " + Q(dir / "ws"));
+  Result r =
+      RunCli("reconstruct --images " + Q(dir / "missing dir") + " --workspace " + Q(dir / "ws"));
   EXPECT_EQ(r.code, 3);
   EXPECT_NE(r.out.find("error: " + (dir / "missing dir").string()), std::string::npos) << r.out;
   fs::create_directories(dir / "empty");
@@ -84,7 +87,8 @@ TEST(ReconstructCli, BadInputNamesTheFolder) {
 TEST(ReconstructCli, ColmapFailureIsExit4WithItsLastLines) {
   const fs::path dir = Tmp("fail");
   WriteFakePhotos(dir / "photos");
-  const fs::path fake = WriteScript(dir / "colmap", "echo 'Check failed: out of memory' >&2\nexit 1\n");
+  const fs::path fake =
+      WriteScript(dir / "colmap", "echo 'Check failed: out of memory' >&2\nexit 1\n");
   const Result r = RunCli("reconstruct --images " + Q(dir / "photos") + " --workspace " +
                           Q(dir / "ws") + " --colmap " + Q(fake));
   EXPECT_EQ(r.code, 4) << r.out;
@@ -110,11 +114,12 @@ TEST(ReconstructCli, InterruptStopsColmapAndExits) {
   const fs::path dir = Tmp("interrupt");
   WriteFakePhotos(dir / "photos");
   const fs::path pid_file = dir / "child.pid";
-  const fs::path fake = WriteScript(dir / "colmap", "echo $$ > " + Q(pid_file) + "\nexec sleep 60\n");
+  const fs::path fake =
+      WriteScript(dir / "colmap", "echo $$ > " + Q(pid_file) + "\nexec sleep 60\n");
   const std::string bin = GEOALIGN_BINARY;
   const std::string images = (dir / "photos").string(), ws = (dir / "ws").string(),
                     colmap = fake.string();
-  std::vector<const char*> argv = {bin.c_str(), "reconstruct", "--quiet", "--images",
+  std::vector<const char*> argv = {bin.c_str(),    "reconstruct", "--quiet",  "--images",
                                    images.c_str(), "--workspace", ws.c_str(), "--colmap",
                                    colmap.c_str(), nullptr};
   posix_spawn_file_actions_t actions;
@@ -122,7 +127,9 @@ TEST(ReconstructCli, InterruptStopsColmapAndExits) {
   const std::string err = (dir / "stderr.txt").string();
   posix_spawn_file_actions_addopen(&actions, 2, err.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
   pid_t pid = 0;
-  ASSERT_EQ(posix_spawn(&pid, bin.c_str(), &actions, nullptr, const_cast<char**>(argv.data()), environ), 0);
+  ASSERT_EQ(
+      posix_spawn(&pid, bin.c_str(), &actions, nullptr, const_cast<char**>(argv.data()), environ),
+      0);
   posix_spawn_file_actions_destroy(&actions);
   // Wait until the stand-in runs, then Ctrl-C.
   for (int i = 0; i < 200 && !fs::exists(pid_file); ++i) {

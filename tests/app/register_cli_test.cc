@@ -12,8 +12,6 @@
 #include <string>
 
 #include <gtest/gtest.h>
-
-#include "tests/cli_runner.h"
 #include <opencv2/imgcodecs.hpp>
 
 #include "core/json_io.h"
@@ -21,6 +19,7 @@
 #include "georef/raster.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
+#include "tests/cli_runner.h"
 
 namespace geoalign {
 namespace {
@@ -78,8 +77,8 @@ void CheckCentre(const fs::path& dir, double expected_lat, double expected_lon, 
   const Json j = ReadJsonFile(dir / "REG.json");
   ASSERT_EQ(j["status"], "ok") << j.dump();
   EXPECT_EQ(j["center"]["epsg"].get<int>(), epsg);
-  const double err = MetresBetween(j["center"]["lat"].get<double>(), j["center"]["lon"].get<double>(),
-                                   expected_lat, expected_lon);
+  const double err = MetresBetween(j["center"]["lat"].get<double>(),
+                                   j["center"]["lon"].get<double>(), expected_lat, expected_lon);
   EXPECT_LT(err, 1.5 * gsd_m) << "centre off by " << err << " m";
 }
 
@@ -88,19 +87,20 @@ TEST(RegisterCli, Epsg4326GivesTheRightLatLon) {
   const GeoTransform gt = {22.46, 2.5e-6, 0, 60.404, 0, -1.25e-6};  // ~0.14 m x 0.14 m
   const Eigen::Vector2d c(420.3, 390.8);
   const std::string q = MakeCase(dir, gt, "EPSG:4326", c, 48.0, 0.8);
-  const Result r = RunCli("register --quiet --query " + q + " --satellite " + (dir / "sat.tif").string() +
-                          " --out " + (dir / "REG.json").string());
+  const Result r = RunCli("register --quiet --query " + q + " --satellite " +
+                          (dir / "sat.tif").string() + " --out " + (dir / "REG.json").string());
   ASSERT_EQ(r.code, 0) << r.out;
   const Eigen::Vector2d ll = CrsOf(gt, c);
   CheckCentre(dir, ll.y(), ll.x(), 0.14, 4326);
   // The contract's fields are all there, and the overlay beside REG.json.
   const Json j = ReadJsonFile(dir / "REG.json");
-  for (const char* k : {"status", "reason", "satellite_from_query", "scale", "rotation_deg", "num_matches",
-                        "num_inliers", "inlier_ratio", "confidence", "residual_px", "center", "hypotheses",
-                        "time_s"}) {
+  for (const char* k : {"status", "reason", "satellite_from_query", "scale", "rotation_deg",
+                        "num_matches", "num_inliers", "inlier_ratio", "confidence", "residual_px",
+                        "center", "hypotheses", "time_s"}) {
     EXPECT_TRUE(j.contains(k)) << k;
   }
-  for (const char* k : {"x", "y", "lat", "lon", "crs_x", "crs_y", "epsg"}) EXPECT_TRUE(j["center"].contains(k)) << k;
+  for (const char* k : {"x", "y", "lat", "lon", "crs_x", "crs_y", "epsg"})
+    EXPECT_TRUE(j["center"].contains(k)) << k;
   EXPECT_NEAR(j["rotation_deg"].get<double>(), 48.0, 0.2);
   EXPECT_NEAR(j["scale"].get<double>(), 0.8, 0.005);
   EXPECT_TRUE(j["hypotheses"][0].contains("rotation_deg"));
@@ -114,8 +114,9 @@ TEST(RegisterCli, WebMercatorGivesTheRightLatLon) {
   const GeoTransform gt = {-12010397.38, 0.597164283, 0, 4720292.24, 0, -0.597164283};
   const Eigen::Vector2d c(510.0, 333.5);
   const std::string q = MakeCase(dir, gt, "EPSG:3857", c, 300.0, 0.6);
-  const Result r = RunCli("register --quiet --query " + q + " --satellite " + (dir / "sat.tif").string() +
-                          " --out " + (dir / "REG.json").string() + " --yaw-deg 60 --yaw-tolerance-deg 5");
+  const Result r =
+      RunCli("register --quiet --query " + q + " --satellite " + (dir / "sat.tif").string() +
+             " --out " + (dir / "REG.json").string() + " --yaw-deg 60 --yaw-tolerance-deg 5");
   ASSERT_EQ(r.code, 0) << r.out;
   const Eigen::Vector2d m = CrsOf(gt, c);
   const double kR = 6378137.0;
@@ -131,8 +132,9 @@ TEST(RegisterCli, UtmZoneGivesTheRightLatLon) {
   const GeoTransform gt = {485900.0, 1.0, 0, 5209247.0, 0, -1.0};
   const Eigen::Vector2d c(300.0, 450.0);
   const std::string q = MakeCase(dir, gt, "EPSG:26914", c, 170.0, 0.5);
-  const Result r = RunCli("register --quiet --query " + q + " --satellite " + (dir / "sat.tif").string() +
-                          " --out " + (dir / "REG.json").string() + " --query-gsd 0.5");
+  const Result r =
+      RunCli("register --quiet --query " + q + " --satellite " + (dir / "sat.tif").string() +
+             " --out " + (dir / "REG.json").string() + " --query-gsd 0.5");
   ASSERT_EQ(r.code, 0) << r.out;
   const Eigen::Vector2d en = CrsOf(gt, c);
   // NAD83 and WGS84 differ by about a metre here; the zone's own inverse is the reference.
@@ -146,8 +148,9 @@ TEST(RegisterCli, QueryFromElsewhereIsRejectedWithExit4) {
   MakeCase(dir, gt, "EPSG:32614", Eigen::Vector2d(400, 400), 0, 1);
   const cv::Mat other = ProceduralTexture(500, 500, 12345);
   cv::imwrite((dir / "other.png").string(), other(cv::Rect(50, 50, 400, 400)));
-  const Result r = RunCli("register --quiet --query " + (dir / "other.png").string() + " --satellite " +
-                          (dir / "sat.tif").string() + " --out " + (dir / "REG.json").string());
+  const Result r =
+      RunCli("register --quiet --query " + (dir / "other.png").string() + " --satellite " +
+             (dir / "sat.tif").string() + " --out " + (dir / "REG.json").string());
   EXPECT_EQ(r.code, 4) << r.out;
   EXPECT_NE(r.out.find("error: "), std::string::npos) << r.out;
   const Json j = ReadJsonFile(dir / "REG.json");

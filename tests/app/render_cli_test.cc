@@ -1,7 +1,4 @@
 // `geoalign render`: the contract's flags, IMG.png + IMG.json, exit codes.
-#include <gtest/gtest.h>
-
-#include "tests/cli_runner.h"
 #include <sys/wait.h>
 
 #include <array>
@@ -10,9 +7,12 @@
 #include <fstream>
 #include <string>
 
+#include <gtest/gtest.h>
+
 #include "core/json_io.h"
 #include "core/ply_io.h"
 #include "render/view.h"
+#include "tests/cli_runner.h"
 
 namespace geoalign {
 namespace {

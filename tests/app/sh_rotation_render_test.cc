@@ -65,12 +65,14 @@ TEST(ShRotationThroughRenderer, RotatedSceneFromRotatedViewMatches) {
   for (int degree : {1, 2, 3}) {
     const GaussianSplats original = RandomScene(400, degree, 17 + degree);
     const Sim3 rotated_from_original(
-        1.0, Eigen::Quaterniond(Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.3, -1.0, 0.4).normalized())),
+        1.0,
+        Eigen::Quaterniond(Eigen::AngleAxisd(0.9, Eigen::Vector3d(0.3, -1.0, 0.4).normalized())),
         Eigen::Vector3d::Zero());
     GaussianSplats rotated = original;
     TransformSplats(rotated_from_original, &rotated, Eigen::Vector3d::Zero());
     // The camera moves with the scene: cam_from_rotated = cam_from_world * original_from_rotated.
-    const Rigid3 original_from_rotated(rotated_from_original.rotation.conjugate(), Eigen::Vector3d::Zero());
+    const Rigid3 original_from_rotated(rotated_from_original.rotation.conjugate(),
+                                       Eigen::Vector3d::Zero());
     const ImageU8 a = Render(original, cam_from_world);
     const ImageU8 b = Render(rotated, cam_from_world * original_from_rotated);
     const double psnr = Psnr(a, b);
@@ -78,9 +80,12 @@ TEST(ShRotationThroughRenderer, RotatedSceneFromRotatedViewMatches) {
 
     GaussianSplats sh_not_rotated = rotated;
     sh_not_rotated.sh = original.sh;
-    const double psnr_wrong = Psnr(a, Render(sh_not_rotated, cam_from_world * original_from_rotated));
-    EXPECT_LT(psnr_wrong, psnr - 5.0) << "degree " << degree << ": the SH rotation made no difference";
-    std::printf("degree %d: PSNR %.1f dB with SH rotated, %.1f dB without\n", degree, psnr, psnr_wrong);
+    const double psnr_wrong =
+        Psnr(a, Render(sh_not_rotated, cam_from_world * original_from_rotated));
+    EXPECT_LT(psnr_wrong, psnr - 5.0)
+        << "degree " << degree << ": the SH rotation made no difference";
+    std::printf("degree %d: PSNR %.1f dB with SH rotated, %.1f dB without\n", degree, psnr,
+                psnr_wrong);
   }
 }
 

@@ -10,8 +10,9 @@ namespace geoalign {
 namespace {
 
 Sim3 TrueSim3() {
-  return Sim3(2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, -0.5, 1).normalized())),
-              Eigen::Vector3d(100, -40, 12));
+  return Sim3(
+      2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.2, -0.5, 1).normalized())),
+      Eigen::Vector3d(100, -40, 12));
 }
 
 TEST(Umeyama, RecoversSim3FromNoisyPoints) {

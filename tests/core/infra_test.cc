@@ -26,16 +26,18 @@ fs::path TestDir(const std::string& name) {
 
 TEST(ParallelFor, VisitsEveryIndexOnce) {
   std::vector<std::atomic<int>> hits(1000);
-  ParallelFor(0, 1000, [&](int64_t i, int) { hits[i]++; }, 4, 7);
+  ParallelFor(
+      0, 1000, [&](int64_t i, int) { hits[i]++; }, 4, 7);
   for (auto& h : hits) EXPECT_EQ(h.load(), 1);
 }
 
 TEST(ParallelFor, RethrowsTaskException) {
-  EXPECT_THROW(ParallelFor(0, 100,
-                           [](int64_t i, int) {
-                             if (i == 42) throw std::runtime_error("boom");
-                           },
-                           2),
+  EXPECT_THROW(ParallelFor(
+                   0, 100,
+                   [](int64_t i, int) {
+                     if (i == 42) throw std::runtime_error("boom");
+                   },
+                   2),
                std::runtime_error);
 }
 

@@ -2,11 +2,11 @@
 // Sim3/Sim2 JSON helpers, the Sim2 lift about Z, Stopwatch and ThrowIfInvalid.
 #include "core/nadir_view.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <filesystem>
 #include <functional>
+
+#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -82,7 +82,8 @@ TEST(NadirViewJson, BadFilesAreBadInputNamingTheFile) {
 }
 
 TEST(TransformJson, Sim3AndSim2RoundTrip) {
-  const Sim3 s(2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
+  const Sim3 s(2.5,
+               Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
                Eigen::Vector3d(1, -2, 3));
   const Sim3 r = Sim3FromJson(JsonFromSim3(s), "s");
   EXPECT_NEAR(r.scale, 2.5, 1e-12);

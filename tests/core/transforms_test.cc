@@ -10,8 +10,9 @@ namespace {
 constexpr double kPi = 3.14159265358979323846;
 
 TEST(Rigid3, ComposeAndInverseRoundTrip) {
-  const Rigid3 b_from_a(Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
-                        Eigen::Vector3d(1, -2, 0.5));
+  const Rigid3 b_from_a(
+      Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
+      Eigen::Vector3d(1, -2, 0.5));
   const Rigid3 c_from_b(Eigen::Quaterniond(Eigen::AngleAxisd(-1.1, Eigen::Vector3d::UnitZ())),
                         Eigen::Vector3d(10, 0, -3));
   const Eigen::Vector3d x_a(0.7, -0.2, 4.0);
@@ -57,8 +58,9 @@ TEST(Sim3, LiteralValueAndRoundTrip) {
 
 TEST(Sim3, TinyAndHalfTurnRotationsSurviveMatrixRoundTrip) {
   for (double angle : {1e-24, 1e-12, kPi - 1e-9, kPi}) {
-    const Sim3 t(0.5, Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d(0, 1, 1).normalized())),
-                 Eigen::Vector3d(1, 1, 1));
+    const Sim3 t(
+        0.5, Eigen::Quaterniond(Eigen::AngleAxisd(angle, Eigen::Vector3d(0, 1, 1).normalized())),
+        Eigen::Vector3d(1, 1, 1));
     const Sim3 back = Sim3::FromMatrix(t.ToMatrix3x4());
     EXPECT_NEAR(back.scale, 0.5, 1e-14) << angle;
     EXPECT_NEAR(back.rotation.angularDistance(t.rotation), 0.0, 1e-9) << angle;

@@ -3,13 +3,13 @@
 // EGM96 geoid heights), and the ground height a DEM gives ComputeGeoref.
 #include "georef/dem.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <functional>
+
+#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "georef/geodesy.h"
@@ -32,8 +32,9 @@ fs::path TmpDir(const std::string& name) {
 // (x0, y0) in `srs`) with heights height(x, y) at the post centres, made
 // through an ASCII grid and gdal_translate (GDAL's own writer, a separate path
 // from the reader under test).
-std::string WriteDem(const fs::path& dir, const std::string& name, const std::string& srs, double x0,
-                     double y0, double cell, int n, const std::function<double(double, double)>& height,
+std::string WriteDem(const fs::path& dir, const std::string& name, const std::string& srs,
+                     double x0, double y0, double cell, int n,
+                     const std::function<double(double, double)>& height,
                      const std::string& nodata_cell = "") {
   const fs::path asc = dir / (name + ".asc");
   {
@@ -44,15 +45,17 @@ std::string WriteDem(const fs::path& dir, const std::string& name, const std::st
     for (int r = 0; r < n; ++r) {
       for (int c = 0; c < n; ++c) {
         const double x = x0 + (c + 0.5) * cell, y = y0 + (n - r - 0.5) * cell;
-        if (!nodata_cell.empty() && r == 0 && c == 0) f << "-9999 ";
-        else f << height(x, y) << ' ';
+        if (!nodata_cell.empty() && r == 0 && c == 0)
+          f << "-9999 ";
+        else
+          f << height(x, y) << ' ';
       }
       f << '\n';
     }
   }
   const fs::path tif = dir / (name + ".tif");
-  const std::string cmd = "gdal_translate -q -ot Float32 -a_srs " + srs + " '" + asc.string() + "' '" +
-                          tif.string() + "'";
+  const std::string cmd = "gdal_translate -q -ot Float32 -a_srs " + srs + " '" + asc.string() +
+                          "' '" + tif.string() + "'";
   EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
   return tif.string();
 }
@@ -61,7 +64,9 @@ TEST(DemRaster, Egm96HeightsBecomeEllipsoidalAtNgaReferencePoints) {
   // NGA's EGM96 test values (geoid height N at lat, lon): the ellipsoidal
   // height of a point at orthometric height 0 is N. PROJ's 15' grid
   // (egm96_15.gtx in proj-data) interpolates them to within a few cm.
-  struct Ref { double lat, lon, n; };
+  struct Ref {
+    double lat, lon, n;
+  };
   const Ref refs[] = {{38.6281550, 269.7791550 - 360, -31.628},
                       {-14.6212170, 305.0211140 - 360, -2.969},
                       {46.8743190, 102.4487290, -43.575}};
@@ -84,14 +89,18 @@ TEST(DemRaster, Egm96HeightsBecomeEllipsoidalAtNgaReferencePoints) {
 TEST(DemRaster, BilinearOnAPlaneInUtmWithEllipsoidalHeights) {
   const fs::path dir = TmpDir("plane");
   const Eigen::Vector2d utm0 = UtmFromWgs84(38.985, -107.886, {13, true});
-  auto plane = [&](double x, double y) { return 2500 + 0.05 * (x - utm0.x()) - 0.02 * (y - utm0.y()); };
-  const std::string tif = WriteDem(dir, "plane", "EPSG:32613", utm0.x() - 500, utm0.y() - 500, 10, 100, plane);
+  auto plane = [&](double x, double y) {
+    return 2500 + 0.05 * (x - utm0.x()) - 0.02 * (y - utm0.y());
+  };
+  const std::string tif =
+      WriteDem(dir, "plane", "EPSG:32613", utm0.x() - 500, utm0.y() - 500, 10, 100, plane);
   DemOptions o;
   o.vertical = "ellipsoid";
   const auto dem = DemRaster::Open(tif, o);
   EXPECT_EQ(dem->vertical_datum(), "WGS84 ellipsoid");
   for (const auto& [de, dn] : {std::pair{0.0, 0.0}, {123.4, -56.7}, {-311.0, 402.5}}) {
-    const Eigen::Vector2d ll = Wgs84FromUtm(Eigen::Vector2d(utm0.x() + de, utm0.y() + dn), {13, true});
+    const Eigen::Vector2d ll =
+        Wgs84FromUtm(Eigen::Vector2d(utm0.x() + de, utm0.y() + dn), {13, true});
     const auto h = dem->EllipsoidalHeightAt(ll.x(), ll.y());
     ASSERT_TRUE(h.has_value());
     EXPECT_NEAR(*h, plane(utm0.x() + de, utm0.y() + dn), 1e-3);  // Float32 posts near 2500 m
@@ -107,7 +116,8 @@ TEST(DemRaster, CompoundCrsUsesItsOwnVerticalDatumAndAutoAssumesEgm96) {
   auto flat = [](double, double) { return 2500.0; };
   const std::string compound =
       WriteDem(dir, "compound", "EPSG:32613+5773", utm0.x() - 500, utm0.y() - 500, 10, 100, flat);
-  const std::string plain = WriteDem(dir, "plain", "EPSG:32613", utm0.x() - 500, utm0.y() - 500, 10, 100, flat);
+  const std::string plain =
+      WriteDem(dir, "plain", "EPSG:32613", utm0.x() - 500, utm0.y() - 500, 10, 100, flat);
   DemOptions ellipsoid;
   ellipsoid.vertical = "ellipsoid";  // ignored: the file's own vertical CRS wins
   const auto a = DemRaster::Open(compound, ellipsoid);
@@ -127,14 +137,17 @@ TEST(DemRaster, CompoundCrsUsesItsOwnVerticalDatumAndAutoAssumesEgm96) {
 TEST(DemRaster, NodataAndBadFilesAreClear) {
   const fs::path dir = TmpDir("bad");
   const Eigen::Vector2d utm0 = UtmFromWgs84(38.985, -107.886, {13, true});
-  const std::string tif = WriteDem(dir, "holes", "EPSG:32613", utm0.x(), utm0.y(), 10, 10,
-                                   [](double, double) { return 100.0; }, "corner");
+  const std::string tif = WriteDem(
+      dir, "holes", "EPSG:32613", utm0.x(), utm0.y(), 10, 10, [](double, double) { return 100.0; },
+      "corner");
   DemOptions o;
   o.vertical = "ellipsoid";
   const auto dem = DemRaster::Open(tif, o);
   // The top-left post is nodata: no height next to it, a height elsewhere.
-  const Eigen::Vector2d near_hole = Wgs84FromUtm(Eigen::Vector2d(utm0.x() + 3, utm0.y() + 97), {13, true});
-  const Eigen::Vector2d middle = Wgs84FromUtm(Eigen::Vector2d(utm0.x() + 50, utm0.y() + 50), {13, true});
+  const Eigen::Vector2d near_hole =
+      Wgs84FromUtm(Eigen::Vector2d(utm0.x() + 3, utm0.y() + 97), {13, true});
+  const Eigen::Vector2d middle =
+      Wgs84FromUtm(Eigen::Vector2d(utm0.x() + 50, utm0.y() + 50), {13, true});
   EXPECT_FALSE(dem->EllipsoidalHeightAt(near_hole.x(), near_hole.y()).has_value());
   EXPECT_NEAR(*dem->EllipsoidalHeightAt(middle.x(), middle.y()), 100.0, 1e-6);
 
@@ -182,7 +195,8 @@ TEST(ComputeGeoref, DemGivesTheGroundHeightUnderTheRender) {
   DemOptions o;
   o.vertical = "ellipsoid";
   GeorefInputs in = InputsOf(s);
-  in.dem = DemRaster::Open(WriteDem(dir, "slope", "EPSG:32613", c.x() - 1000, c.y() - 1000, 5, 400, slope), o);
+  in.dem = DemRaster::Open(
+      WriteDem(dir, "slope", "EPSG:32613", c.x() - 1000, c.y() - 1000, 5, 400, slope), o);
   const auto satellite = GeoRaster::Open(s.satellite_tif);
   const GeorefResult g = ComputeGeoref(in, *satellite);
   EXPECT_EQ(g.vertical_reference, "dem");

@@ -1,12 +1,12 @@
 #include "georef/export.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <memory>
 #include <sstream>
+
+#include <gtest/gtest.h>
 
 #include "core/file_util.h"
 #include "core/ply_io.h"
@@ -31,8 +31,7 @@ Fixture Make(const std::string& name) {
   Fixture f{MakeSyntheticGeoref(dir), {}};
   GeorefOptions options;
   options.ground_height_m = f.s.h0;
-  f.g = ComputeGeoref(InputsOf(f.s),
-                      *GeoRaster::Open(f.s.satellite_tif), options);
+  f.g = ComputeGeoref(InputsOf(f.s), *GeoRaster::Open(f.s.satellite_tif), options);
   return f;
 }
 
@@ -115,8 +114,7 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
   EXPECT_GT(area2, 0);
   // The corners are where the truth puts the render's corners (within 5 cm).
   const NadirView& v = f.s.nadir;
-  const Eigen::Vector2d first_corner =
-      v.ModelFromPixel(Eigen::Vector2d(-0.5, -0.5));
+  const Eigen::Vector2d first_corner = v.ModelFromPixel(Eigen::Vector2d(-0.5, -0.5));
   const Eigen::Vector3d t = f.s.TrueWgs84FromLeveled({first_corner.x(), first_corner.y(), 0});
   double best = 1e9;
   for (const LatLon& ll : ring) {

@@ -1,8 +1,8 @@
 #include "georef/geodesy.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
+
+#include <gtest/gtest.h>
 
 namespace geoalign {
 namespace {

@@ -1,9 +1,9 @@
 #include "georef/georef.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <filesystem>
+
+#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/file_util.h"

@@ -1,13 +1,13 @@
 #include "georef/raster.h"
 
-#include <gtest/gtest.h>
-
-#include <GeographicLib/Geodesic.hpp>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+
+#include <GeographicLib/Geodesic.hpp>
+#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/file_util.h"

@@ -1,11 +1,11 @@
 #include "georef/sh_rotation.h"
 
-#include <gtest/gtest.h>
-
-#include <Eigen/Geometry>
 #include <cmath>
 #include <random>
 #include <vector>
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
 
 #include "core/scene.h"
 #include "georef/apply.h"

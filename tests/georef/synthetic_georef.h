@@ -4,11 +4,12 @@
 // origin, a tilted/scaled SfM model frame, cameras, and the level.json /
 // nadir.json / REG.json chain generated from the truth.
 
-#include <Eigen/Geometry>
 #include <cmath>
 #include <filesystem>
 #include <string>
 #include <vector>
+
+#include <Eigen/Geometry>
 
 #include "core/json_io.h"
 #include "core/nadir_view.h"

@@ -18,10 +18,9 @@
 
 #include <gtest/gtest.h>
 
-#include "tests/cli_runner.h"
-
 #include "core/json_io.h"
 #include "georef/geodesy.h"
+#include "tests/cli_runner.h"
 
 namespace geoalign {
 namespace {
@@ -83,7 +82,8 @@ class Pipeline : public ::testing::Test {
   static fs::path Survey() { return Root() / "survey"; }
   static fs::path Ws() { return Root() / "ws"; }
   static std::string RunArgs(const fs::path& images, const fs::path& ws) {
-    return "run --images " + Q(images) + " --satellite " + Q(Survey() / "satellite.tif") + " --out " + Q(ws);
+    return "run --images " + Q(images) + " --satellite " + Q(Survey() / "satellite.tif") +
+           " --out " + Q(ws);
   }
 
   static void SetUpTestSuite() {
@@ -96,9 +96,7 @@ class Pipeline : public ::testing::Test {
     run_time_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   }
 
-  void SetUp() override {
-    ASSERT_EQ(synth_.code, 0) << synth_.out;
-  }
+  void SetUp() override { ASSERT_EQ(synth_.code, 0) << synth_.out; }
 
   static Result synth_, run_;
   static double run_time_s_;
@@ -115,12 +113,15 @@ TEST_F(Pipeline, RunGeoreferencesTheTestSurvey) {
   EXPECT_TRUE(fs::exists(Ws() / "georef.json"));
   const Json truth = ReadJsonFile(Survey() / "truth.json");
   const size_t num_photos = truth["images"].size();
-  const std::vector<double> err = HorizontalErrors(Ws() / "outputs" / "cameras.csv", Survey() / "truth.json");
+  const std::vector<double> err =
+      HorizontalErrors(Ws() / "outputs" / "cameras.csv", Survey() / "truth.json");
   ASSERT_GE(err.size(), static_cast<size_t>(std::ceil(0.9 * num_photos)));
   const double median = err[err.size() / 2];
   const double p90 = err[std::min(err.size() - 1, static_cast<size_t>(0.9 * err.size()))];
-  std::printf("pipeline: %zu/%zu photos georeferenced, horizontal error median %.2f m, p90 %.2f m, max %.2f m, %.0f s\n",
-              err.size(), num_photos, median, p90, err.back(), run_time_s_);
+  std::printf(
+      "pipeline: %zu/%zu photos georeferenced, horizontal error median %.2f m, p90 %.2f m, max "
+      "%.2f m, %.0f s\n",
+      err.size(), num_photos, median, p90, err.back(), run_time_s_);
   EXPECT_LE(median, 2.0);
   EXPECT_LE(p90, 4.0);
   const Json report = ReadJsonFile(Ws() / "outputs" / "report.json");
@@ -194,15 +195,16 @@ TEST_F(Pipeline, BatchWithOneCorruptFlight) {
   fs::create_directories(survey / "corrupt");
   fs::create_symlink(Survey() / "images", survey / "good");
   for (int i = 0; i < 4; ++i) {
-    std::ofstream(survey / "corrupt" / ("IMG_" + std::to_string(i) + ".jpg")) << "\xff\xd8 not really a jpeg";
+    std::ofstream(survey / "corrupt" / ("IMG_" + std::to_string(i) + ".jpg"))
+        << "\xff\xd8 not really a jpeg";
   }
   const fs::path out = Root() / "batch_out";
   fs::remove_all(out);
   // The good flight reuses the main workspace's results: copy it in first.
   fs::create_directories(out);
   fs::copy(Ws(), out / "good", fs::copy_options::recursive);
-  const Result r = RunCli("batch --survey " + Q(survey) + " --satellite " + Q(Survey() / "satellite.tif") +
-                          " --out " + Q(out));
+  const Result r = RunCli("batch --survey " + Q(survey) + " --satellite " +
+                          Q(Survey() / "satellite.tif") + " --out " + Q(out));
   EXPECT_EQ(r.code, 3) << r.out;
   const Json s = ReadJsonFile(out / "summary.json");
   ASSERT_EQ(s["flights"].size(), 2u);
@@ -241,15 +243,16 @@ TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {
   // Each flight's heights come from its own noisy GPS altitudes (sigma 3 m a
   // photo, ~1 m on a flight's mean), so the two differ by a metre or two
   // before refinement; --refine (ICP) is what brings them under 1 m.
-  const Result m = RunCli("merge --refine --workspaces " + Q(Root() / "ws_a") + " " + Q(Root() / "ws_b") +
-                          " --out " + Q(out));
+  const Result m = RunCli("merge --refine --workspaces " + Q(Root() / "ws_a") + " " +
+                          Q(Root() / "ws_b") + " --out " + Q(out));
   ASSERT_EQ(m.code, 0) << m.out;
   const Json mj = ReadJsonFile(out / "merge.json");
   ASSERT_EQ(mj["models"].size(), 2u);
   ASSERT_FALSE(mj["overlap_residual_m"].is_null()) << mj.dump(2);
   ASSERT_FALSE(mj["overlap_residual_before_refine_m"].is_null()) << mj.dump(2);
   std::printf("merge: overlap residual %.3f m before ICP, %.3f m after\n",
-              mj["overlap_residual_before_refine_m"].get<double>(), mj["overlap_residual_m"].get<double>());
+              mj["overlap_residual_before_refine_m"].get<double>(),
+              mj["overlap_residual_m"].get<double>());
   EXPECT_LT(mj["overlap_residual_before_refine_m"].get<double>(), 5.0);
   EXPECT_LT(mj["overlap_residual_m"].get<double>(), 1.0);
   const auto cams = ReadCamerasCsv(out / "cameras.csv");
@@ -290,21 +293,24 @@ TEST_F(Pipeline, DemIsTheVerticalReference) {
   // median of the DEM over the footprint is not one spot of it).
   const Json truth = ReadJsonFile(Survey() / "truth.json");
   const double ground_truth = truth["vertical_datum"]["ground_height_at_origin_m"].get<double>();
-  const double relief = v["dem"]["height_p90_m"].get<double>() - v["dem"]["height_p10_m"].get<double>();
+  const double relief =
+      v["dem"]["height_p90_m"].get<double>() - v["dem"]["height_p10_m"].get<double>();
   std::printf("dem: ground %.2f m (truth at the centre %.2f m, relief p10-p90 %.2f m)\n",
               v["ground_height_m"].get<double>(), ground_truth, relief);
   EXPECT_NEAR(v["ground_height_m"].get<double>(), ground_truth, std::max(1.0, relief));
   // Horizontal positions do not depend on the vertical reference.
-  const std::vector<double> err = HorizontalErrors(ws / "outputs" / "cameras.csv", Survey() / "truth.json");
+  const std::vector<double> err =
+      HorizontalErrors(ws / "outputs" / "cameras.csv", Survey() / "truth.json");
   ASSERT_FALSE(err.empty());
   EXPECT_LE(err[err.size() / 2], 2.0);
   // A raster that is no DEM (three bands) is bad input naming it, and leaves no georeference.
-  const Result wrong = RunCli(RunArgs(Survey() / "images", ws) + " --dem " + Q(Survey() / "satellite.tif"));
+  const Result wrong =
+      RunCli(RunArgs(Survey() / "images", ws) + " --dem " + Q(Survey() / "satellite.tif"));
   EXPECT_EQ(wrong.code, 3) << wrong.out;
   EXPECT_NE(wrong.out.find("satellite.tif"), std::string::npos) << wrong.out;
   EXPECT_FALSE(fs::exists(ws / "georef.json"));
-  const Result both = RunCli(RunArgs(Survey() / "images", ws) + " --dem " + Q(Survey() / "dem.tif") +
-                             " --ground-height 10");
+  const Result both = RunCli(RunArgs(Survey() / "images", ws) + " --dem " +
+                             Q(Survey() / "dem.tif") + " --ground-height 10");
   EXPECT_EQ(both.code, 2) << both.out;
 }
 
@@ -341,10 +347,12 @@ TEST_F(Pipeline, FullDiskFailsCleanlyAndARerunFinishes) {
   const Result full = RunCli(RunArgs(Survey() / "images", ws) + " --render-size 3200");
   EXPECT_EQ(full.code, 3) << full.out;
   EXPECT_NE(full.out.find("error: "), std::string::npos) << full.out;
-  EXPECT_NE(full.out.find(ws.string()), std::string::npos) << "the message names no file: " << full.out;
+  EXPECT_NE(full.out.find(ws.string()), std::string::npos)
+      << "the message names no file: " << full.out;
   EXPECT_NE(full.out.find("No space left on device"), std::string::npos) << full.out;
   for (const auto& e : fs::recursive_directory_iterator(ws)) {
-    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos) << "left behind: " << e.path();
+    EXPECT_EQ(e.path().filename().string().find(".tmp-"), std::string::npos)
+        << "left behind: " << e.path();
   }
   // The reconstruction survived; nothing downstream of the failed stage is left.
   EXPECT_TRUE(fs::exists(ws / "level.json"));
@@ -366,7 +374,8 @@ TEST_F(Pipeline, FullDiskFailsCleanlyAndARerunFinishes) {
 
 TEST_F(Pipeline, SatelliteThatDoesNotCoverTheFlightIsRejectedWithTheReason) {
   ASSERT_EQ(run_.code, 0) << run_.out;
-  const fs::path other = fs::path(GEOALIGN_SHARED_DATA_DIR) / "naip_minnesota" / "naip_20200831.tif";
+  const fs::path other =
+      fs::path(GEOALIGN_SHARED_DATA_DIR) / "naip_minnesota" / "naip_20200831.tif";
   if (!fs::exists(other)) GTEST_SKIP() << "needs ../shared/data/naip_minnesota";
   const fs::path ws = Root() / "ws_outside";
   fs::remove_all(ws);

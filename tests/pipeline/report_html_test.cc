@@ -34,12 +34,13 @@ std::string DumpDom(const fs::path& html) {
   const fs::path profile =
       fs::path(GEOALIGN_TEST_TMP_DIR) / ("chromium-profile-" + std::to_string(::getpid()));
   fs::create_directories(profile);
-  const std::string cmd = ChromiumPath() +
-                          " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
-                          " --disable-background-networking --disable-component-update --disable-sync"
-                          " --user-data-dir=" + profile.string() +
-                          " --virtual-time-budget=10000 --dump-dom 'file://" +
-                          fs::absolute(html).string() + "' 2>/dev/null";
+  const std::string cmd =
+      ChromiumPath() +
+      " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
+      " --disable-background-networking --disable-component-update --disable-sync"
+      " --user-data-dir=" +
+      profile.string() + " --virtual-time-budget=10000 --dump-dom 'file://" +
+      fs::absolute(html).string() + "' 2>/dev/null";
   FILE* p = popen(cmd.c_str(), "r");
   std::string out;
   std::array<char, 65536> buf;
@@ -59,7 +60,8 @@ cv::Mat Pattern(int w, int h, int seed) {
 class ReportHtml : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (ChromiumPath().empty()) GTEST_SKIP() << "chromium is not installed (scripts/install-deps.sh installs it)";
+    if (ChromiumPath().empty())
+      GTEST_SKIP() << "chromium is not installed (scripts/install-deps.sh installs it)";
     dir_ = fs::path(GEOALIGN_TEST_TMP_DIR) / "report_html" /
            ::testing::UnitTest::GetInstance()->current_test_info()->name();
     fs::remove_all(dir_);
@@ -74,13 +76,19 @@ TEST_F(ReportHtml, RunReportShowsEveryPictureAndTheNumbers) {
   r.summary["photos"] = 30;
   r.summary["confidence"] = 0.8734;
   r.summary["center_lat"] = 46.842;
-  r.registration = {{"status", "ok"}, {"num_inliers", 412}, {"residual_px", 0.71},
-                    {"hypotheses", {{{"rotation_deg", 0}, {"num_inliers", 412}}, {{"rotation_deg", 90}, {"num_inliers", 9}}}}};
+  r.registration = {
+      {"status", "ok"},
+      {"num_inliers", 412},
+      {"residual_px", 0.71},
+      {"hypotheses",
+       {{{"rotation_deg", 0}, {"num_inliers", 412}}, {{"rotation_deg", 90}, {"num_inliers", 9}}}}};
   r.stages = {{{"stage", "reconstruct"}, {"status", "done"}, {"time_s", 61.5}}};
   r.warnings = {"vertical reference: none given, heights relative to the ground"};
   r.figures.push_back({"overlay", "render over the satellite image", Pattern(320, 200, 10)});
-  r.figures.push_back({"map", "footprint and cameras",
-                       DrawMapFigure(Pattern(300, 300, 90), {100, 100}, {{110, 110}, {300, 110}, {300, 300}, {110, 300}}, {{200, 200}})});
+  r.figures.push_back(
+      {"map", "footprint and cameras",
+       DrawMapFigure(Pattern(300, 300, 90), {100, 100},
+                     {{110, 110}, {300, 110}, {300, 300}, {110, 300}}, {{200, 200}})});
   WriteRunReport(dir_, r);
   ASSERT_TRUE(fs::exists(dir_ / "overlay.jpg"));
   ASSERT_TRUE(fs::exists(dir_ / "map.jpg"));

@@ -3,7 +3,6 @@
 // model_analyzer.
 #include "reconstruct/colmap_model.h"
 
-
 #include <algorithm>
 #include <cstdio>
 #include <regex>
@@ -40,8 +39,9 @@ ColmapModel SmallModel() {
     im.image_id = id;
     im.camera_id = id == 2 ? 7 : 1;
     im.name = "DJI_00" + std::to_string(id) + (id == 1 ? " copy.JPG" : ".JPG");
-    im.cam_from_world = Rigid3(Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * id, Eigen::Vector3d(1, 2, 3).normalized())),
-                               Eigen::Vector3d(0.1 * id, -1.0 / 3.0, 2.0 + id));
+    im.cam_from_world = Rigid3(
+        Eigen::Quaterniond(Eigen::AngleAxisd(0.1 * id, Eigen::Vector3d(1, 2, 3).normalized())),
+        Eigen::Vector3d(0.1 * id, -1.0 / 3.0, 2.0 + id));
     for (int k = 0; k < 4; ++k) {
       ColmapPoint2D p;
       p.xy = Eigen::Vector2d(10.0 * k + 0.123456789012345, 20.0 * k + 1.0 / 7.0);
@@ -154,8 +154,9 @@ TEST(ColmapModel, SyntheticModelRoundTripsThroughBinaryAndText) {
 TEST(ColmapModel, TransformKeepsEveryProjection) {
   ColmapModel model = SmallModel();
   const ColmapModel before = model;
-  const Sim3 new_from_old(2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -1, 0.2).normalized())),
-                          Eigen::Vector3d(10, -4, 3));
+  const Sim3 new_from_old(
+      2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.7, Eigen::Vector3d(0.3, -1, 0.2).normalized())),
+      Eigen::Vector3d(10, -4, 3));
   model.Transform(new_from_old);
   for (size_t i = 0; i < model.images.size(); ++i) {
     const Camera& cam = *model.FindCamera(model.images[i].camera_id);
@@ -235,10 +236,10 @@ TEST(ColmapModel, ColmapWrittenModelRoundTripsByteForByte) {
   WriteColmapModelText(model, out / "txt");
   fs::create_directories(out / "colmap_txt");
   int code = 0;
-  const std::string conv = RunShell("colmap model_converter --input_path " + Quote(colmap_dir) +
-                                   " --output_path " + Quote(out / "colmap_txt") +
-                                   " --output_type TXT",
-                               &code);
+  const std::string conv =
+      RunShell("colmap model_converter --input_path " + Quote(colmap_dir) + " --output_path " +
+                   Quote(out / "colmap_txt") + " --output_type TXT",
+               &code);
   ASSERT_EQ(code, 0) << conv;
   const ColmapModel from_colmap_text = ReadColmapModelText(out / "colmap_txt");
   WriteColmapModelText(from_colmap_text, out / "txt_again");
@@ -250,8 +251,8 @@ TEST(ColmapModel, ColmapWrittenModelRoundTripsByteForByte) {
   // COLMAP reads our text back into the original bytes.
   fs::create_directories(out / "colmap_bin");
   RunShell("colmap model_converter --input_path " + Quote(out / "txt") + " --output_path " +
-          Quote(out / "colmap_bin") + " --output_type BIN",
-      &code);
+               Quote(out / "colmap_bin") + " --output_type BIN",
+           &code);
   ASSERT_EQ(code, 0);
   ExpectSameModel(SortedById(model), SortedById(ReadColmapModelBinary(out / "colmap_bin")));
 }

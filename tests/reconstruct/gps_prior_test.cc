@@ -2,10 +2,10 @@
 // metric scale, a heading and a shift, GPS fixes with chosen errors.
 #include "reconstruct/gps_prior.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <vector>
+
+#include <gtest/gtest.h>
 
 namespace geoalign {
 namespace {
@@ -18,7 +18,8 @@ Eigen::Vector3d LlaFromEnu(const Eigen::Vector3d& enu) {
   Eigen::Vector3d lla(kLat0, kLon0, kH0);
   for (int it = 0; it < 5; ++it) {
     const Eigen::Vector3d d = enu - enu_from_ecef * EcefFromLla(lla.x(), lla.y(), lla.z());
-    lla += Eigen::Vector3d(d.y() / 111132.0, d.x() / (111320.0 * std::cos(RadFromDeg(lla.x()))), d.z());
+    lla += Eigen::Vector3d(d.y() / 111132.0, d.x() / (111320.0 * std::cos(RadFromDeg(lla.x()))),
+                           d.z());
   }
   return lla;
 }
@@ -33,8 +34,9 @@ struct Flight {
 template <typename ErrorFn>
 Flight MakeFlight(ErrorFn error_m) {
   Flight f;
-  f.enu_from_leveled = Sim3(7.75, Eigen::Quaterniond(Eigen::AngleAxisd(RadFromDeg(-30.0), Eigen::Vector3d::UnitZ())),
-                            Eigen::Vector3d(12.0, -7.0, 3.0));
+  f.enu_from_leveled =
+      Sim3(7.75, Eigen::Quaterniond(Eigen::AngleAxisd(RadFromDeg(-30.0), Eigen::Vector3d::UnitZ())),
+           Eigen::Vector3d(12.0, -7.0, 3.0));
   int i = 0;
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 5; ++c, ++i) {
@@ -53,7 +55,8 @@ Flight MakeFlight(ErrorFn error_m) {
 Eigen::Vector3d PriorError(const GpsPriorReport& r, const Flight& f, int i) {
   const Rigid3 enu_from_ecef = EnuFromEcef(r.origin_lat_deg, r.origin_lon_deg, r.origin_h_m);
   const Eigen::Vector3d truth_lla = LlaFromEnu(f.true_enu[i]);
-  const Eigen::Vector3d truth = enu_from_ecef * EcefFromLla(truth_lla.x(), truth_lla.y(), truth_lla.z());
+  const Eigen::Vector3d truth =
+      enu_from_ecef * EcefFromLla(truth_lla.x(), truth_lla.y(), truth_lla.z());
   return r.enu_from_leveled * f.leveled[i] - truth;
 }
 
@@ -78,8 +81,8 @@ TEST(GpsPrior, HeightErrorsDoNotMakeOutliers) {
     EXPECT_LT(std::abs(e.z()), 1.0) << i;
   }
   // So does the ground-height mean (the 100 m camera is left out of it).
-  const double ground_shift =
-      r.camera_mean_enu.z() - r.scale * r.camera_mean_leveled.z() - (r.enu_from_leveled.translation.z());
+  const double ground_shift = r.camera_mean_enu.z() - r.scale * r.camera_mean_leveled.z() -
+                              (r.enu_from_leveled.translation.z());
   EXPECT_LT(std::abs(ground_shift), 1.0);
 }
 

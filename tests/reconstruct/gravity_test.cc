@@ -17,14 +17,21 @@ double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
   return DegFromRad(std::acos(std::clamp(a.normalized().dot(b.normalized()), -1.0, 1.0)));
 }
 
-Eigen::Matrix3d Rx(double deg) { return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitX()).toRotationMatrix(); }
-Eigen::Matrix3d Ry(double deg) { return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitY()).toRotationMatrix(); }
-Eigen::Matrix3d Rz(double deg) { return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitZ()).toRotationMatrix(); }
+Eigen::Matrix3d Rx(double deg) {
+  return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitX()).toRotationMatrix();
+}
+Eigen::Matrix3d Ry(double deg) {
+  return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitY()).toRotationMatrix();
+}
+Eigen::Matrix3d Rz(double deg) {
+  return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+}
 
 TEST(Gravity, DownInCameraFromGimbalAngles) {
   EXPECT_LT((DownInCameraFromGimbal(-90, 0) - Eigen::Vector3d(0, 0, 1)).norm(), 1e-12);  // nadir
   EXPECT_LT((DownInCameraFromGimbal(0, 0) - Eigen::Vector3d(0, 1, 0)).norm(), 1e-12);    // horizon
-  EXPECT_LT((DownInCameraFromGimbal(0, 90) - Eigen::Vector3d(1, 0, 0)).norm(), 1e-12);   // rolled right
+  EXPECT_LT((DownInCameraFromGimbal(0, 90) - Eigen::Vector3d(1, 0, 0)).norm(),
+            1e-12);  // rolled right
   // Against the rotation itself: NED_from_gimbal = Rz(yaw) Ry(pitch) Rx(roll),
   // camera axes (x right, y down, z forward) = gimbal (y, z, x).
   Eigen::Matrix3d gimbal_from_camera;
@@ -63,8 +70,9 @@ Flight MakeFlight(const FlightSpec& spec) {
   std::mt19937_64 rng(spec.seed);
   std::normal_distribution<double> n01(0, 1);
   Flight f;
-  f.model_from_enu = Sim3(0.12, Eigen::Quaterniond(Eigen::AngleAxisd(2.0, Eigen::Vector3d(0.3, -1, 0.6).normalized())),
-                          Eigen::Vector3d(4, -2, 9));
+  f.model_from_enu = Sim3(
+      0.12, Eigen::Quaterniond(Eigen::AngleAxisd(2.0, Eigen::Vector3d(0.3, -1, 0.6).normalized())),
+      Eigen::Vector3d(4, -2, 9));
   f.up_model = f.model_from_enu.rotation * Eigen::Vector3d::UnitZ();
   const Rigid3 enu_from_ecef = EnuFromEcef(kLat0, kLon0, 0.0);
   const double az = RadFromDeg(spec.downhill_azimuth_deg);
@@ -90,8 +98,8 @@ Flight MakeFlight(const FlightSpec& spec) {
       enu_from_camera.col(0) = Eigen::Vector3d(1, 0, 0);
       enu_from_camera.col(1) = Eigen::Vector3d(0, -1, 0);
       enu_from_camera.col(2) = Eigen::Vector3d(0, 0, -1);
-      const Eigen::Matrix3d noise = Rx(spec.attitude_noise_deg * n01(rng)) *
-                                    Ry(spec.attitude_noise_deg * n01(rng));
+      const Eigen::Matrix3d noise =
+          Rx(spec.attitude_noise_deg * n01(rng)) * Ry(spec.attitude_noise_deg * n01(rng));
       enu_from_camera = noise * enu_from_camera;
       const Eigen::Quaterniond cam_from_model(
           (f.model_from_enu.rotation.toRotationMatrix() * enu_from_camera).transpose());
@@ -118,7 +126,8 @@ double HeightRangeOverExtent(const Flight& f, const Sim3& leveled_from_model) {
   return (hi.z() - lo.z()) / (hi - lo).head<2>().norm();
 }
 
-std::vector<Eigen::Vector3d> Inliers(const GroundPlaneReport& g, const std::vector<Eigen::Vector3d>& p) {
+std::vector<Eigen::Vector3d> Inliers(const GroundPlaneReport& g,
+                                     const std::vector<Eigen::Vector3d>& p) {
   std::vector<Eigen::Vector3d> in;
   for (size_t i = 0; i < p.size(); ++i) {
     if (g.inlier_mask[i]) in.push_back(p[i]);
@@ -154,7 +163,8 @@ TEST(Gravity, LevelFlightOverSlopingGroundIsLevelledOnTheGpsVertical) {
   const Eigen::Vector3d downhill_enu =
       (f.model_from_enu.rotation.conjugate() * l.rotation.conjugate()) *
       Eigen::Vector3d(level.ground_downhill_leveled.x(), level.ground_downhill_leveled.y(), 0);
-  EXPECT_NEAR(WrapDegrees360(DegFromRad(std::atan2(downhill_enu.x(), downhill_enu.y()))), 140.0, 5.0);
+  EXPECT_NEAR(WrapDegrees360(DegFromRad(std::atan2(downhill_enu.x(), downhill_enu.y()))), 140.0,
+              5.0);
   // Ground through Z = 0 at its centroid, cameras 40 m (x 0.12) above it.
   double mean_z = 0;
   for (const auto& p : f.points_model) mean_z += (l * p).z();
@@ -184,7 +194,8 @@ TEST(Gravity, NoisyAltitudesOverASmallFlightFallBackToTheGroundNormal) {
                                               GravityFromGimbal({}, 15), LevelUp::kAuto);
   ASSERT_TRUE(level.success);
   EXPECT_EQ(level.up_source, "ground_normal");
-  EXPECT_LT(AngleDeg(level.leveled_from_model.rotation * f.up_model, Eigen::Vector3d::UnitZ()), 0.3);
+  EXPECT_LT(AngleDeg(level.leveled_from_model.rotation * f.up_model, Eigen::Vector3d::UnitZ()),
+            0.3);
 }
 
 TEST(Gravity, GimbalGivesUpWhenGpsCannot) {
@@ -204,9 +215,9 @@ TEST(Gravity, GimbalGivesUpWhenGpsCannot) {
   EXPECT_EQ(level.up_source, "gimbal");
   EXPECT_LT(HeightRangeOverExtent(f, level.leveled_from_model), 0.02);
   // Both: GPS first, their disagreement reported.
-  const LevelingReport both = ChooseLeveling(ground, Inliers(ground, f.points_model),
-                                             GravityFromGps(f.centers_model, f.lla), gimbal,
-                                             LevelUp::kAuto);
+  const LevelingReport both =
+      ChooseLeveling(ground, Inliers(ground, f.points_model),
+                     GravityFromGps(f.centers_model, f.lla), gimbal, LevelUp::kAuto);
   EXPECT_EQ(both.up_source, "gps_vertical");
   EXPECT_GE(both.gravity_disagreement_deg, 0.0);
   EXPECT_LT(both.gravity_disagreement_deg, 1.0);

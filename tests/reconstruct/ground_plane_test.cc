@@ -98,7 +98,8 @@ TEST(GroundPlane, RejectsARoofLargerThanTheGround) {
   std::uniform_real_distribution<double> u(-45, 45);
   const Eigen::Vector3d up = s.normal, a = up.unitOrthogonal(), b = up.cross(a);
   const Eigen::Vector3d ground_pt = s.points[0];
-  for (int i = 0; i < 2600; ++i) s.points.push_back(ground_pt + 12.0 * up + u(rng) * a + u(rng) * b);
+  for (int i = 0; i < 2600; ++i)
+    s.points.push_back(ground_pt + 12.0 * up + u(rng) * a + u(rng) * b);
   const GroundPlaneReport r = FitGroundPlane(s.points, s.centers, s.axes);
   ASSERT_TRUE(r.success) << r.reason;
   ASSERT_GE(r.candidates.size(), 2u);

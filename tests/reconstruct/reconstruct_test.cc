@@ -142,13 +142,15 @@ TEST(ReconstructColmap, FailureIsNoAnswerWithTheLogTail) {
   for (const char* n : {"a.jpg", "b.jpg", "c.jpg"}) WriteBytes(root / "in" / n, FakeJpeg(64, 48));
   // A stand-in for colmap that prints and fails.
   const fs::path fake = root / "fake colmap";
-  std::ofstream(fake) << "#!/bin/sh\necho \"Processed file [1/3]\"\necho \"F1213 boom: $1\" >&2\nexit 3\n";
+  std::ofstream(fake)
+      << "#!/bin/sh\necho \"Processed file [1/3]\"\necho \"F1213 boom: $1\" >&2\nexit 3\n";
   fs::permissions(fake, fs::perms::owner_all);
   ReconstructOptions o;
   o.colmap_executable = fake.string();
   std::vector<ProgressEvent> events;
   try {
-    RunReconstruction(o, root / "in", root / "ws", [&](const ProgressEvent& e) { events.push_back(e); });
+    RunReconstruction(o, root / "in", root / "ws",
+                      [&](const ProgressEvent& e) { events.push_back(e); });
     FAIL() << "no error";
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ExitCode::kNoAnswer);
@@ -214,15 +216,17 @@ std::vector<std::string> MatcherArgvFor300Photos(bool with_gps, const std::strin
     if (with_gps) {
       ExifWriteData d;
       d.width = 64, d.height = 48;
-      d.gps = ExifGps{46.84 + (i % 20) * 20.0 / 111200.0, -91.99 + (i / 20) * 20.0 / 76000.0, 240.0};
+      d.gps =
+          ExifGps{46.84 + (i % 20) * 20.0 / 111200.0, -91.99 + (i / 20) * 20.0 / 76000.0, 240.0};
       WriteExif(path.string(), d);
     }
   }
   const fs::path fake = root / "fake colmap";
   const fs::path args = root / "args.txt";
-  std::ofstream(fake) << "#!/bin/sh\necho \"$@\" >> '" << args.string()
-                      << "'\nif [ \"$1\" = mapper ]; then echo \"mapper stops here\" >&2; exit 3; fi\n"
-                      << "exit 0\n";
+  std::ofstream(fake)
+      << "#!/bin/sh\necho \"$@\" >> '" << args.string()
+      << "'\nif [ \"$1\" = mapper ]; then echo \"mapper stops here\" >&2; exit 3; fi\n"
+      << "exit 0\n";
   fs::permissions(fake, fs::perms::owner_all);
   ReconstructOptions o;
   o.colmap_executable = fake.string();
@@ -279,13 +283,13 @@ TEST(ReconstructBrighton, RegistersAtLeast16AndSkipsTheBadFiles) {
   // tests may be shared, so the check uses COLMAP's CPU time over 2 cores
   // (plus our own steps) rather than the wall clock.
   const Json& t = r["timings"];
-  const double two_core_estimate_s =
-      t["colmap_cpu_s"].get<double>() / 2.0 + (t["total_s"].get<double>() - t["colmap_s"].get<double>());
+  const double two_core_estimate_s = t["colmap_cpu_s"].get<double>() / 2.0 +
+                                     (t["total_s"].get<double>() - t["colmap_s"].get<double>());
   EXPECT_LT(two_core_estimate_s, 240.0) << t.dump();
-  std::cout << "brighton: 2-core estimate " << two_core_estimate_s << " s, wall " << Brighton().time_s
-            << " s\n";
-  std::cout << "brighton: registered " << r["num_registered"] << "/18, points "
-            << r["num_points"] << ", timings " << r["timings"].dump() << "\n";
+  std::cout << "brighton: 2-core estimate " << two_core_estimate_s << " s, wall "
+            << Brighton().time_s << " s\n";
+  std::cout << "brighton: registered " << r["num_registered"] << "/18, points " << r["num_points"]
+            << ", timings " << r["timings"].dump() << "\n";
 }
 
 TEST(ReconstructBrighton, LevelledCamerasFlyLevel) {
@@ -355,17 +359,16 @@ TEST(ReconstructBrighton, GpsPriorGivesMetricScaleAndHeading) {
   EXPECT_LT(g["residuals_m"]["rms"].get<double>(), 3.0);
   // Levelled on the GPS vertical, an unconstrained fit finds no tilt left.
   EXPECT_LT(g["tilt_deg"].get<double>(), 1.0);
-  std::cout << "brighton gps prior: scale " << scale << " m/unit, flight height "
-            << mean_h * scale << " m, heading " << g["heading_deg"] << ", rms "
-            << g["residuals_m"]["rms"] << " m\n";
+  std::cout << "brighton gps prior: scale " << scale << " m/unit, flight height " << mean_h * scale
+            << " m, heading " << g["heading_deg"] << ", rms " << g["residuals_m"]["rms"] << " m\n";
 }
 
 TEST(ReconstructBrighton, WorkspaceFilesAreComplete) {
   GEOALIGN_REQUIRE_BRIGHTON();
   const fs::path ws = Brighton().workspace;
-  for (const char* f : {"logs/extract.log", "logs/match.log", "logs/map.log", "colmap/database.db",
-                        "model/cameras.bin", "model_leveled/images.bin", "level.json",
-                        "reconstruct.json"}) {
+  for (const char* f :
+       {"logs/extract.log", "logs/match.log", "logs/map.log", "colmap/database.db",
+        "model/cameras.bin", "model_leveled/images.bin", "level.json", "reconstruct.json"}) {
     EXPECT_TRUE(fs::exists(ws / f)) << f;
   }
   const ColmapModel model = ReadColmapModel(ws / "model");

@@ -39,11 +39,13 @@ const SynthRun& Synth() {
           root, r.workspace, testing::SurveyCacheKey("test"),
           [&] {
             fs::remove_all(r.survey);
-            const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" +
-                                    r.survey.string() + "' > '" + (root / "synth.log").string() + "' 2>&1";
+            const std::string cmd = std::string(GEOALIGN_BINARY) +
+                                    " synth --preset test --quiet --out '" + r.survey.string() +
+                                    "' > '" + (root / "synth.log").string() + "' 2>&1";
             const int status = std::system(cmd.c_str());
             if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
-              throw std::runtime_error("geoalign synth failed: see " + (root / "synth.log").string());
+              throw std::runtime_error("geoalign synth failed: see " +
+                                       (root / "synth.log").string());
             }
             return testing::TimedReconstruction(r.survey / "images", r.workspace);
           },
@@ -80,8 +82,7 @@ Sim3 WorldFromLeveled(const LeveledWorkspace& ws, const Json& truth) {
   return fit ? *fit : Sim3();
 }
 
-#define REQUIRE_SYNTH()                                 \
-  ASSERT_TRUE(Synth().ok) << Synth().error;
+#define REQUIRE_SYNTH() ASSERT_TRUE(Synth().ok) << Synth().error;
 
 TEST(ReconstructSynth, TestSurveyRegistersAtLeast90Percent) {
   REQUIRE_SYNTH();
@@ -100,7 +101,8 @@ TEST(ReconstructSynth, LevelledGroundNormalWithinOneDegreeOfTruth) {
   Eigen::Vector3d true_normal(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
   true_normal.normalize();
   if (true_normal.z() < 0) true_normal = -true_normal;
-  const Eigen::Vector3d leveled_up_in_world = world_from_leveled.rotation * Eigen::Vector3d::UnitZ();
+  const Eigen::Vector3d leveled_up_in_world =
+      world_from_leveled.rotation * Eigen::Vector3d::UnitZ();
   const double angle =
       DegFromRad(std::acos(std::clamp(leveled_up_in_world.dot(true_normal), -1.0, 1.0)));
   EXPECT_LT(angle, 1.0);

@@ -56,10 +56,19 @@ inline void WriteBytes(const fs::path& path, const std::string& bytes) {
 // entropy bytes, EOI); pixels are not decodable, the structure check passes.
 inline std::string FakeJpeg(int width, int height, bool with_eoi = true) {
   std::string b = {'\xFF', '\xD8'};
-  const char sof[] = {'\xFF', '\xC0', 0, 11, 8,
-                      static_cast<char>(height >> 8), static_cast<char>(height & 0xFF),
-                      static_cast<char>(width >> 8), static_cast<char>(width & 0xFF),
-                      1, 1, 0x11, 0};
+  const char sof[] = {'\xFF',
+                      '\xC0',
+                      0,
+                      11,
+                      8,
+                      static_cast<char>(height >> 8),
+                      static_cast<char>(height & 0xFF),
+                      static_cast<char>(width >> 8),
+                      static_cast<char>(width & 0xFF),
+                      1,
+                      1,
+                      0x11,
+                      0};
   b.append(sof, sizeof(sof));
   const char sos[] = {'\xFF', '\xDA', 0, 8, 1, 1, 0, 0, 63, 0};
   b.append(sos, sizeof(sos));
@@ -113,7 +122,8 @@ inline std::string ColmapKey(const std::string& executable) {
     if (std::fgets(line, sizeof(line), p)) first_line = line;
     ::pclose(p);
   }
-  while (!first_line.empty() && (first_line.back() == '\n' || first_line.back() == '\r')) first_line.pop_back();
+  while (!first_line.empty() && (first_line.back() == '\n' || first_line.back() == '\r'))
+    first_line.pop_back();
   return first_line + " (" + exe.string() + " " + FileHash(exe) + ")";
 }
 
@@ -160,10 +170,10 @@ inline std::string SurveyCacheKey(const std::string& preset) {
 struct BrightonRun {
   bool ok = false;
   std::string error;
-  fs::path images;     // the test folder (with spaces, a corrupt JPEG and a text file)
+  fs::path images;  // the test folder (with spaces, a corrupt JPEG and a text file)
   fs::path workspace;
-  Json report;         // reconstruct.json
-  double time_s = 0;   // of the run that made it
+  Json report;        // reconstruct.json
+  double time_s = 0;  // of the run that made it
 };
 
 // The brighton photos as symlinks in a folder whose path has spaces, plus a
@@ -191,8 +201,9 @@ inline fs::path MakeBrightonTestFolder(const fs::path& root) {
 // keys above), or `workspace` has no reconstruct.json; then `load` reads the
 // result, still under the lock. The stamp is the key's lines, then
 // "time_s: SECONDS". Returns the reported seconds; throws what `make` or `load` throw.
-inline double CachedReconstruction(const fs::path& root, const fs::path& workspace, const std::string& key,
-                                   const std::function<double()>& make, const std::function<void()>& load) {
+inline double CachedReconstruction(const fs::path& root, const fs::path& workspace,
+                                   const std::string& key, const std::function<double()>& make,
+                                   const std::function<void()>& load) {
   const int fd = ::open((root / "lock").c_str(), O_CREAT | O_RDWR, 0644);
   ::flock(fd, LOCK_EX);
   struct Unlock {
@@ -258,11 +269,11 @@ inline const BrightonRun& Brighton() {
   return run;
 }
 
-#define GEOALIGN_REQUIRE_BRIGHTON()                                                   \
-  do {                                                                                \
-    if (!::geoalign::testing::HaveBrighton()) {                                       \
-      GTEST_SKIP() << "needs ../shared/data/brighton_beach/images (absent here)";     \
-    }                                                                                 \
+#define GEOALIGN_REQUIRE_BRIGHTON()                                                           \
+  do {                                                                                        \
+    if (!::geoalign::testing::HaveBrighton()) {                                               \
+      GTEST_SKIP() << "needs ../shared/data/brighton_beach/images (absent here)";             \
+    }                                                                                         \
     ASSERT_TRUE(::geoalign::testing::Brighton().ok) << ::geoalign::testing::Brighton().error; \
   } while (0)
 

@@ -3,9 +3,9 @@
 // pipeline use these).
 #include "reconstruct/workspace.h"
 
-#include <gtest/gtest.h>
-
 #include <functional>
+
+#include <gtest/gtest.h>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -45,22 +45,26 @@ TEST(ReadLevelJson, BadFilesAreBadInputNamingTheFile) {
 TEST(ReadLevelJson, ReadsTheSimilarityAndThePlane) {
   const fs::path dir = testing::FreshTmp("level_ok");
   const std::string level = (dir / "level.json").string();
-  WriteFileAtomic(level, R"({"leveled_from_model": [[2, 0, 0, 1], [0, 2, 0, 2], [0, 0, 2, 3], [0, 0, 0, 1]],
+  WriteFileAtomic(
+      level, R"({"leveled_from_model": [[2, 0, 0, 1], [0, 2, 0, 2], [0, 0, 2, 3], [0, 0, 0, 1]],
                             "plane": [0, 0, 1, -4]})");
   const LevelFile l = ReadLevelJson(level);
   EXPECT_NEAR(l.leveled_from_model.scale, 2.0, 1e-12);
-  EXPECT_LT((l.leveled_from_model * Eigen::Vector3d(1, 1, 1) - Eigen::Vector3d(3, 4, 5)).norm(), 1e-12);
+  EXPECT_LT((l.leveled_from_model * Eigen::Vector3d(1, 1, 1) - Eigen::Vector3d(3, 4, 5)).norm(),
+            1e-12);
   ASSERT_TRUE(l.plane_in_model.has_value());
   EXPECT_EQ(*l.plane_in_model, Eigen::Vector4d(0, 0, 1, -4));
-  WriteFileAtomic(level, R"({"leveled_from_model": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]]})");
+  WriteFileAtomic(
+      level, R"({"leveled_from_model": [[1, 0, 0, 0], [0, 1, 0, 0], [0, 0, 1, 0], [0, 0, 1, 1]]})");
   ExpectBadInput([&] { ReadLevelJson(level); }, level, "last row");
 }
 
 TEST(GpsPriorJson, RoundTripsWhatGeorefAndRegisterUse) {
   GpsPriorReport r;
   r.success = true;
-  r.enu_from_leveled = Sim3(1.7, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())),
-                            Eigen::Vector3d(1, 2, 3));
+  r.enu_from_leveled =
+      Sim3(1.7, Eigen::Quaterniond(Eigen::AngleAxisd(0.4, Eigen::Vector3d::UnitZ())),
+           Eigen::Vector3d(1, 2, 3));
   r.origin_lat_deg = 50.8;
   r.origin_lon_deg = -0.1;
   r.origin_h_m = 40;

@@ -54,7 +54,8 @@ TEST(OrientationField, IgnoresContrastPolarityAndTones) {
   const cv::Mat fm = ComputeOrientationField(g, mask, 1.0, 2.0);
   EXPECT_EQ(cv::norm(fm(cv::Rect(0, 0, 300, 768)), cv::NORM_INF), 0.0);
   // Unrelated structure agrees about 0.
-  const cv::Mat other = ComputeOrientationField(Grey(ProceduralTexture(768, 768, 12)), cv::Mat(), 1.0, 2.0);
+  const cv::Mat other =
+      ComputeOrientationField(Grey(ProceduralTexture(768, 768, 12)), cv::Mat(), 1.0, 2.0);
   EXPECT_LT(std::abs(FieldAgreement(f, other, Sim2())), 0.1);
 }
 
@@ -87,7 +88,8 @@ TEST(AlignFields, RecoversAKnownSimilarityToATenthOfAPixel) {
   cv::Mat tg = 255 - Grey(q);
   const cv::Mat templ = ComputeOrientationField(tg, m, 1.0, 1.5);
   // Start 2.5 px, 2 degrees and 3% away.
-  const Sim2 start = Sim2(1.04 * 1.03, truth.angle_rad + RadFromDeg(2.0), truth.translation + Eigen::Vector2d(2.5, -1.5));
+  const Sim2 start = Sim2(1.04 * 1.03, truth.angle_rad + RadFromDeg(2.0),
+                          truth.translation + Eigen::Vector2d(2.5, -1.5));
   const FieldAlignment a = AlignFields(templ, ref, start, FieldAlignOptions());
   ASSERT_TRUE(a.success);
   EXPECT_LT(MaxCornerError(a.reference_from_template, truth, tw, th), 0.1);
@@ -106,19 +108,23 @@ TEST(DenseStage, RegistersAnInvertedRotatedQuery) {
   const MemoryRaster raster(Texture());
   RegisterOptions features_only;
   features_only.dense_search = false;
-  const RegistrationReport f = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, features_only);
-  EXPECT_EQ(f.status, "rejected") << "features matched an inverted query: the test no longer tests the dense stage";
+  const RegistrationReport f =
+      Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, features_only);
+  EXPECT_EQ(f.status, "rejected")
+      << "features matched an inverted query: the test no longer tests the dense stage";
   const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
   ASSERT_TRUE(r.ok()) << r.reason;
   EXPECT_EQ(r.method, "dense");
   EXPECT_LT(MaxCornerError(r.satellite_from_query, truth, q, q), 0.5)
-      << "centre " << (r.center_px - Eigen::Vector2d(402, 371)).transpose() << " rotation " << r.rotation_deg
-      << " scale " << r.scale;
+      << "centre " << (r.center_px - Eigen::Vector2d(402, 371)).transpose() << " rotation "
+      << r.rotation_deg << " scale " << r.scale;
   {
-    const DenseRefinement d = RefineDense(Grey(img), mask, raster, truth, 512, 1.5, FieldAlignOptions());
+    const DenseRefinement d =
+        RefineDense(Grey(img), mask, raster, truth, 512, 1.5, FieldAlignOptions());
     EXPECT_LT(MaxCornerError(d.satellite_from_query, truth, q, q), 0.5) << "from the truth";
   }
-  EXPECT_GT(r.confidence_terms.at("dense_significance"), 1.5 * RegisterOptions().min_dense_significance);
+  EXPECT_GT(r.confidence_terms.at("dense_significance"),
+            1.5 * RegisterOptions().min_dense_significance);
   EXPECT_LT(r.second_best_ratio, 0.7);
   bool listed = false;
   for (const RegistrationHypothesis& h : r.hypotheses) listed |= h.stage == "dense";
@@ -128,7 +134,8 @@ TEST(DenseStage, RegistersAnInvertedRotatedQuery) {
 TEST(DenseStage, AQueryFromElsewhereIsRejectedByBothStages) {
   cv::Mat img, mask;
   const int q = 360;
-  CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q, q, &img, &mask);
+  CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q, q,
+           &img, &mask);
   const MemoryRaster raster(Texture());
   const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
   EXPECT_EQ(r.status, "rejected") << "method " << r.method << " at " << r.center_px.transpose();
@@ -138,7 +145,8 @@ TEST(DenseStage, AQueryFromElsewhereIsRejectedByBothStages) {
 // Real cross-source pairs: NAIP 2009 NIR and 2020 RGB against 2014 RGB.
 TEST(DenseStage, NaipAcrossYearsAndBands) {
   const std::string dir = std::string(GEOALIGN_SHARED_DATA_DIR) + "/naip_minnesota/";
-  if (!std::filesystem::exists(dir + "naip_20140720.tif")) GTEST_SKIP() << "no shared data at " << dir;
+  if (!std::filesystem::exists(dir + "naip_20140720.tif"))
+    GTEST_SKIP() << "no shared data at " << dir;
   // 5 m grids in EPSG:26914 with origins (485900, 5209247) for 2009 and
   // (485900, 5209245) for 2014 (gdalinfo): 2014 pixel = 2009 pixel - (0, 0.4).
   const cv::Mat sat = cv::imread(dir + "naip_20140720.tif", cv::IMREAD_COLOR);
@@ -197,13 +205,15 @@ TEST(DenseStage, TheFieldFitLeavesOutShadowsOfAnotherSun) {
   testing::MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
   const MemoryRaster raster(sat);
   const cv::Mat g = Grey(img);
-  const DenseRefinement whole = RefineDenseCoarseToFine(g, mask, raster, truth, FieldAlignOptions());
+  const DenseRefinement whole =
+      RefineDenseCoarseToFine(g, mask, raster, truth, FieldAlignOptions());
   const DenseRefinement lit =
       RefineDenseCoarseToFine(g, WithoutDarkest(g, mask, 0.25), raster, truth, FieldAlignOptions());
   ASSERT_TRUE(whole.success && lit.success);
   const double whole_err = MaxCornerError(whole.satellite_from_query, truth, q, q);
   const double lit_err = MaxCornerError(lit.satellite_from_query, truth, q, q);
-  EXPECT_GT(whole_err, 2.0) << "the moved shadows no longer pull the whole query's fit: the test tests nothing";
+  EXPECT_GT(whole_err, 2.0)
+      << "the moved shadows no longer pull the whole query's fit: the test tests nothing";
   EXPECT_LT(lit_err, 1.0) << "whole query " << whole_err;
   EXPECT_GT(lit.significance, RegisterOptions().min_dense_significance);
 }
@@ -217,7 +227,8 @@ TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
   if (sat.empty()) GTEST_SKIP() << "no shared data at " << SharedColoradoPath();
   const MemoryRaster raster(sat);
   RegisterOptions dense_only;
-  dense_only.min_inliers = dense_only.clear_verified_inliers = dense_only.trusted_feature_inliers = 1000000;
+  dense_only.min_inliers = dense_only.clear_verified_inliers = dense_only.trusted_feature_inliers =
+      1000000;
   dense_only.fields_dark_fraction = 0.25;
   const int q = 512;
   for (const double rotation : {200.0, 63.0}) {
@@ -225,7 +236,8 @@ TEST(DenseStage, ShadowsOfAnotherSunDoNotPassAsAnAnswer) {
     cv::Mat img, mask;
     CutQuery(sat, truth, q, q, &img, &mask);
     testing::MoveShadows(&img, Eigen::Vector2d(12 * 0.8, 12 * 0.6));
-    const RegistrationReport r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, dense_only);
+    const RegistrationReport r =
+        Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, dense_only);
     const double err = MaxCornerError(r.satellite_from_query, truth, q, q);
     if (rotation == 200.0) {
       ASSERT_TRUE(r.ok()) << r.reason;

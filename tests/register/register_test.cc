@@ -1,5 +1,7 @@
 // Registration against known truth: synthetic warps of procedural textures
 // (always) and of real satellite crops (skipped when ../shared/data is absent).
+#include "register/register.h"
+
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -11,9 +13,8 @@
 #include "register/gate.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
-#include "register/register.h"
-#include "tests/register/test_support.h"
 #include "register/similarity_fit.h"
+#include "tests/register/test_support.h"
 
 namespace geoalign {
 namespace {
@@ -193,7 +194,8 @@ TEST(Register, RealForestCropWithRotationAndBlur) {
   r = Register(ImageU8FromMat(img), ImageU8FromMat(mask), raster, {}, {});
   EXPECT_EQ(r.status, "rejected") << "accepted an impostor at " << r.center_px.transpose()
                                   << ": inliers " << r.num_inliers << " of " << r.num_matches
-                                  << ", dense " << r.dense_score << ", second " << r.second_best_ratio;
+                                  << ", dense " << r.dense_score << ", second "
+                                  << r.second_best_ratio;
 }
 
 TEST(ConfidenceGate, TermsAreHalfAtTheirThresholds) {

@@ -237,8 +237,8 @@ TEST(RenderImage, PinholePhotoOfTexturedPlaneEqualsHomographyWarp) {
     if (!hit.hit) return Eigen::Vector3f::Zero();
     return Bilinear(tex, hit.uv.x() * n - 0.5, (1.0 - hit.uv.y()) * n - 0.5);
   };
-  const ImageU8 photo = RenderImage(caster, camera.width, camera.height,
-                                    PinholeRays(camera, cam_from_world), shader);
+  const ImageU8 photo =
+      RenderImage(caster, camera.width, camera.height, PinholeRays(camera, cam_from_world), shader);
 
   // The homography texture_from_photo: plane point X = (x, y, 0) maps to
   // K [r1 r2 t] (x, y, 1); invert it and map to texture pixels.

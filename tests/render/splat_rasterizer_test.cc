@@ -1,11 +1,11 @@
 #include "render/splat_rasterizer.h"
 
-#include <gtest/gtest.h>
-
 #include <algorithm>
 #include <cmath>
 #include <numeric>
 #include <random>
+
+#include <gtest/gtest.h>
 
 #include "render/points_to_splats.h"
 #include "render/view.h"

@@ -1,9 +1,9 @@
 #include "render/true_ortho.h"
 
-#include <gtest/gtest.h>
-
 #include <cmath>
 #include <cstdio>
+
+#include <gtest/gtest.h>
 
 #include "render/heightfield.h"
 #include "synth/flight.h"

@@ -57,7 +57,8 @@ TEST(SynthPresets, BuildTreeFindsTheSourceSamples) {
   ScopedEnv env("GEOALIGN_PRESETS_DIR", nullptr);
   for (const char* name : {"test", "demo"}) {
     const fs::path found = FindSynthPreset(name);
-    EXPECT_TRUE(fs::equivalent(found, fs::path(GEOALIGN_SOURCE_DIR) / "samples" / (std::string(name) + ".json")))
+    EXPECT_TRUE(fs::equivalent(
+        found, fs::path(GEOALIGN_SOURCE_DIR) / "samples" / (std::string(name) + ".json")))
         << found;
   }
 }
@@ -68,7 +69,8 @@ TEST(SynthPresets, EnvironmentOverrideComesFirst) {
   ScopedEnv env("GEOALIGN_PRESETS_DIR", dir.c_str());
   EXPECT_TRUE(fs::equivalent(FindSynthPreset("test"), dir / "test.json"));
   // Not there: the next folders still count.
-  EXPECT_TRUE(fs::equivalent(FindSynthPreset("demo"), fs::path(GEOALIGN_SOURCE_DIR) / "samples" / "demo.json"));
+  EXPECT_TRUE(fs::equivalent(FindSynthPreset("demo"),
+                             fs::path(GEOALIGN_SOURCE_DIR) / "samples" / "demo.json"));
 }
 
 TEST(SynthPresets, MissingPresetNamesItAndTheFoldersTried) {
@@ -109,10 +111,11 @@ TEST(SynthPresets, InstalledExecutableFindsThePrefixPresets) {
   fs::create_hard_link(GEOALIGN_BINARY, prefix / "bin" / "geoalign", ec);
   if (ec) fs::copy_file(GEOALIGN_BINARY, prefix / "bin" / "geoalign");
   WritePreset(prefix / "share" / "geoalign" / "presets" / "test.json", 987654321);
-  const testing::ShellResult help =
-      RunShell("env -u GEOALIGN_PRESETS_DIR " + (prefix / "bin" / "geoalign").string() + " synth --help");
+  const testing::ShellResult help = RunShell(
+      "env -u GEOALIGN_PRESETS_DIR " + (prefix / "bin" / "geoalign").string() + " synth --help");
   EXPECT_EQ(help.code, 0) << help.out;
-  EXPECT_NE(help.out.find("987654321"), std::string::npos) << help.out;  // the preset's seed as the default
+  EXPECT_NE(help.out.find("987654321"), std::string::npos)
+      << help.out;  // the preset's seed as the default
 }
 
 }  // namespace

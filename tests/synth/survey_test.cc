@@ -2,7 +2,6 @@
 // CRS and corners, poses), and COLMAP reconstructs the `test` preset.
 #include "synth/survey.h"
 
-
 #include <chrono>
 #include <cmath>
 #include <cstdio>
@@ -12,10 +11,10 @@
 #include <gtest/gtest.h>
 
 #include "core/json_io.h"
-#include "tests/shell_run.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/exif.h"
+#include "tests/shell_run.h"
 
 namespace geoalign {
 namespace {
@@ -49,7 +48,8 @@ TEST(Synth, FilesAgreeWithTruth) {
   const int epsg = truth["crs"]["epsg"].get<int>();
   EXPECT_EQ(epsg, 32613);  // 107.9 W is UTM zone 13 north
   const UtmZone zone{13, true};
-  const Eigen::Vector2d origin_en(truth["origin"]["easting"].get<double>(), truth["origin"]["northing"].get<double>());
+  const Eigen::Vector2d origin_en(truth["origin"]["easting"].get<double>(),
+                                  truth["origin"]["northing"].get<double>());
   const Eigen::Vector2d expected_en = UtmFromWgs84(o.lat_deg, o.lon_deg, zone);
   EXPECT_NEAR((origin_en - expected_en).norm(), 0.0, 1e-6);
 
@@ -61,7 +61,8 @@ TEST(Synth, FilesAgreeWithTruth) {
   for (int k = 0; k < 6; ++k) EXPECT_NEAR(gt[k], tgt[k].get<double>(), 1e-6) << k;
   EXPECT_EQ(raster->Width(), truth["satellite"]["width"].get<int>());
   EXPECT_NEAR(gt[1], 1.0, 1e-12);
-  const Eigen::Vector2d centre = raster->CrsFromPixel(Eigen::Vector2d(raster->Width() / 2.0 - 0.5, raster->Height() / 2.0 - 0.5));
+  const Eigen::Vector2d centre = raster->CrsFromPixel(
+      Eigen::Vector2d(raster->Width() / 2.0 - 0.5, raster->Height() / 2.0 - 0.5));
   EXPECT_NEAR((centre - origin_en).norm(), 0.0, 1e-6);
   // Several times wider than the flight's footprint.
   EXPECT_GE(raster->Width() * gt[1], 2.9 * 2 * truth["flight"]["half_extent_m"].get<double>());
@@ -90,13 +91,16 @@ TEST(Synth, FilesAgreeWithTruth) {
     ASSERT_TRUE(meta) << error;
     EXPECT_EQ(meta->width, 200);
     ASSERT_TRUE(meta->gps.has_value());
-    const Eigen::Vector2d en_gps = UtmFromWgs84(meta->gps->latitude_deg, meta->gps->longitude_deg, zone);
+    const Eigen::Vector2d en_gps =
+        UtmFromWgs84(meta->gps->latitude_deg, meta->gps->longitude_deg, zone);
     EXPECT_LT((en_gps - Eigen::Vector2d(cc[0], cc[1])).norm(), 5 * 2.0 * std::sqrt(2.0));
     EXPECT_GT((en_gps - Eigen::Vector2d(cc[0], cc[1])).norm(), 1e-3);  // noise was added
     ASSERT_TRUE(meta->FocalLengthPixels().has_value());
     EXPECT_NEAR(*meta->FocalLengthPixels(), 180.0, 180.0 * 0.03);  // integer 35 mm equivalent
     // The image top faces the heading (0 grid degrees) turned by the grid convergence.
-    EXPECT_LT(std::abs(std::remainder(im["yaw_deg"].get<double>() - im["grid_yaw_deg"].get<double>(), 360.0)), 2.0);
+    EXPECT_LT(std::abs(std::remainder(
+                  im["yaw_deg"].get<double>() - im["grid_yaw_deg"].get<double>(), 360.0)),
+              2.0);
   }
 }
 
@@ -121,30 +125,36 @@ TEST(Synth, BadOptionsAreUsageErrors) {
   EXPECT_NE(r.out.find("zigzag"), std::string::npos) << r.out;
   const Result g = RunShell(std::string(GEOALIGN_BINARY) + " synth --out /tmp/x --gps sometimes");
   EXPECT_EQ(g.code, 2) << g.out;
-  const Result t = RunShell(std::string(GEOALIGN_BINARY) + " synth --out /tmp/x --texture /no/such.tif");
+  const Result t =
+      RunShell(std::string(GEOALIGN_BINARY) + " synth --out /tmp/x --texture /no/such.tif");
   EXPECT_EQ(t.code, 3) << t.out;
 }
 
 // COLMAP (CPU) reconstructs the `test` preset with >= 90% of the photos.
 TEST(Synth, ColmapReconstructsTestPreset) {
-  if (RunShell("colmap help").code != 0) GTEST_SKIP() << "colmap is not installed; skipping the COLMAP integration test";
+  if (RunShell("colmap help").code != 0)
+    GTEST_SKIP() << "colmap is not installed; skipping the COLMAP integration test";
   const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / "colmap_test_preset";
   fs::remove_all(dir);
   const auto t0 = std::chrono::steady_clock::now();
-  const Result s = RunShell(std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" + (dir / "survey").string() + "'");
+  const Result s = RunShell(std::string(GEOALIGN_BINARY) + " synth --preset test --quiet --out '" +
+                            (dir / "survey").string() + "'");
   ASSERT_EQ(s.code, 0) << s.out;
   const auto t1 = std::chrono::steady_clock::now();
   const std::string db = (dir / "db.db").string(), images = (dir / "survey" / "images").string();
   fs::create_directories(dir / "sparse");
   const std::string env = "QT_QPA_PLATFORM=offscreen ";
-  Result c = RunShell(env + "colmap feature_extractor --database_path '" + db + "' --image_path '" + images +
-                 "' --ImageReader.single_camera 1 --ImageReader.camera_model SIMPLE_RADIAL"
-                 " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2 --SiftExtraction.max_num_features 2000");
+  Result c = RunShell(env + "colmap feature_extractor --database_path '" + db + "' --image_path '" +
+                      images +
+                      "' --ImageReader.single_camera 1 --ImageReader.camera_model SIMPLE_RADIAL"
+                      " --SiftExtraction.use_gpu 0 --SiftExtraction.num_threads 2 "
+                      "--SiftExtraction.max_num_features 2000");
   ASSERT_EQ(c.code, 0) << c.out;
-  c = RunShell(env + "colmap exhaustive_matcher --database_path '" + db + "' --SiftMatching.use_gpu 0 --SiftMatching.num_threads 2");
+  c = RunShell(env + "colmap exhaustive_matcher --database_path '" + db +
+               "' --SiftMatching.use_gpu 0 --SiftMatching.num_threads 2");
   ASSERT_EQ(c.code, 0) << c.out;
-  c = RunShell(env + "colmap mapper --database_path '" + db + "' --image_path '" + images + "' --output_path '" +
-          (dir / "sparse").string() + "' --Mapper.num_threads 2");
+  c = RunShell(env + "colmap mapper --database_path '" + db + "' --image_path '" + images +
+               "' --output_path '" + (dir / "sparse").string() + "' --Mapper.num_threads 2");
   ASSERT_EQ(c.code, 0) << c.out;
   int best = 0;
   for (const auto& entry : fs::directory_iterator(dir / "sparse")) {

@@ -46,7 +46,8 @@ TEST(SynthWorld, RaysHitTheRoofsAndTheGroundWhereTheyAre) {
     const RayHit hit = caster->Intersect(ray);
     ASSERT_TRUE(hit.hit);
     bool under_tree = false;
-    for (const SynthTree& t : world.trees()) under_tree |= (t.center - b.center).norm() < t.crown_radius + 1;
+    for (const SynthTree& t : world.trees())
+      under_tree |= (t.center - b.center).norm() < t.crown_radius + 1;
     if (under_tree) continue;
     EXPECT_EQ(SynthKindOf(hit.material_id), SynthKind::kRoof);
     EXPECT_EQ(SynthIndexOf(hit.material_id), static_cast<int>(i));
@@ -86,7 +87,8 @@ TEST(SynthFlight, GridIsNadirWithTheAskedOverlap) {
   EXPECT_NEAR(poses[0].grid_yaw_deg, 0.0, 1e-9);
   // Image up is north for a heading of 0: a point north of the camera is above the image centre.
   const Camera camera = cam.ToCamera();
-  const Eigen::Vector2d px = ImgFromCam(camera, poses[0].cam_from_world * (poses[0].center + Eigen::Vector3d(0, 10, -80)));
+  const Eigen::Vector2d px =
+      ImgFromCam(camera, poses[0].cam_from_world * (poses[0].center + Eigen::Vector3d(0, 10, -80)));
   EXPECT_LT(px.y(), camera.PrincipalY() - 10);
   EXPECT_NEAR(px.x(), camera.PrincipalX(), 1e-6);
 }
@@ -140,8 +142,10 @@ TEST(SynthPhoto, PhotosAreTexturedAndDeterministic) {
   cam.k1 = -0.02;
   const Rigid3 pose = CamFromWorldLooking(Eigen::Vector3d(0, 0, 60), 0, 0);
   PhotoRenderOptions options;
-  const ImageU8 a = RenderSynthPhoto(world, *caster, cam.ToCamera(), pose, SurveyDayLook(1), options, 4);
-  const ImageU8 b = RenderSynthPhoto(world, *caster, cam.ToCamera(), pose, SurveyDayLook(1), options, 4);
+  const ImageU8 a =
+      RenderSynthPhoto(world, *caster, cam.ToCamera(), pose, SurveyDayLook(1), options, 4);
+  const ImageU8 b =
+      RenderSynthPhoto(world, *caster, cam.ToCamera(), pose, SurveyDayLook(1), options, 4);
   EXPECT_EQ(a.data, b.data);
   EXPECT_GT(GradientEnergy(a), 4.0);
   // The true albedo ortho: no lighting, band-limited, sampling of contract.md.
