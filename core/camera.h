@@ -46,16 +46,16 @@ std::string CameraModelName(CameraModelId model);
 CameraModelId CameraModelFromName(const std::string& name);
 CameraModelId CameraModelFromId(int id);
 
-// Distortion of normalised coordinates (x/z, y/z): returns the distorted ones.
-Eigen::Vector2d Distort(const Camera& camera, const Eigen::Vector2d& undistorted);
+// Distortion of normalised coordinates uv = (x/z, y/z): returns the distorted ones.
+Eigen::Vector2d Distort(const Camera& camera, const Eigen::Vector2d& uv);
 // Inverse of Distort by Newton iteration (as COLMAP's IterativeUndistortion).
 Eigen::Vector2d Undistort(const Camera& camera, const Eigen::Vector2d& distorted);
 
 // Camera frame (x right, y down, z forward) to COLMAP image coordinates.
 // Points with z <= 0 give a non-finite result.
 Eigen::Vector2d ImgFromCam(const Camera& camera, const Eigen::Vector3d& point_in_cam);
-// COLMAP image coordinates to the ray direction in the camera frame (z = 1).
-Eigen::Vector3d CamFromImg(const Camera& camera, const Eigen::Vector2d& image_point);
+// COLMAP image coordinates xy to the ray direction in the camera frame (z = 1).
+Eigen::Vector3d CamFromImg(const Camera& camera, const Eigen::Vector2d& xy);
 
 inline Eigen::Vector2d PixelFromColmap(const Eigen::Vector2d& colmap_xy) {
   return colmap_xy - Eigen::Vector2d(0.5, 0.5);

@@ -29,7 +29,7 @@ class LocalEnu {
   LocalEnu(double lat0_deg, double lon0_deg, double h0_m);
   Eigen::Vector3d EnuFromWgs84(double lat_deg, double lon_deg, double h_m) const;
   // Returns (lat, lon, h).
-  Eigen::Vector3d Wgs84FromEnu(const Eigen::Vector3d& enu) const;
+  Eigen::Vector3d Wgs84FromEnu(const Eigen::Vector3d& p) const;  // p in ENU metres
   double lat0() const { return lat0_; }
   double lon0() const { return lon0_; }
   double h0() const { return h0_; }

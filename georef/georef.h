@@ -142,7 +142,7 @@ Json JsonFromGeorefOptions(const GeorefOptions& options);
 
 // georef.json (contract.md); `options`, when given, is written as "options"
 // (the effective options beside the output).
-Json GeorefJsonFromResult(const GeorefResult& result);
+Json GeorefJsonFromResult(const GeorefResult& g);
 GeorefResult GeorefResultFromJson(const Json& j);  // throws std::invalid_argument
 void WriteGeorefJson(const std::string& path, const GeorefResult& result,
                      const Json& options = Json());

@@ -65,13 +65,11 @@ struct PipelineResult {
 PipelineResult RunWholePipeline(const PipelineOptions& options,
                                 const std::filesystem::path& images_dir,
                                 const std::filesystem::path& satellite,
-                                const std::filesystem::path& workspace,
-                                const ProgressCallback& progress);
+                                const std::filesystem::path& ws, const ProgressCallback& progress);
 
 // `geoalign georef`: render, register, georef on a reconstructed workspace.
 PipelineResult RunGeorefPipeline(const PipelineOptions& options,
                                  const std::filesystem::path& satellite,
-                                 const std::filesystem::path& workspace,
-                                 const ProgressCallback& progress);
+                                 const std::filesystem::path& ws, const ProgressCallback& progress);
 
 }  // namespace geoalign

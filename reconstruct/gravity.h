@@ -121,7 +121,7 @@ LevelingReport ChooseLeveling(const GroundPlaneReport& ground,
                               const GravityEstimate& gps, const GravityEstimate& gimbal,
                               LevelUp mode, const GravityOptions& options = {});
 
-Json JsonFromGravityEstimate(const GravityEstimate& estimate);
+Json JsonFromGravityEstimate(const GravityEstimate& g);
 Json JsonFromLevelingReport(const LevelingReport& report);
 
 }  // namespace geoalign

@@ -48,7 +48,7 @@ class DenseLevelCache {
     cv::Mat field;
     std::unique_ptr<FieldCorrelator> correlator;
   };
-  const Level& Get(int level, const cv::Rect& region_full, double tensor_sigma_px,
+  const Level& Get(int level, const cv::Rect& region_in, double tensor_sigma_px,
                    int max_template_px);
 
  private:
@@ -63,7 +63,7 @@ class DenseLevelCache {
 // Candidates best first, distinct (options.candidates, then one for each
 // octave of scale not yet represented).
 std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey, const cv::Mat& query_mask,
-                                        const RasterSource& satellite, const cv::Rect& region_full,
+                                        const RasterSource& satellite, const cv::Rect& region_in,
                                         const std::vector<double>& scales,
                                         const std::vector<double>& rotations_deg,
                                         const DenseSearchOptions& options, DenseLevelCache* cache);

@@ -127,12 +127,12 @@ cv::Mat WithoutDarkest(const cv::Mat& grey_in, const cv::Mat& mask, double dark_
   return out;
 }
 
-cv::Rect2d FootprintBounds(const Sim2& m, int qw, int qh) {
+cv::Rect2d FootprintBounds(const Sim2& satellite_from_query, int qw, int qh) {
   double x0 = 1e300, y0 = 1e300, x1 = -1e300, y1 = -1e300;
   for (const Eigen::Vector2d& c :
        {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(qw - 0.5, -0.5),
         Eigen::Vector2d(-0.5, qh - 0.5), Eigen::Vector2d(qw - 0.5, qh - 0.5)}) {
-    const Eigen::Vector2d p = m * c;
+    const Eigen::Vector2d p = satellite_from_query * c;
     x0 = std::min(x0, p.x());
     y0 = std::min(y0, p.y());
     x1 = std::max(x1, p.x());

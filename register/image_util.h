@@ -16,12 +16,12 @@ cv::Mat MatFromImageU8(const ImageU8& image);
 ImageU8 ImageU8FromMat(const cv::Mat& mat);
 
 // Grey (BT.601) of a BGR, BGRA or grey image (a grey image is returned as is, not copied).
-cv::Mat GreyOf(const cv::Mat& bgr_or_grey);
+cv::Mat GreyOf(const cv::Mat& image);
 
 // Grey (BT.601), then CLAHE (clip `clip_limit`, tiles of about `tile_px`).
 // Pixels outside `mask` (when given) do not influence the histogram tiles
 // much: they are filled with the mean of the valid pixels first.
-cv::Mat NormalizeForMatching(const cv::Mat& bgr_or_grey, const cv::Mat& mask, double clip_limit,
+cv::Mat NormalizeForMatching(const cv::Mat& image, const cv::Mat& mask, double clip_limit,
                              int tile_px);
 
 // Dense agreement of two aligned grey images inside `mask`: the magnitude-

@@ -196,11 +196,12 @@ struct FieldResidual {
 
 }  // namespace
 
-double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2& m,
-                      int* num_samples, int* num_agreeing) {
+double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference,
+                      const Sim2& reference_from_template, int* num_samples, int* num_agreeing) {
   const int stride = std::max(1, static_cast<int>(std::sqrt(templ.total() / 60000.0)));
-  const Eigen::Matrix2d A = m.LinearPart();
-  const double c2 = std::cos(2 * m.angle_rad), s2 = std::sin(2 * m.angle_rad);
+  const Eigen::Matrix2d A = reference_from_template.LinearPart();
+  const double c2 = std::cos(2 * reference_from_template.angle_rad),
+               s2 = std::sin(2 * reference_from_template.angle_rad);
   const double cos_agree = std::cos(2 * 25.0 * M_PI / 180.0);
   // Sums for the correlation about the means: a dominant orientation shared
   // by both sides (shadows of one sun, crop rows, canopy) agrees at any
@@ -213,7 +214,7 @@ double FieldAgreement(const cv::Mat& templ, const cv::Mat& reference, const Sim2
       const double tc0 = row[x][0], ts0 = row[x][1];
       const double tm2 = tc0 * tc0 + ts0 * ts0;
       if (tm2 <= 1e-8) continue;
-      const Eigen::Vector2d X = A * Eigen::Vector2d(x, y) + m.translation;
+      const Eigen::Vector2d X = A * Eigen::Vector2d(x, y) + reference_from_template.translation;
       double rc, rs;
       if (!SampleBilinear(reference, X.x(), X.y(), &rc, &rs)) continue;
       const double tc = c2 * tc0 - s2 * ts0, ts = s2 * tc0 + c2 * ts0;

@@ -175,7 +175,7 @@ class Registrar {
                       VerifyCrop* out) const;
   bool GuidedMatchAndFit(const FeatureSet& wq_features, const FeatureSet& sat_features,
                          const Eigen::Vector2d& centre_crop, double r0,
-                         double angular_tolerance_rad, GuidedFit* out) const;
+                         double angular_tolerance_rad, GuidedFit* g) const;
   void FindSecondPlace(const Eigen::Vector2d& centre_crop, double r0, GuidedFit* g) const;
 
   // The query's mask without its darkest o_.fields_dark_fraction (computed once).

@@ -24,7 +24,7 @@ class SatelliteLevels {
     FeatureIndex index;
   };
   // region_full empty = whole raster.
-  const Level& Get(int level, const cv::Rect& region_full);
+  const Level& Get(int level, const cv::Rect& region_in);
 
  private:
   const RasterSource& satellite_;

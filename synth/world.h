@@ -138,7 +138,7 @@ class SynthWorld {
 
   // Surface colour (0..1 RGB, no lighting) of a hit, the texture band-limited
   // to `footprint_m` (the pixel's radius on the surface).
-  Eigen::Vector3f Albedo(const RayHit& hit, double footprint_m, const SynthAppearance& look,
+  Eigen::Vector3f Albedo(const RayHit& hit, double fp, const SynthAppearance& look,
                          const std::vector<SynthBuilding>* buildings = nullptr) const;
   // Lit colour: albedo * (ambient + sun * max(0, n.sun) * unshadowed).
   Eigen::Vector3f Shade(const RayCaster& caster, const Ray& ray, const RayHit& hit,
@@ -146,15 +146,14 @@ class SynthWorld {
                         const std::vector<SynthBuilding>* buildings = nullptr) const;
 
  private:
-  Eigen::Vector3f GroundAlbedo(double x, double y, double footprint,
-                               const SynthAppearance& look) const;
+  Eigen::Vector3f GroundAlbedo(double x, double y, double fp, const SynthAppearance& look) const;
   // GroundAlbedo's steps: the parcel's own pattern (and the distance to its
   // edge), then the field margins and stones, then the roads over them.
-  Eigen::Vector3f ParcelAlbedo(double x, double y, double footprint, double fine, double mid,
+  Eigen::Vector3f ParcelAlbedo(double x, double y, double fp, double fine, double mid,
                                const SynthAppearance& look, double* edge_m) const;
-  Eigen::Vector3f WithMarginsAndStones(Eigen::Vector3f rgb, double x, double y, double footprint,
+  Eigen::Vector3f WithMarginsAndStones(Eigen::Vector3f rgb, double x, double y, double fp,
                                        double edge_m, const SynthAppearance& look) const;
-  Eigen::Vector3f WithRoads(Eigen::Vector3f rgb, double x, double y, double footprint, double fine,
+  Eigen::Vector3f WithRoads(Eigen::Vector3f rgb, double x, double y, double fp, double fine,
                             double mid) const;
   Eigen::Vector3f VegetationTint(const Eigen::Vector3f& green, float season) const;
 
