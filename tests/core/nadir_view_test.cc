@@ -14,6 +14,7 @@
 #include "core/options.h"
 #include "core/timer.h"
 #include "core/transforms.h"
+#include "tests/expect_bad_input.h"
 
 namespace geoalign {
 namespace {
@@ -27,17 +28,7 @@ fs::path TmpDir(const std::string& name) {
   return dir;
 }
 
-void ExpectBadInput(const std::function<void()>& f, const std::string& file,
-                    const std::string& fragment) {
-  try {
-    f();
-    FAIL() << "expected BadInput for " << file;
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ExitCode::kBadInput);
-    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  }
-}
+using testing::ExpectBadInput;
 
 TEST(NadirViewJson, RoundTripsWithFrameAndSource) {
   NadirView v;

@@ -8,6 +8,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "georef/apply.h"
+#include "tests/expect_bad_input.h"
 #include "tests/georef/synthetic_georef.h"
 
 namespace geoalign {
@@ -153,17 +154,7 @@ TEST(ComputeGeoref, MirroredRegistrationIsRefused) {
   EXPECT_THROW(ComputeGeoref(in, *GeoRaster::Open(s.satellite_tif)), std::invalid_argument);
 }
 
-void ExpectBadInput(const std::function<void()>& f, const std::string& file,
-                    const std::string& fragment) {
-  try {
-    f();
-    FAIL() << "expected BadInput for " << file;
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ExitCode::kBadInput);
-    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  }
-}
+using testing::ExpectBadInput;
 
 // level.json, nadir.json and the gps_prior block have their owners' readers
 // (tests/reconstruct/workspace_test.cc, tests/core/nadir_view_test.cc).

@@ -11,22 +11,13 @@
 #include "core/file_util.h"
 #include "reconstruct/gps_prior.h"
 #include "test_support.h"
+#include "tests/expect_bad_input.h"
 
 namespace geoalign {
 namespace {
 namespace fs = std::filesystem;
 
-void ExpectBadInput(const std::function<void()>& f, const std::string& file,
-                    const std::string& fragment) {
-  try {
-    f();
-    FAIL() << "expected BadInput for " << file;
-  } catch (const Error& e) {
-    EXPECT_EQ(e.code(), ExitCode::kBadInput);
-    EXPECT_NE(std::string(e.what()).find(file), std::string::npos) << e.what();
-    EXPECT_NE(std::string(e.what()).find(fragment), std::string::npos) << e.what();
-  }
-}
+using testing::ExpectBadInput;
 
 // (Moved from tests/georef when georef stopped reading level.json and
 // reconstruct.json itself.)
