@@ -97,6 +97,9 @@ namespace {
 
 // What the batch's workers share; `mu` guards `report` and `finished`.
 struct BatchRun {
+  BatchRun(const BatchOptions& o, const std::vector<Flight>& f, const fs::path& out,
+           const ProgressCallback& p)
+      : options(o), flights(f), out_dir(out), progress(p) {}
   const BatchOptions& options;
   const std::vector<Flight>& flights;
   const fs::path& out_dir;
