@@ -55,12 +55,22 @@ bool SatelliteRenderOptions::IsValid(std::string* error) const {
   return true;
 }
 
+namespace {
+
+// The unit vector towards the sun (x East, y North, z Up) from its azimuth
+// (clockwise from North) and elevation, in radians.
+Eigen::Vector3d SunDirection(double azimuth_rad, double elevation_rad) {
+  return Eigen::Vector3d(std::sin(azimuth_rad) * std::cos(elevation_rad),
+                         std::cos(azimuth_rad) * std::cos(elevation_rad), std::sin(elevation_rad));
+}
+
+}  // namespace
+
 SynthAppearance SurveyDayLook(uint64_t seed) {
   SynthAppearance look;
   const double az = RadFromDeg(120 + 60 * HashUnit(HashU64(seed ^ 0x5A11)));
   const double el = RadFromDeg(45 + 15 * HashUnit(HashU64(seed ^ 0x5A12)));
-  look.sun_direction =
-      Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
+  look.sun_direction = SunDirection(az, el);
   look.sun_intensity = 0.8f;
   look.ambient = 0.35f;
   look.season = 0.0f;
@@ -71,8 +81,7 @@ SynthAppearance SatelliteDayLook(uint64_t seed) {
   SynthAppearance look;
   const double az = RadFromDeg(190 + 40 * HashUnit(HashU64(seed ^ 0x5B11)));
   const double el = RadFromDeg(28 + 12 * HashUnit(HashU64(seed ^ 0x5B12)));
-  look.sun_direction =
-      Eigen::Vector3d(std::sin(az) * std::cos(el), std::cos(az) * std::cos(el), std::sin(el));
+  look.sun_direction = SunDirection(az, el);
   look.sun_intensity = 0.7f;
   look.ambient = 0.42f;
   look.season = 0.55f;                               // drier vegetation
