@@ -108,7 +108,7 @@ std::vector<fs::path> PhotoFiles(const fs::path& dir) {
 class StageRunner {
  public:
   StageRunner(const PipelineOptions& options, const fs::path& ws, RunReport* report)
-      : options_(options), ws_(ws), manifest_(ws), report_(report) {
+      : ws_(ws), manifest_(ws), report_(report) {
     if (options.force) manifest_.Clear();
   }
 
@@ -152,7 +152,6 @@ class StageRunner {
   }
 
  private:
-  const PipelineOptions& options_;
   fs::path ws_;
   Manifest manifest_;
   RunReport* report_;
