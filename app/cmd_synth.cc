@@ -68,6 +68,11 @@ int RunSynth(int argc, char** argv) {
   app.add_option("--gps", o.gps, "GPS in EXIF: noisy or none")->capture_default_str();
   app.add_option("--gps-noise-m", o.gps_noise_m, "Horizontal GPS noise sigma (m)")
       ->capture_default_str();
+  app.add_option("--xmp", o.xmp, "DJI XMP in the photos: none or dji (relative altitude, gimbal)")
+      ->capture_default_str();
+  app.add_option("--gps-altitude-drift-m", o.gps_altitude_drift_m,
+                 "GPS altitude drift over the flight (m, a random walk)")
+      ->capture_default_str();
   app.add_option("--gps-vertical-noise-m", o.gps_vertical_noise_m, "Vertical GPS noise sigma (m)")
       ->capture_default_str();
   app.add_option("--satellite-gsd", o.satellite_gsd_m, "Satellite image GSD (m)")
@@ -78,6 +83,11 @@ int RunSynth(int argc, char** argv) {
   app.add_option("--texture", o.texture_path,
                  "Drape this georeferenced raster as the ground (site moves into it)");
   app.add_option("--relief", o.relief_m, "Terrain relief amplitude (m)")->capture_default_str();
+  app.add_option("--slope-percent", o.slope_percent, "Regional ground slope (percent)")
+      ->capture_default_str();
+  app.add_option("--slope-azimuth-deg", o.slope_azimuth_deg,
+                 "Compass bearing the ground falls towards (deg)")
+      ->capture_default_str();
   app.add_option("--samples", o.photo_samples_per_axis, "Photo supersampling per axis")
       ->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;

@@ -6,7 +6,11 @@
 // alone, where the camera error comes from (tilt: degrees between the
 // georeference's up and that of the best similarity of the reconstructed
 // cameras onto the true ones; ground m: how far apart the two put the ground
-// under the flight's centre), and the time.
+// under the flight's centre), the error bars (median sigma_m of cameras.csv
+// and the share of cameras within 2 sigma of the truth, which should be
+// 90-98%), and the time. The flights span 80-300 m above ground, grids and
+// oblique orbits, flat and sloping ground (up to 8%), GPS with drifting
+// altitudes and none.
 //
 //   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]] [--geoalign BIN]
 //
@@ -131,7 +135,17 @@ int main(int argc, char** argv) {
   const std::string colorado = (data / "sat_colorado_z18" / "colorado_z18.tif").string();
   const std::string turku = (data / "sat_turku" / "sat_map_02.tif").string();
   const std::string base = "--preset test --satellite-gsd 0.5";
+  const std::string drift = " --gps noisy --gps-altitude-drift-m 2";
   std::vector<FlightSpec> flights = {
+      {"h150-grid-slope6-gpsdrift", base + drift + " --altitude 150 --slope-percent 6"},
+      {"h300-grid-slope5-gpsdrift",
+       base + drift + " --altitude 300 --slope-percent 5 --slope-azimuth-deg 120"},
+      {"h200-grid-slope6-dji", base + " --gps noisy --xmp dji --altitude 200 --slope-percent 6"},
+      {"h300-grid-slope8-nogps", base + " --gps none --altitude 300 --slope-percent 8"},
+      {"h270-orbit-slope5-nogps", base + " --gps none --flight orbit --num-images 20 --tilt-deg 25 "
+                                         "--altitude 270 --slope-percent 5 --slope-azimuth-deg 60"},
+      {"h80-orbit-slope8-nogps", base + " --gps none --flight orbit --num-images 16 --tilt-deg 30 "
+                                        "--altitude 80 --slope-percent 8"},
       {"procedural-grid-gps", base + " --gps noisy"},
       {"procedural-grid-nogps", base + " --gps none"},
       {"procedural-orbit-gps", base + " --flight orbit --num-images 16 --tilt-deg 30 --gps noisy"},
@@ -139,8 +153,10 @@ int main(int argc, char** argv) {
       {"colorado-grid-nogps", base + " --gps none --texture '" + colorado + "'"},
       {"turku-grid-nogps", base + " --gps none --texture '" + turku + "'"},
   };
-  std::printf("%-24s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s\n", "flight", "georef'd",
-              "median", "p90", "max", "GPS med", "GPS p90", "tilt", "ground m", "status", "time");
+  std::printf("%-26s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s | %7s %6s\n", "flight",
+              "georef'd", "median", "p90", "max", "GPS med", "GPS p90", "tilt", "ground m", "sigma",
+              "in 2s", "status", "time");
+  std::vector<double> all_ratio;
   int failures = 0;
   for (const auto& f : flights) {
     if (!only.empty() && ("," + only + ",").find("," + f.name + ",") == std::string::npos) continue;
@@ -166,7 +182,7 @@ int main(int argc, char** argv) {
     const Json truth = geoalign::ReadJsonFile(dir / "survey" / "truth.json");
     const geoalign::LocalEnu enu(truth["origin"]["lat"].get<double>(),
                                  truth["origin"]["lon"].get<double>(), 0);
-    std::vector<double> err, gps_err;
+    std::vector<double> err, gps_err, sigma, ratio;
     for (const auto& t : truth["images"]) {
       const Json& g = t["exif_gps"];
       if (g.is_object() && g.contains("lat")) {
@@ -179,27 +195,47 @@ int main(int argc, char** argv) {
     std::getline(csv, line);
     while (code == 0 && std::getline(csv, line)) {
       std::stringstream ss(line);
-      std::string name, lat, lon;
+      std::string name, lat, lon, alt, yaw, sigma_m;
       std::getline(ss, name, ',');
       std::getline(ss, lat, ',');
       std::getline(ss, lon, ',');
+      std::getline(ss, alt, ',');
+      std::getline(ss, yaw, ',');
+      std::getline(ss, sigma_m, ',');
       for (const auto& t : truth["images"]) {
         if (t["name"] == name) {
           err.push_back(Horizontal(enu, std::stod(lat), std::stod(lon), t["lat"].get<double>(),
                                    t["lon"].get<double>()));
+          if (!sigma_m.empty()) {
+            sigma.push_back(std::stod(sigma_m));
+            ratio.push_back(err.back() / std::max(1e-9, sigma.back()));
+            all_ratio.push_back(ratio.back());
+          }
         }
       }
     }
-    const Stats s = StatsOf(err), g = StatsOf(gps_err);
+    const Stats s = StatsOf(err), g = StatsOf(gps_err), sg = StatsOf(sigma);
+    const double within =
+        ratio.empty() ? NAN : 100.0 * std::count_if(ratio.begin(), ratio.end(), [](double r) {
+                                return r <= 2.0;
+                              }) / ratio.size();
     const Decomposition why = code == 0 ? Decompose(dir / "ws", truth) : Decomposition{};
     const std::string status =
         code == 0 ? "ok" : (code == 4 ? "rejected" : "failed(" + std::to_string(code) + ")");
-    std::printf("%-24s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7s %5.0fs\n",
-                f.name.c_str(), s.n, truth["images"].size(), s.median, s.p90, s.max, g.median,
-                g.p90, why.tilt_deg, why.ground_m, status.c_str(), dt);
+    std::printf(
+        "%-26s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7.2f %5.0f%% | %7s "
+        "%5.0fs\n",
+        f.name.c_str(), s.n, truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90,
+        why.tilt_deg, why.ground_m, sg.median, within, status.c_str(), dt);
     std::fflush(stdout);
     failures += code != 0;
   }
-  std::printf("summary: %d flight(s) not georeferenced\n", failures);
+  const double all_within =
+      all_ratio.empty() ? NAN
+                        : 100.0 * std::count_if(all_ratio.begin(), all_ratio.end(), [](double r) {
+                            return r <= 2.0;
+                          }) / all_ratio.size();
+  std::printf("summary: %d flight(s) not georeferenced; %zu cameras, %.0f%% within 2 sigma\n",
+              failures, all_ratio.size(), all_within);
   return 0;
 }

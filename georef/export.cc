@@ -6,18 +6,13 @@
 #include <stdexcept>
 
 #include "core/file_util.h"
+#include "core/format.h"
 #include "core/ply_io.h"
 #include "georef/apply.h"
 
 namespace geoalign {
 
 namespace {
-
-std::string Fixed(double v, int decimals) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.*f", decimals, v);
-  return buf;
-}
 
 // CSV field: quoted when it holds a comma, quote or newline (RFC 4180).
 std::string CsvField(const std::string& s) {
@@ -74,16 +69,19 @@ std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& im
     PosedImage in_enu = im;
     TransformPosedImage(georef.enu_from_model, &in_enu);
     c.yaw_deg = CameraYawDeg(in_enu.cam_from_world);
+    c.sigma_m = georef.uncertainty.HorizontalSigmaM(georef.leveled_from_model * centers[i],
+                                                    georef.scale_m_per_unit);
     out.push_back(std::move(c));
   }
   return out;
 }
 
 void WriteCamerasCsv(const std::string& path, const std::vector<GeolocatedCamera>& cameras) {
-  std::string s = "image,lat,lon,alt_m,yaw_deg\n";
+  std::string s = "image,lat,lon,alt_m,yaw_deg,sigma_m\n";
   for (const GeolocatedCamera& c : cameras) {
-    s += CsvField(c.image) + "," + Fixed(c.lat, 9) + "," + Fixed(c.lon, 9) + "," +
-         Fixed(c.alt_m, 3) + "," + Fixed(c.yaw_deg, 3) + "\n";
+    s += CsvField(c.image) + "," + FormatFixed(c.lat, 9) + "," + FormatFixed(c.lon, 9) + "," +
+         FormatFixed(c.alt_m, 3) + "," + FormatFixed(c.yaw_deg, 3) + "," +
+         FormatFixed(c.sigma_m, 3) + "\n";
   }
   WriteFileAtomic(path, s);
 }
@@ -94,11 +92,8 @@ void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCa
     Json f;
     f["type"] = "Feature";
     f["geometry"] = {{"type", "Point"}, {"coordinates", RoundedPosition(c.lon, c.lat, c.alt_m)}};
-    f["properties"] = {{"image", c.image},
-                       {"lat", c.lat},
-                       {"lon", c.lon},
-                       {"alt_m", c.alt_m},
-                       {"yaw_deg", c.yaw_deg}};
+    f["properties"] = {{"image", c.image}, {"lat", c.lat},         {"lon", c.lon},
+                       {"alt_m", c.alt_m}, {"yaw_deg", c.yaw_deg}, {"sigma_m", c.sigma_m}};
     features.push_back(std::move(f));
   }
   Json j;

@@ -21,6 +21,8 @@ struct GeolocatedCamera {
   double yaw_deg = 0;                  // compass bearing of the image's up direction on the ground
   Eigen::Vector3d enu = Eigen::Vector3d::Zero();  // in the georef's local ENU
   Eigen::Vector3d crs = Eigen::Vector3d::Zero();  // in the output CRS (exact), z = alt_m
+  // Estimated 1-sigma horizontal error (m, radial RMS; GeorefUncertainty).
+  double sigma_m = 0;
 };
 
 // Compass bearing (degrees clockwise from north, [0, 360)) of a camera whose
@@ -33,9 +35,10 @@ double CameraYawDeg(const Rigid3& cam_from_enu);
 std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& images,
                                                const GeorefResult& georef);
 
-// Header exactly `image,lat,lon,alt_m,yaw_deg`.
+// Header `image,lat,lon,alt_m,yaw_deg,sigma_m`: the contract's five columns,
+// then the estimated 1-sigma horizontal error.
 void WriteCamerasCsv(const std::string& path, const std::vector<GeolocatedCamera>& cameras);
-// A FeatureCollection of Points [lon, lat, alt] with image, alt_m, yaw_deg.
+// A FeatureCollection of Points [lon, lat, alt] with image, alt_m, yaw_deg, sigma_m.
 void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCamera>& cameras);
 
 // The rendered area on the ground (the render's outer pixel corners at leveled

@@ -70,6 +70,23 @@ RegistrationSummary ReadRegistrationJson(const std::string& path) {
     r.residual_px = OptionalNumber(j, "residual_px", 0);
     r.num_matches = static_cast<int>(OptionalNumber(j, "num_matches", 0));
     r.num_inliers = static_cast<int>(OptionalNumber(j, "num_inliers", 0));
+    if (j.contains("uncertainty") && j["uncertainty"].is_object()) {
+      const Json& u = j["uncertainty"];
+      auto positive = [&](const char* key) -> std::optional<double> {
+        if (!u.contains(key) || u[key].is_null()) return std::nullopt;
+        const double v = u[key].get<double>();
+        if (!(v >= 0) || !std::isfinite(v)) {
+          throw std::invalid_argument(std::string("uncertainty.") + key + " must be >= 0");
+        }
+        return v;
+      };
+      r.center_sigma_px = positive("center_sigma_px");
+      r.scale_sigma_rel = positive("scale_sigma_rel");
+      r.rotation_sigma_deg = positive("rotation_sigma_deg");
+      if (u.contains("method") && u["method"].is_string()) {
+        r.uncertainty_method = u["method"].get<std::string>();
+      }
+    }
     if (r.status == "ok" && std::abs(r.satellite_from_query.leftCols<2>().determinant()) <= 0) {
       throw std::invalid_argument("satellite_from_query is singular");
     }
@@ -92,6 +109,16 @@ bool GeorefOptions::IsValid(std::string* error) const {
   if (!(min_dem_coverage > 0 && min_dem_coverage <= 1))
     return fail("min_dem_coverage must be in (0, 1]");
   return true;
+}
+
+double GeorefUncertainty::HorizontalSigmaM(const Eigen::Vector3d& leveled,
+                                           double m_per_unit) const {
+  const double height_m = std::max(0.0, leveled.z()) * m_per_unit;
+  const double reach_m = (leveled.head<2>() - center_leveled).norm() * m_per_unit;
+  const double tilt_m = RadFromDeg(tilt_sigma_deg) * height_m;
+  const double similarity_m = reach_m * std::hypot(scale_sigma_rel, RadFromDeg(rotation_sigma_deg));
+  return std::sqrt(registration_sigma_m * registration_sigma_m + tilt_m * tilt_m +
+                   similarity_m * similarity_m);
 }
 
 Eigen::Vector3d GeorefResult::Wgs84FromModel(const Eigen::Vector3d& model) const {
@@ -364,6 +391,29 @@ Json RegistrationSummaryJson(const RegistrationSummary& reg, const GeoRaster& sa
   return r;
 }
 
+// 7. The error budget. Without the refinement's covariance in REG.json, the
+// registration's sigmas follow from its inliers: n matches with residual
+// RMS r pin the centre to r / sqrt(n), and the scale and rotation to
+// r / (sqrt(n) R) with R the RMS distance of the matches from the centre
+// (taken as that of points spread evenly over the footprint).
+GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult& out) {
+  GeorefUncertainty u;
+  const RegistrationSummary& reg = in.registration;
+  const double n = std::max(1, reg.num_inliers);
+  const double diagonal_px = reg.scale * std::hypot(in.nadir.width, in.nadir.height);
+  const double spread_px = std::max(1.0, diagonal_px / std::sqrt(12.0));
+  const double fallback_px = reg.residual_px / std::sqrt(n);
+  u.registration_method = reg.center_sigma_px ? "covariance" : "inlier_residuals";
+  u.registration_sigma_m = reg.center_sigma_px.value_or(fallback_px) * out.satellite_ground_gsd_m;
+  u.scale_sigma_rel = reg.scale_sigma_rel.value_or(fallback_px / spread_px);
+  u.rotation_sigma_deg = reg.rotation_sigma_deg.value_or(DegFromRad(fallback_px / spread_px));
+  u.tilt_known = in.tilt_sigma_deg.has_value();
+  u.tilt_sigma_deg = in.tilt_sigma_deg.value_or(0.0);
+  u.tilt_source = u.tilt_known ? in.tilt_source : "unknown";
+  u.center_leveled = in.nadir.center;
+  return u;
+}
+
 }  // namespace
 
 GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
@@ -379,6 +429,12 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   FitCrsFromModel(leveled_xy, enu_from_leveled_2d, in.leveled_from_model, options, &out);  // 5
   out.registration =
       RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
+  out.uncertainty = ComputeUncertainty(in, out);  // 7
+  if (!out.uncertainty.tilt_known) {
+    out.warnings.push_back(
+        "level.json does not say how far its up may be from gravity (written before error bars; "
+        "rerun reconstruct): the cameras' sigma_m leaves the levelling's tilt out");
+  }
   for (const std::string& w : out.warnings) LogWarning("georef: " + w);
   return out;
 }
@@ -414,6 +470,14 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
   j["enu_fit_residual_m"] = g.enu_fit_residual_m;
   j["crs_fit_residual_m"] = g.crs_fit_residual_m;
   j["registration"] = g.registration.is_null() ? Json::object() : g.registration;
+  const GeorefUncertainty& u = g.uncertainty;
+  j["uncertainty"] = {{"registration_sigma_m", u.registration_sigma_m},
+                      {"registration_method", u.registration_method},
+                      {"scale_sigma_rel", u.scale_sigma_rel},
+                      {"rotation_sigma_deg", u.rotation_sigma_deg},
+                      {"tilt_sigma_deg", u.tilt_known ? Json(u.tilt_sigma_deg) : Json()},
+                      {"tilt_source", u.tilt_source},
+                      {"center_leveled", {u.center_leveled.x(), u.center_leveled.y()}}};
   j["warnings"] = g.warnings;
   return j;
 }
@@ -461,6 +525,24 @@ GeorefResult GeorefResultFromJson(const Json& j) {
   g.enu_fit_residual_m = OptionalNumber(j, "enu_fit_residual_m", 0);
   g.crs_fit_residual_m = OptionalNumber(j, "crs_fit_residual_m", 0);
   if (j.contains("registration")) g.registration = j["registration"];
+  if (j.contains("uncertainty") && j["uncertainty"].is_object()) {
+    const Json& u = j["uncertainty"];
+    GeorefUncertainty& gu = g.uncertainty;
+    gu.registration_sigma_m = OptionalNumber(u, "registration_sigma_m", 0);
+    gu.scale_sigma_rel = OptionalNumber(u, "scale_sigma_rel", 0);
+    gu.rotation_sigma_deg = OptionalNumber(u, "rotation_sigma_deg", 0);
+    gu.tilt_known = u.contains("tilt_sigma_deg") && u["tilt_sigma_deg"].is_number();
+    gu.tilt_sigma_deg = OptionalNumber(u, "tilt_sigma_deg", 0);
+    if (u.contains("tilt_source") && u["tilt_source"].is_string())
+      gu.tilt_source = u["tilt_source"].get<std::string>();
+    if (u.contains("registration_method") && u["registration_method"].is_string())
+      gu.registration_method = u["registration_method"].get<std::string>();
+    if (u.contains("center_leveled") && u["center_leveled"].is_array() &&
+        u["center_leveled"].size() == 2) {
+      gu.center_leveled = Eigen::Vector2d(u["center_leveled"][0].get<double>(),
+                                          u["center_leveled"][1].get<double>());
+    }
+  }
   if (j.contains("warnings") && j["warnings"].is_array()) {
     for (const Json& w : j["warnings"]) {
       if (w.is_string()) g.warnings.push_back(w.get<std::string>());

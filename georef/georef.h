@@ -46,6 +46,11 @@ struct RegistrationSummary {
   Eigen::Matrix<double, 2, 3> satellite_from_query = Eigen::Matrix<double, 2, 3>::Zero();
   double scale = 0, rotation_deg = 0, inlier_ratio = 0, confidence = 0, residual_px = 0;
   int num_matches = 0, num_inliers = 0;
+  // REG.json `uncertainty` (the refinement's covariance), when present: the
+  // query centre's 1-sigma (radial RMS) error in satellite pixels, the
+  // relative sigma of the scale and the sigma of the rotation.
+  std::optional<double> center_sigma_px, scale_sigma_rel, rotation_sigma_deg;
+  std::string uncertainty_method;
   Json json;  // the file as read
 };
 
@@ -84,11 +89,37 @@ struct GeorefOptions {
 // core/nadir_view.h, REG.json: above, the GPS prior: reconstruct/).
 struct GeorefInputs {
   Sim3 leveled_from_model;  // level.json
-  NadirView nadir;          // nadir.json: the render's view of the leveled model
+  // level.json `leveling.tilt_sigma_deg` and `up_source`: how far the
+  // levelled +Z may be from gravity (one sigma), and from what; unknown for
+  // a level.json written before error bars.
+  std::optional<double> tilt_sigma_deg;
+  std::string tilt_source;
+  NadirView nadir;  // nadir.json: the render's view of the leveled model
   RegistrationSummary registration;
   std::optional<GpsPrior> gps_prior;
   // The vertical reference from a DEM (`--dem`), when given.
   std::shared_ptr<const DemRaster> dem;
+};
+
+// The georeference's error budget, combined per point into a 1-sigma
+// horizontal error (the radial RMS, "DRMS": about 98% of errors are within
+// twice it for a Gaussian):
+//   registration  where the render's centre lands on the satellite
+//   scale, rotation  the registration's, growing with the distance from the centre
+//   tilt          the levelling's angle from gravity: a camera h metres above
+//                 the ground it was registered on moves h x tilt.
+struct GeorefUncertainty {
+  double registration_sigma_m = 0;
+  std::string registration_method;  // "covariance" (REG.json) or "inlier_residuals"
+  double scale_sigma_rel = 0, rotation_sigma_deg = 0;
+  double tilt_sigma_deg = 0;
+  std::string tilt_source;  // level.json up_source; "unknown" when not recorded
+  bool tilt_known = false;
+  // Levelled XY of the render's centre (where the registration is pinned).
+  Eigen::Vector2d center_leveled = Eigen::Vector2d::Zero();
+
+  // A point of the levelled frame, `m_per_unit` metres per levelled unit.
+  double HorizontalSigmaM(const Eigen::Vector3d& leveled, double m_per_unit) const;
 };
 
 struct GeorefResult {
@@ -119,6 +150,7 @@ struct GeorefResult {
   // Subtracted from output-crs coordinates in model_geo.ply (`comment offset X Y Z`).
   Eigen::Vector3d crs_offset = Eigen::Vector3d::Zero();
   Json registration;  // summary of REG.json + satellite raster
+  GeorefUncertainty uncertainty;
   std::vector<std::string> warnings;
 
   LocalEnu Enu() const { return LocalEnu(origin_lat, origin_lon, origin_h); }

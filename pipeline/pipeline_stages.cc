@@ -1,12 +1,17 @@
 #include "pipeline/pipeline_stages.h"
 
+#include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <fstream>
+#include <map>
 #include <optional>
+#include <sstream>
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/format.h"
 #include "core/log.h"
 #include "core/nadir_view.h"
 #include "georef/geodesy.h"
@@ -188,9 +193,69 @@ int CountCsvRows(const fs::path& p) {
   return std::max(n, 0);
 }
 
+// cameras.csv's sigma_m column by image name (empty without one).
+std::map<std::string, double> CameraSigmas(const fs::path& csv) {
+  std::map<std::string, double> sigmas;
+  std::ifstream in(csv);
+  std::string line;
+  if (!std::getline(in, line)) return sigmas;
+  std::vector<std::string> header;
+  std::stringstream hs(line);
+  for (std::string f; std::getline(hs, f, ',');) header.push_back(f);
+  const auto it = std::find(header.begin(), header.end(), "sigma_m");
+  if (it == header.end()) return sigmas;
+  const size_t column = static_cast<size_t>(it - header.begin());
+  while (std::getline(in, line)) {
+    // Image names with commas are quoted: take the fields from the right.
+    std::vector<std::string> fields;
+    std::stringstream ls(line);
+    for (std::string f; std::getline(ls, f, ',');) fields.push_back(f);
+    if (fields.size() < header.size()) continue;
+    const size_t from_right = header.size() - column;
+    std::string name = fields[0];
+    for (size_t k = 1; k + header.size() - 1 < fields.size(); ++k) name += "," + fields[k];
+    if (name.size() >= 2 && name.front() == '"') name = name.substr(1, name.size() - 2);
+    sigmas[name] = std::strtod(fields[fields.size() - from_right].c_str(), nullptr);
+  }
+  return sigmas;
+}
+
+double MedianOf(std::vector<double> v) {
+  if (v.empty()) return 0.0;
+  std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+  return v[v.size() / 2];
+}
+
+// The headline a person reads first: trusted or refused, and the error.
+void Verdict(const RunReport& report, const Json& level, const std::vector<double>& sigmas,
+             Json* summary) {
+  Json& s = *summary;
+  if (level.is_object() && level.contains("leveling")) {
+    const Json& l = level["leveling"];
+    s["levelled_on"] = l.value("up_source", "");
+    if (l.contains("tilt_sigma_deg")) s["level_tilt_sigma_deg"] = l["tilt_sigma_deg"];
+    s["ground_slope_deg"] = l.value("ground_slope_deg", 0.0);
+  }
+  if (report.status != "ok") {
+    s["verdict"] = "refused: " + (report.reason.empty() ? report.status : report.reason);
+    return;
+  }
+  if (sigmas.empty()) {
+    s["verdict"] = "trusted (no error estimate: georef.json predates error bars)";
+    return;
+  }
+  const double median = MedianOf(sigmas);
+  const double worst = *std::max_element(sigmas.begin(), sigmas.end());
+  s["camera_sigma_median_m"] = median;
+  s["camera_sigma_max_m"] = worst;
+  s["verdict"] = "trusted: cameras within about " + FormatFixed(median, median < 10 ? 1 : 0) +
+                 " m (1 sigma, median; worst " + FormatFixed(worst, worst < 10 ? 1 : 0) + " m)";
+}
+
 // The satellite around the footprint with the footprint and cameras drawn.
 cv::Mat MapFigure(const GeoRaster& raster, const Sim2& satellite_from_query, const NadirView& view,
-                  const std::vector<Eigen::Vector2d>& cameras_leveled_xy) {
+                  const std::vector<Eigen::Vector2d>& cameras_leveled_xy,
+                  const std::vector<double>& camera_sigma_px) {
   std::vector<Eigen::Vector2d> footprint;
   for (const auto& c : {Eigen::Vector2d(-0.5, -0.5), Eigen::Vector2d(view.width - 0.5, -0.5),
                         Eigen::Vector2d(view.width - 0.5, view.height - 0.5),
@@ -227,7 +292,9 @@ cv::Mat MapFigure(const GeoRaster& raster, const Sim2& satellite_from_query, con
   for (const auto& c : cameras_leveled_xy) {
     cams_crop.push_back(to_crop(satellite_from_query * view.PixelFromModel(c)));
   }
-  return DrawMapFigure(bgr, Eigen::Vector2d::Zero(), fp_crop, cams_crop);
+  std::vector<double> radii;
+  for (double r : camera_sigma_px) radii.push_back(2.0 * r * ow / w);  // 2 sigma
+  return DrawMapFigure(bgr, Eigen::Vector2d::Zero(), fp_crop, cams_crop, radii);
 }
 
 }  // namespace
@@ -269,11 +336,16 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
         report->warnings.push_back("georef: " + w.get<std::string>());
     }
   }
+  std::map<std::string, double> sigma_by_image;
   if (report->status == "ok") {
     s["photos_georeferenced"] = CountCsvRows(ws / "outputs" / "cameras.csv");
+    sigma_by_image = CameraSigmas(ws / "outputs" / "cameras.csv");
   } else {
     s["photos_georeferenced"] = 0;
   }
+  std::vector<double> sigmas;
+  for (const auto& [name, sigma] : sigma_by_image) sigmas.push_back(sigma);
+  Verdict(*report, ReadIfPresent(ws / "level.json"), sigmas, &s);
   double total = 0;
   for (const auto& st : report->stages) total += st.value("time_s", 0.0);
   s["time_s"] = total;
@@ -308,14 +380,20 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
       const NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
       const Sim2 sfq = Sim2FromJson(reg["satellite_from_query"], "satellite_from_query", 1e-3);
       std::vector<Eigen::Vector2d> cams;
+      std::vector<double> sigma_px;
       const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
+      const double gsd = geo.is_object() ? geo.value("satellite_ground_gsd_m", 0.0) : 0.0;
       for (const auto& im : lw.images) {
         const Eigen::Vector3d c = im.cam_from_world.Inverse().translation;
         cams.push_back(c.head<2>());
+        const auto it = sigma_by_image.find(im.name);
+        sigma_px.push_back(it != sigma_by_image.end() && gsd > 0 ? it->second / gsd : 0.0);
       }
-      report->figures.push_back({"map",
-                                 "Footprint (yellow) and cameras (red) on the satellite image",
-                                 MapFigure(*raster, sfq, view, cams)});
+      report->figures.push_back(
+          {"map",
+           "Footprint (yellow) and cameras (red) on the satellite image at its own resolution; "
+           "the circles are each camera's 2-sigma error",
+           MapFigure(*raster, sfq, view, cams, sigma_px)});
     } catch (const std::exception& e) {
       report->warnings.push_back(std::string("map figure: ") + e.what());
     }

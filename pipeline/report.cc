@@ -1,5 +1,6 @@
 #include "pipeline/report.h"
 
+#include <algorithm>
 #include <string_view>
 #include <vector>
 
@@ -47,7 +48,9 @@ std::string Cell(const Json& v) {
 std::string KeyValueTable(const Json& object) {
   std::string t = "<table>\n";
   for (const auto& [k, v] : object.items()) {
-    t += "<tr><th>" + HtmlEscape(k) + "</th><td class=\"value\" data-key=\"" + HtmlEscape(k) +
+    std::string label = k;
+    std::replace(label.begin(), label.end(), '_', ' ');
+    t += "<tr><th>" + HtmlEscape(label) + "</th><td class=\"value\" data-key=\"" + HtmlEscape(k) +
          "\">" + Cell(v) + "</td></tr>\n";
   }
   return t + "</table>\n";
@@ -57,6 +60,10 @@ std::string KeyValueTable(const Json& object) {
 
 std::string RunReportToHtml(const RunReport& report) {
   std::string body = "<h1>geoalign report</h1>\n";
+  if (report.summary.contains("verdict") && report.summary["verdict"].is_string()) {
+    body += "<p id=\"verdict\" class=\"verdict " + HtmlEscape(report.status) + "\"><b>" +
+            HtmlEscape(report.summary["verdict"].get<std::string>()) + "</b></p>\n";
+  }
   body += "<p>Status: <span id=\"status\" class=\"" + HtmlEscape(report.status) + "\">" +
           HtmlEscape(report.status) + "</span>";
   if (!report.reason.empty())
@@ -131,7 +138,8 @@ void WriteRunReport(const fs::path& dir, const RunReport& report) {
 
 cv::Mat DrawMapFigure(const cv::Mat& satellite_crop, const Eigen::Vector2d& crop_origin,
                       const std::vector<Eigen::Vector2d>& footprint,
-                      const std::vector<Eigen::Vector2d>& cameras) {
+                      const std::vector<Eigen::Vector2d>& cameras,
+                      const std::vector<double>& camera_radii_px) {
   cv::Mat img = satellite_crop.clone();
   if (img.channels() == 1) cv::cvtColor(img, img, cv::COLOR_GRAY2BGR);
   if (img.channels() == 4) cv::cvtColor(img, img, cv::COLOR_BGRA2BGR);
@@ -144,6 +152,12 @@ cv::Mat DrawMapFigure(const cv::Mat& satellite_crop, const Eigen::Vector2d& crop
     poly.reserve(footprint.size());
     for (const auto& p : footprint) poly.push_back(to_px(p));
     cv::polylines(img, poly, true, cv::Scalar(0, 255, 255), thick * 2, cv::LINE_AA);
+  }
+  for (size_t i = 0; i < cameras.size() && i < camera_radii_px.size(); ++i) {
+    const int r = cvRound(camera_radii_px[i]);
+    if (r > thick * 3) {
+      cv::circle(img, to_px(cameras[i]), r, cv::Scalar(255, 160, 0), thick, cv::LINE_AA);
+    }
   }
   for (const auto& c : cameras) {
     cv::circle(img, to_px(c), thick * 3, cv::Scalar(0, 0, 255), cv::FILLED, cv::LINE_AA);

@@ -42,7 +42,8 @@ void WriteRunReport(const std::filesystem::path& dir, const RunReport& report);
 // `crop_origin`, with the footprint polygon and camera positions (satellite
 // pixels) drawn on it.
 cv::Mat DrawMapFigure(const cv::Mat& satellite_crop, const Eigen::Vector2d& crop_origin,
-                      const std::vector<Eigen::Vector2d>& footprint_satellite_px,
-                      const std::vector<Eigen::Vector2d>& cameras_satellite_px);
+                      const std::vector<Eigen::Vector2d>& footprint,
+                      const std::vector<Eigen::Vector2d>& cameras,
+                      const std::vector<double>& camera_radii_px = {});
 
 }  // namespace geoalign

@@ -47,7 +47,10 @@ GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& 
                               const std::string& register_json,
                               const std::string& reconstruct_json) {
   GeorefInputs in;
-  in.leveled_from_model = ReadLevelJson(level_json).leveled_from_model;
+  const LevelFile level = ReadLevelJson(level_json);
+  in.leveled_from_model = level.leveled_from_model;
+  in.tilt_sigma_deg = level.tilt_sigma_deg;
+  in.tilt_source = level.up_source;
   std::string frame;
   in.nadir = ReadNadirViewJson(nadir_json, &frame);
   if (frame != "leveled") {

@@ -65,6 +65,23 @@ void WriteExif(const std::string& jpeg_path, const ExifWriteData& data) {
       exif["Exif.GPSInfo.GPSMapDatum"] = std::string("WGS-84");
     }
     image->setExifData(exif);
+    if (data.dji) {
+      Exiv2::XmpProperties::registerNs("http://www.dji.com/drone-dji/1.0/", "drone-dji");
+      Exiv2::XmpData xmp;
+      auto number = [](double v) {
+        std::ostringstream s;
+        s.precision(10);
+        s << std::showpos << v;
+        return s.str();
+      };
+      const DjiXmp& d = *data.dji;
+      xmp["Xmp.drone-dji.RelativeAltitude"] = number(d.relative_altitude_m);
+      xmp["Xmp.drone-dji.GimbalPitchDegree"] = number(d.gimbal_pitch_deg);
+      xmp["Xmp.drone-dji.GimbalRollDegree"] = number(d.gimbal_roll_deg);
+      xmp["Xmp.drone-dji.GimbalYawDegree"] = number(d.gimbal_yaw_deg);
+      xmp["Xmp.drone-dji.FlightYawDegree"] = number(d.flight_yaw_deg);
+      image->setXmpData(xmp);
+    }
     image->writeMetadata();
   } catch (const Exiv2::AnyError& e) {
     throw BadInput(jpeg_path, std::string("exiv2: ") + e.what());

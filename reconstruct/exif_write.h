@@ -13,6 +13,15 @@ struct ExifGps {
   double altitude_m = 0;  // written as GPSAltitude with GPSAltitudeRef 0/1 (above/below)
 };
 
+// DJI's XMP (namespace http://www.dji.com/drone-dji/1.0/), as DJI drones
+// write it: barometric height above the take-off point and the gimbal's
+// angles (pitch -90 = straight down).
+struct DjiXmp {
+  double relative_altitude_m = 0;
+  double gimbal_pitch_deg = -90, gimbal_roll_deg = 0, gimbal_yaw_deg = 0;
+  double flight_yaw_deg = 0;
+};
+
 struct ExifWriteData {
   std::string make = "geoalign";
   std::string model = "synth";
@@ -23,6 +32,7 @@ struct ExifWriteData {
   int height = 0;
   std::string datetime_original;  // "YYYY:MM:DD HH:MM:SS" (empty = not written)
   std::optional<ExifGps> gps;     // none: no GPS tags at all
+  std::optional<DjiXmp> dji;      // none: no XMP
 };
 
 // Replaces the EXIF block of an existing JPEG at `jpeg_path` in place (call

@@ -255,6 +255,21 @@ bool RefineGroundPlane(const std::vector<Eigen::Vector3d>& points, Eigen::Vector
 
 }  // namespace
 
+std::vector<int> RansacPlaneInliers(const std::vector<Eigen::Vector3d>& points, double threshold,
+                                    int iterations, int min_inliers) {
+  std::vector<int> all(points.size());
+  for (size_t i = 0; i < points.size(); ++i) all[i] = static_cast<int>(i);
+  pcl::PointIndices inliers;
+  if (points.size() < 3 ||
+      !RansacPlane(points, all, threshold, iterations, min_inliers, &inliers)) {
+    return {};
+  }
+  std::vector<int> out;
+  out.reserve(inliers.indices.size());
+  for (int k : inliers.indices) out.push_back(all[k]);
+  return out;
+}
+
 GroundPlaneReport FitGroundPlane(const std::vector<Eigen::Vector3d>& points,
                                  const std::vector<Eigen::Vector3d>& camera_centers,
                                  const std::vector<Eigen::Vector3d>& camera_axes,

@@ -86,6 +86,12 @@ Sim3 LeveledFromPlane(const Eigen::Vector4d& plane, const Eigen::Vector3d& origi
 // Least-squares plane (smallest principal axis); nullopt for < 3 points.
 std::optional<Eigen::Vector4d> FitPlaneLeastSquares(const std::vector<Eigen::Vector3d>& points);
 
+// The inliers (indices into `points`) of the best RANSAC plane (PCL) with
+// distance threshold `threshold`; empty when PCL finds none with at least
+// `min_inliers` of them.
+std::vector<int> RansacPlaneInliers(const std::vector<Eigen::Vector3d>& points, double threshold,
+                                    int iterations, int min_inliers);
+
 // level.json content (docs/workspace.md).
 Json JsonFromGroundPlaneReport(const GroundPlaneReport& report, const GroundPlaneOptions& options);
 

@@ -96,13 +96,7 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
                  {"max_view_angle_deg", o.ground.max_view_angle_deg},
                  {"max_below_fraction", o.ground.max_below_fraction}};
   j["level_up"] = LevelUpName(o.level_up);
-  j["gravity"] = {{"gps_inlier_threshold_m", o.gravity.gps_inlier_threshold_m},
-                  {"min_num_cameras", o.gravity.min_num_cameras},
-                  {"max_gps_sigma_deg", o.gravity.max_gps_sigma_deg},
-                  {"min_gimbal_fraction", o.gravity.min_gimbal_fraction},
-                  {"gimbal_outlier_deg", o.gravity.gimbal_outlier_deg},
-                  {"max_gimbal_sigma_deg", o.gravity.max_gimbal_sigma_deg},
-                  {"max_disagreement_deg", o.gravity.max_disagreement_deg}};
+  j["gravity"] = JsonFromGravityOptions(o.gravity);
   j["fit_gps_prior"] = o.fit_gps_prior;
   j["gps"] = {{"inlier_threshold_m", o.gps.inlier_threshold_m},
               {"min_num_cameras", o.gps.min_num_cameras},
@@ -184,6 +178,7 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
                 {"threshold", r.ground.threshold},
                 {"rms_residual", r.ground.rms_residual},
                 {"up_source", r.leveling.up_source},
+                {"tilt_sigma_deg", r.leveling.tilt_sigma_deg},
                 {"ground_slope_deg", r.leveling.ground_slope_deg},
                 {"file", "level.json"}};
   if (r.gps_prior) {
@@ -580,18 +575,27 @@ std::vector<Eigen::Vector3d> GpsFixes(const std::map<std::string, const ImageMet
   return gps_centers_model;
 }
 
-// 4b. Gravity from the GPS heights and from the gimbal angles.
-void GravityEstimates(const std::map<std::string, const ImageMetadata*>& meta,
-                      const std::vector<Eigen::Vector3d>& centers, ReconstructRun* run,
-                      GravityEstimate* gps_gravity, GravityEstimate* gimbal_gravity) {
+// 4b. Gravity from the flight's plane, the GPS heights and the gimbal angles.
+std::vector<GravityEstimate> GravityEstimates(
+    const std::map<std::string, const ImageMetadata*>& meta,
+    const std::vector<Eigen::Vector3d>& centers, const Eigen::Vector4d& ground_plane,
+    ReconstructRun* run) {
+  const GravityOptions& o = run->options.gravity;
+  std::vector<GravityEstimate> cues;
+  cues.push_back(GravityFromFlightPlane(centers, ground_plane, o));
   bool any_gps = false;
   const std::vector<Eigen::Vector3d> gps_centers_model = GpsFixes(meta, centers, run, &any_gps);
-  gps_gravity->source = "gps_vertical";
-  if (run->report->gps_altitude_source == "none") {
-    gps_gravity->reason = any_gps ? "GPS without heights" : "no GPS on the registered photos";
+  GravityEstimate gps_gravity;
+  gps_gravity.source = "gps_vertical";
+  const std::string& datum = run->report->gps_altitude_source;
+  if (datum == "none") {
+    gps_gravity.reason = any_gps ? "GPS without heights" : "no GPS on the registered photos";
   } else {
-    *gps_gravity = GravityFromGps(gps_centers_model, run->gps_lla, run->options.gravity);
+    const double drift =
+        datum == "dji_relative_altitude" ? o.baro_altitude_drift_m : o.gnss_altitude_drift_m;
+    gps_gravity = GravityFromGps(gps_centers_model, run->gps_lla, drift, o);
   }
+  cues.push_back(gps_gravity);
   std::vector<GimbalObservation> gimbal;
   for (const auto& im : run->model.images) {
     auto it = meta.find(im.name);
@@ -599,8 +603,8 @@ void GravityEstimates(const std::map<std::string, const ImageMetadata*>& meta,
     if (!m || !m->gimbal_pitch_deg || !m->gimbal_roll_deg) continue;
     gimbal.push_back({im.cam_from_world.rotation, *m->gimbal_pitch_deg, *m->gimbal_roll_deg});
   }
-  *gimbal_gravity =
-      GravityFromGimbal(gimbal, static_cast<int>(run->model.images.size()), run->options.gravity);
+  cues.push_back(GravityFromGimbal(gimbal, static_cast<int>(run->model.images.size()), o));
+  return cues;
 }
 
 // 4. Ground plane, gravity and levelling: run->leveled.
@@ -622,14 +626,14 @@ void LevelModel(ReconstructRun* run) {
   }
   std::map<std::string, const ImageMetadata*> meta;
   for (const auto& im : report.scan.images) meta[im.name] = &im.metadata;
-  GravityEstimate gps_gravity, gimbal_gravity;
-  GravityEstimates(meta, centers, run, &gps_gravity, &gimbal_gravity);
+  const std::vector<GravityEstimate> cues =
+      GravityEstimates(meta, centers, report.ground.plane, run);
   std::vector<Eigen::Vector3d> ground_points;
   for (size_t i = 0; i < points.size(); ++i) {
     if (report.ground.inlier_mask[i]) ground_points.push_back(points[i]);
   }
-  report.leveling = ChooseLeveling(report.ground, ground_points, gps_gravity, gimbal_gravity,
-                                   run->options.level_up, run->options.gravity);
+  report.leveling = ChooseLeveling(report.ground, ground_points, cues, run->options.level_up,
+                                   run->options.gravity);
   report.ground_time_s = watch.Seconds();
   if (!report.leveling.success) throw NoAnswer("no levelled frame: " + report.leveling.reason);
   for (const auto& w : report.leveling.warnings) Warn(&report, w);

@@ -1,5 +1,6 @@
 #include "reconstruct/workspace.h"
 
+#include <cmath>
 #include <stdexcept>
 
 #include "core/error.h"
@@ -55,6 +56,19 @@ LevelFile ReadLevelJson(const fs::path& path) {
       Eigen::Vector4d p;
       for (int k = 0; k < 4; ++k) p[k] = plane[k].get<double>();
       level.plane_in_model = p;
+    }
+    if (j.contains("leveling") && j["leveling"].is_object()) {
+      const Json& l = j["leveling"];
+      if (l.contains("tilt_sigma_deg")) {
+        const double sigma = l["tilt_sigma_deg"].get<double>();
+        if (!(sigma >= 0) || !std::isfinite(sigma)) {
+          throw std::invalid_argument("leveling.tilt_sigma_deg must be a number >= 0");
+        }
+        level.tilt_sigma_deg = sigma;
+      }
+      if (l.contains("up_source") && l["up_source"].is_string()) {
+        level.up_source = l["up_source"].get<std::string>();
+      }
     }
   } catch (const std::exception& e) {
     throw BadInput(path.string(), e.what());

@@ -28,6 +28,10 @@ struct LeveledWorkspace {
 struct LevelFile {
   Sim3 leveled_from_model;
   std::optional<Eigen::Vector4d> plane_in_model;  // `plane` [a, b, c, d], when present
+  // `leveling.tilt_sigma_deg` and `leveling.up_source`, when present (a
+  // level.json written before error bars has neither).
+  std::optional<double> tilt_sigma_deg;
+  std::string up_source;
 };
 LevelFile ReadLevelJson(const std::filesystem::path& path);
 

@@ -101,6 +101,8 @@ SurveyPlan PlanSurvey(const SynthSurveyOptions& options) {
       sat_half + 40;
   world_options.terrain_spacing_m = std::max(2.0, 2 * world_options.half_extent_m / 3000);
   world_options.relief_m = options.relief_m;
+  world_options.slope_percent = options.slope_percent;
+  world_options.slope_azimuth_deg = options.slope_azimuth_deg;
   world_options.building_density = options.building_density;
   world_options.tree_density = options.tree_density;
   world_options.num_ponds = options.num_ponds;
@@ -159,10 +161,17 @@ ExifWriteData PhotoExif(const SynthSurveyOptions& options, const Camera& camera,
 }
 
 // The GPS noise of the whole flight: one sequence, photo after photo.
+// The altitude drift is a random walk of its own generator (a survey
+// without drift keeps the noise it always had).
 struct GpsNoise {
-  explicit GpsNoise(uint64_t seed) : rng(HashU64(seed ^ 0x6A5ull)) {}
-  std::mt19937_64 rng;
+  GpsNoise(uint64_t seed, double drift_m, size_t num_photos)
+      : rng(HashU64(seed ^ 0x6A5ull)),
+        drift_rng(HashU64(seed ^ 0xD41Full)),
+        drift_step_m(drift_m / std::sqrt(static_cast<double>(std::max<size_t>(1, num_photos)))) {}
+  std::mt19937_64 rng, drift_rng;
   std::normal_distribution<double> gauss{0.0, 1.0};
+  double drift_step_m = 0.0;
+  double drift_m = 0.0;  // the walk so far
 };
 
 // The GPS of a photo's EXIF for its true centre (UTM `en`, ellipsoidal `h`):
@@ -176,7 +185,8 @@ Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen
   const Eigen::Vector2d en_noisy =
       en + options.gps_noise_m * Eigen::Vector2d(gauss(gps_rng), gauss(gps_rng));
   const Eigen::Vector2d ll_noisy = Wgs84FromUtm(en_noisy, site.zone);
-  const double h_noisy = h + options.gps_vertical_noise_m * gauss(gps_rng);
+  if (noise->drift_step_m > 0) noise->drift_m += noise->drift_step_m * gauss(noise->drift_rng);
+  const double h_noisy = h + noise->drift_m + options.gps_vertical_noise_m * gauss(gps_rng);
   exif->gps = ExifGps{ll_noisy.x(), ll_noisy.y(), h_noisy};
   return Json{{"lat", ll_noisy.x()},
               {"lon", ll_noisy.y()},
@@ -184,12 +194,52 @@ Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen
               {"error_m", {en_noisy.x() - en.x(), en_noisy.y() - en.y(), h_noisy - h}}};
 }
 
+// DJI XMP of a photo from its true pose: the gimbal's pitch and roll are
+// where gravity is in the camera frame (reconstruct/gravity.h's
+// DownInCameraFromGimbal inverted), plus the flight's bias and the photo's
+// noise; the relative altitude is the height above the take-off ground plus
+// the barometer's drift (a random walk like the GPS's).
+struct XmpNoise {
+  XmpNoise(uint64_t seed, const SynthSurveyOptions& options, size_t num_photos)
+      : rng(HashU64(seed ^ 0x3B1Dull)) {
+    pitch_bias_deg = options.gimbal_bias_deg * gauss(rng);
+    roll_bias_deg = options.gimbal_bias_deg * gauss(rng);
+    drift_step_m =
+        options.baro_drift_m / std::sqrt(static_cast<double>(std::max<size_t>(1, num_photos)));
+  }
+  std::mt19937_64 rng;
+  std::normal_distribution<double> gauss{0.0, 1.0};
+  double pitch_bias_deg = 0, roll_bias_deg = 0, drift_step_m = 0, drift_m = 0;
+};
+
+Json AddDjiXmp(const SynthSurveyOptions& options, const FlightPose& pose, double takeoff_z,
+               double yaw_deg, XmpNoise* noise, ExifWriteData* exif) {
+  if (options.xmp != "dji") return nullptr;
+  const Eigen::Vector3d down = pose.cam_from_world.rotation * Eigen::Vector3d(0, 0, -1);
+  const double pitch = -DegFromRad(std::asin(std::clamp(down.z(), -1.0, 1.0)));
+  const double roll =
+      std::hypot(down.x(), down.y()) > 1e-9 ? DegFromRad(std::atan2(down.x(), down.y())) : 0.0;
+  noise->drift_m += noise->drift_step_m * noise->gauss(noise->rng);
+  DjiXmp x;
+  x.gimbal_pitch_deg =
+      pitch + noise->pitch_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
+  x.gimbal_roll_deg =
+      roll + noise->roll_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
+  x.gimbal_yaw_deg = x.flight_yaw_deg = yaw_deg > 180 ? yaw_deg - 360 : yaw_deg;
+  x.relative_altitude_m = pose.center.z() - takeoff_z + noise->drift_m;
+  exif->dji = x;
+  return Json{{"relative_altitude_m", x.relative_altitude_m},
+              {"gimbal_pitch_deg", x.gimbal_pitch_deg},
+              {"gimbal_roll_deg", x.gimbal_roll_deg},
+              {"gimbal_yaw_deg", x.gimbal_yaw_deg}};
+}
+
 // Renders, writes (JPEG with EXIF, atomically) photo k and returns its
 // truth.json entry.
 Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const Site& site,
                 const Camera& camera, const SynthAppearance& look,
                 const PhotoRenderOptions& photo_options, const FlightPose& pose, size_t k,
-                const fs::path& path, GpsNoise* gps_noise) {
+                const fs::path& path, GpsNoise* gps_noise, XmpNoise* xmp_noise) {
   const ImageU8 photo = RenderSynthPhoto(sw.world, *sw.caster, camera, pose.cam_from_world, look,
                                          photo_options, HashCombine(options.seed, k));
   const Eigen::Vector2d en = site.origin_en + pose.center.head<2>();
@@ -199,6 +249,10 @@ Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const 
   UtmConvergenceAndScale(ll.x(), ll.y(), site.zone, &convergence, &scale);
   ExifWriteData exif = PhotoExif(options, camera, k);
   const Json exif_gps = AddExifGps(options, site, en, h, gps_noise, &exif);
+  const double yaw_deg = WrapDegrees360(pose.grid_yaw_deg + convergence);
+  const Json exif_dji = AddDjiXmp(
+      options, pose, sw.world.TerrainHeight(options.flight.center.x(), options.flight.center.y()),
+      yaw_deg, xmp_noise, &exif);
   {
     AtomicOutput atomic(path);
     WriteImageFile(atomic.temp_path().string(), photo, options.jpeg_quality);
@@ -215,10 +269,11 @@ Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const 
   im["height_m"] = h;
   im["height_above_ground_m"] =
       pose.center.z() - sw.world.TerrainHeight(pose.center.x(), pose.center.y());
-  im["yaw_deg"] = WrapDegrees360(pose.grid_yaw_deg + convergence);
+  im["yaw_deg"] = yaw_deg;
   im["grid_yaw_deg"] = pose.grid_yaw_deg;
   im["tilt_deg"] = pose.tilt_deg;
   im["exif_gps"] = exif_gps;
+  im["exif_dji"] = exif_dji;
   return im;
 }
 
@@ -233,14 +288,15 @@ Json WritePhotos(const SynthSurveyOptions& options, const std::vector<FlightPose
   photo_options.samples_per_axis = options.photo_samples_per_axis;
   photo_options.noise_sigma = options.photo_noise_sigma;
   photo_options.num_threads = options.num_threads;
-  GpsNoise gps_noise(options.seed);
+  GpsNoise gps_noise(options.seed, options.gps_altitude_drift_m, poses.size());
+  XmpNoise xmp_noise(options.seed, options, poses.size());
   Json images = Json::array();
   for (size_t k = 0; k < poses.size(); ++k) {
     char name[32];
     std::snprintf(name, sizeof(name), "img_%04zu.jpg", k + 1);
     const fs::path path = out / "images" / name;
-    images.push_back(
-        WritePhoto(options, sw, site, camera, look, photo_options, poses[k], k, path, &gps_noise));
+    images.push_back(WritePhoto(options, sw, site, camera, look, photo_options, poses[k], k, path,
+                                &gps_noise, &xmp_noise));
     paths->push_back(path.string());
     ReportProgress(progress, "photos", static_cast<int64_t>(k + 1),
                    static_cast<int64_t>(poses.size()), name);
@@ -360,7 +416,8 @@ Json TruthJson(const SynthSurveyOptions& options, const SurveyPlan& plan, const 
                      {"center_world", {options.flight.center.x(), options.flight.center.y()}}};
   truth["gps"] = {{"mode", options.gps},
                   {"noise_m", options.gps_noise_m},
-                  {"vertical_noise_m", options.gps_vertical_noise_m}};
+                  {"vertical_noise_m", options.gps_vertical_noise_m},
+                  {"altitude_drift_m", options.gps_altitude_drift_m}};
   truth["images"] = images;
   truth["satellite"] = SatelliteTruth(sat, sw, site, plan.gsd);
   truth["world"] = {{"half_extent_m", plan.world_options.half_extent_m},
@@ -400,7 +457,12 @@ bool SynthSurveyOptions::IsValid(std::string* error) const {
     return fail("--lat must be within +-84 (UTM) and --lon within +-180");
   if (!camera.IsValid(error) || !flight.IsValid(error)) return false;
   if (gps != "noisy" && gps != "none") return fail("--gps must be 'noisy' or 'none'");
-  if (gps_noise_m < 0 || gps_vertical_noise_m < 0) return fail("GPS noise must be >= 0");
+  if (!(gps_noise_m >= 0 && gps_vertical_noise_m >= 0 && gps_altitude_drift_m >= 0))
+    return fail("GPS noise and drift must be >= 0");
+  if (!(slope_percent >= 0 && slope_percent <= 30)) return fail("--slope-percent must be in 0..30");
+  if (xmp != "none" && xmp != "dji") return fail("--xmp must be 'none' or 'dji'");
+  if (!(baro_drift_m >= 0 && gimbal_noise_deg >= 0 && gimbal_bias_deg >= 0))
+    return fail("XMP noise, drift and bias must be >= 0");
   if (!(satellite_gsd_m >= 0.05 && satellite_gsd_m <= 100))
     return fail("--satellite-gsd must be in 0.05..100 m");
   if (!(satellite_extent_factor >= 1 && satellite_extent_factor <= 20))
@@ -488,6 +550,20 @@ void ApplySynthOptionsJson(const Json& j, SynthSurveyOptions* o) {
         o->satellite_jpeg_quality = v.get<int>();
       else if (k == "relief_m")
         o->relief_m = v.get<double>();
+      else if (k == "slope_percent")
+        o->slope_percent = v.get<double>();
+      else if (k == "slope_azimuth_deg")
+        o->slope_azimuth_deg = v.get<double>();
+      else if (k == "gps_altitude_drift_m")
+        o->gps_altitude_drift_m = v.get<double>();
+      else if (k == "xmp")
+        o->xmp = v.get<std::string>();
+      else if (k == "baro_drift_m")
+        o->baro_drift_m = v.get<double>();
+      else if (k == "gimbal_noise_deg")
+        o->gimbal_noise_deg = v.get<double>();
+      else if (k == "gimbal_bias_deg")
+        o->gimbal_bias_deg = v.get<double>();
       else if (k == "building_density")
         o->building_density = v.get<double>();
       else if (k == "tree_density")
@@ -545,6 +621,13 @@ Json SynthOptionsToJson(const SynthSurveyOptions& o) {
   j["satellite_off_nadir_deg"] = o.satellite_off_nadir_deg;
   j["satellite_jpeg_quality"] = o.satellite_jpeg_quality;
   j["relief_m"] = o.relief_m;
+  j["slope_percent"] = o.slope_percent;
+  j["slope_azimuth_deg"] = o.slope_azimuth_deg;
+  j["gps_altitude_drift_m"] = o.gps_altitude_drift_m;
+  j["xmp"] = o.xmp;
+  j["baro_drift_m"] = o.baro_drift_m;
+  j["gimbal_noise_deg"] = o.gimbal_noise_deg;
+  j["gimbal_bias_deg"] = o.gimbal_bias_deg;
   j["building_density"] = o.building_density;
   j["tree_density"] = o.tree_density;
   j["num_ponds"] = o.num_ponds;

@@ -50,6 +50,16 @@ struct SynthSurveyOptions {
   std::string gps = "noisy";
   double gps_noise_m = 2.0;           // horizontal sigma per axis
   double gps_vertical_noise_m = 3.0;  // vertical sigma
+  // DJI XMP in the photos: "none" or "dji" (barometric RelativeAltitude with
+  // a drift like gps_altitude_drift_m's of `baro_drift_m`, gimbal angles
+  // with a per-photo noise and a per-flight calibration bias, both sigma).
+  std::string xmp = "none";
+  double baro_drift_m = 0.3;
+  double gimbal_noise_deg = 0.3;
+  double gimbal_bias_deg = 0.2;
+  // GPS altitudes drift along the flight (a random walk from photo to photo
+  // whose spread over the flight is about this, m; 0 = independent noise only).
+  double gps_altitude_drift_m = 0.0;
   // Satellite image.
   double satellite_gsd_m = 0.5;
   double satellite_extent_factor = 3.0;  // side = factor x the flight's footprint side
@@ -59,6 +69,8 @@ struct SynthSurveyOptions {
   int satellite_jpeg_quality = 45;
   // World.
   double relief_m = 10.0;
+  double slope_percent = 0.0;      // regional slope (SynthWorldOptions)
+  double slope_azimuth_deg = 0.0;  // compass bearing the ground falls towards
   double building_density = 1.0;
   double tree_density = 1.0;
   int num_ponds = 2;

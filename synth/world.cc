@@ -180,6 +180,8 @@ bool SynthWorldOptions::IsValid(std::string* error) const {
   if (half_extent_m * 2 / terrain_spacing_m > 8000)
     return fail("terrain grid too large (> 8000^2)");
   if (!(relief_m >= 0 && relief_m < 500)) return fail("relief must be in 0..500 m");
+  if (!(slope_percent >= 0 && slope_percent <= 30)) return fail("slope must be in 0..30 %");
+  if (!std::isfinite(slope_azimuth_deg)) return fail("slope azimuth must be a number");
   if (building_density < 0 || tree_density < 0) return fail("densities must be >= 0");
   if (num_ponds < 0 || num_ponds > 50) return fail("num_ponds must be in 0..50");
   return true;
@@ -227,7 +229,9 @@ struct WorldBuilder {
     g.origin_x = g.origin_y = -h;
     g.heights.resize(static_cast<size_t>(g.cols) * g.rows);
     const uint64_t relief_seed = HashCombine(seed, 101);
-    const double slope_x = uniform(-0.01, 0.01), slope_y = uniform(-0.01, 0.01);
+    const double downhill = RadFromDeg(options.slope_azimuth_deg);
+    const double slope_x = uniform(-0.01, 0.01) - 0.01 * options.slope_percent * std::sin(downhill);
+    const double slope_y = uniform(-0.01, 0.01) - 0.01 * options.slope_percent * std::cos(downhill);
     for (int r = 0; r < g.rows; ++r) {
       for (int c = 0; c < g.cols; ++c) {
         const double x = g.origin_x + c * g.spacing, y = g.origin_y + r * g.spacing;

@@ -72,7 +72,11 @@ struct SynthWorldOptions {
   double half_extent_m = 400;      // the world covers [-h, h]^2
   double terrain_spacing_m = 2.0;  // height grid spacing
   double relief_m = 10.0;          // amplitude of the smooth relief
-  double building_density = 1.0;   // multiplier of the default density
+  // A regional slope on top (percent; the ground falls towards the compass
+  // bearing slope_azimuth_deg), beside a random gentle one of up to 1%.
+  double slope_percent = 0.0;
+  double slope_azimuth_deg = 0.0;
+  double building_density = 1.0;  // multiplier of the default density
   double tree_density = 1.0;
   int num_ponds = 2;
   bool buildings_and_trees = true;  // false when a raster is draped

@@ -62,7 +62,7 @@ TEST(GeolocateCameras, CsvHeaderRowsAndValues) {
   std::istringstream in(ReadFileToString(path));
   std::string line;
   std::getline(in, line);
-  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg");
+  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg,sigma_m");
   int rows = 0;
   while (std::getline(in, line)) {
     if (rows == 0) {

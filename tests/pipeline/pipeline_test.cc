@@ -40,7 +40,7 @@ std::vector<CsvCamera> ReadCamerasCsv(const fs::path& p) {
   std::ifstream in(p);
   std::string line;
   std::getline(in, line);
-  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg");
+  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg,sigma_m");
   std::vector<CsvCamera> cams;
   while (std::getline(in, line)) {
     if (line.empty()) continue;

@@ -1,7 +1,9 @@
-// Up from gravity (GPS vertical, DJI gimbal) against generated flights with
-// known truth: a level flight over ground sloping 4 degrees (the Brighton
-// case), noisy EXIF altitudes over a small flight (the synth `test` case),
-// gimbal-only photos, and a collinear flight.
+// Up from gravity (flight plane, GPS vertical, DJI gimbal) against generated
+// flights with known truth: a level flight over ground sloping 4 degrees (the
+// Brighton case), noisy EXIF altitudes over a small flight (the synth `test`
+// case), gimbal-only photos, a collinear flight, an orbit at 270 m without
+// GPS, GPS altitudes drifting along the flight, a terrain-following flight
+// and cues that disagree.
 #include "reconstruct/gravity.h"
 
 #include <random>
@@ -61,6 +63,16 @@ struct FlightSpec {
   double strip_spacing_m = 40.0, shot_spacing_m = 22.0, height_m = 40.0;
   double slope_deg = 4.0, downhill_azimuth_deg = 140.0;
   double gps_noise_m = 1.5, altitude_noise_m = 0.1, attitude_noise_deg = 1.0;
+  // An orbit of strips x per_strip photos at `orbit_radius_m` instead of the grid.
+  bool orbit = false;
+  double orbit_radius_m = 150.0;
+  // The true camera heights scatter by `hold_noise_m` about the flight
+  // altitude (an altitude hold's error); GPS altitudes drift linearly by
+  // `gps_drift_m` from the first photo to the last (on top of the noise);
+  // a hill of `hill_m` at the centre; `terrain_following` flies at
+  // height_m above the ground under each photo.
+  double hold_noise_m = 0.0, gps_drift_m = 0.0, hill_m = 0.0;
+  bool terrain_following = false;
   uint64_t seed = 1;
 };
 
@@ -78,19 +90,31 @@ Flight MakeFlight(const FlightSpec& spec) {
   const double az = RadFromDeg(spec.downhill_azimuth_deg);
   const Eigen::Vector2d downhill(std::sin(az), std::cos(az));
   auto ground_z = [&](const Eigen::Vector2d& xy) {
-    return -std::tan(RadFromDeg(spec.slope_deg)) * downhill.dot(xy);
+    return -std::tan(RadFromDeg(spec.slope_deg)) * downhill.dot(xy) +
+           spec.hill_m * std::exp(-xy.squaredNorm() / (2.0 * 40.0 * 40.0));
   };
   // Photos on strips (GPS fixes in degrees: ~ metres / 111 km).
   const double m_per_deg_lat = 111200.0, m_per_deg_lon = 111200.0 * std::cos(RadFromDeg(kLat0));
+  const int num_photos = spec.strips * spec.per_strip;
   for (int s = 0; s < spec.strips; ++s) {
     for (int k = 0; k < spec.per_strip; ++k) {
-      const double east = (s - (spec.strips - 1) / 2.0) * spec.strip_spacing_m;
-      const double north = (k - (spec.per_strip - 1) / 2.0) * spec.shot_spacing_m;
+      const int index = s * spec.per_strip + k;
+      double east = (s - (spec.strips - 1) / 2.0) * spec.strip_spacing_m;
+      double north = (k - (spec.per_strip - 1) / 2.0) * spec.shot_spacing_m;
+      if (spec.orbit) {
+        const double a = RadFromDeg(360.0 * index / num_photos);
+        east = spec.orbit_radius_m * std::cos(a), north = spec.orbit_radius_m * std::sin(a);
+      }
       const double lat = kLat0 + north / m_per_deg_lat, lon = kLon0 + east / m_per_deg_lon;
-      const Eigen::Vector3d c = enu_from_ecef * EcefFromLla(lat, lon, spec.height_m);
+      // (Draws only when asked for: the other flights keep their noise.)
+      const double height = spec.height_m +
+                            (spec.hold_noise_m > 0 ? spec.hold_noise_m * n01(rng) : 0.0) +
+                            (spec.terrain_following ? ground_z({east, north}) : 0.0);
+      const Eigen::Vector3d c = enu_from_ecef * EcefFromLla(lat, lon, height);
+      const double drift = spec.gps_drift_m * index / std::max(1, num_photos - 1);
       f.lla.emplace_back(lat + spec.gps_noise_m * n01(rng) / m_per_deg_lat,
                          lon + spec.gps_noise_m * n01(rng) / m_per_deg_lon,
-                         spec.height_m + spec.altitude_noise_m * n01(rng));
+                         height + drift + spec.altitude_noise_m * n01(rng));
       f.centers_model.push_back(f.model_from_enu * c);
       // Looking down (camera z = -Up), image top towards north, then the
       // gimbal's small error.
@@ -107,7 +131,8 @@ Flight MakeFlight(const FlightSpec& spec) {
       f.gimbal.push_back({cam_from_model, -90.0, 0.0});  // what the DJI XMP says
     }
   }
-  std::uniform_real_distribution<double> u(-70, 70);
+  const double reach = spec.orbit ? spec.orbit_radius_m + 50.0 : 70.0;
+  std::uniform_real_distribution<double> u(-reach, reach);
   for (int i = 0; i < 3000; ++i) {
     const Eigen::Vector2d xy(u(rng), u(rng));
     f.points_model.push_back(f.model_from_enu *
@@ -141,7 +166,7 @@ TEST(Gravity, LevelFlightOverSlopingGroundIsLevelledOnTheGpsVertical) {
   ASSERT_TRUE(ground.success) << ground.reason;
   EXPECT_NEAR(AngleDeg(ground.plane.head<3>(), f.up_model), 4.0, 0.2);  // the slope
 
-  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla);
+  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla, 0.3);
   ASSERT_TRUE(gps.success) << gps.reason;
   EXPECT_LT(AngleDeg(gps.up_model, f.up_model), 0.2);
   EXPECT_LT(gps.sigma_deg, 0.2);
@@ -151,7 +176,7 @@ TEST(Gravity, LevelFlightOverSlopingGroundIsLevelledOnTheGpsVertical) {
   const GravityEstimate none = GravityFromGimbal({}, 18);
   EXPECT_FALSE(none.success);
   const LevelingReport level =
-      ChooseLeveling(ground, Inliers(ground, f.points_model), gps, none, LevelUp::kAuto);
+      ChooseLeveling(ground, Inliers(ground, f.points_model), {gps, none}, LevelUp::kAuto);
   ASSERT_TRUE(level.success) << level.reason;
   EXPECT_EQ(level.up_source, "gps_vertical");
   const Sim3& l = level.leveled_from_model;
@@ -173,7 +198,7 @@ TEST(Gravity, LevelFlightOverSlopingGroundIsLevelledOnTheGpsVertical) {
 
   // Levelled on the ground normal instead, the flight is tilted by the slope.
   const LevelingReport on_ground =
-      ChooseLeveling(ground, Inliers(ground, f.points_model), gps, none, LevelUp::kGroundNormal);
+      ChooseLeveling(ground, Inliers(ground, f.points_model), {gps, none}, LevelUp::kGroundNormal);
   EXPECT_EQ(on_ground.up_source, "ground_normal");
   EXPECT_GT(HeightRangeOverExtent(f, on_ground.leveled_from_model), 0.05);
   EXPECT_LT(on_ground.ground_slope_deg, 1e-6);
@@ -186,12 +211,12 @@ TEST(Gravity, NoisyAltitudesOverASmallFlightFallBackToTheGroundNormal) {
   const Flight f = MakeFlight(spec);
   const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
   ASSERT_TRUE(ground.success) << ground.reason;
-  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla);
+  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla, 0.3);
   EXPECT_FALSE(gps.success);
   EXPECT_GT(gps.sigma_deg, 0.5);
   EXPECT_NE(gps.reason.find("uncertain"), std::string::npos) << gps.reason;
-  const LevelingReport level = ChooseLeveling(ground, Inliers(ground, f.points_model), gps,
-                                              GravityFromGimbal({}, 15), LevelUp::kAuto);
+  const LevelingReport level = ChooseLeveling(ground, Inliers(ground, f.points_model),
+                                              {gps, GravityFromGimbal({}, 15)}, LevelUp::kAuto);
   ASSERT_TRUE(level.success);
   EXPECT_EQ(level.up_source, "ground_normal");
   EXPECT_LT(AngleDeg(level.leveled_from_model.rotation * f.up_model, Eigen::Vector3d::UnitZ()),
@@ -211,14 +236,16 @@ TEST(Gravity, GimbalGivesUpWhenGpsCannot) {
   GravityEstimate no_gps;
   no_gps.reason = "no GPS";
   const LevelingReport level =
-      ChooseLeveling(ground, Inliers(ground, f.points_model), no_gps, gimbal, LevelUp::kAuto);
+      ChooseLeveling(ground, Inliers(ground, f.points_model), {no_gps, gimbal}, LevelUp::kAuto);
   EXPECT_EQ(level.up_source, "gimbal");
   EXPECT_LT(HeightRangeOverExtent(f, level.leveled_from_model), 0.02);
-  // Both: GPS first, their disagreement reported.
+  // Both: combined, their disagreement reported.
   const LevelingReport both =
       ChooseLeveling(ground, Inliers(ground, f.points_model),
-                     GravityFromGps(f.centers_model, f.lla), gimbal, LevelUp::kAuto);
-  EXPECT_EQ(both.up_source, "gps_vertical");
+                     {GravityFromGps(f.centers_model, f.lla, 0.3), gimbal}, LevelUp::kAuto);
+  EXPECT_EQ(both.up_source, "gps_vertical+gimbal");
+  EXPECT_FALSE(both.cues_disagree);
+  EXPECT_LT(both.tilt_sigma_deg, gimbal.sigma_deg);
   EXPECT_GE(both.gravity_disagreement_deg, 0.0);
   EXPECT_LT(both.gravity_disagreement_deg, 1.0);
   // Too few photos with gimbal data.
@@ -231,9 +258,155 @@ TEST(Gravity, CollinearFlightHasNoGpsVertical) {
   // One strip: GPS noise of 0.3 m is all the width there is.
   spec.strips = 1, spec.per_strip = 12, spec.gps_noise_m = 0.3, spec.seed = 4;
   const Flight f = MakeFlight(spec);
-  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla);
+  const GravityEstimate gps = GravityFromGps(f.centers_model, f.lla, 0.3);
   EXPECT_FALSE(gps.success);
   EXPECT_GT(gps.sigma_deg, 0.5) << gps.reason;
+}
+
+// The case: an orbit flown 270 m above ground sloping 2.5 degrees,
+// no GPS. The ground normal alone is the slope off; the flight plane is level.
+TEST(Gravity, OrbitAt270mOverSlopingGroundIsLevelledOnTheFlightPlaneWithoutGps) {
+  FlightSpec spec;
+  spec.orbit = true, spec.strips = 5, spec.per_strip = 6, spec.height_m = 270.0;
+  spec.orbit_radius_m = 120.0, spec.slope_deg = 2.5, spec.hold_noise_m = 0.5, spec.seed = 11;
+  const Flight f = MakeFlight(spec);
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success) << ground.reason;
+  const GravityEstimate plane = GravityFromFlightPlane(f.centers_model, ground.plane);
+  ASSERT_TRUE(plane.success) << plane.reason;
+  EXPECT_EQ(plane.num_cameras, 30);
+  EXPECT_LT(AngleDeg(plane.up_model, f.up_model), 0.3);
+  EXPECT_GT(plane.sigma_deg, 0.0);
+  EXPECT_LT(plane.sigma_deg, 0.5);
+  GravityEstimate no_gps, no_gimbal;
+  no_gps.source = "gps_vertical", no_gimbal.source = "gimbal";
+  const LevelingReport level = ChooseLeveling(ground, Inliers(ground, f.points_model),
+                                              {plane, no_gps, no_gimbal}, LevelUp::kAuto);
+  ASSERT_TRUE(level.success);
+  EXPECT_EQ(level.up_source, "flight_plane");
+  const double tilt =
+      AngleDeg(level.leveled_from_model.rotation * f.up_model, Eigen::Vector3d::UnitZ());
+  EXPECT_LT(tilt, 0.3);
+  EXPECT_NEAR(level.ground_slope_deg, 2.5, 0.3);
+  // Its error (tilt x 270 m) within 3 sigma of what the levelling claims.
+  EXPECT_LT(tilt, 3.0 * level.tilt_sigma_deg + 1e-9) << level.tilt_sigma_deg;
+  // The ground normal is 2.5 degrees off, and says so through its sigma.
+  const LevelingReport ground_only =
+      ChooseLeveling(ground, Inliers(ground, f.points_model), {no_gps, no_gimbal}, LevelUp::kAuto);
+  EXPECT_EQ(ground_only.up_source, "ground_normal");
+  EXPECT_NEAR(
+      AngleDeg(ground_only.leveled_from_model.rotation * f.up_model, Eigen::Vector3d::UnitZ()), 2.5,
+      0.3);
+  EXPECT_DOUBLE_EQ(ground_only.tilt_sigma_deg, GravityOptions().ground_normal_sigma_deg);
+  ASSERT_FALSE(ground_only.warnings.empty());
+  EXPECT_NE(ground_only.warnings.back().find("ground normal"), std::string::npos);
+}
+
+// A flight that follows the terrain over a hill, and one that descends, were
+// not held at one altitude: the flight plane is refused, not trusted.
+TEST(Gravity, FlightsNotHeldLevelHaveNoFlightPlane) {
+  FlightSpec hill;
+  hill.hill_m = 25.0, hill.terrain_following = true, hill.slope_deg = 0.0, hill.seed = 2;
+  const Flight f = MakeFlight(hill);
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success) << ground.reason;
+  const GravityEstimate plane = GravityFromFlightPlane(f.centers_model, ground.plane);
+  EXPECT_FALSE(plane.success);
+  EXPECT_NE(plane.reason.find("not"), std::string::npos) << plane.reason;
+
+  // A grid descending from 60 m to 20 m photo by photo lies on a plane, but
+  // one far steeper than ground under a survey; a descending orbit (a helix)
+  // on none.
+  FlightSpec level_spec;
+  level_spec.seed = 3;
+  Flight d = MakeFlight(level_spec);
+  const Eigen::Vector3d up = d.up_model.normalized();
+  for (size_t i = 0; i < d.centers_model.size(); ++i) {
+    d.centers_model[i] += up * 0.12 * (20.0 - 40.0 * i / (d.centers_model.size() - 1.0));
+  }
+  const GroundPlaneReport g2 = FitGroundPlane(d.points_model, d.centers_model, d.axes_model);
+  ASSERT_TRUE(g2.success) << g2.reason;
+  const GravityEstimate descending = GravityFromFlightPlane(d.centers_model, g2.plane);
+  EXPECT_FALSE(descending.success);
+  EXPECT_NE(descending.reason.find("descending"), std::string::npos) << descending.reason;
+  FlightSpec orbit;
+  orbit.orbit = true, orbit.strips = 4, orbit.per_strip = 6, orbit.height_m = 120.0;
+  orbit.orbit_radius_m = 100.0, orbit.seed = 6;
+  Flight h = MakeFlight(orbit);
+  const Eigen::Vector3d up_h = h.up_model.normalized();
+  for (size_t i = 0; i < h.centers_model.size(); ++i) {
+    h.centers_model[i] += up_h * 0.12 * (-30.0 * i / (h.centers_model.size() - 1.0));
+  }
+  const GroundPlaneReport g4 = FitGroundPlane(h.points_model, h.centers_model, h.axes_model);
+  ASSERT_TRUE(g4.success) << g4.reason;
+  EXPECT_FALSE(GravityFromFlightPlane(h.centers_model, g4.plane).success);
+
+  // One strip cannot say which way its plane tilts across it.
+  FlightSpec line;
+  line.strips = 1, line.per_strip = 12, line.seed = 4, line.hold_noise_m = 0.2;
+  const Flight l = MakeFlight(line);
+  const GroundPlaneReport g3 = FitGroundPlane(l.points_model, l.centers_model, l.axes_model);
+  ASSERT_TRUE(g3.success) << g3.reason;
+  EXPECT_FALSE(GravityFromFlightPlane(l.centers_model, g3.plane).success);
+}
+
+// GPS altitudes that drift 3 m along a 310 m grid: independent noise alone
+// would claim a few hundredths of a degree; the drift model's sigma covers
+// the tilt the drift really makes.
+TEST(Gravity, DriftingGpsAltitudesAreWorthWhatTheirDriftSays) {
+  FlightSpec spec;
+  spec.strips = 4, spec.per_strip = 7, spec.height_m = 310.0, spec.strip_spacing_m = 90.0;
+  spec.shot_spacing_m = 60.0, spec.altitude_noise_m = 0.3, spec.gps_drift_m = 3.0;
+  spec.slope_deg = 1.0, spec.seed = 21;
+  const Flight f = MakeFlight(spec);
+  const GravityEstimate naive = GravityFromGps(f.centers_model, f.lla, 0.0);
+  const GravityEstimate drift = GravityFromGps(f.centers_model, f.lla, 2.0);
+  ASSERT_TRUE(naive.success) << naive.reason;
+  ASSERT_TRUE(drift.success) << drift.reason;
+  const double error = AngleDeg(drift.up_model, f.up_model);
+  EXPECT_GT(error, 3.0 * naive.sigma_deg) << "the drift tilts the GPS vertical";
+  EXPECT_LT(error, 2.0 * drift.sigma_deg) << drift.sigma_deg;
+  // The flight plane does not drift; combined, the result is nearer the truth
+  // than the GPS vertical and its sigma smaller than either.
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success) << ground.reason;
+  const GravityEstimate plane = GravityFromFlightPlane(f.centers_model, ground.plane);
+  ASSERT_TRUE(plane.success) << plane.reason;
+  const LevelingReport level =
+      ChooseLeveling(ground, Inliers(ground, f.points_model), {plane, drift}, LevelUp::kAuto);
+  EXPECT_EQ(level.up_source, "flight_plane+gps_vertical");
+  EXPECT_LT(AngleDeg(level.up_model, f.up_model), error);
+  EXPECT_LT(level.tilt_sigma_deg, std::min(plane.sigma_deg, drift.sigma_deg));
+}
+
+// A gimbal 4 degrees off its calibration against a level flight plane: the
+// disagreement is named and the error bar widened to cover it.
+TEST(Gravity, CuesThatDisagreeAreNamedAndWidenTheErrorBar) {
+  FlightSpec spec;
+  spec.seed = 13, spec.hold_noise_m = 0.1;
+  Flight f = MakeFlight(spec);
+  for (auto& g : f.gimbal) g.pitch_deg = -86.0;  // a pitch offset of 4 degrees
+  const GroundPlaneReport ground = FitGroundPlane(f.points_model, f.centers_model, f.axes_model);
+  ASSERT_TRUE(ground.success) << ground.reason;
+  const GravityEstimate plane = GravityFromFlightPlane(f.centers_model, ground.plane);
+  const GravityEstimate gimbal = GravityFromGimbal(f.gimbal, 18);
+  ASSERT_TRUE(plane.success) << plane.reason;
+  ASSERT_TRUE(gimbal.success) << gimbal.reason;
+  const LevelingReport level =
+      ChooseLeveling(ground, Inliers(ground, f.points_model), {plane, gimbal}, LevelUp::kAuto);
+  EXPECT_TRUE(level.cues_disagree);
+  EXPECT_NEAR(level.gravity_disagreement_deg, 4.0, 1.0);
+  bool named = false;
+  for (const auto& w : level.warnings) named = named || w.find("disagree") != std::string::npos;
+  EXPECT_TRUE(named);
+  // The combined direction is off by some of the 4 degrees; the error bar
+  // covers it.
+  const double tilt = AngleDeg(level.up_model, f.up_model);
+  EXPECT_LT(tilt, 2.0 * level.tilt_sigma_deg) << level.tilt_sigma_deg;
+  const Json j = JsonFromLevelingReport(level);
+  EXPECT_TRUE(j["gravity"]["disagree"].get<bool>());
+  EXPECT_TRUE(j["gravity"]["flight_plane"]["used"].get<bool>());
+  EXPECT_GT(j["tilt_sigma_deg"].get<double>(), 0.0);
 }
 
 TEST(Gravity, LevelUpNamesAndOptions) {

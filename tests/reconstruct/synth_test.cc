@@ -1,6 +1,8 @@
 // The synthetic `test` survey (geoalign synth, with truth.json): reconstructs
 // with >= 90% of the photos, its levelled ground normal within 1 degree of the
-// truth, and the GPS prior's scale within 5% with noisy GPS.
+// truth, and the GPS prior's scale within 5% with noisy GPS. And the issue-16
+// case: an oblique orbit 270 m above ground sloping 6%, no GPS, levelled on
+// its flight plane within 0.3 degrees of gravity.
 #include <sys/wait.h>
 
 #include <chrono>
@@ -27,21 +29,22 @@ struct SynthRun {
 };
 
 // Generated and reconstructed once per test binary (cached on disk like the
-// brighton run; the survey is seeded, so the same generator makes the same photos).
-const SynthRun& Synth() {
-  static SynthRun run = [] {
+// brighton run; the survey is seeded, so the same generator makes the same
+// photos). `args` follow `geoalign synth --preset test`.
+SynthRun MakeSynthRun(const std::string& name, const std::string& args) {
+  {
     SynthRun r;
-    const fs::path root = testing::TestTmp("synth");
+    const fs::path root = testing::TestTmp(name);
     r.survey = root / "survey";
     r.workspace = root / "ws";
     try {
       r.time_s = testing::CachedReconstruction(
-          root, r.workspace, testing::SurveyCacheKey("test"),
+          root, r.workspace, testing::SurveyCacheKey("test") + "\nargs: " + args,
           [&] {
             fs::remove_all(r.survey);
-            const std::string cmd = std::string(GEOALIGN_BINARY) +
-                                    " synth --preset test --quiet --out '" + r.survey.string() +
-                                    "' > '" + (root / "synth.log").string() + "' 2>&1";
+            const std::string cmd = std::string(GEOALIGN_BINARY) + " synth --preset test " + args +
+                                    " --quiet --out '" + r.survey.string() + "' > '" +
+                                    (root / "synth.log").string() + "' 2>&1";
             const int status = std::system(cmd.c_str());
             if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
               throw std::runtime_error("geoalign synth failed: see " +
@@ -58,7 +61,19 @@ const SynthRun& Synth() {
       r.error = e.what();
     }
     return r;
-  }();
+  }
+}
+
+const SynthRun& Synth() {
+  static const SynthRun run = MakeSynthRun("synth", "");
+  return run;
+}
+
+const SynthRun& Orbit270() {
+  static const SynthRun run =
+      MakeSynthRun("synth_orbit270",
+                   "--flight orbit --num-images 16 --tilt-deg 25 --altitude 270 --gps none "
+                   "--slope-percent 6 --slope-azimuth-deg 60");
   return run;
 }
 
@@ -125,6 +140,29 @@ TEST(ReconstructSynth, GpsPriorScaleWithinFivePercent) {
   std::cout << "synth test: gps prior scale " << scale << " vs true " << true_scale << " ("
             << 100.0 * (scale / true_scale - 1.0) << "%), rms " << g["residuals_m"]["rms"]
             << " m\n";
+}
+
+TEST(ReconstructSynth, OrbitAt270mOverSlopingGroundWithoutGpsIsLevelledWithinPointThreeDegrees) {
+  ASSERT_TRUE(Orbit270().ok) << Orbit270().error;
+  const LeveledWorkspace ws = LoadLeveledWorkspace(Orbit270().workspace);
+  ASSERT_GE(ws.images.size(), 12u);
+  const Sim3 world_from_leveled = WorldFromLeveled(ws, Orbit270().truth);
+  const Eigen::Vector3d up = world_from_leveled.rotation * Eigen::Vector3d::UnitZ();
+  const double tilt = DegFromRad(std::acos(std::clamp(up.z(), -1.0, 1.0)));
+  const Json leveling = ReadJsonFile(Orbit270().workspace / "level.json")["leveling"];
+  std::cout << "synth orbit 270 m: levelled up is " << tilt << " deg from gravity; up from "
+            << leveling["up_source"] << " (sigma " << leveling["tilt_sigma_deg"]
+            << " deg), ground slope " << leveling["ground_slope_deg"] << " deg\n";
+  EXPECT_LT(tilt, 0.3);
+  EXPECT_EQ(leveling["up_source"], "flight_plane") << leveling.dump();
+  // The ground slopes about 6% (3.4 degrees; truth.json has the plane under
+  // the flight): levelled on gravity, the model says so.
+  const Json& p = Orbit270().truth["ground_plane_world"];
+  const Eigen::Vector3d n(p[0].get<double>(), p[1].get<double>(), p[2].get<double>());
+  const double true_slope = DegFromRad(std::acos(std::abs(n.normalized().z())));
+  EXPECT_GT(true_slope, 2.0);
+  EXPECT_NEAR(leveling["ground_slope_deg"].get<double>(), true_slope, 0.5);
+  EXPECT_LT(tilt, 3.0 * leveling["tilt_sigma_deg"].get<double>());
 }
 
 }  // namespace
