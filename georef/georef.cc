@@ -403,8 +403,13 @@ GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult&
   const double diagonal_px = reg.scale * std::hypot(in.nadir.width, in.nadir.height);
   const double spread_px = std::max(1.0, diagonal_px / std::sqrt(12.0));
   const double fallback_px = reg.residual_px / std::sqrt(n);
-  u.registration_method = reg.center_sigma_px ? "covariance" : "inlier_residuals";
-  u.registration_sigma_m = reg.center_sigma_px.value_or(fallback_px) * out.satellite_ground_gsd_m;
+  u.registration_method = !reg.center_sigma_px             ? "inlier_residuals"
+                          : reg.uncertainty_method.empty() ? "covariance"
+                                                           : reg.uncertainty_method;
+  // REG.json's center_sigma_px is per axis; the budget is radial (x sqrt 2).
+  const double center_px =
+      reg.center_sigma_px ? *reg.center_sigma_px * std::sqrt(2.0) : fallback_px;
+  u.registration_sigma_m = center_px * out.satellite_ground_gsd_m;
   u.scale_sigma_rel = reg.scale_sigma_rel.value_or(fallback_px / spread_px);
   u.rotation_sigma_deg = reg.rotation_sigma_deg.value_or(DegFromRad(fallback_px / spread_px));
   u.tilt_known = in.tilt_sigma_deg.has_value();

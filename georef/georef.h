@@ -47,7 +47,7 @@ struct RegistrationSummary {
   double scale = 0, rotation_deg = 0, inlier_ratio = 0, confidence = 0, residual_px = 0;
   int num_matches = 0, num_inliers = 0;
   // REG.json `uncertainty` (the refinement's covariance), when present: the
-  // query centre's 1-sigma (radial RMS) error in satellite pixels, the
+  // query centre's 1-sigma error in satellite pixels (per axis), the
   // relative sigma of the scale and the sigma of the rotation.
   std::optional<double> center_sigma_px, scale_sigma_rel, rotation_sigma_deg;
   std::string uncertainty_method;
