@@ -22,6 +22,7 @@ PACKAGES=(
   clang-format clang-tidy                        # scripts/lint.sh: the house style
   dpkg-dev file                                  # scripts/package.sh: dpkg-shlibdeps for the .deb's Depends
   ccache                                         # scripts/build.sh: compiler cache (used when present)
+  munge slurm-wlm slurmctld slurmd slurm-client  # batch --engine slurm: scripts/slurm-local.sh, its tests
 )
 
 missing=()
