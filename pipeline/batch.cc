@@ -19,6 +19,7 @@ namespace fs = std::filesystem;
 bool BatchOptions::IsValid(std::string* error) const {
   if (satellite.empty()) return *error = "satellite raster is required", false;
   if (jobs < 1 || jobs > 64) return *error = "--jobs must be in 1..64", false;
+  if (threads < 0) return *error = "--threads must be >= 0", false;
   return true;
 }
 
@@ -38,6 +39,8 @@ bool HoldsPhotos(const fs::path& dir) {
   }
   return false;
 }
+
+}  // namespace
 
 std::string StatusForExitCode(int code) {
   if (code == 0) return "ok";
@@ -59,6 +62,8 @@ ExitCode ExitCodeFromInt(int code) {
       return ExitCode::kInternal;
   }
 }
+
+namespace {
 
 Json FiguresFromReport(const fs::path& workspace) {
   const fs::path report = workspace / "outputs" / "report.json";
@@ -93,6 +98,138 @@ std::vector<Flight> FindFlights(const fs::path& survey_dir) {
   return flights;
 }
 
+int ThreadsPerFlight(int threads, int jobs) {
+  const int cores =
+      threads > 0 ? threads : std::max(1, static_cast<int>(std::thread::hardware_concurrency()));
+  return std::max(1, cores / std::max(1, jobs));
+}
+
+namespace {
+
+// The flight's last `error: ` line, else the tail of its output.
+std::string FailureReason(const SubprocessResult& r, const std::string& last_error) {
+  if (!r.started) return "could not start geoalign run: " + r.error;
+  if (r.term_signal != 0) {
+    return r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal);
+  }
+  return last_error.empty() ? r.TailText() : last_error;
+}
+
+}  // namespace
+
+FlightResult RunFlight(const BatchOptions& options, const Flight& flight, const fs::path& workspace,
+                       const std::string& executable, int threads,
+                       const std::function<void(const std::string&)>& on_progress) {
+  FlightResult result;
+  result.flight = flight;
+  result.workspace = workspace;
+  const Stopwatch watch;
+  fs::create_directories(workspace);
+  SubprocessOptions so;
+  so.argv = {executable,
+             "run",
+             "--images",
+             flight.images_dir.string(),
+             "--satellite",
+             options.satellite,
+             "--out",
+             workspace.string(),
+             "--json-progress",
+             "--threads",
+             std::to_string(std::max(1, threads))};
+  if (options.force) so.argv.push_back("--force");
+  so.argv.insert(so.argv.end(), options.run_args.begin(), options.run_args.end());
+  so.log_path = (workspace / "run.log").string();
+  std::string last_error;
+  so.on_line = [&](const std::string& line) {
+    if (line.rfind("error: ", 0) == 0) last_error = line.substr(7);
+    if (!on_progress || line.empty() || line[0] != '{') return;
+    try {
+      const Json j = Json::parse(line);
+      on_progress(j.value("stage", "") + " " + std::to_string(j.value("done", 0)) + "/" +
+                  std::to_string(j.value("total", 0)));
+    } catch (const std::exception&) {
+    }
+  };
+  const SubprocessResult r = RunSubprocess(so);
+  result.time_s = watch.Seconds();
+  result.exit_code = r.started && r.term_signal == 0 ? r.exit_code : 1;
+  result.reason = r.Succeeded() ? "" : FailureReason(r, last_error);
+  result.status = StatusForExitCode(result.exit_code);
+  result.figures = FiguresFromReport(workspace);
+  return result;
+}
+
+namespace {
+
+const char kFlightRecord[] = "batch-flight.json";
+
+std::string AbsolutePath(const std::string& path) {
+  std::error_code ec;
+  const fs::path p = fs::weakly_canonical(fs::absolute(path), ec);
+  return ec ? path : p.string();
+}
+
+}  // namespace
+
+void WriteFlightRecord(const FlightResult& result, const std::string& satellite) {
+  Json j;
+  j["name"] = result.flight.name;
+  j["status"] = result.status;
+  j["exit_code"] = result.exit_code;
+  j["reason"] = result.reason;
+  j["time_s"] = result.time_s;
+  j["job_id"] = result.job_id;
+  j["satellite"] = AbsolutePath(satellite);
+  fs::create_directories(result.workspace);
+  WriteJsonFileAtomic(result.workspace / kFlightRecord, j);
+}
+
+std::optional<FlightResult> ReadFlightRecord(const Flight& flight, const fs::path& workspace,
+                                             std::string* satellite) {
+  std::error_code ec;
+  if (!fs::exists(workspace / kFlightRecord, ec)) return std::nullopt;
+  try {
+    const Json j = ReadJsonFile(workspace / kFlightRecord);
+    FlightResult r;
+    r.flight = flight;
+    r.workspace = workspace;
+    r.status = j.at("status").get<std::string>();
+    r.exit_code = j.at("exit_code").get<int>();
+    r.reason = j.value("reason", "");
+    r.time_s = j.value("time_s", 0.0);
+    r.job_id = j.value("job_id", "");
+    r.figures = FiguresFromReport(workspace);
+    if (satellite) *satellite = j.value("satellite", "");
+    return r;
+  } catch (const std::exception&) {
+    return std::nullopt;  // a torn or foreign file: the flight runs again
+  }
+}
+
+std::optional<FlightResult> DoneEarlier(const BatchOptions& options, const Flight& flight,
+                                        const fs::path& workspace) {
+  if (options.force) return std::nullopt;
+  std::string satellite;
+  std::optional<FlightResult> r = ReadFlightRecord(flight, workspace, &satellite);
+  if (!r || (r->status != "ok" && r->status != "rejected")) return std::nullopt;
+  if (satellite != AbsolutePath(options.satellite)) return std::nullopt;
+  r->skipped = true;
+  return r;
+}
+
+void SetBatchExitCode(BatchReport* report) {
+  report->exit_code = ExitCode::kOk;
+  for (const auto& f : report->flights) {
+    report->exit_code = MoreSevere(report->exit_code, ExitCodeFromInt(f.exit_code));
+  }
+}
+
+void WriteBatchSummary(const fs::path& out_dir, const BatchReport& report) {
+  WriteJsonFileAtomic(out_dir / "summary.json", BatchSummaryJson(report));
+  WriteFileAtomic(out_dir / "summary.html", BatchSummaryHtml(report));
+}
+
 namespace {
 
 // What the batch's workers share; `mu` guards `report` and `finished`.
@@ -105,90 +242,49 @@ struct BatchRun {
   const fs::path& out_dir;
   const ProgressCallback& progress;
   std::string exe;
+  int threads_per_flight = 1;
   BatchReport report;
   std::mutex mu;
   std::atomic<size_t> next{0};
   int finished = 0;
 
   int64_t Total() const { return static_cast<int64_t>(flights.size()); }
-  void WriteSummary() {  // under mu
-    WriteJsonFileAtomic(out_dir / "summary.json", BatchSummaryJson(report));
-    WriteFileAtomic(out_dir / "summary.html", BatchSummaryHtml(report));
-  }
+  void WriteSummary() { WriteBatchSummary(out_dir, report); }  // under mu
 };
-
-// One flight's `geoalign run` child: its exit code, reason and figures.
-FlightResult RunFlight(BatchRun* run, size_t i) {
-  const Flight& flight = run->flights[i];
-  FlightResult result = run->report.flights[i];  // set before the workers start
-  const Stopwatch watch;
-  fs::create_directories(result.workspace);
-  SubprocessOptions so;
-  so.argv = {run->exe,         "run",
-             "--images",       flight.images_dir.string(),
-             "--satellite",    run->options.satellite,
-             "--out",          result.workspace.string(),
-             "--json-progress"};
-  so.argv.insert(so.argv.end(), run->options.run_args.begin(), run->options.run_args.end());
-  so.log_path = (result.workspace / "run.log").string();
-  std::string last_error;
-  so.on_line = [&](const std::string& line) {
-    if (line.rfind("error: ", 0) == 0) last_error = line.substr(7);
-    if (!line.empty() && line[0] == '{') {
-      try {
-        const Json j = Json::parse(line);
-        ReportProgress(run->progress, "batch", run->finished, run->Total(),
-                       flight.name + ": " + j.value("stage", "") + " " +
-                           std::to_string(j.value("done", 0)) + "/" +
-                           std::to_string(j.value("total", 0)));
-      } catch (const std::exception&) {
-      }
-    }
-  };
-  const SubprocessResult r = RunSubprocess(so);
-  result.time_s = watch.Seconds();
-  if (!r.started) {
-    result.exit_code = 1;
-    result.reason = "could not start geoalign run: " + r.error;
-  } else if (r.term_signal != 0) {
-    result.exit_code = 1;
-    result.reason =
-        (r.interrupted ? "interrupted" : "killed by signal " + std::to_string(r.term_signal));
-  } else {
-    result.exit_code = r.exit_code;
-    result.reason = r.exit_code == 0 ? "" : (last_error.empty() ? r.TailText() : last_error);
-  }
-  result.status = StatusForExitCode(result.exit_code);
-  result.figures = FiguresFromReport(result.workspace);
-  return result;
-}
 
 // Takes flights until none is left (or an interrupt), recording each.
 void BatchWorker(BatchRun* run) {
   for (;;) {
     const size_t i = run->next.fetch_add(1);
     if (i >= run->flights.size() || InterruptRequested()) return;
-    FlightResult result = RunFlight(run, i);
+    if (run->report.flights[i].skipped) continue;  // counted as finished up front
+    const Flight& flight = run->flights[i];
+    FlightResult result =
+        RunFlight(run->options, flight, run->report.flights[i].workspace, run->exe,
+                  run->threads_per_flight, [run, &flight](const std::string& what) {
+                    ReportProgress(run->progress, "batch", run->finished, run->Total(),
+                                   flight.name + ": " + what);
+                  });
+    WriteFlightRecord(result, run->options.satellite);
     std::lock_guard<std::mutex> lock(run->mu);
     run->report.flights[i] = result;
     ++run->finished;
     run->WriteSummary();
     ReportProgress(run->progress, "batch", run->finished, run->Total(),
-                   run->flights[i].name + ": " + result.status);
+                   flight.name + ": " + result.status);
   }
 }
 
 // Flights that never ran are failed; the batch's code is the most serious.
 void FinishBatch(BatchReport* report) {
-  report->exit_code = ExitCode::kOk;
   for (auto& f : report->flights) {
     if (f.status == "pending") {
       f.status = "failed";
       f.exit_code = 1;
       f.reason = "interrupted before it ran";
     }
-    report->exit_code = MoreSevere(report->exit_code, ExitCodeFromInt(f.exit_code));
   }
+  SetBatchExitCode(report);
 }
 
 }  // namespace
@@ -209,6 +305,11 @@ BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir,
     FlightResult& f = run.report.flights[i];
     f.flight = flights[i];
     f.workspace = out_dir / flights[i].name;
+    if (auto done = DoneEarlier(options, flights[i], f.workspace)) {
+      f = *done;
+      ++run.finished;
+      continue;
+    }
     f.status = "pending";
     f.reason = "not run yet";
   }
@@ -216,8 +317,10 @@ BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir,
     std::lock_guard<std::mutex> lock(run.mu);
     run.WriteSummary();
   }
-  ReportProgress(progress, "batch", 0, run.Total());
-  const int jobs = std::min<int>(options.jobs, static_cast<int>(flights.size()));
+  ReportProgress(progress, "batch", run.finished, run.Total());
+  const int to_run = static_cast<int>(flights.size()) - run.finished;
+  const int jobs = std::max(1, std::min<int>(options.jobs, to_run));
+  run.threads_per_flight = ThreadsPerFlight(options.threads, jobs);
   std::vector<std::thread> threads;
   for (int t = 1; t < jobs; ++t) threads.emplace_back(BatchWorker, &run);
   BatchWorker(&run);
@@ -240,9 +343,16 @@ Json BatchSummaryJson(const BatchReport& report) {
     j["images"] = f.flight.images_dir.string();
     j["time_s"] = f.time_s;
     j["figures"] = f.figures;
+    if (report.engine == "slurm") j["job_id"] = f.job_id;
+    j["skipped"] = f.skipped;
     flights.push_back(std::move(j));
   }
   Json j;
+  j["engine"] = report.engine;
+  if (report.engine == "slurm") {
+    j["array_job_id"] = report.array_job_id;
+    j["summary_job_id"] = report.summary_job_id;
+  }
   j["flights"] = std::move(flights);
   j["exit_code"] = static_cast<int>(report.exit_code);
   j["time_s"] = report.time_s;

@@ -43,7 +43,7 @@ function(geoalign_test_suite folder)
   endif()
 endfunction()
 
-set(GEOALIGN_SERIAL_SUITES_pipeline Pipeline)
+set(GEOALIGN_SERIAL_SUITES_pipeline Pipeline BatchSlurm)
 # Libraries a folder's tests use beyond their own (to make data with known truth).
 set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d

@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -41,6 +42,7 @@ echo '{"stage":"reconstruct","done":1,"total":1,"message":""}' >&2
 if [ -e "$images/corrupt" ]; then echo "error: $images/IMG_0001.JPG: corrupt JPEG" >&2; exit 3; fi
 if [ -e "$images/reject" ]; then echo "error: registration rejected: confidence 0.12 under the gate 0.5" >&2; exit 4; fi
 mkdir -p "$out/outputs"
+echo "${10}" > "$out/threads"; echo x >> "$out/runs"
 echo '{"status":"ok","summary":{"photos_georeferenced":12}}' > "$out/outputs/report.json"
 exit 0
 )";
@@ -86,6 +88,62 @@ TEST_F(Batch, OneFailureDoesNotStopTheOthers) {
   EXPECT_EQ(s["flights"][2]["reason"], "registration rejected: confidence 0.12 under the gate 0.5");
   EXPECT_TRUE(fs::exists(root_ / "out" / "summary.html"));
   EXPECT_TRUE(fs::exists(root_ / "out" / "a_good" / "run.log"));
+}
+
+int ReadInt(const fs::path& p) {
+  int v = -1;
+  std::ifstream(p) >> v;
+  return v;
+}
+int CountLines(const fs::path& p) {
+  std::ifstream in(p);
+  int n = 0;
+  for (std::string line; std::getline(in, line);) ++n;
+  return n;
+}
+
+TEST(BatchThreads, SplitBetweenTheFlightsAtOnce) {
+  EXPECT_EQ(ThreadsPerFlight(4, 1), 4);
+  EXPECT_EQ(ThreadsPerFlight(4, 2), 2);
+  EXPECT_EQ(ThreadsPerFlight(5, 2), 2);
+  EXPECT_EQ(ThreadsPerFlight(2, 4), 1);  // never below one
+  const int cores = static_cast<int>(std::thread::hardware_concurrency());
+  EXPECT_EQ(ThreadsPerFlight(0, 1), std::max(1, cores));
+  EXPECT_EQ(ThreadsPerFlight(0, 64), 1);
+}
+
+TEST_F(Batch, JobsSplitTheThreadsAndARerunSkipsDoneFlights) {
+  BatchOptions o;
+  o.satellite = (root_ / "sat.tif").string();
+  o.executable = fake_.string();
+  o.jobs = 2;
+  o.threads = 6;
+  const fs::path out = root_ / "out5";
+  const BatchReport first = RunBatch(o, survey_, out, nullptr);
+  EXPECT_EQ(first.engine, "local");
+  EXPECT_EQ(ReadInt(out / "a_good" / "threads"), 3);  // 6 cores, 2 flights at once
+  EXPECT_EQ(ReadInt(out / "nested" / "threads"), 3);
+  // The rerun runs only the failed flight; the ok and rejected ones keep
+  // their results, marked skipped.
+  const BatchReport second = RunBatch(o, survey_, out, nullptr);
+  ASSERT_EQ(second.flights.size(), 5u);
+  EXPECT_EQ(CountLines(out / "a_good" / "runs"), 1);
+  EXPECT_TRUE(second.flights[0].skipped);
+  EXPECT_EQ(second.flights[0].status, "ok");
+  EXPECT_FALSE(second.flights[1].skipped);  // b_corrupt failed: runs again
+  EXPECT_EQ(second.flights[1].status, "failed");
+  EXPECT_TRUE(second.flights[2].skipped);  // rejected is done too
+  EXPECT_EQ(second.flights[2].status, "rejected");
+  EXPECT_EQ(second.exit_code, first.exit_code);
+  const Json s = ReadJsonFile(out / "summary.json");
+  EXPECT_EQ(s["engine"], "local");
+  EXPECT_EQ(s["flights"][0]["skipped"], true);
+  // --force runs every flight again, on one job with all six threads.
+  o.force = true;
+  o.jobs = 1;
+  RunBatch(o, survey_, out, nullptr);
+  EXPECT_EQ(CountLines(out / "a_good" / "runs"), 2);
+  EXPECT_EQ(ReadInt(out / "a_good" / "threads"), 6);
 }
 
 TEST_F(Batch, AllOkIsExitZeroAndRejectionIsFour) {
