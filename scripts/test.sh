@@ -36,10 +36,25 @@ done
 bash scripts/install-deps.sh
 bash scripts/build.sh "${build_args[@]}"
 
+# The Slurm tests (BatchSlurm.*) submit real jobs: when Slurm is installed and
+# no cluster answers, start the one-node one (scripts/slurm-local.sh, as root)
+# for the run and stop it after. Without one they skip.
+slurm_started=0
+slurm_sudo=""
+[ "$(id -u)" -eq 0 ] || slurm_sudo="sudo -n"
+if [ -x /usr/sbin/slurmctld ] && ! sinfo -h >/dev/null 2>&1; then
+  if $slurm_sudo bash scripts/slurm-local.sh start; then
+    slurm_started=1
+  else
+    echo "test.sh: could not start the local Slurm cluster; the Slurm tests will skip" >&2
+  fi
+fi
+
 failed=()
 export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j "$(nproc)" --timeout 1500 "${ctest_args[@]}" ||
   failed+=(ctest)
+if [ $slurm_started -eq 1 ]; then $slurm_sudo bash scripts/slurm-local.sh stop || true; fi
 if [ $lint -eq 1 ]; then
   bash scripts/lint.sh "${lint_args[@]}" "$build_dir" || failed+=(lint)
 fi
