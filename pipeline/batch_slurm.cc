@@ -3,6 +3,7 @@
 #include <sys/stat.h>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <cstdlib>
 #include <map>
@@ -195,8 +196,9 @@ std::string Sbatch(const std::vector<std::string>& argv) {
   const CommandOutput out = RunSlurmCommand(argv);
   if (out.ok) {
     for (const std::string& line : out.lines) {
-      const std::string id = line.substr(0, line.find(';'));
-      if (!id.empty() && std::all_of(id.begin(), id.end(), ::isdigit)) return id;
+      std::string id = line.substr(0, line.find(';'));
+      const auto digit = [](unsigned char c) { return std::isdigit(c) != 0; };
+      if (!id.empty() && std::all_of(id.begin(), id.end(), digit)) return id;
     }
   }
   throw Error(ExitCode::kBadInput,
@@ -298,6 +300,11 @@ int RunSlurmTask(const fs::path& out_dir) {
     FlightResult r = RunFlight(options, flight, f.at("workspace").get<std::string>(),
                                options.executable, threads, nullptr);
     r.job_id = std::string(array ? array : "?") + "_" + index_env;
+    if (InterruptRequested()) {  // Slurm is stopping the task: never ok, even if run said so
+      r.status = "failed";
+      r.exit_code = 1;
+      r.reason = "Slurm task " + r.job_id + " stopped by a signal (time limit, scancel or node)";
+    }
     WriteFlightRecord(r, options.satellite);
     return r.exit_code;
   }
