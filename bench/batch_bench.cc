@@ -83,7 +83,8 @@ int main(int argc, char** argv) {
   std::vector<Case> cases = {{"local --jobs 1", "--jobs 1"}, {"local --jobs 2", "--jobs 2"}};
   if (slurm) cases.push_back({"slurm --slurm-cpus 1", "--engine slurm --slurm-cpus 1"});
   for (const Case& c : cases) {
-    const Timed t = RunBatch(geoalign, survey, root / "out", c.flags);
+    const fs::path out = root / ("out_" + std::to_string(&c - cases.data()));
+    const Timed t = RunBatch(geoalign, survey, out, c.flags);
     const double per_hour = 3600.0 * flights / t.seconds;
     if (base == 0) base = per_hour;
     std::printf("%-28s %8.1f %3d/%-2d %12.1f %7.2fx%s\n", c.name, t.seconds, t.ok, flights,

@@ -362,8 +362,12 @@ Json BatchSummaryJson(const BatchReport& report) {
 std::string BatchSummaryHtml(const BatchReport& report) {
   int ok = 0;
   for (const auto& f : report.flights) ok += f.status == "ok";
-  std::string body = "<h1>geoalign batch summary</h1>\n<p>" + std::to_string(ok) + " of " +
-                     std::to_string(report.flights.size()) + " flights georeferenced.</p>\n";
+  std::string body =
+      "<h1>geoalign batch summary</h1>\n<p>" + std::to_string(ok) + " of " +
+      std::to_string(report.flights.size()) + " flights georeferenced" +
+      (report.engine == "slurm" ? " on Slurm (array job " + HtmlEscape(report.array_job_id) + ")"
+                                : std::string()) +
+      ".</p>\n";
   body +=
       "<table><tr><th>flight</th><th>status</th><th>exit code</th><th>figures</th>"
       "<th>reason</th><th>overlay</th></tr>\n";
@@ -377,8 +381,10 @@ std::string BatchSummaryHtml(const BatchReport& report) {
         ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
     body += "<tr><td><a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\">" +
             HtmlEscape(f.flight.name) + "</a></td><td class=\"" + HtmlEscape(f.status) + "\">" +
-            HtmlEscape(f.status) + "</td><td>" + std::to_string(f.exit_code) + "</td><td>" +
-            figures + "</td><td>" + HtmlEscape(f.reason) + "</td><td>" +
+            HtmlEscape(f.status) + (f.skipped ? " (earlier batch)" : "") +
+            (f.job_id.empty() ? "" : "<br>job " + HtmlEscape(f.job_id)) + "</td><td>" +
+            std::to_string(f.exit_code) + "</td><td>" + figures + "</td><td>" +
+            HtmlEscape(f.reason) + "</td><td>" +
             (thumb.empty() ? std::string("&mdash;")
                            : "<img alt=\"overlay " + HtmlEscape(f.flight.name) + "\" src=\"" +
                                  thumb + "\">") +

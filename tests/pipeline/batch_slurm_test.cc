@@ -193,6 +193,14 @@ TEST_F(BatchSlurm, TaskCancelledMidRunIsFailed) {
       << queued.flights[0].status;
   ASSERT_TRUE(WaitFor([&] { return fs::exists(out / "long_flight" / "started"); }, 60))
       << "the task never started";
+  // A second batch into the same folder while this one is queued is refused.
+  try {
+    SubmitSlurmBatch(Options(), Slurm(), Root() / "endless", out);
+    ADD_FAILURE() << "a second batch was submitted into a busy folder";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("still queued"), std::string::npos) << e.what();
+  }
   ASSERT_TRUE(RunQuiet({"scancel", queued.array_job_id + "_0"}));
   ASSERT_TRUE(WaitFor([&] { return JobEnded(queued.summary_job_id); }, 60));
   // The stand-in exits 0 when it is stopped: Slurm's state makes it failed.
@@ -227,6 +235,18 @@ TEST_F(BatchSlurm, CliNoWaitPrintsTheJobIds) {
   EXPECT_NE(s["flights"][0]["reason"].get<std::string>().find("no usable photos"),
             std::string::npos)
       << s["flights"][0]["reason"];
+}
+
+TEST_F(BatchSlurm, SbatchRefusalIsBadInputWithItsMessage) {
+  SlurmOptions s = Slurm();
+  s.partition = "no_such_partition";
+  try {
+    SubmitSlurmBatch(Options(), s, Root() / "survey", Root() / "refused");
+    FAIL() << "sbatch accepted an unknown partition";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("partition"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(BatchSlurm, TaskOverItsTimeLimitIsFailed) {
