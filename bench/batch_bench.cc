@@ -38,7 +38,8 @@ Timed RunBatch(const std::string& geoalign, const fs::path& survey, const fs::pa
   t.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   t.code = r.code;
   if (fs::exists(out / "summary.json")) {
-    for (const auto& f : geoalign::ReadJsonFile(out / "summary.json")["flights"]) {
+    const Json summary = geoalign::ReadJsonFile(out / "summary.json");
+    for (const auto& f : summary["flights"]) {
       t.ok += f["status"] == "ok";
     }
   }
