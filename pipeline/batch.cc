@@ -136,7 +136,7 @@ FlightResult RunFlight(const BatchOptions& options, const Flight& flight, const 
              workspace.string(),
              "--json-progress",
              "--threads",
-             std::to_string(std::max(1, threads))};
+             std::to_string(std::max(0, threads))};
   if (options.force) so.argv.push_back("--force");
   so.argv.insert(so.argv.end(), options.run_args.begin(), options.run_args.end());
   so.log_path = (workspace / "run.log").string();
@@ -320,7 +320,10 @@ BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir,
   ReportProgress(progress, "batch", run.finished, run.Total());
   const int to_run = static_cast<int>(flights.size()) - run.finished;
   const int jobs = std::max(1, std::min<int>(options.jobs, to_run));
-  run.threads_per_flight = ThreadsPerFlight(options.threads, jobs);
+  // One flight at a time keeps `run`'s own --threads (0 = all cores): the
+  // stages' fingerprints hold the thread count, so a workspace made by `run`
+  // resumes under a one-job batch.
+  run.threads_per_flight = jobs == 1 ? options.threads : ThreadsPerFlight(options.threads, jobs);
   std::vector<std::thread> threads;
   for (int t = 1; t < jobs; ++t) threads.emplace_back(BatchWorker, &run);
   BatchWorker(&run);

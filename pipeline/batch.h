@@ -20,8 +20,9 @@ namespace geoalign {
 struct BatchOptions {
   std::string satellite;  // raster for every flight
   int jobs = 1;           // flights side by side (local engine)
-  // Cores for the whole batch (0 = all of this machine's): each of the `jobs`
-  // flights' `run` gets max(1, threads / jobs) (COLMAP and OpenMP threads).
+  // Cores for the whole batch (0 = all of this machine's): with jobs > 1 each
+  // flight's `run` gets max(1, cores / jobs) (COLMAP and OpenMP threads), with
+  // one job `run --threads threads`.
   int threads = 0;
   // Rerun flights already done (ok or rejected), and every stage of them
   // (`run --force`). Without it a rerun skips them.
@@ -79,7 +80,8 @@ void WriteBatchSummary(const std::filesystem::path& out_dir, const BatchReport& 
 // (0 = this machine's): max(1, cores / jobs).
 int ThreadsPerFlight(int threads, int jobs);
 
-// Runs one flight's `geoalign run` child in `workspace` (its output in
+// Runs one flight's `geoalign run --threads THREADS` (0 = all cores) child in
+// `workspace` (its output in
 // WORKSPACE/run.log) and returns its status, exit code, reason and figures.
 // `on_progress` gets the child's progress lines as "stage done/total".
 FlightResult RunFlight(const BatchOptions& options, const Flight& flight,
