@@ -4,7 +4,7 @@ file(GLOB APP_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 list(REMOVE_ITEM APP_SOURCES ${CMAKE_CURRENT_SOURCE_DIR}/main.cc)
 geoalign_library(app
   SOURCES ${APP_SOURCES}
-  DEPS core reconstruct render register georef merge synth pipeline
+  DEPS core reconstruct render register georef locate merge synth pipeline
   PUBLIC_LIBS CLI11::CLI11)
 target_compile_definitions(geoalign_app PRIVATE GEOALIGN_VERSION="${PROJECT_VERSION}")
 

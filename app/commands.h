@@ -23,6 +23,7 @@ int RunRender(int argc, char** argv);
 int RunRegister(int argc, char** argv);
 int RunGeoref(int argc, char** argv);
 int RunPipeline(int argc, char** argv);  // "run"
+int RunLocate(int argc, char** argv);
 int RunMerge(int argc, char** argv);
 int RunBatch(int argc, char** argv);
 int RunVersion(int argc, char** argv);

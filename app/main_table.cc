@@ -18,6 +18,7 @@ const std::vector<Subcommand>& Subcommands() {
       {"register", "Register a nadir image to a georeferenced satellite raster", &RunRegister},
       {"georef", "Render, register and georeference a reconstructed workspace", &RunGeoref},
       {"run", "The whole pipeline: reconstruct, render, register, georef, export", &RunPipeline},
+      {"locate", "Localise every photo on its own against a raster (no SfM)", &RunLocate},
       {"merge", "Merge georeferenced workspaces into one frame", &RunMerge},
       {"batch", "Run the pipeline on every flight folder of a survey", &RunBatch},
       {"version", "Print the version", &RunVersion},

@@ -51,7 +51,7 @@ set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs ope
 set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs)
 set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)
 
-foreach(folder core reconstruct render register georef merge synth pipeline app)
+foreach(folder core reconstruct render register georef locate merge synth pipeline app)
   geoalign_test_suite(${folder})
 endforeach()
 

@@ -1,0 +1,66 @@
+#pragma once
+// The options of `geoalign locate` (locate/locate.h), with
+// `bool IsValid(std::string* error) const` (core/options.h).
+
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "register/options.h"
+
+namespace geoalign {
+
+struct LocateOptions {
+  // The stabilised nadir view is made at most this large (longer side, pixels).
+  int working_px = 1024;
+
+  // Attitude for photos whose metadata has none: DJI gimbal convention
+  // (pitch -90 = straight down; roll positive = the optical axis towards the
+  // image's right). Unset: nadir assumed (and said in locate.json).
+  std::optional<double> pitch_deg;
+  std::optional<double> roll_deg;
+  // 1-sigma of the attitude: from metadata or the flags, and when assumed.
+  double attitude_sigma_deg = 1.0;
+  double assumed_attitude_sigma_deg = 2.0;
+
+  // Camera: a COLMAP model name and its parameters for the photos' size
+  // (lens distortion removed); empty = a pinhole from the EXIF focal length.
+  std::string camera_model;
+  std::vector<double> camera_params;
+
+  // Height of the camera above the ground (metres) for every photo; unset:
+  // XMP RelativeAltitude, else GPS altitude minus the DEM or --ground-height,
+  // else the scale is searched.
+  std::optional<double> altitude_m;
+  // Ellipsoidal height of the ground plane (metres) when there is no DEM;
+  // unset: what GPS altitude minus RelativeAltitude implies.
+  std::optional<double> ground_height_m;
+  // Relative tolerance of the scale hint the height gives.
+  double scale_tolerance = 0.25;
+  // Tolerance of the heading hint the yaw metadata gives (degrees).
+  double yaw_tolerance_deg = 15.0;
+
+  // Priors. The photo's own EXIF GPS within gps_radius_m (the noise model:
+  // about 3 sigma of a consumer receiver), unless use_gps_prior is false.
+  bool use_gps_prior = true;
+  double gps_radius_m = 30.0;
+  // The area prior of the whole set (lat, lon, radius); unset = none.
+  std::optional<double> prior_lat, prior_lon;
+  double prior_radius_m = 300.0;
+  // The sequence prior (photos without their own): the last trusted fix,
+  // within sequence_radius_m plus sequence_growth_m_per_s for every second
+  // since it (capture times; sequence_interval_s per photo when a time is
+  // missing), at most max_sequence_radius_m (then the area prior or none).
+  double sequence_radius_m = 60.0;
+  double sequence_growth_m_per_s = 8.0;
+  double sequence_interval_s = 2.0;
+  double max_sequence_radius_m = 600.0;
+  // A fix further than this many window radii from its prior is not trusted.
+  double max_prior_shift_ratio = 1.2;
+
+  RegisterOptions registration;
+
+  bool IsValid(std::string* error) const;
+};
+
+}  // namespace geoalign

@@ -1,0 +1,34 @@
+#pragma once
+// The camera pose of a registered stabilised view (locate/locate.h step 5).
+//
+// On the ground: the view's nadir point (its principal point; the virtual
+// camera looks straight down) lands where satellite_from_query puts it; the
+// camera is above that point, at the height the registered scale implies
+// (ground metres per view pixel x the view's focal length in pixels) over
+// the ground there (the DEM, else the ground plane). Its yaw is the compass
+// bearing of the view's up direction on the satellite.
+//
+// sigma_m (1-sigma, horizontal): the registration's centre uncertainty,
+// residual_px / sqrt(num_inliers) satellite pixels in ground metres, and the
+// attitude's, height x tan(attitude sigma), added in quadrature.
+
+#include "georef/dem.h"
+#include "georef/raster.h"
+#include "locate/locate.h"
+#include "locate/options.h"
+#include "locate/stabilised_view.h"
+
+namespace geoalign {
+
+// Fills out's fix fields (lat, lon, alt_m, yaw, pitch, roll, sigma, prior
+// shift) from out->registration (which must be ok) and sets status "ok", or
+// "rejected" with the reason when the fix lies outside its prior window.
+void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
+                      const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out);
+
+// Compass bearing (degrees, [0, 360)) from `from` to `to` on the local plane.
+double BearingDeg(const LatLon& from, const LatLon& to);
+// Horizontal distance in metres on the local plane (short distances).
+double DistanceM(const LatLon& a, const LatLon& b);
+
+}  // namespace geoalign
