@@ -74,7 +74,10 @@ struct LocatedPhoto {
   std::optional<double> prior_shift_m;
   std::optional<double> ground_height_m;        // ellipsoidal, under the camera
   std::optional<double> height_above_ground_m;  // from the registered scale
-  Eigen::Vector2d satellite_px = Eigen::Vector2d::Zero();  // the nadir point
+  Eigen::Vector2d satellite_px = Eigen::Vector2d::Zero();  // the ground fix's nadir point
+  std::string pose_method;  // "resection" or "ground plane"
+  int resection_inliers = 0;
+  double resection_rms_px = 0;  // view pixels
 
   std::map<std::string, double> timings_s;
   bool ok() const { return status == "ok"; }

@@ -83,6 +83,9 @@ Json PoseJson(const LocatedPhoto& p) {
           {"roll_deg", p.roll_deg},
           {"sigma_m", p.sigma_m},
           {"sigma_source", p.sigma_source},
+          {"method", p.pose_method},
+          {"resection_inliers", p.resection_inliers},
+          {"resection_rms_px", p.resection_rms_px},
           {"ground_height_m", Optional(p.ground_height_m)},
           {"height_above_ground_m", Optional(p.height_above_ground_m)},
           {"satellite_px", {p.satellite_px.x(), p.satellite_px.y()}},
@@ -160,6 +163,11 @@ Json LocateOptionsToJson(const LocateOptions& o) {
           {"sequence_interval_s", o.sequence_interval_s},
           {"max_sequence_radius_m", o.max_sequence_radius_m},
           {"max_prior_shift_ratio", o.max_prior_shift_ratio},
+          {"satellite_sigma_px", o.satellite_sigma_px},
+          {"resection", o.resection},
+          {"resection_threshold_px", o.resection_threshold_px},
+          {"min_resection_points", o.min_resection_points},
+          {"max_resection_shift_ratio", o.max_resection_shift_ratio},
           {"registration", RegisterOptionsToJson(o.registration)}};
 }
 

@@ -51,6 +51,9 @@ bool LocateOptions::IsValid(std::string* error) const {
   } else if (!camera_params.empty()) {
     return Fail(error, "camera_params need camera_model");
   }
+  if (!(satellite_sigma_px >= 0)) return Fail(error, "satellite_sigma_px must be >= 0");
+  if (!(resection_threshold_px > 0) || min_resection_points < 6 || !(max_resection_shift_ratio > 0))
+    return Fail(error, "resection: threshold > 0, at least 6 points, shift ratio > 0");
   std::string sub;
   if (!registration.IsValid(&sub)) return Fail(error, "registration: " + sub);
   return true;

@@ -58,6 +58,18 @@ struct LocateOptions {
   // A fix further than this many window radii from its prior is not trusted.
   double max_prior_shift_ratio = 1.2;
 
+  // The raster's own geometric error (its pixels, 1-sigma): a floor of
+  // sigma_m that no number of matches removes (ortho errors, relief
+  // displacement of what the DEM does not model).
+  double satellite_sigma_px = 2.0;
+  // Spatial resection (locate/pose.h RefineByResection): on, its RANSAC
+  // threshold (view pixels), the points it needs, and how far (a share of the
+  // height) it may move the ground-plane fix before it is not believed.
+  bool resection = true;
+  double resection_threshold_px = 3.0;
+  int min_resection_points = 12;
+  double max_resection_shift_ratio = 0.15;
+
   RegisterOptions registration;
 
   bool IsValid(std::string* error) const;

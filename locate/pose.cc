@@ -65,15 +65,21 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
                                         ? options.assumed_attitude_sigma_deg
                                         : options.attitude_sigma_deg;
   const double attitude_sigma_m = height * std::tan(RadFromDeg(attitude_sigma_deg));
-  out->sigma_m = std::hypot(reg_sigma_m, attitude_sigma_m);
+  const double raster_sigma_m = options.satellite_sigma_px * sat_gsd;
+  out->sigma_m = std::sqrt(reg_sigma_m * reg_sigma_m + attitude_sigma_m * attitude_sigma_m +
+                           raster_sigma_m * raster_sigma_m);
   out->sigma_source = "registration residual_px / sqrt(num_inliers) x satellite gsd (" +
                       std::to_string(reg_sigma_m) + " m) + height x tan(" +
                       std::to_string(attitude_sigma_deg) + " deg attitude sigma) (" +
-                      std::to_string(attitude_sigma_m) + " m)";
+                      std::to_string(attitude_sigma_m) + " m) + the raster's own error (" +
+                      std::to_string(raster_sigma_m) + " m), in quadrature";
   out->confidence = reg.confidence;
+  out->pose_method = "ground plane";
+  if (options.resection) RefineByResection(view, satellite, dem, options, out);
+  const LatLon fix_ll{out->lat, out->lon};
 
   if (out->prior) {
-    out->prior_shift_m = DistanceM(*out->prior, fix);
+    out->prior_shift_m = DistanceM(*out->prior, fix_ll);
     const double limit = options.max_prior_shift_ratio * out->prior_radius_m;
     if (*out->prior_shift_m > limit) {
       out->status = "rejected";

@@ -26,6 +26,17 @@ namespace geoalign {
 void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
                       const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out);
 
+// Spatial resection (OpenCV solvePnPRansac, then Levenberg-Marquardt on the
+// inliers): the registration's inliers lifted to 3D (the satellite point on
+// the DEM or the ground plane) against their rays in the real camera; the
+// camera centre, yaw, pitch and roll replace the ground-plane fix when the
+// resection is consistent with it (enough inliers, within a few metres),
+// and sigma_m becomes the resection covariance's (largest horizontal axis)
+// plus the registration's. Returns false, leaving `out` unchanged, when it is
+// not (too few points, no solution, or a solution far from the ground fix).
+bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite,
+                       const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out);
+
 // Compass bearing (degrees, [0, 360)) from `from` to `to` on the local plane.
 double BearingDeg(const LatLon& from, const LatLon& to);
 // Horizontal distance in metres on the local plane (short distances).
