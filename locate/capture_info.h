@@ -11,8 +11,8 @@
 namespace geoalign {
 
 struct CaptureInfo {
-  std::string datetime_original;  // "YYYY:MM:DD HH:MM:SS" as written ("" when none)
-  std::optional<double> time_s;   // seconds since 1970-01-01 (the clock's own zone)
+  std::string datetime_original;                // "YYYY:MM:DD HH:MM:SS" as written ("" when none)
+  std::optional<double> time_s;                 // seconds since 1970-01-01 (the clock's own zone)
   std::optional<double> focal_plane_px_per_mm;  // FocalPlaneXResolution per mm
 };
 

@@ -93,8 +93,8 @@ Camera CameraFor(const PhotoInput& in, const LocateOptions& options, int width, 
 }
 
 // Attitude, heading and height hints from the metadata and options.
-void ReadAttitudeAndHeight(const PhotoInput& in, const DemRaster* dem,
-                           const LocateOptions& options, LocatedPhoto* out) {
+void ReadAttitudeAndHeight(const PhotoInput& in, const DemRaster* dem, const LocateOptions& options,
+                           LocatedPhoto* out) {
   const ImageMetadata* m = in.metadata ? &*in.metadata : nullptr;
   if (m && m->gimbal_pitch_deg) {
     out->tilt_deg = *m->gimbal_pitch_deg + 90.0;
@@ -228,14 +228,14 @@ void LocateOne(const PhotoInput& in, const QueryImage& q, const GeoRaster& satel
     return;
   }
   watch.Restart();
-  out->registration = Register(view.image, view.mask, satellite, hints, options.registration,
-                               nullptr, index);
+  out->registration =
+      Register(view.image, view.mask, satellite, hints, options.registration, nullptr, index);
   out->timings_s["register"] = watch.Seconds();
   const RegistrationReport& reg = out->registration;
   if (reg.num_inliers > 0) {
-    out->thumbnail = RenderRegistrationOverlay(view.image, view.mask, satellite,
-                                               reg.satellite_from_query, reg.inliers, reg.ok(),
-                                               kThumbnailPx);
+    out->thumbnail =
+        RenderRegistrationOverlay(view.image, view.mask, satellite, reg.satellite_from_query,
+                                  reg.inliers, reg.ok(), kThumbnailPx);
   }
   if (!reg.ok()) {
     out->status = "rejected";

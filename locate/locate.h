@@ -47,8 +47,8 @@ struct LocatedPhoto {
   std::string attitude_source;  // "xmp gimbal", "options", "assumed nadir"
   double tilt_deg = 0;          // from nadir, forward (pitch + 90)
   double input_roll_deg = 0;
-  std::optional<double> yaw_hint_deg;  // compass
-  std::string yaw_source;              // "xmp gimbal", "xmp flight", ""
+  std::optional<double> yaw_hint_deg;   // compass
+  std::string yaw_source;               // "xmp gimbal", "xmp flight", ""
   std::optional<double> height_hint_m;  // camera above ground, before registration
   std::string height_source;  // "options", "xmp relative altitude", "gps - dem", "gps - ground"
   std::optional<LatLon> gps;
@@ -72,10 +72,10 @@ struct LocatedPhoto {
   std::string sigma_source;
   double confidence = 0;
   std::optional<double> prior_shift_m;
-  std::optional<double> ground_height_m;        // ellipsoidal, under the camera
-  std::optional<double> height_above_ground_m;  // from the registered scale
+  std::optional<double> ground_height_m;                   // ellipsoidal, under the camera
+  std::optional<double> height_above_ground_m;             // from the registered scale
   Eigen::Vector2d satellite_px = Eigen::Vector2d::Zero();  // the ground fix's nadir point
-  std::string pose_method;  // "resection" or "ground plane"
+  std::string pose_method;                                 // "resection" or "ground plane"
   int resection_inliers = 0;
   double resection_rms_px = 0;  // view pixels
 

@@ -59,8 +59,8 @@ Json RegistrationJson(const RegistrationReport& r, const GeoRaster& satellite) {
     j["satellite_from_query"] = JsonFromSim2(r.satellite_from_query);
     const Eigen::Vector2d crs = satellite.CrsFromPixel(r.center_px);
     const LatLon ll = satellite.Wgs84FromCrs(crs);
-    j["center"] = {{"x", r.center_px.x()}, {"y", r.center_px.y()}, {"lat", ll.lat},
-                   {"lon", ll.lon},        {"crs_x", crs.x()},     {"crs_y", crs.y()},
+    j["center"] = {{"x", r.center_px.x()},    {"y", r.center_px.y()}, {"lat", ll.lat},
+                   {"lon", ll.lon},           {"crs_x", crs.x()},     {"crs_y", crs.y()},
                    {"epsg", satellite.Epsg()}};
   }
   Json hyps = Json::array();
@@ -117,19 +117,19 @@ std::string LocationsCsv(const LocateReport& report) {
 Json LocationsGeoJson(const LocateReport& report) {
   Json features = Json::array();
   for (const LocatedPhoto& p : report.photos) {
-    Json props = {{"image", p.name},
-                  {"status", p.status},
-                  {"lat", p.ok() ? Json(p.lat) : Json(nullptr)},
-                  {"lon", p.ok() ? Json(p.lon) : Json(nullptr)},
-                  {"alt_m", p.ok() ? Optional(p.alt_m) : Json(nullptr)},
-                  {"yaw_deg", p.ok() ? Json(p.yaw_deg) : Json(nullptr)},
-                  {"pitch_deg", p.ok() ? Json(p.pitch_deg) : Json(nullptr)},
-                  {"roll_deg", p.ok() ? Json(p.roll_deg) : Json(nullptr)},
-                  {"sigma_m", p.ok() ? Json(p.sigma_m) : Json(nullptr)},
-                  {"confidence", p.status == "failed" ? Json(nullptr)
-                                                      : Json(p.registration.confidence)},
-                  {"prior_shift_m", p.ok() ? Optional(p.prior_shift_m) : Json(nullptr)},
-                  {"reason", p.reason}};
+    Json props = {
+        {"image", p.name},
+        {"status", p.status},
+        {"lat", p.ok() ? Json(p.lat) : Json(nullptr)},
+        {"lon", p.ok() ? Json(p.lon) : Json(nullptr)},
+        {"alt_m", p.ok() ? Optional(p.alt_m) : Json(nullptr)},
+        {"yaw_deg", p.ok() ? Json(p.yaw_deg) : Json(nullptr)},
+        {"pitch_deg", p.ok() ? Json(p.pitch_deg) : Json(nullptr)},
+        {"roll_deg", p.ok() ? Json(p.roll_deg) : Json(nullptr)},
+        {"sigma_m", p.ok() ? Json(p.sigma_m) : Json(nullptr)},
+        {"confidence", p.status == "failed" ? Json(nullptr) : Json(p.registration.confidence)},
+        {"prior_shift_m", p.ok() ? Optional(p.prior_shift_m) : Json(nullptr)},
+        {"reason", p.reason}};
     Json geometry = nullptr;
     if (p.ok()) {
       Json coords = {p.lon, p.lat};
@@ -180,11 +180,10 @@ Json LocatedPhotoToJson(const LocatedPhoto& p, const GeoRaster& satellite) {
             {"width", p.width},
             {"height", p.height},
             {"camera_source", p.camera_source}};
-  j["attitude"] = {{"source", p.attitude_source},
-                   {"tilt_deg", p.tilt_deg},
-                   {"roll_deg", p.input_roll_deg}};
-  j["yaw_hint"] = p.yaw_hint_deg ? Json{{"yaw_deg", *p.yaw_hint_deg}, {"source", p.yaw_source}}
-                                 : Json(nullptr);
+  j["attitude"] = {
+      {"source", p.attitude_source}, {"tilt_deg", p.tilt_deg}, {"roll_deg", p.input_roll_deg}};
+  j["yaw_hint"] =
+      p.yaw_hint_deg ? Json{{"yaw_deg", *p.yaw_hint_deg}, {"source", p.yaw_source}} : Json(nullptr);
   j["height_hint"] = p.height_hint_m
                          ? Json{{"height_m", *p.height_hint_m}, {"source", p.height_source}}
                          : Json{{"height_m", nullptr}, {"source", p.height_source}};
@@ -193,7 +192,8 @@ Json LocatedPhotoToJson(const LocatedPhoto& p, const GeoRaster& satellite) {
   j["prior"] = LatLonJson(p.prior);
   if (p.prior) j["prior"]["radius_m"] = p.prior_radius_m;
   j["prior_source"] = p.prior_source;
-  j["registration"] = p.status == "failed" ? Json(nullptr) : RegistrationJson(p.registration, satellite);
+  j["registration"] =
+      p.status == "failed" ? Json(nullptr) : RegistrationJson(p.registration, satellite);
   j["pose"] = PoseJson(p);
   j["timings_s"] = p.timings_s;
   return j;
@@ -230,8 +230,7 @@ void WriteLocateOutputs(const std::filesystem::path& out_dir, const LocateReport
   if (ec) throw BadInput(out_dir.string(), "cannot create the folder: " + ec.message());
   WriteFileAtomic(out_dir / "locations.csv", LocationsCsv(report));
   WriteJsonFileAtomic(out_dir / "locations.geojson", LocationsGeoJson(report));
-  WriteJsonFileAtomic(out_dir / "locate.json",
-                      LocateReportToJson(report, satellite, dem, options));
+  WriteJsonFileAtomic(out_dir / "locate.json", LocateReportToJson(report, satellite, dem, options));
   WriteFileAtomic(out_dir / "report.html", LocateReportHtml(report, satellite));
 }
 

@@ -34,8 +34,8 @@ std::optional<double> GroundHeightAt(const LatLon& ll, const DemRaster* dem,
 
 }  // namespace
 
-void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
-                      const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out) {
+void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite, const DemRaster* dem,
+                      const LocateOptions& options, LocatedPhoto* out) {
   const RegistrationReport& reg = out->registration;
   const Sim2& satellite_from_view = reg.satellite_from_query;
   out->satellite_px = satellite_from_view * view.principal_px;
@@ -59,8 +59,7 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
   out->roll_deg = out->input_roll_deg;
 
   // 1-sigma horizontal error.
-  const double reg_sigma_m =
-      reg.residual_px / std::sqrt(std::max(1, reg.num_inliers)) * sat_gsd;
+  const double reg_sigma_m = reg.residual_px / std::sqrt(std::max(1, reg.num_inliers)) * sat_gsd;
   const double attitude_sigma_deg = out->attitude_source == "assumed nadir"
                                         ? options.assumed_attitude_sigma_deg
                                         : options.attitude_sigma_deg;

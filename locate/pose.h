@@ -23,8 +23,8 @@ namespace geoalign {
 // Fills out's fix fields (lat, lon, alt_m, yaw, pitch, roll, sigma, prior
 // shift) from out->registration (which must be ok) and sets status "ok", or
 // "rejected" with the reason when the fix lies outside its prior window.
-void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
-                      const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out);
+void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite, const DemRaster* dem,
+                      const LocateOptions& options, LocatedPhoto* out);
 
 // Spatial resection (OpenCV solvePnPRansac, then Levenberg-Marquardt on the
 // inliers): the registration's inliers lifted to 3D (the satellite point on
@@ -34,8 +34,8 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite,
 // and sigma_m becomes the resection covariance's (largest horizontal axis)
 // plus the registration's. Returns false, leaving `out` unchanged, when it is
 // not (too few points, no solution, or a solution far from the ground fix).
-bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite,
-                       const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out);
+bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite, const DemRaster* dem,
+                       const LocateOptions& options, LocatedPhoto* out);
 
 // Compass bearing (degrees, [0, 360)) from `from` to `to` on the local plane.
 double BearingDeg(const LatLon& from, const LatLon& to);

@@ -16,11 +16,20 @@ std::string Escape(const std::string& s) {
   std::string out;
   for (char c : s) {
     switch (c) {
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '&': out += "&amp;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
+      case '<':
+        out += "&lt;";
+        break;
+      case '>':
+        out += "&gt;";
+        break;
+      case '&':
+        out += "&amp;";
+        break;
+      case '"':
+        out += "&quot;";
+        break;
+      default:
+        out += c;
     }
   }
   return out;
@@ -62,8 +71,8 @@ std::string Num(double v, int digits) {
 std::string PhotoRow(size_t index, const LocatedPhoto& p) {
   std::ostringstream row;
   const char* colour = p.ok() ? "#1a7f37" : p.status == "rejected" ? "#b35900" : "#cf222e";
-  row << "<tr><td>" << index + 1 << "</td><td>" << Escape(p.name) << "</td><td style=\"color:"
-      << colour << "\">" << p.status << "</td>";
+  row << "<tr><td>" << index + 1 << "</td><td>" << Escape(p.name)
+      << "</td><td style=\"color:" << colour << "\">" << p.status << "</td>";
   if (p.ok()) {
     row << "<td>" << Num(p.lat, 7) << ", " << Num(p.lon, 7) << "</td><td>" << Num(p.sigma_m, 2)
         << "</td><td>" << (p.prior_shift_m ? Num(*p.prior_shift_m, 1) : "") << "</td>";

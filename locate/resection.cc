@@ -83,7 +83,8 @@ Eigen::Matrix2d CentreCovarianceXY(const ResectionInput& in, const std::vector<i
 void AttitudeOf(const Eigen::Matrix3d& enu_from_cam, double* yaw, double* pitch, double* roll) {
   const Eigen::Vector3d up_img = -enu_from_cam.col(1), axis = enu_from_cam.col(2);
   const double psi = std::atan2(up_img.x(), up_img.y());
-  const Eigen::Vector3d forward(std::sin(psi), std::cos(psi), 0), right(std::cos(psi), -std::sin(psi), 0);
+  const Eigen::Vector3d forward(std::sin(psi), std::cos(psi), 0),
+      right(std::cos(psi), -std::sin(psi), 0);
   *yaw = WrapDegrees360(DegFromRad(psi));
   *pitch = DegFromRad(std::atan2(axis.dot(forward), -axis.z())) - 90.0;
   *roll = DegFromRad(std::asin(std::clamp(axis.dot(right), -1.0, 1.0)));
@@ -91,8 +92,8 @@ void AttitudeOf(const Eigen::Matrix3d& enu_from_cam, double* yaw, double* pitch,
 
 }  // namespace
 
-bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite,
-                       const DemRaster* dem, const LocateOptions& options, LocatedPhoto* out) {
+bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite, const DemRaster* dem,
+                       const LocateOptions& options, LocatedPhoto* out) {
   if (!out->ground_height_m || !out->height_above_ground_m) return false;
   const LocalEnu enu(out->lat, out->lon, *out->ground_height_m);
   const ResectionInput in =
@@ -136,7 +137,8 @@ bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite,
     return false;
   double rms = 0;
   const Eigen::Matrix2d cov = CentreCovarianceXY(in, inliers, rvec, tvec, &rms);
-  const double sigma_xy = std::sqrt(std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues().maxCoeff()));
+  const double sigma_xy = std::sqrt(
+      std::max(0.0, Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(cov).eigenvalues().maxCoeff()));
 
   cv::Mat rmat;
   cv::Rodrigues(rvec, rmat);
@@ -156,11 +158,11 @@ bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite,
                              std::sqrt(std::max(1, out->registration.num_inliers)) *
                              out->satellite_gsd_m;
   const double raster_sigma_m = options.satellite_sigma_px * out->satellite_gsd_m;
-  out->sigma_m = std::sqrt(sigma_xy * sigma_xy + reg_sigma_m * reg_sigma_m +
-                           raster_sigma_m * raster_sigma_m);
-  out->sigma_source = "resection covariance, largest horizontal axis (" +
-                      std::to_string(sigma_xy) + " m, " + std::to_string(inliers.size()) +
-                      " points, rms " + std::to_string(out->resection_rms_px) +
+  out->sigma_m =
+      std::sqrt(sigma_xy * sigma_xy + reg_sigma_m * reg_sigma_m + raster_sigma_m * raster_sigma_m);
+  out->sigma_source = "resection covariance, largest horizontal axis (" + std::to_string(sigma_xy) +
+                      " m, " + std::to_string(inliers.size()) + " points, rms " +
+                      std::to_string(out->resection_rms_px) +
                       " px) + registration residual_px / sqrt(num_inliers) x satellite gsd (" +
                       std::to_string(reg_sigma_m) + " m) + the raster's own error (" +
                       std::to_string(raster_sigma_m) + " m), in quadrature";

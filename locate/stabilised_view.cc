@@ -69,7 +69,8 @@ StabilisedView MakeStabilisedView(const ImageU8& photo, const Camera& camera, do
   // Downsampling by k: blur first so the remap does not alias.
   cv::Mat smoothed = src;
   if (k < 0.75) cv::GaussianBlur(src, smoothed, cv::Size(), 0.5 / k);
-  cv::remap(smoothed, dst, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar(0, 0, 0));
+  cv::remap(smoothed, dst, map_x, map_y, cv::INTER_LINEAR, cv::BORDER_CONSTANT,
+            cv::Scalar(0, 0, 0));
   const cv::Mat ones(photo.height, photo.width, CV_8UC1, cv::Scalar(255));
   cv::remap(ones, dst_mask, map_x, map_y, cv::INTER_NEAREST, cv::BORDER_CONSTANT, cv::Scalar(0));
   return view;

@@ -78,8 +78,8 @@ ImageU8 LocateTrackImage(const LocateReport& report, const GeoRaster& satellite,
   std::optional<cv::Point> last_fix;
   for (size_t i = 0; i < t.fix.size(); ++i) {
     if (t.prior[i]) {
-      cv::circle(canvas, to_canvas(*t.prior[i]), std::max(2, static_cast<int>(t.prior_radius_px[i] * k)),
-                 red, 1, cv::LINE_AA);
+      cv::circle(canvas, to_canvas(*t.prior[i]),
+                 std::max(2, static_cast<int>(t.prior_radius_px[i] * k)), red, 1, cv::LINE_AA);
       cv::drawMarker(canvas, to_canvas(*t.prior[i]), red, cv::MARKER_CROSS, 8, 1);
     }
     if (!t.fix[i]) continue;

@@ -44,11 +44,13 @@ function(geoalign_test_suite folder)
 endfunction()
 
 set(GEOALIGN_SERIAL_SUITES_pipeline Pipeline)
+set(GEOALIGN_SERIAL_SUITES_locate Locate)
 # Libraries a folder's tests use beyond their own (to make data with known truth).
 set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d
     opencv_calib3d)
 set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs)
+set(GEOALIGN_TEST_EXTRA_locate opencv_core opencv_imgcodecs)
 set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)
 
 foreach(folder core reconstruct render register georef locate merge synth pipeline app)
