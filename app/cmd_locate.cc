@@ -17,7 +17,7 @@ namespace {
 struct LocateFlags {
   std::string images, satellite, out, dem, dem_vertical = "auto", feature = "rootsift";
   bool no_gps_prior = false;
-  bool no_resection = false;
+  bool resection = false;
 };
 
 void AddLocateFlags(CLI::App* app, LocateFlags* f, LocateOptions* o) {
@@ -50,7 +50,7 @@ void AddLocateFlags(CLI::App* app, LocateFlags* f, LocateOptions* o) {
       ->capture_default_str();
   app->add_option("--working-px", o->working_px, "Stabilised view size (longer side)")
       ->capture_default_str();
-  app->add_flag("--no-resection", f->no_resection, "Keep the ground-plane fix (no resection)");
+  app->add_flag("--resection", f->resection, "Refine the ground-plane fix by spatial resection");
   app->add_option("--feature", f->feature, "rootsift, sift, akaze or orb")->capture_default_str();
   app->add_option("--min-confidence", o->registration.min_confidence, "Registration gate")
       ->capture_default_str();
@@ -73,7 +73,7 @@ int RunLocate(int argc, char** argv) {
   if (app.count("--camera-params") != app.count("--camera"))
     throw UsageError("--camera and --camera-params go together");
   options.use_gps_prior = !flags.no_gps_prior;
-  options.resection = !flags.no_resection;
+  options.resection = flags.resection;
   options.registration.num_threads = common.threads;
   options.registration.features.num_threads = common.threads;
   std::string error;

@@ -10,6 +10,9 @@
 //
 //   bench_locate [--images N] [--gps-noise-m S] [--gps-radius-m R] [--seed S]
 //                [--tiers gps,denied] [--survey DIR (reuse)] [--out DIR] [--threads T]
+//                [--resection]
+#include <time.h>
+
 #include <algorithm>
 #include <chrono>
 #include <cmath>
@@ -41,12 +44,25 @@ struct BenchArgs {
   std::string survey;
   std::string out = "/tmp/bench_locate";
   int threads = 0;
+  bool resection = false;
 };
+
+double CpuSeconds() {
+  timespec ts;
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+  return ts.tv_sec + 1e-9 * ts.tv_nsec;
+}
 
 BenchArgs ParseArgs(int argc, char** argv) {
   BenchArgs a;
-  for (int i = 1; i + 1 < argc; i += 2) {
-    const std::string k = argv[i], v = argv[i + 1];
+  for (int i = 1; i < argc; i += 2) {
+    const std::string k = argv[i];
+    if (k == "--resection") {
+      a.resection = true;
+      --i;
+      continue;
+    }
+    const std::string v = i + 1 < argc ? argv[i + 1] : "";
     if (k == "--images")
       a.images = std::atoi(v.c_str());
     else if (k == "--gps-noise-m")
@@ -111,6 +127,7 @@ void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
              const BenchArgs& a) {
   LocateOptions options;
   options.gps_radius_m = a.gps_radius_m;
+  options.resection = a.resection;
   options.registration.num_threads = a.threads;
   options.registration.features.num_threads = a.threads;
   if (tier == "denied") {
@@ -122,9 +139,11 @@ void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
   const auto satellite = GeoRaster::Open((survey / "satellite.tif").string());
   const auto dem = DemRaster::Open((survey / "dem.tif").string(), DemOptions{"ellipsoid"});
   const auto t0 = std::chrono::steady_clock::now();
+  const double cpu0 = CpuSeconds();
   const LocateReport report =
       LocatePhotos(ListPhotos(survey / "images"), *satellite, dem.get(), options);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  const double cpu = CpuSeconds() - cpu0;
   std::vector<double> errors, gnss, sigmas;
   int wrong = 0;
   for (const LocatedPhoto& p : report.photos) {
@@ -142,9 +161,9 @@ void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
   const size_t n = report.photos.size();
   std::printf(
       "%-7s localised %3d/%zu (%5.1f%%)  error median %5.2f m  p90 %5.2f m  wrong(>10 m) %d  "
-      "sigma median %4.2f m  %.2f s/photo",
+      "sigma median %4.2f m  %.2f s/photo (cpu %.2f s)",
       tier.c_str(), report.num_ok, n, 100.0 * report.num_ok / n, Percentile(errors, 0.5),
-      Percentile(errors, 0.9), wrong, Percentile(sigmas, 0.5), wall / n);
+      Percentile(errors, 0.9), wrong, Percentile(sigmas, 0.5), wall / n, cpu / n);
   if (tier == "gps" && !gnss.empty())
     std::printf("  | GNSS alone: median %5.2f m  p90 %5.2f m", Percentile(gnss, 0.5),
                 Percentile(gnss, 0.9));
@@ -158,7 +177,7 @@ int main(int argc, char** argv) {
     std::printf(
         "bench_locate [--images N=30] [--gps-noise-m S=4] [--gps-radius-m R=30] [--seed S=11]\n"
         "             [--tiers gps,denied] [--survey DIR] [--out DIR=/tmp/bench_locate] "
-        "[--threads T]\n");
+        "[--threads T] [--resection]\n");
     return 0;
   }
   const BenchArgs a = ParseArgs(argc, argv);

@@ -62,10 +62,13 @@ struct LocateOptions {
   // sigma_m that no number of matches removes (ortho errors, relief
   // displacement of what the DEM does not model).
   double satellite_sigma_px = 2.0;
-  // Spatial resection (locate/pose.h RefineByResection): on, its RANSAC
+  // Spatial resection (locate/pose.h RefineByResection): off by default (on
+  // bench_locate's survey it gains 0.06 m of median error but loses 0.8 m at
+  // p90 against the ground-plane fix: the bare DEM misses what the matches
+  // lie on, and the raster is off-nadir), its RANSAC
   // threshold (view pixels), the points it needs, and how far (a share of the
   // height) it may move the ground-plane fix before it is not believed.
-  bool resection = true;
+  bool resection = false;
   double resection_threshold_px = 3.0;
   int min_resection_points = 12;
   double max_resection_shift_ratio = 0.15;
