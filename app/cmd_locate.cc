@@ -70,7 +70,7 @@ int RunLocate(int argc, char** argv) {
     throw UsageError("--feature: unknown '" + flags.feature + "'");
   if (app.count("--prior-radius-m") && !options.prior_lat)
     throw UsageError("--prior-radius-m needs --prior-lat/--prior-lon");
-  if (app.count("--camera-params") != app.count("--camera"))
+  if ((app.count("--camera-params") > 0) != (app.count("--camera") > 0))
     throw UsageError("--camera and --camera-params go together");
   options.use_gps_prior = !flags.no_gps_prior;
   options.resection = flags.resection;

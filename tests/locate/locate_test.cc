@@ -215,6 +215,9 @@ TEST_F(Locate, BadInputsAndUsageErrorsHaveTheirExitCodes) {
   EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --prior-lat 38.9").code, 2);
   EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --prior-radius-m 100").code, 2);
   EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --camera-params 500,320,240").code, 2);
+  EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --camera PINHOLE").code, 2);
+  EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --camera PINHOLE --camera-params 1,2").code,
+            2);  // PINHOLE takes 4
   EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --pitch-deg 10").code, 2);
   EXPECT_EQ(RunCli("locate --quiet" + images + sat + " --no-such-flag").code, 2);
   const CliResult empty = RunCli("locate --quiet --images " + Q(Root()) + sat);
