@@ -68,6 +68,31 @@ void RequireDirectory(const std::string& path, const std::string& flag) {
     throw BadInput(path, "no such folder (" + flag + ")");
 }
 
+void RequireOutputPath(const std::string& path, const std::string& flag,
+                       const std::vector<std::string>& inputs) {
+  namespace fs = std::filesystem;
+  std::error_code ec;
+  const fs::path out = fs::weakly_canonical(fs::absolute(path, ec), ec);
+  for (const auto& input : inputs) {
+    if (input.empty()) continue;
+    std::error_code ec2;
+    if (fs::weakly_canonical(fs::absolute(input, ec2), ec2) == out && !ec2) {
+      throw UsageError(flag + " " + path + " is also an input (" + input +
+                       "): it would be overwritten");
+    }
+  }
+  for (fs::path p = fs::absolute(path, ec).parent_path(); !p.empty(); p = p.parent_path()) {
+    if (fs::exists(p, ec)) {
+      if (!fs::is_directory(p, ec)) {
+        throw BadInput(
+            path, "cannot be written: " + p.string() + " is a file, not a folder (" + flag + ")");
+      }
+      break;
+    }
+    if (p == p.parent_path()) break;
+  }
+}
+
 void NotImplementedYet(const std::string& what) {
   throw Error(ExitCode::kInternal, "not implemented yet: " + what);
 }

@@ -5,6 +5,7 @@
 #include <memory>
 #include <optional>
 #include <string>
+#include <vector>
 
 #include <CLI/CLI.hpp>
 
@@ -42,6 +43,11 @@ class CliSession {
 // Input checks of RunX functions: throw BadInput (exit 3) naming the path.
 void RequireReadableFile(const std::string& path, const std::string& flag);
 void RequireDirectory(const std::string& path, const std::string& flag);
+// An output path (`flag`): not one of `inputs` (UsageError, exit 2: it would
+// be overwritten), and with a folder to go in (BadInput, exit 3, when a
+// parent is a file).
+void RequireOutputPath(const std::string& path, const std::string& flag,
+                       const std::vector<std::string>& inputs);
 
 // Throws the "not implemented yet" internal error (exit 1).
 [[noreturn]] void NotImplementedYet(const std::string& what);

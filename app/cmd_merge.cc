@@ -2,6 +2,8 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
+#include "core/error.h"
+#include "georef/crs.h"
 #include "merge/merge.h"
 
 namespace geoalign {
@@ -21,11 +23,30 @@ int RunMerge(int argc, char** argv) {
                  "Points within this of the other model count as overlapping")
       ->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
+  if (options.output_epsg != 0) {
+    try {
+      const CrsTransform crs(options.output_epsg);
+    } catch (const std::invalid_argument& e) {
+      throw UsageError(std::string("--epsg: ") + e.what());
+    }
+  }
+  std::string why;
+  if (!options.IsValid(&why)) throw UsageError(why);
   std::vector<std::filesystem::path> paths;
   for (const auto& ws : workspaces) {
     RequireDirectory(ws, "--workspaces");
+    const std::filesystem::path canonical = std::filesystem::weakly_canonical(ws);
+    for (const auto& p : paths) {
+      if (std::filesystem::weakly_canonical(p) == canonical) {
+        throw UsageError("--workspaces: " + ws + " is given twice (its cameras would count twice)");
+      }
+    }
+    if (std::filesystem::weakly_canonical(out) == canonical) {
+      throw UsageError("--out " + out + " is one of the --workspaces");
+    }
     paths.emplace_back(ws);
   }
+  RequireOutputPath(out, "--out", {});
   CliSession session(common);
   const MergeReport r = MergeWorkspaces(paths, out, options, session.progress());
   int cams = 0;

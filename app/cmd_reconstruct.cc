@@ -1,7 +1,11 @@
+#include <filesystem>
+
 #include "app/cli.h"
 #include "app/commands.h"
+#include "core/error.h"
 #include "core/log.h"
 #include "core/subprocess.h"
+#include "core/workspace_lock.h"
 #include "reconstruct/reconstruct.h"
 
 namespace geoalign {
@@ -54,7 +58,16 @@ int RunReconstruct(int argc, char** argv) {
   o.mixed_sizes = mixed == "error" ? MixedSizes::kError : MixedSizes::kSplitCameras;
   CliSession session(common);
   InstallInterruptHandlers();
+  std::error_code ec;
+  std::filesystem::create_directories(workspace, ec);
+  if (ec) throw BadInput(workspace, "cannot create the workspace: " + ec.message());
+  const WorkspaceLock lock(workspace, "reconstruct");
+  if (!lock.took_over().empty()) {
+    LogWarning("took over a stale workspace lock (" + lock.took_over() + "): its process is gone");
+  }
   const ReconstructReport r = ReconstructWorkspace(o, images, workspace, session.progress());
+  // A COLMAP stopped by the signal is the interruption, not a failed reconstruction.
+  if (r.status != ReconstructStatus::kOk) ThrowIfInterrupted("reconstruct");
   ThrowIfFailed(r);  // the report is written either way; the error maps to the exit code
   LogInfo("registered " + std::to_string(r.registered.size()) + " of " +
           std::to_string(r.scan.images.size()) + " photos, " + std::to_string(r.num_points) +

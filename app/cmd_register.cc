@@ -4,6 +4,7 @@
 #include "app/cli.h"
 #include "app/commands.h"
 #include "core/error.h"
+#include "core/image_header.h"
 #include "core/json_io.h"
 #include "georef/raster.h"
 #include "pipeline/register_io.h"
@@ -51,8 +52,13 @@ int RunRegister(int argc, char** argv) {
     throw UsageError("--prior-lat and --prior-lon go together");
   if (prior_radius_m && !prior_lat)
     throw UsageError("--prior-radius-m needs --prior-lat/--prior-lon");
+  if (prior_lat && (!(std::abs(*prior_lat) <= 90) || !(std::abs(*prior_lon) <= 180)))
+    throw UsageError("--prior-lat must be in -90..90 and --prior-lon in -180..180 degrees");
+  if (prior_radius_m && !(*prior_radius_m > 0 && *prior_radius_m <= 2e7))
+    throw UsageError("--prior-radius-m must be in (0, 2e7] metres");
   RequireReadableFile(query, "--query");
   RequireReadableFile(satellite, "--satellite");
+  RequireOutputPath(out, "--out", {query, satellite});
   CliSession session(common);
   options.dense_refine = !no_dense;
   options.dense_search = !no_dense_search;
@@ -61,6 +67,7 @@ int RunRegister(int argc, char** argv) {
   std::string error;
   if (!options.IsValid(&error)) throw UsageError(error);
 
+  RequireDecodableSize(query);  // before the decoder allocates what the header declares
   const QueryImage q = LoadQueryImage(query);
   const std::unique_ptr<GeoRaster> raster = GeoRaster::Open(satellite);
   RegistrationHints hints;

@@ -1,3 +1,4 @@
+#include <cmath>
 #include <sstream>
 
 #include "app/cli.h"
@@ -61,9 +62,19 @@ int RunRender(int argc, char** argv) {
   }
   const std::vector<double> bg = ParseList(background, 3, "--background");
   r.background = Eigen::Vector3f(bg[0], bg[1], bg[2]) / 255.0f;
-  if (r.view.gsd < 0 || r.view.width < 0 || r.view.height < 0) {
-    throw UsageError("--gsd, --width and --height must be positive");
+  if (r.view.width < 0 || r.view.height < 0) {
+    throw UsageError("--width and --height must be positive");
   }
+  if (app.count("--gsd") && !(r.view.gsd > 0 && std::isfinite(r.view.gsd))) {
+    throw UsageError("--gsd must be a positive number (leave it out for automatic)");
+  }
+  // The render and its buffers take tens of bytes per pixel.
+  constexpr int kMaxSide = 16384;
+  if (r.view.width > kMaxSide || r.view.height > kMaxSide) {
+    throw UsageError("--width and --height are at most " + std::to_string(kMaxSide) +
+                     " pixels (a render takes tens of bytes per pixel)");
+  }
+  RequireOutputPath(out, "--out", {r.splats, r.points, r.mesh});
   r.num_threads = common.threads;
   CliSession session(common);
   const NadirRenderResult result = RenderNadir(r, session.progress());

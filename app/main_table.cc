@@ -4,6 +4,7 @@
 #include <new>
 
 #include "app/commands.h"
+#include "core/cancel.h"
 #include "core/error.h"
 
 namespace geoalign {
@@ -56,6 +57,9 @@ int GeoalignMain(int argc, char** argv) {
     if (std::strcmp(s.name, name) != 0) continue;
     try {
       return s.run(argc - 1, argv + 1);
+    } catch (const Interrupted& e) {
+      std::fprintf(stderr, "error: %s\n", e.what());
+      return InterruptExitCode();
     } catch (const Error& e) {
       std::fprintf(stderr, "error: %s\n", e.what());
       return static_cast<int>(e.code());

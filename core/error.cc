@@ -14,6 +14,9 @@ int ExitCodeSeverity(ExitCode code) {
       return 3;
     case ExitCode::kInternal:
       return 4;
+    case ExitCode::kInterrupted:
+    case ExitCode::kTerminated:
+      return 5;
   }
   return 4;
 }

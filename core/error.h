@@ -14,6 +14,9 @@ enum class ExitCode : int {
   kUsage = 2,
   kBadInput = 3,
   kNoAnswer = 4,
+  // Stopped by a signal at a safe point (core/cancel.h): 128 + SIGINT, 128 + SIGTERM.
+  kInterrupted = 130,
+  kTerminated = 143,
 };
 
 // An error that maps to a documented exit code. The message is one line.
@@ -35,9 +38,9 @@ inline Error UsageError(const std::string& message) { return Error(ExitCode::kUs
 // Exit 4: no trustworthy answer.
 inline Error NoAnswer(const std::string& message) { return Error(ExitCode::kNoAnswer, message); }
 
-// The more serious of two exit codes, for batch summaries:
-// internal (1) > bad input (3) > no answer (4) > usage (2) > ok (0) is not
-// numeric; contract.md orders bad input above rejection.
+// The more serious of two exit codes, for batch summaries (not numeric):
+// interrupted (130, 143) > internal (1) > bad input (3) > usage (2) >
+// no answer (4) > ok (0); a rejection is the least serious failure.
 int ExitCodeSeverity(ExitCode code);
 ExitCode MoreSevere(ExitCode a, ExitCode b);
 

@@ -134,6 +134,7 @@ class PlyReader {
     if (!file_) throw BadInput(path, std::string("cannot read file: ") + std::strerror(errno));
     buffer_.resize(1 << 20);
     ParseHeader();
+    CheckCountsFitTheFile();
   }
   ~PlyReader() {
     if (file_) std::fclose(file_);
@@ -286,6 +287,35 @@ class PlyReader {
       }
     }
     if (!have_format) Fail("no 'format' line in the header");
+  }
+
+  // A header may declare any count: before anything is allocated for it, the
+  // rows must fit in what the file holds (a binary row takes at least its
+  // scalars and list counts, an ASCII one a character and a separator per
+  // property, any row at least a byte).
+  void CheckCountsFitTheFile() {
+    const long here = std::ftell(file_);
+    if (here < 0 || std::fseek(file_, 0, SEEK_END) != 0) return;  // not seekable: reads check
+    const long size = std::ftell(file_);
+    std::fseek(file_, here, SEEK_SET);
+    const double data_bytes = static_cast<double>(size - here) + static_cast<double>(end_ - begin_);
+    double need = 0;
+    for (const auto& e : header_.elements) {
+      double row = 0;
+      for (const auto& p : e.properties) {
+        if (header_.format == PlyFormat::kAscii) {
+          row += 2;
+        } else {
+          row += TypeSize(p.is_list ? p.count_type : p.type);
+        }
+      }
+      need += static_cast<double>(e.count) * std::max(1.0, row);
+      if (need > data_bytes) {
+        Fail("truncated data: element '" + e.name + "' declares " + std::to_string(e.count) +
+             " rows, more than the file's " + std::to_string(static_cast<int64_t>(data_bytes)) +
+             " data bytes can hold");
+      }
+    }
   }
 
   // ---- data

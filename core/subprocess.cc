@@ -19,24 +19,6 @@
 extern char** environ;
 
 namespace geoalign {
-namespace {
-
-volatile std::sig_atomic_t g_interrupt = 0;
-
-void OnSignal(int) { g_interrupt = 1; }
-
-}  // namespace
-
-void InstallInterruptHandlers() {
-  struct sigaction sa {};
-  sa.sa_handler = OnSignal;
-  sigemptyset(&sa.sa_mask);
-  sigaction(SIGINT, &sa, nullptr);
-  sigaction(SIGTERM, &sa, nullptr);
-}
-
-bool InterruptRequested() { return g_interrupt != 0; }
-void ClearInterruptForTesting() { g_interrupt = 0; }
 
 std::string CurrentExecutablePath() {
   char buf[4096];

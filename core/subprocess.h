@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "core/cancel.h"
+
 namespace geoalign {
 
 struct SubprocessOptions {
@@ -35,12 +37,8 @@ struct SubprocessResult {
 // only when the log file cannot be opened.
 SubprocessResult RunSubprocess(const SubprocessOptions& options);
 
-// Interruption: InstallInterruptHandlers() makes SIGINT/SIGTERM set a flag
-// (instead of killing us) that RunSubprocess forwards to its children as
-// SIGTERM (then SIGKILL after 5 s). Library loops may poll InterruptRequested().
-void InstallInterruptHandlers();
-bool InterruptRequested();
-void ClearInterruptForTesting();
+// Interruption (core/cancel.h): RunSubprocess forwards the flag that
+// SIGINT/SIGTERM set to its children as SIGTERM (then SIGKILL after 5 s).
 
 // Absolute path of the running executable (/proc/self/exe).
 std::string CurrentExecutablePath();

@@ -5,8 +5,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/cancel.h"
 #include "core/log.h"
 #include "core/timer.h"
+#include "core/workspace_lock.h"
+#include "georef/crs.h"
 #include "georef/dem.h"
 #include "pipeline/batch.h"
 #include "pipeline/manifest.h"
@@ -36,8 +39,24 @@ bool PipelineOptions::IsValid(std::string* error) const {
   if (prior_lat && (std::abs(*prior_lat) > 90 || std::abs(*prior_lon) > 180)) {
     return *error = "prior latitude/longitude out of range", false;
   }
-  if (!(prior_radius_m > 0)) return *error = "--prior-radius-m must be > 0", false;
+  // Bounded (half the Earth's circumference) so that it converts to pixels safely.
+  if (!(prior_radius_m > 0 && prior_radius_m <= 2e7)) {
+    return *error = "--prior-radius-m must be in (0, 2e7] metres", false;
+  }
+  if (!(registration.min_confidence >= 0 && registration.min_confidence <= 1)) {
+    return *error = "--min-confidence must be in 0..1", false;
+  }
   if (epsg < 0) return *error = "--epsg must be a positive EPSG code", false;
+  if (epsg > 0) {
+    try {
+      const CrsTransform crs(epsg);
+    } catch (const std::invalid_argument& e) {
+      return *error = std::string("--epsg: ") + e.what(), false;
+    }
+  }
+  if (ground_height_m && !std::isfinite(*ground_height_m)) {
+    return *error = "--ground-height must be a finite number of metres", false;
+  }
   if (!dem.empty() && ground_height_m) {
     return *error = "--ground-height and --dem are two vertical references: give one", false;
   }
@@ -130,6 +149,8 @@ class StageRunner {
       report_->stages.push_back(entry);
       return;
     }
+    // A safe point: nothing of this stage is removed or started yet.
+    ThrowIfInterrupted("before the " + stage + " stage");
     RemoveOutputsFrom(ws_, stage);
     manifest_.MarkRunning(stage, fp, stage_options);
     const Stopwatch watch;
@@ -176,6 +197,8 @@ PipelineResult Finish(const PipelineOptions& o, const fs::path& satellite, const
   result.code = code;
   result.status =
       code == ExitCode::kOk ? "ok" : (code == ExitCode::kNoAnswer ? "rejected" : "failed");
+  if (code == ExitCode::kInterrupted || code == ExitCode::kTerminated)
+    result.status = "interrupted";
   result.reason = reason;
   report->status = result.status;
   report->reason = reason;
@@ -204,6 +227,11 @@ PipelineResult Finish(const PipelineOptions& o, const fs::path& satellite, const
   return result;
 }
 
+ExitCode InterruptedExitCode() {
+  return InterruptExitCode() == static_cast<int>(ExitCode::kTerminated) ? ExitCode::kTerminated
+                                                                        : ExitCode::kInterrupted;
+}
+
 template <typename Body>
 PipelineResult Guarded(const PipelineOptions& o, bool with_reconstruct, const fs::path& satellite,
                        const fs::path& ws, Body&& body) {
@@ -214,16 +242,33 @@ PipelineResult Guarded(const PipelineOptions& o, bool with_reconstruct, const fs
   std::error_code ec;
   fs::create_directories(ws, ec);
   if (ec) throw BadInput(ws.string(), "cannot create workspace: " + ec.message());
+  // One writer per workspace; a refusal throws (exit 3) before anything is written.
+  const WorkspaceLock lock(ws, with_reconstruct ? "run" : "georef");
+  if (!lock.took_over().empty()) {
+    const std::string w =
+        "took over a stale workspace lock (" + lock.took_over() + "): its process is gone";
+    LogWarning(w);
+    report.warnings.push_back(w);
+  }
+  // A failure caused by an interruption (a child process stopped) is the interruption.
+  auto finish_error = [&](ExitCode code, const std::string& reason) {
+    if (InterruptRequested()) {
+      const Interrupted stop("while " + reason);
+      return Finish(o, satellite, ws, &report, InterruptedExitCode(), stop.what());
+    }
+    return Finish(o, satellite, ws, &report, code, reason);
+  };
   try {
     body(&report);
+  } catch (const Interrupted& e) {
+    return Finish(o, satellite, ws, &report, InterruptedExitCode(), e.what());
   } catch (const Error& e) {
     if (e.code() == ExitCode::kUsage) throw;
-    return Finish(o, satellite, ws, &report, e.code(), e.what());
+    return finish_error(e.code(), e.what());
   } catch (const std::bad_alloc&) {
-    return Finish(o, satellite, ws, &report, ExitCode::kInternal, "out of memory");
+    return finish_error(ExitCode::kInternal, "out of memory");
   } catch (const std::exception& e) {
-    return Finish(o, satellite, ws, &report, ExitCode::kInternal,
-                  std::string("internal: ") + e.what());
+    return finish_error(ExitCode::kInternal, std::string("internal: ") + e.what());
   }
   return Finish(o, satellite, ws, &report, ExitCode::kOk, "");
 }

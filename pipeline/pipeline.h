@@ -54,14 +54,17 @@ Json JsonFromPipelineOptions(const PipelineOptions& options, bool with_reconstru
 
 struct PipelineResult {
   ExitCode code = ExitCode::kInternal;
-  std::string status = "failed";  // "ok" | "rejected" | "failed"
+  std::string status = "failed";  // "ok" | "rejected" | "failed" | "interrupted"
   std::string reason;
   std::filesystem::path report_html;
 };
 
 // `geoalign run`: every stage. Writes WS/outputs/report.{json,html} whatever
 // happens (a failed or rejected run says why and writes no georeference).
-// Throws only for usage errors; other failures are in the result.
+// Holds the workspace lock (core/workspace_lock.h) while it runs. A SIGINT or
+// SIGTERM (core/cancel.h) stops it before the next stage, with code 130/143;
+// a rerun resumes there. Throws only for usage errors and for a workspace that
+// another process holds (exit 3, nothing written); other failures are in the result.
 PipelineResult RunWholePipeline(const PipelineOptions& options,
                                 const std::filesystem::path& images_dir,
                                 const std::filesystem::path& satellite,

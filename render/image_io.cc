@@ -13,6 +13,7 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/image_header.h"
 
 namespace geoalign {
 
@@ -45,6 +46,7 @@ void WriteImageAtomic(const std::string& path, const ImageU8& image, int jpeg_qu
 }
 
 ImageU8 ReadPhotoScaled(const std::string& path, double scale) {
+  RequireDecodableSize(path);
   cv::Mat mat;
   try {
     mat = cv::imread(path, cv::IMREAD_COLOR);

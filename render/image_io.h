@@ -13,7 +13,8 @@ namespace geoalign {
 void WriteImageAtomic(const std::string& path, const ImageU8& image, int jpeg_quality = 95);
 
 // An RGB photo, area-downscaled by `scale` (0 < scale <= 1; 1 = as stored).
-// Throws Error(kBadInput) naming the file when unreadable.
+// Throws Error(kBadInput) naming the file when unreadable, or when its header
+// declares more than kMaxDecodePixels (core/image_header.h).
 ImageU8 ReadPhotoScaled(const std::string& path, double scale);
 
 }  // namespace geoalign

@@ -180,7 +180,7 @@ TEST(PlyIo, RejectsTruncatedAndOverlongBinary) {
   std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   WriteText(d / "cut.ply", bytes.substr(0, bytes.size() - 100));
   EXPECT_THAT(BadInputMessage([&] { ReadSplatsPly((d / "cut.ply").string()); }),
-              HasSubstr("declares 100 rows but the file ends at row"));
+              HasSubstr("declares 100 rows, more than the file's"));
   WriteText(d / "long.ply", bytes + "xxxx");
   EXPECT_THAT(BadInputMessage([&] { ReadSplatsPly((d / "long.ply").string()); }),
               HasSubstr("counts in the header are wrong"));

@@ -21,6 +21,7 @@
 #include "core/json_io.h"
 #include "georef/geodesy.h"
 #include "tests/cli_runner.h"
+#include "tests/pipeline/pipeline_fixture.h"
 
 namespace geoalign {
 namespace {
@@ -28,8 +29,6 @@ namespace {
 namespace fs = std::filesystem;
 
 using Result = CliResult;
-
-std::string Q(const fs::path& p) { return "'" + p.string() + "'"; }
 
 struct CsvCamera {
   std::string image;
@@ -75,34 +74,6 @@ std::vector<double> HorizontalErrors(const fs::path& cameras_csv, const fs::path
   std::sort(errors.begin(), errors.end());
   return errors;
 }
-
-class Pipeline : public ::testing::Test {
- protected:
-  static fs::path Root() { return fs::path(GEOALIGN_TEST_TMP_DIR) / "pipeline"; }
-  static fs::path Survey() { return Root() / "survey"; }
-  static fs::path Ws() { return Root() / "ws"; }
-  static std::string RunArgs(const fs::path& images, const fs::path& ws) {
-    return "run --images " + Q(images) + " --satellite " + Q(Survey() / "satellite.tif") +
-           " --out " + Q(ws);
-  }
-
-  static void SetUpTestSuite() {
-    fs::remove_all(Root());
-    fs::create_directories(Root());
-    synth_ = RunCli("synth --preset test --out " + Q(Survey()));
-    if (synth_.code != 0) return;
-    const auto t0 = std::chrono::steady_clock::now();
-    run_ = RunCli(RunArgs(Survey() / "images", Ws()));
-    run_time_s_ = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  }
-
-  void SetUp() override { ASSERT_EQ(synth_.code, 0) << synth_.out; }
-
-  static Result synth_, run_;
-  static double run_time_s_;
-};
-Result Pipeline::synth_, Pipeline::run_;
-double Pipeline::run_time_s_ = 0;
 
 TEST_F(Pipeline, RunGeoreferencesTheTestSurvey) {
   ASSERT_EQ(run_.code, 0) << run_.out;
@@ -150,32 +121,9 @@ TEST_F(Pipeline, KilledStageLeavesNoStaleGeoreferenceAndResumes) {
   fs::copy(Ws(), ws2, fs::copy_options::recursive);
   // A changed registration option reruns register, georef and export; kill
   // the run as soon as registration starts.
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + RunArgs(Survey() / "images", ws2) +
-                          " --min-confidence 0.45 --json-progress";
-  int fds[2];
-  ASSERT_EQ(pipe(fds), 0);
-  const pid_t pid = fork();
-  if (pid == 0) {
-    dup2(fds[1], 2);
-    close(fds[0]);
-    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), nullptr);
-    _exit(127);
-  }
-  close(fds[1]);
-  FILE* err = fdopen(fds[0], "r");
-  char line[4096];
   bool killed = false;
-  while (fgets(line, sizeof(line), err)) {
-    if (std::string(line).find("\"stage\":\"register") != std::string::npos ||
-        std::string(line).find("\"stage\":\"search") != std::string::npos) {
-      kill(pid, SIGKILL);
-      killed = true;
-      break;
-    }
-  }
-  fclose(err);
-  int status = 0;
-  waitpid(pid, &status, 0);
+  RunAndSignal(RunArgs(Survey() / "images", ws2) + " --min-confidence 0.45 --json-progress",
+               {"\"stage\":\"register", "\"stage\":\"search"}, SIGKILL, &killed);
   ASSERT_TRUE(killed) << "never saw the register stage start";
   EXPECT_FALSE(fs::exists(ws2 / "georef.json")) << "a stale georeference survived the rerun";
   EXPECT_FALSE(fs::exists(ws2 / "outputs" / "cameras.csv"));

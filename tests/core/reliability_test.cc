@@ -1,0 +1,190 @@
+// Sizes declared by outside bytes checked before anything is allocated for
+// them (PLY counts, image headers), the workspace lock between two processes,
+// and the cancellation flag (issue 17).
+#include <signal.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <csignal>
+#include <cstdint>
+#include <filesystem>
+#include <fstream>
+#include <string>
+
+#include <gtest/gtest.h>
+
+#include "core/cancel.h"
+#include "core/error.h"
+#include "core/image_header.h"
+#include "core/ply_io.h"
+#include "core/workspace_lock.h"
+#include "tests/expect_bad_input.h"
+
+namespace geoalign {
+namespace {
+
+namespace fs = std::filesystem;
+using geoalign::testing::ExpectBadInput;
+
+fs::path TestDir(const std::string& name) {
+  const fs::path d = fs::path(GEOALIGN_TEST_TMP_DIR) / ("reliability_" + name);
+  fs::remove_all(d);
+  fs::create_directories(d);
+  return d;
+}
+
+void WriteBytes(const fs::path& p, const std::string& s) {
+  std::ofstream out(p, std::ios::binary);
+  out << s;
+}
+
+// A binary PLY whose header declares `declared` vertices but holds `held` (15 KB for 1280).
+fs::path PlyDeclaring(const fs::path& dir, const std::string& declared, int held) {
+  const fs::path p = dir / ("declares_" + declared + ".ply");
+  std::string s = "ply\nformat binary_little_endian 1.0\nelement vertex " + declared +
+                  "\nproperty float x\nproperty float y\nproperty float z\nend_header\n";
+  s.append(static_cast<size_t>(held) * 12, '\0');
+  WriteBytes(p, s);
+  return p;
+}
+
+TEST(PlySizes, MoreVerticesThanTheFileHoldsIsBadInputNamingTheFile) {
+  const fs::path dir = TestDir("ply");
+  for (const char* declared : {"100000000000", "9000000000000000000", "1281"}) {
+    const fs::path p = PlyDeclaring(dir, declared, 1280);
+    ExpectBadInput([&] { ReadPointsPly(p.string()); }, p.string(), "more than the file's");
+    ExpectBadInput([&] { ReadSplatsPly(p.string()); }, p.string(), "more than the file's");
+    ExpectBadInput([&] { ReadMeshPly(p.string()); }, p.string(), "more than the file's");
+  }
+  // The exact count reads.
+  const PointCloud cloud = ReadPointsPly(PlyDeclaring(dir, "1280", 1280).string());
+  EXPECT_EQ(cloud.positions.size(), 1280u);
+}
+
+TEST(PlySizes, AsciiCountsAreCheckedToo) {
+  const fs::path dir = TestDir("ply_ascii");
+  const fs::path p = dir / "ascii.ply";
+  WriteBytes(p,
+             "ply\nformat ascii 1.0\nelement vertex 100000000000\nproperty float x\n"
+             "property float y\nproperty float z\nend_header\n0 0 0\n1 1 1\n");
+  ExpectBadInput([&] { ReadPointsPly(p.string()); }, p.string(), "more than the file's");
+}
+
+std::string PngHeader(uint32_t w, uint32_t h) {
+  std::string s = "\x89PNG\r\n\x1a\n";
+  s += std::string("\0\0\0\x0dIHDR", 8);
+  for (uint32_t v : {w, h}) {
+    for (int k = 3; k >= 0; --k) s.push_back(static_cast<char>((v >> (8 * k)) & 0xFF));
+  }
+  s += std::string("\x08\x02\0\0\0", 5);  // 8-bit RGB
+  s += std::string(4, '\0');              // CRC (not checked here)
+  return s;
+}
+
+std::string JpegHeader(uint16_t w, uint16_t h) {
+  std::string s = "\xFF\xD8";
+  s += std::string("\xFF\xE0\x00\x10JFIF\0\x01\x01\0\0\x01\0\x01\0\0", 18);  // APP0
+  s += std::string("\xFF\xC0\x00\x11\x08", 5);                               // SOF0, 8 bit
+  s.push_back(static_cast<char>(h >> 8));
+  s.push_back(static_cast<char>(h & 0xFF));
+  s.push_back(static_cast<char>(w >> 8));
+  s.push_back(static_cast<char>(w & 0xFF));
+  s += std::string("\x03\x01\x22\0\x02\x11\x01\x03\x11\x01", 10);
+  return s;
+}
+
+TEST(ImageHeaderSize, PngAndJpegDeclaredSizesAreRead) {
+  const fs::path dir = TestDir("image");
+  WriteBytes(dir / "a.png", PngHeader(30000, 20000));
+  WriteBytes(dir / "b.jpg", JpegHeader(4000, 3000));
+  WriteBytes(dir / "c.txt", "not an image");
+  const auto png = ReadImageHeaderSize((dir / "a.png").string());
+  ASSERT_TRUE(png.has_value());
+  EXPECT_EQ(png->width, 30000);
+  EXPECT_EQ(png->height, 20000);
+  const auto jpg = ReadImageHeaderSize((dir / "b.jpg").string());
+  ASSERT_TRUE(jpg.has_value());
+  EXPECT_EQ(jpg->width, 4000);
+  EXPECT_EQ(jpg->height, 3000);
+  EXPECT_FALSE(ReadImageHeaderSize((dir / "c.txt").string()).has_value());
+}
+
+TEST(ImageHeaderSize, AnImageOverTheDecodeBudgetIsRefusedNamingTheFile) {
+  const fs::path dir = TestDir("budget");
+  const fs::path big = dir / "big.png";
+  WriteBytes(big, PngHeader(30000, 30000));
+  ExpectBadInput([&] { RequireDecodableSize(big.string()); }, big.string(), "30000 x 30000");
+  const fs::path wide = dir / "zero.jpg";
+  WriteBytes(wide, JpegHeader(0, 10));
+  ExpectBadInput([&] { RequireDecodableSize(wide.string()); }, wide.string(), "0 x 10");
+  const fs::path ok = dir / "photo.jpg";
+  WriteBytes(ok, JpegHeader(8000, 6000));
+  EXPECT_NO_THROW(RequireDecodableSize(ok.string()));
+}
+
+TEST(WorkspaceLock, ASecondProcessIsRefusedNamingTheHolder) {
+  const fs::path ws = TestDir("lock");
+  int ready[2], release[2];
+  ASSERT_EQ(pipe(ready), 0);
+  ASSERT_EQ(pipe(release), 0);
+  const pid_t child = fork();
+  if (child == 0) {
+    {
+      const WorkspaceLock lock(ws, "holder");
+      char c = 1;
+      if (write(ready[1], &c, 1) != 1) _exit(2);
+      if (read(release[0], &c, 1) != 1) _exit(2);
+    }  // released as a finishing command releases it
+    _exit(0);
+  }
+  char c = 0;
+  ASSERT_EQ(read(ready[0], &c, 1), 1);
+  ExpectBadInput([&] { WorkspaceLock second(ws, "run"); }, ws.string(),
+                 "in use by another geoalign (pid " + std::to_string(child));
+  ASSERT_EQ(write(release[1], &c, 1), 1);
+  int status = 0;
+  waitpid(child, &status, 0);
+  EXPECT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0);
+  // Released cleanly: the next writer takes it without a takeover.
+  const WorkspaceLock next(ws, "run");
+  EXPECT_TRUE(next.took_over().empty()) << next.took_over();
+}
+
+TEST(WorkspaceLock, AStaleLockOfADeadProcessIsTakenOver) {
+  const fs::path ws = TestDir("stale");
+  const pid_t child = fork();
+  if (child == 0) {
+    const WorkspaceLock lock(ws, "doomed");
+    kill(getpid(), SIGKILL);
+    _exit(0);
+  }
+  int status = 0;
+  waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status));
+  ASSERT_TRUE(fs::exists(WorkspaceLock::LockPath(ws)));
+  const WorkspaceLock lock(ws, "run");
+  EXPECT_NE(lock.took_over().find("pid " + std::to_string(child)), std::string::npos)
+      << lock.took_over();
+  EXPECT_NE(lock.took_over().find("command doomed"), std::string::npos) << lock.took_over();
+}
+
+TEST(Cancel, TheFlagThrowsAtTheNextSafePointWithTheSignalsExitCode) {
+  ClearInterruptForTesting();
+  EXPECT_NO_THROW(ThrowIfInterrupted("a loop"));
+  RequestInterruptForTesting(SIGTERM);
+  try {
+    ThrowIfInterrupted("between tiles");
+    ADD_FAILURE() << "no Interrupted";
+  } catch (const Interrupted& e) {
+    EXPECT_EQ(e.signal(), SIGTERM);
+    EXPECT_NE(std::string(e.what()).find("SIGTERM (between tiles)"), std::string::npos);
+  }
+  EXPECT_EQ(InterruptExitCode(), 143);
+  RequestInterruptForTesting(SIGINT);
+  EXPECT_EQ(InterruptExitCode(), 130);
+  ClearInterruptForTesting();
+  EXPECT_FALSE(InterruptRequested());
+}
+
+}  // namespace
+}  // namespace geoalign
