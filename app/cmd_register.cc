@@ -1,3 +1,4 @@
+#include <algorithm>
 #include <cmath>
 #include <optional>
 
@@ -69,6 +70,16 @@ int RunRegister(int argc, char** argv) {
 
   RequireDecodableSize(query);  // before the decoder allocates what the header declares
   const QueryImage q = LoadQueryImage(query);
+  {
+    const int short_side = std::min(q.image.width, q.image.height);
+    const int long_side = std::max(q.image.width, q.image.height);
+    if (short_side < 16 || long_side > 100 * short_side) {
+      throw BadInput(query, "the image is " + std::to_string(q.image.width) + " x " +
+                                std::to_string(q.image.height) +
+                                " pixels: registration needs at least 16 on each side and a "
+                                "long side under 100 times the short one");
+    }
+  }
   const std::unique_ptr<GeoRaster> raster = GeoRaster::Open(satellite);
   RegistrationHints hints;
   Eigen::Vector2d gsd_at(raster->Width() / 2.0, raster->Height() / 2.0);

@@ -118,6 +118,14 @@ void Manifest::Clear() {
   Save();
 }
 
+void Manifest::Forget(const std::string& stage) {
+  const auto it =
+      std::find_if(stages_.begin(), stages_.end(), [&](const auto& s) { return s.first == stage; });
+  if (it == stages_.end()) return;
+  stages_.erase(it);
+  Save();
+}
+
 Json Manifest::ToJson() const {
   Json stages = Json::array();
   for (const auto& [name, r] : stages_) {

@@ -43,6 +43,8 @@ class Manifest {
   void MarkFailed(const std::string& stage, double time_s, const std::string& reason);
   // Forgets every stage (for --force).
   void Clear();
+  // Forgets one stage (its outputs were removed: it is no longer done).
+  void Forget(const std::string& stage);
 
   Json ToJson() const;
   const std::filesystem::path& path() const { return path_; }

@@ -108,9 +108,14 @@ void RemoveOutputsFrom(const fs::path& ws, const std::string& stage) {
       std::error_code ec;
       fs::remove_all(p, ec);
     }
+    // The report's pictures of the stage: an earlier success's must not
+    // stay beside a later failure's report.
+    std::error_code ec;
+    if (std::string(s) == "render") fs::remove(ws / "outputs" / "nadir.jpg", ec);
     if (std::string(s) == "register") {
-      std::error_code ec;
       fs::remove(ws / "register.overlay.jpg", ec);
+      fs::remove(ws / "outputs" / "overlay.jpg", ec);
+      fs::remove(ws / "outputs" / "map.jpg", ec);
     }
   }
 }
@@ -152,6 +157,12 @@ class StageRunner {
     // A safe point: nothing of this stage is removed or started yet.
     ThrowIfInterrupted("before the " + stage + " stage");
     RemoveOutputsFrom(ws_, stage);
+    // The later stages' outputs are gone: the manifest must not call them done.
+    bool later = false;
+    for (const char* s : kStages) {
+      if (later) manifest_.Forget(s);
+      if (stage == s) later = true;
+    }
     manifest_.MarkRunning(stage, fp, stage_options);
     const Stopwatch watch;
     auto elapsed = [&] { return watch.Seconds(); };

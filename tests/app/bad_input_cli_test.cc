@@ -76,6 +76,11 @@ TEST(BadInputCli, RegisterRefusesBadHintsHugeQueriesAndOverwritingItsInputs) {
   ExpectError(RunCli("register --quiet --query " + (d / "huge.png").string() + " --satellite " +
                      (d / "sat.tif").string() + out),
               3, "huge.png: the image declares 30000 x 30000 pixels");
+  // A 5000 x 1 strip: exit 3 naming it (it used to stop on an OpenCV assertion, exit 1).
+  cv::imwrite((d / "strip.png").string(), cv::Mat(1, 5000, CV_8UC3, cv::Scalar(90, 120, 60)));
+  ExpectError(RunCli("register --quiet --query " + (d / "strip.png").string() + " --satellite " +
+                     (d / "sat.tif").string() + out),
+              3, "strip.png: the image is 5000 x 1 pixels");
   EXPECT_FALSE(fs::exists(d / "REG.json"));
 }
 

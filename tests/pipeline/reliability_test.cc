@@ -117,6 +117,25 @@ TEST(PipelineOptionsTable, EveryBadOptionIsInvalidBeforeAnythingRuns) {
   EXPECT_TRUE(utm.IsValid(&why)) << why;
 }
 
+TEST_F(Pipeline, ARejectedRerunLeavesNothingOfTheEarlierSuccess) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path ws = CopyOfWs("ws_rejected");
+  ASSERT_TRUE(fs::exists(ws / "outputs" / "map.jpg"));
+  // A gate no registration passes: register reruns and rejects.
+  const CliResult r = RunCli(RunArgs(Survey() / "images", ws) + " --min-confidence 0.999");
+  ASSERT_EQ(r.code, 4) << r.out;
+  EXPECT_FALSE(fs::exists(ws / "georef.json"));
+  EXPECT_FALSE(fs::exists(ws / "outputs" / "cameras.csv"));
+  EXPECT_FALSE(fs::exists(ws / "outputs" / "map.jpg")) << "the earlier success's map stayed";
+  const Json manifest = ReadJsonFile(ws / "manifest.json");
+  for (const auto& s : manifest["stages"]) {
+    if (s["stage"] == "georef" || s["stage"] == "export") {
+      ADD_FAILURE() << "the manifest still records " << s.dump();
+    }
+  }
+  EXPECT_EQ(ReadJsonFile(ws / "outputs" / "report.json")["status"], "rejected");
+}
+
 TEST_F(Pipeline, OneWriterPerWorkspace) {
   ASSERT_EQ(run_.code, 0) << run_.out;
   const fs::path ws = CopyOfWs("ws_locked");
