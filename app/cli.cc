@@ -77,8 +77,10 @@ void RequireOutputPath(const std::string& path, const std::string& flag,
     if (input.empty()) continue;
     std::error_code ec2;
     if (fs::weakly_canonical(fs::absolute(input, ec2), ec2) == out && !ec2) {
-      throw UsageError(flag + " " + path + " is also an input (" + input +
-                       "): it would be overwritten");
+      std::string message = flag;
+      message.append(" ").append(path).append(" is also an input (").append(input);
+      message.append("): it would be overwritten");
+      throw UsageError(message);
     }
   }
   for (fs::path p = fs::absolute(path, ec).parent_path(); !p.empty(); p = p.parent_path()) {

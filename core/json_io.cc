@@ -12,7 +12,8 @@ Json ReadJsonFile(const std::filesystem::path& path) {
   const std::string text = ReadFileToString(path);
   try {
     return Json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {
+    // parse_error, and out_of_range for a number too large for a double (1e5103).
     throw BadInput(path.string(), std::string("not valid JSON (") + e.what() + ")");
   }
 }

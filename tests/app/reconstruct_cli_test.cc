@@ -144,7 +144,7 @@ TEST(ReconstructCli, InterruptStopsColmapAndExits) {
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   EXPECT_LT(s, 8.0);
   ASSERT_TRUE(WIFEXITED(status));
-  EXPECT_EQ(WEXITSTATUS(status), 4);
+  EXPECT_EQ(WEXITSTATUS(status), 130) << "Ctrl-C is exit 130, not a failed reconstruction (4)";
   std::ifstream in(err);
   const std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
   EXPECT_NE(text.find("interrupted"), std::string::npos) << text;

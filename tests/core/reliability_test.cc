@@ -16,6 +16,7 @@
 #include "core/cancel.h"
 #include "core/error.h"
 #include "core/image_header.h"
+#include "core/json_io.h"
 #include "core/ply_io.h"
 #include "core/workspace_lock.h"
 #include "tests/expect_bad_input.h"
@@ -120,6 +121,13 @@ TEST(ImageHeaderSize, AnImageOverTheDecodeBudgetIsRefusedNamingTheFile) {
   const fs::path ok = dir / "photo.jpg";
   WriteBytes(ok, JpegHeader(8000, 6000));
   EXPECT_NO_THROW(RequireDecodableSize(ok.string()));
+}
+
+TEST(JsonFiles, ANumberTooLargeForADoubleIsBadInputNamingTheFile) {
+  // Found by scripts/fuzz.sh (nadir_json): nlohmann's out_of_range escaped as exit 1.
+  const fs::path p = TestDir("json") / "nadir.json";
+  WriteBytes(p, "{\"center\": [-0.5865986983e5103, 0], \"gsd\": 1}");
+  ExpectBadInput([&] { ReadJsonFile(p); }, p.string(), "not valid JSON");
 }
 
 TEST(WorkspaceLock, ASecondProcessIsRefusedNamingTheHolder) {
