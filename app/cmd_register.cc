@@ -1,9 +1,11 @@
+#include <algorithm>
 #include <cmath>
 #include <optional>
 
 #include "app/cli.h"
 #include "app/commands.h"
 #include "core/error.h"
+#include "core/image_header.h"
 #include "core/json_io.h"
 #include "georef/raster.h"
 #include "pipeline/register_io.h"
@@ -51,8 +53,13 @@ int RunRegister(int argc, char** argv) {
     throw UsageError("--prior-lat and --prior-lon go together");
   if (prior_radius_m && !prior_lat)
     throw UsageError("--prior-radius-m needs --prior-lat/--prior-lon");
+  if (prior_lat && (!(std::abs(*prior_lat) <= 90) || !(std::abs(*prior_lon) <= 180)))
+    throw UsageError("--prior-lat must be in -90..90 and --prior-lon in -180..180 degrees");
+  if (prior_radius_m && !(*prior_radius_m > 0 && *prior_radius_m <= 2e7))
+    throw UsageError("--prior-radius-m must be in (0, 2e7] metres");
   RequireReadableFile(query, "--query");
   RequireReadableFile(satellite, "--satellite");
+  RequireOutputPath(out, "--out", {query, satellite});
   CliSession session(common);
   options.dense_refine = !no_dense;
   options.dense_search = !no_dense_search;
@@ -61,7 +68,18 @@ int RunRegister(int argc, char** argv) {
   std::string error;
   if (!options.IsValid(&error)) throw UsageError(error);
 
+  RequireDecodableSize(query);  // before the decoder allocates what the header declares
   const QueryImage q = LoadQueryImage(query);
+  {
+    const int short_side = std::min(q.image.width, q.image.height);
+    const int long_side = std::max(q.image.width, q.image.height);
+    if (short_side < 16 || long_side > 100 * short_side) {
+      throw BadInput(query, "the image is " + std::to_string(q.image.width) + " x " +
+                                std::to_string(q.image.height) +
+                                " pixels: registration needs at least 16 on each side and a "
+                                "long side under 100 times the short one");
+    }
+  }
   const std::unique_ptr<GeoRaster> raster = GeoRaster::Open(satellite);
   RegistrationHints hints;
   Eigen::Vector2d gsd_at(raster->Width() / 2.0, raster->Height() / 2.0);
