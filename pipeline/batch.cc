@@ -58,6 +58,10 @@ ExitCode ExitCodeFromInt(int code) {
       return ExitCode::kBadInput;
     case 4:
       return ExitCode::kNoAnswer;
+    case 130:  // the flight's run was interrupted (SIGINT), or stopped (SIGTERM)
+      return ExitCode::kInterrupted;
+    case 143:
+      return ExitCode::kTerminated;
     default:
       return ExitCode::kInternal;
   }
