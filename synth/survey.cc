@@ -194,10 +194,10 @@ Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen
               {"error_m", {en_noisy.x() - en.x(), en_noisy.y() - en.y(), h_noisy - h}}};
 }
 
-// DJI XMP of a photo from its true pose: the gimbal's pitch and roll are
-// where gravity is in the camera frame (reconstruct/gravity.h's
-// DownInCameraFromGimbal inverted), plus the flight's bias and the photo's
-// noise; the relative altitude is the height above the take-off ground plus
+// DJI XMP of a photo from its true pose: the gimbal's Z-Y-X angles (so
+// reconstruct/gravity.h's DownInCameraFromGimbal gives gravity back; the
+// yaw a true-north bearing), plus the flight's bias and the photo's noise
+// on pitch and roll; the relative altitude is the height above the take-off ground plus
 // the barometer's drift (a random walk like the GPS's).
 struct XmpNoise {
   XmpNoise(uint64_t seed, const SynthSurveyOptions& options, size_t num_photos)
@@ -213,19 +213,28 @@ struct XmpNoise {
 };
 
 Json AddDjiXmp(const SynthSurveyOptions& options, const FlightPose& pose, double takeoff_z,
-               double yaw_deg, XmpNoise* noise, ExifWriteData* exif) {
+               double convergence_deg, XmpNoise* noise, ExifWriteData* exif) {
   if (options.xmp != "dji") return nullptr;
-  const Eigen::Vector3d down = pose.cam_from_world.rotation * Eigen::Vector3d(0, 0, -1);
-  const double pitch = -DegFromRad(std::asin(std::clamp(down.z(), -1.0, 1.0)));
-  const double roll =
-      std::hypot(down.x(), down.y()) > 1e-9 ? DegFromRad(std::atan2(down.x(), down.y())) : 0.0;
+  // The gimbal frame (x forward = camera z, y right = camera x, z down =
+  // camera y) in NED (north = world y, east = world x, down = -world z):
+  // R_ned_from_gimbal = Rz(yaw) Ry(pitch) Rx(roll), DJI's Z-Y-X angles.
+  const Eigen::Matrix3d world_from_cam =
+      pose.cam_from_world.rotation.conjugate().toRotationMatrix();
+  auto ned = [](const Eigen::Vector3d& v) { return Eigen::Vector3d(v.y(), v.x(), -v.z()); };
+  Eigen::Matrix3d r;
+  r.col(0) = ned(world_from_cam.col(2));
+  r.col(1) = ned(world_from_cam.col(0));
+  r.col(2) = ned(world_from_cam.col(1));
+  const double pitch = DegFromRad(std::asin(std::clamp(-r(2, 0), -1.0, 1.0)));
+  const double roll = DegFromRad(std::atan2(r(2, 1), r(2, 2)));
+  const double yaw = DegFromRad(std::atan2(r(1, 0), r(0, 0))) + convergence_deg;
   noise->drift_m += noise->drift_step_m * noise->gauss(noise->rng);
   DjiXmp x;
   x.gimbal_pitch_deg =
       pitch + noise->pitch_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
   x.gimbal_roll_deg =
       roll + noise->roll_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
-  x.gimbal_yaw_deg = x.flight_yaw_deg = yaw_deg > 180 ? yaw_deg - 360 : yaw_deg;
+  x.gimbal_yaw_deg = x.flight_yaw_deg = std::remainder(yaw, 360.0);
   x.relative_altitude_m = pose.center.z() - takeoff_z + noise->drift_m;
   exif->dji = x;
   return Json{{"relative_altitude_m", x.relative_altitude_m},
@@ -252,7 +261,7 @@ Json WritePhoto(const SynthSurveyOptions& options, const SurveyWorld& sw, const 
   const double yaw_deg = WrapDegrees360(pose.grid_yaw_deg + convergence);
   const Json exif_dji = AddDjiXmp(
       options, pose, sw.world.TerrainHeight(options.flight.center.x(), options.flight.center.y()),
-      yaw_deg, xmp_noise, &exif);
+      convergence, xmp_noise, &exif);
   {
     AtomicOutput atomic(path);
     WriteImageFile(atomic.temp_path().string(), photo, options.jpeg_quality);

@@ -125,6 +125,58 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
   EXPECT_LT(best, 0.05);
 }
 
+// The error bars: a camera h metres above the ground gets the levelling's
+// tilt times h on top of the registration's own sigma (REG.json's per-axis
+// centre sigma, as a radial RMS), and georef.json carries the budget.
+TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
+  const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / "export_sigma";
+  fs::remove_all(dir);
+  const SyntheticGeoref s = MakeSyntheticGeoref(dir);
+  GeorefOptions options;
+  options.ground_height_m = s.h0;
+  const auto raster = GeoRaster::Open(s.satellite_tif);
+  GeorefInputs in = InputsOf(s);
+  in.registration.center_sigma_px = 0.5;  // per axis
+  in.registration.scale_sigma_rel = 0.0;
+  in.registration.rotation_sigma_deg = 0.0;
+  in.tilt_sigma_deg = 1.0;
+  in.tilt_source = "flight_plane";
+  const GeorefResult g = ComputeGeoref(in, *raster, options);
+  const double reg_m = 0.5 * std::sqrt(2.0) * g.satellite_ground_gsd_m;
+  EXPECT_NEAR(g.uncertainty.registration_sigma_m, reg_m, 1e-9);
+  EXPECT_EQ(g.uncertainty.tilt_source, "flight_plane");
+  const std::vector<GeolocatedCamera> cams = GeolocateCameras(s.images_in_model, g);
+  ASSERT_EQ(cams.size(), s.camera_centers_enu.size());
+  for (size_t i = 0; i < cams.size(); ++i) {
+    const double h = s.camera_centers_enu[i].z();  // above the ground at ENU z = 0
+    const double tilt_m = h * std::tan(RadFromDeg(1.0));
+    EXPECT_NEAR(cams[i].sigma_m, std::hypot(reg_m, tilt_m), 0.02 * tilt_m) << cams[i].image;
+  }
+  // Without the levelling's sigma (an old level.json): the registration only,
+  // and a warning.
+  GeorefInputs old = InputsOf(s);
+  old.registration.center_sigma_px = 0.5;
+  old.registration.scale_sigma_rel = old.registration.rotation_sigma_deg = 0.0;
+  const GeorefResult g_old = ComputeGeoref(old, *raster, options);
+  EXPECT_FALSE(g_old.uncertainty.tilt_known);
+  bool warned = false;
+  for (const auto& w : g_old.warnings) warned = warned || w.find("error bars") != std::string::npos;
+  EXPECT_TRUE(warned);
+  for (const auto& c : GeolocateCameras(s.images_in_model, g_old)) {
+    EXPECT_NEAR(c.sigma_m, reg_m, 1e-6);
+  }
+  // The budget survives georef.json.
+  const std::string path = (dir / "georef.json").string();
+  WriteGeorefJson(path, g);
+  const GeorefResult back = ReadGeorefJson(path);
+  EXPECT_TRUE(back.uncertainty.tilt_known);
+  EXPECT_NEAR(back.uncertainty.tilt_sigma_deg, 1.0, 1e-12);
+  EXPECT_NEAR(back.uncertainty.registration_sigma_m, reg_m, 1e-12);
+  EXPECT_LT((back.uncertainty.center_leveled - g.uncertainty.center_leveled).norm(), 1e-12);
+  const std::vector<GeolocatedCamera> again = GeolocateCameras(s.images_in_model, back);
+  for (size_t i = 0; i < cams.size(); ++i) EXPECT_NEAR(again[i].sigma_m, cams[i].sigma_m, 1e-9);
+}
+
 TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
   const Fixture f = Make("ortho");
   const NadirView& v = f.s.nadir;
