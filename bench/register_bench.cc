@@ -13,6 +13,16 @@
 //   bench_register [--cases N] [--query-px P] [--seed S] [--tiers a,b,...]
 //                  [--no-heading] [--no-baseline] [--timing N] [--threads T]
 //                  [--no-dense-search] [--no-dense-refine] [--fields-dark F] [--verbose]
+//                  [--no-nfa-gate]
+//
+// Impostor tiers (6 per seed x --cases): impostor-forest (Colorado forest
+// outside the raster's half), impostor-fields (a far Turku tile),
+// impostor-neighbour (the tiles next to Turku tile 00: the same site, no
+// overlap), impostor-naip (another NAIP year's or NIR band's neighbouring
+// fields: a cross-source look-alike), impostor-elsewhere (the Colorado raster
+// outside the central crop searched), impostor-coarse (Turku tiles against
+// tile 00 with 3x less detail). Impostor footprints are 0.25-1 (naip,
+// elsewhere: 0.25-0.5) satellite px per query px.
 #include <time.h>
 
 #include <algorithm>
@@ -231,6 +241,7 @@ struct TierStats {
   int ok_h = 0, wrong_h = 0;            // with heading
   int base_ok = 0, base_wrong = 0;
   int imp_acc = 0, imp_acc_h = 0, imp_acc_base = 0;
+  int ok_nfa = 0, wrong_nfa = 0, imp_acc_nfa = 0;  // --compare-nfa: with the a-contrario gate
   std::vector<double> wall, cpu, wall_h, wall_base;
 };
 
@@ -253,6 +264,10 @@ struct Config {
   double fields_dark =
       -1;  // --fields-dark F: RegisterOptions::fields_dark_fraction (default: the tool's)
   bool dense_search = true;  // --no-dense-search: features only
+  bool nfa_gate = true;      // --no-nfa-gate: the a-contrario gate off (the NFA still reported)
+  // --compare-nfa: the gate off, and each case's verdict with it on derived
+  // (registered again only where the gate could change the path taken).
+  bool compare_nfa = false;
   std::vector<std::string> tiers;
 };
 
@@ -267,13 +282,101 @@ Sim2 RandomTruth(std::mt19937_64& rng, const cv::Rect& centres, int q, double* r
   return t;
 }
 
+struct NfaVerdict {
+  bool accepted = false, success = false;
+};
+
+// The verdict of a case with the a-contrario gate on, from its registration
+// `r` with the gate off: the same unless the gate refuses r's answer (its
+// NFA over the threshold), which changes the path only for an answer of the
+// features (accepted, or refused by the polish alone): those are registered
+// again with the gate on. (A refusal by another test stays a refusal: the
+// gate only adds a term; an accepted dense answer over the threshold is refused.)
+NfaVerdict VerdictWithNfaGate(const RegistrationReport& r, const ImageU8& qi, const ImageU8& mi,
+                              const RasterSource& raster, const RegisterOptions& options,
+                              SatelliteIndex* index, const Case& c, int q) {
+  auto judged = [&](const RegistrationReport& x) {
+    return NfaVerdict{x.ok(), x.ok() && c.genuine && Judge(x.satellite_from_query, c.truth, q, q)};
+  };
+  const bool over = !(r.log10_nfa <= options.max_log10_nfa);
+  const bool polish_refused =
+      !r.ok() && r.method == "features" && r.confidence_terms.count("polish_agreement");
+  if (!over || (!r.ok() && !polish_refused)) return judged(r);
+  if (r.ok() && r.method == "dense") return NfaVerdict{};
+  RegisterOptions gated = options;
+  gated.nfa_gate = true;
+  return judged(Register(qi, mi, raster, {}, gated, nullptr, index));
+}
+
+// A query of the impostor tiers impostor-neighbour, -naip, -elsewhere and
+// -coarse (c->satellite set when the tier's satellite differs per case);
+// false for another tier.
+bool ImpostorCase(const std::string& tier, int q, const cv::Mat& col,
+                  const std::vector<cv::Mat>& naip, const std::vector<cv::Mat>& naip_nir,
+                  const std::vector<cv::Mat>& turku_near, const std::vector<cv::Mat>& turku_all,
+                  std::mt19937_64& rng, Case* c, double* rot) {
+  std::uniform_real_distribution<double> u(0, 1);
+  // A random small footprint (0.25-0.5 satellite px per query px) whose centre
+  // lies in `centres`: a footprint's half diagonal is at most 0.36 q x 0.5.
+  auto small_truth = [&](const cv::Rect& centres) {
+    Sim2 t = RandomTruth(rng, centres, q, rot);
+    const double s = 0.25 + 0.25 * u(rng);
+    const Eigen::Vector2d ctr = t * Eigen::Vector2d((q - 1) / 2.0, (q - 1) / 2.0);
+    t.scale = s;
+    t.translation = ctr - Sim2(s, t.angle_rad, Eigen::Vector2d::Zero()) *
+                              Eigen::Vector2d((q - 1) / 2.0, (q - 1) / 2.0);
+    return t;
+  };
+  const int reach = static_cast<int>(0.36 * q) + 4;  // half diagonal at scale 0.5, and a margin
+  c->genuine = false;
+  if (tier == "impostor-neighbour" || tier == "impostor-coarse") {
+    // Another tile of the Turku site against tile 00 (the coarse tier's: 3x less detail).
+    const auto& tiles = tier == "impostor-neighbour" ? turku_near : turku_all;
+    const cv::Mat& src = tiles[static_cast<size_t>(u(rng) * tiles.size()) % tiles.size()];
+    const int mg = static_cast<int>(0.5 * q) + 8;
+    const Sim2 t = RandomTruth(rng, cv::Rect(mg, mg, src.cols - 2 * mg, src.rows - 2 * mg), q, rot);
+    CutQuery(src, t, q, q, &c->query, &c->mask);
+    if (u(rng) < 0.5) Seasonal(&c->query, rng);
+    Photometric(&c->query, rng);
+    return true;
+  }
+  if (tier == "impostor-naip") {
+    // Year b's western half is searched; the query is year a's (or its NIR
+    // band's) eastern fields, which the half does not contain.
+    const int a = static_cast<int>(3 * u(rng)) % 3;
+    const int b = (a + 1 + static_cast<int>(2 * u(rng)) % 2) % 3;
+    const cv::Mat& src = u(rng) < 0.3 && !naip_nir[a].empty() ? naip_nir[a] : naip[a];
+    const int half = naip[b].cols / 2;
+    c->satellite = naip[b](cv::Rect(0, 0, half, naip[b].rows)).clone();
+    const cv::Rect centres(half + reach, reach, src.cols - half - 2 * reach, src.rows - 2 * reach);
+    CutQuery(src, small_truth(centres), q, q, &c->query, &c->mask);
+    return true;
+  }
+  if (tier == "impostor-elsewhere") {
+    // The Colorado raster outside the central 1536 x 1536 that is searched:
+    // one of the four bands around it.
+    const int side = static_cast<int>(4 * u(rng)) % 4;
+    const int lo = reach, hi = std::max(lo + 1, 512 - reach), along = col.cols - 2 * reach;
+    const cv::Rect band = side == 0   ? cv::Rect(lo, reach, hi - lo, along)
+                          : side == 1 ? cv::Rect(2048 + reach, reach, hi - lo, along)
+                          : side == 2 ? cv::Rect(reach, lo, along, hi - lo)
+                                      : cv::Rect(reach, 2048 + reach, along, hi - lo);
+    CutQuery(col, small_truth(band), q, q, &c->query, &c->mask);
+    if (u(rng) < 0.5) Seasonal(&c->query, rng);
+    Photometric(&c->query, rng);
+    return true;
+  }
+  return false;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
   Config cfg;
   std::string tiers_arg =
       "same-source,turku,naip-cross-year,naip-nir,seasonal,coarse-satellite,shadows,decoys,"
-      "impostor-forest,impostor-fields";
+      "impostor-forest,impostor-fields,impostor-neighbour,impostor-naip,impostor-elsewhere,"
+      "impostor-coarse";
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     auto next = [&]() -> std::string {
@@ -307,6 +410,10 @@ int main(int argc, char** argv) {
       cfg.fields_dark = std::stod(next());
     else if (a == "--no-dense-search")
       cfg.dense_search = false;
+    else if (a == "--no-nfa-gate")
+      cfg.nfa_gate = false;
+    else if (a == "--compare-nfa")
+      cfg.compare_nfa = true;
     else {
       std::fprintf(stderr, "error: unknown flag %s\n", a.c_str());
       return 2;
@@ -328,6 +435,21 @@ int main(int argc, char** argv) {
   const auto tk0 = GeoRaster::Open((data / "sat_turku/sat_map_00.tif").string());
   const auto tk13 = GeoRaster::Open((data / "sat_turku/sat_map_13.tif").string());
   const cv::Mat turku0 = ReadWhole(*tk0), turku13 = ReadWhole(*tk13);
+  // Tiles of the same Turku site (edge to edge with tile 00 or further; none overlaps it).
+  std::vector<cv::Mat> turku_near, turku_all;
+  for (const char* t : {"01", "02", "03", "06"})
+    turku_near.push_back(ReadWhole(
+        *GeoRaster::Open((data / "sat_turku" / ("sat_map_" + std::string(t) + ".tif")).string())));
+  turku_all = turku_near;
+  for (const char* t : {"04", "05", "08", "11", "12", "14"})
+    turku_all.push_back(ReadWhole(
+        *GeoRaster::Open((data / "sat_turku" / ("sat_map_" + std::string(t) + ".tif")).string())));
+  cv::Mat turku0_coarse;
+  {
+    cv::Mat small;
+    cv::resize(turku0, small, cv::Size(), 1.0 / 3, 1.0 / 3, cv::INTER_AREA);
+    cv::resize(small, turku0_coarse, turku0.size(), 0, 0, cv::INTER_LINEAR);
+  }
   const char* years[3] = {"naip_20090818.tif", "naip_20140720.tif", "naip_20200831.tif"};
   std::vector<std::unique_ptr<GeoRaster>> naip_r;
   std::vector<cv::Mat> naip, naip_nir;
@@ -349,6 +471,7 @@ int main(int argc, char** argv) {
   options.dense_refine = cfg.dense_refine;
   if (cfg.fields_dark >= 0) options.fields_dark_fraction = cfg.fields_dark;
   options.dense_search = cfg.dense_search;
+  options.nfa_gate = cfg.nfa_gate && !cfg.compare_nfa;
   std::map<std::string, TierStats> stats;
   const int q = cfg.query_px;
 
@@ -360,8 +483,12 @@ int main(int argc, char** argv) {
     cv::Mat tier_sat;
     if (tier == "same-source" || tier == "seasonal" || tier == "shadows")
       tier_sat = col;
-    else if (tier == "turku" || tier == "impostor-fields")
+    else if (tier == "turku" || tier == "impostor-fields" || tier == "impostor-neighbour")
       tier_sat = turku0;
+    else if (tier == "impostor-coarse")
+      tier_sat = turku0_coarse;
+    else if (tier == "impostor-elsewhere")
+      tier_sat = col(cv::Rect(512, 512, 1536, 1536)).clone();
     else if (tier == "impostor-forest")
       tier_sat = col(cv::Rect(0, 0, 1280, 2560)).clone();
     std::unique_ptr<MemoryRaster> tier_raster;
@@ -446,7 +573,8 @@ int main(int argc, char** argv) {
         const Sim2 t = RandomTruth(rng, region(turku13), q, &rot);
         CutQuery(turku13, t, q, q, &c.query, &c.mask);
         Photometric(&c.query, rng);
-      } else {
+      } else if (!ImpostorCase(tier, q, col, naip, naip_nir, turku_near, turku_all, rng, &c,
+                               &rot)) {
         std::fprintf(stderr, "error: unknown tier %s\n", tier.c_str());
         return 2;
       }
@@ -469,6 +597,9 @@ int main(int argc, char** argv) {
       st.wall.push_back(wall);
       st.cpu.push_back(cpu);
       const bool succ = r.ok() && c.genuine && Judge(r.satellite_from_query, c.truth, q, q);
+      const NfaVerdict nfa = cfg.compare_nfa
+                                 ? VerdictWithNfaGate(r, qi, mi, *raster, options, index, c, q)
+                                 : NfaVerdict{r.ok(), succ};
       RegistrationReport rh;
       if (cfg.heading) {
         RegistrationHints h;
@@ -497,18 +628,21 @@ int main(int argc, char** argv) {
         st.wrong_h += cfg.heading && rh.ok() && !succ_h;
         st.base_ok += base_succ;
         st.base_wrong += base_acc && !base_succ;
+        st.ok_nfa += nfa.success;
+        st.wrong_nfa += nfa.accepted && !nfa.success;
       } else {
         ++st.impostor;
         st.imp_acc += r.ok();
         st.imp_acc_h += cfg.heading && rh.ok();
         st.imp_acc_base += base_acc;
+        st.imp_acc_nfa += nfa.accepted;
       }
       std::printf(
-          "  case %2d rot %6.1f scale %.3f: geoalign %-8s %s inl %4d conf %.2f  %5.1fs (cpu "
-          "%5.1fs)%s%s\n",
+          "  case %2d rot %6.1f scale %.3f: geoalign %-8s %s inl %4d conf %.2f nfa %6.1f (%s)  "
+          "%5.1fs (cpu %5.1fs)%s%s\n",
           k, rot, c.truth.scale, r.status.c_str(),
           c.genuine ? (succ ? "right" : (r.ok() ? "WRONG" : "-")) : (r.ok() ? "ACCEPTED" : "-"),
-          r.num_inliers, r.confidence, wall, cpu,
+          r.num_inliers, r.confidence, r.log10_nfa, r.method.c_str(), wall, cpu,
           cfg.heading ? (std::string(" | heading: ") + rh.status +
                          (c.genuine ? (succ_h ? " right" : (rh.ok() ? " WRONG" : "")) : ""))
                             .c_str()
@@ -519,6 +653,9 @@ int main(int argc, char** argv) {
                     .c_str()
               : "");
       if (!r.ok() && !r.reason.empty()) std::printf("           reason: %s\n", r.reason.c_str());
+      if (cfg.compare_nfa && nfa.accepted != r.ok())
+        std::printf("           with the a-contrario gate: %s\n",
+                    nfa.accepted ? (nfa.success ? "right" : "WRONG/ACCEPTED") : "rejected");
       if (cfg.verbose) {
         std::printf("           method: %s%s; timings", r.method.c_str(),
                     cfg.heading ? (" | heading: " + rh.method).c_str() : "");
@@ -581,6 +718,11 @@ int main(int argc, char** argv) {
           st.imp_acc_h / double(st.impostor), st.imp_acc_base / double(st.impostor),
           Median(st.wall), Median(st.wall_h), Median(st.wall_base), Median(st.cpu));
     }
+    if (cfg.compare_nfa) {
+      std::printf(
+          "  %-18s | with the a-contrario gate: right %d wrong %d, impostors accepted %d of %d\n",
+          tier.c_str(), st.ok_nfa, st.wrong_nfa, st.imp_acc_nfa, st.impostor);
+    }
     std::fflush(stdout);
   }
 
@@ -588,8 +730,12 @@ int main(int argc, char** argv) {
   int g = 0, ok = 0, okh = 0, wr = 0, wrh = 0, bok = 0, bwr = 0, imp = 0, impa = 0, impah = 0,
       impab = 0;
   int hg = 0, hok = 0, hbok = 0;  // hard (cross-source) tiers
+  int oknfa = 0, wrnfa = 0, impanfa = 0;
   std::vector<double> walls, cpus;
   for (const auto& [name, st] : stats) {
+    oknfa += st.ok_nfa;
+    wrnfa += st.wrong_nfa;
+    impanfa += st.imp_acc_nfa;
     g += st.genuine;
     ok += st.ok;
     okh += st.ok_h;
@@ -619,6 +765,14 @@ int main(int argc, char** argv) {
       hg ? hok / double(hg) : 0, hg ? hbok / double(hg) : 0, imp, imp ? impa / double(imp) : 0,
       imp ? impah / double(imp) : 0, imp ? impab / double(imp) : 0, Median(walls), Median(cpus), q,
       Uptime().c_str());
+
+  if (cfg.compare_nfa) {
+    std::printf(
+        "SUMMARY with the a-contrario gate (max_log10_nfa %.1f): genuine %d: geoalign %.3f (wrong "
+        "%d) ; impostors %d accepted: %d (%.3f)\n",
+        options.max_log10_nfa, g, g ? oknfa / double(g) : 0, wrnfa, imp, impanfa,
+        imp ? impanfa / double(imp) : 0);
+  }
 
   // Timing: a 1024 x 1024 query against the whole colorado raster, cold (no cache).
   if (cfg.timing > 0) {

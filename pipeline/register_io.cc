@@ -1,5 +1,7 @@
 #include "pipeline/register_io.h"
 
+#include <cmath>
+
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
@@ -65,6 +67,7 @@ Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& sate
   j["field_agreement"] = r.field_agreement;
   j["coverage"] = r.coverage;
   j["second_best_ratio"] = r.second_best_ratio;
+  j["log10_nfa"] = std::isfinite(r.log10_nfa) ? Json(r.log10_nfa) : Json(nullptr);
   j["dense_refined"] = r.dense_refined;
   Json terms = Json::object();
   for (const auto& [k, v] : r.confidence_terms) terms[k] = v;

@@ -13,6 +13,11 @@
 
 namespace geoalign::internal {
 
+namespace {
+// The field's smoothing at the fine refinement (RefineDenseCoarseToFine), level pixels.
+constexpr double kDenseNfaSigmaPx = 1.5;
+}  // namespace
+
 // Scales searched, as narrowed by the hints; *hi the largest.
 std::vector<double> Registrar::DenseScales(double* hi_out) const {
   const int qw = query_bgr_.cols, qh = query_bgr_.rows;
@@ -108,6 +113,19 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   const double second_ratio = best.significance > 0 ? second / best.significance : 1.0;
   std::map<std::string, double> terms;
   terms["significance"] = GateAbove(best.significance, o_.min_dense_significance);
+  // A-contrario: the significance is a z-score of the field correlation
+  // (agreement x sqrt(independent samples)); its normal tail, times the
+  // rotations x scales x independent positions (a cell of the field's
+  // correlation area, 4 pi sigma^2 at the refinement's level) correlated.
+  {
+    const double area = dense_region_.empty() ? static_cast<double>(sat_.Width()) * sat_.Height()
+                                              : static_cast<double>(dense_region_.area());
+    const double cell =
+        4 * M_PI * kDenseNfaSigmaPx * kDenseNfaSigmaPx * best.level_factor * best.level_factor;
+    report->log10_nfa = std::log10(std::max(1.0, dense_tests_ * std::max(1.0, area / cell))) +
+                        Log10NormalTail(best.significance);
+    if (o_.nfa_gate) terms["nfa"] = GateNfa(report->log10_nfa, o_.max_log10_nfa);
+  }
   terms["margin"] = GateAbove(1.0 - second_ratio, 1.0 - o_.max_dense_second_ratio);
   report->confidence_terms.clear();
   if (restart_significance > 0)
@@ -116,6 +134,7 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   report->confidence_terms["dense_second_ratio"] = second_ratio;
   report->confidence_terms["dense_agreement"] = best.agreement;
   report->confidence_terms["dense_significance"] = best.significance;
+  report->confidence_terms["log10_nfa"] = report->log10_nfa;
   report->confidence_terms["dense_search_score"] = refined[0].search_score;
   report->method = "dense";
   report->satellite_from_query = best.satellite_from_query;
@@ -141,6 +160,9 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   if (worst == "margin") {
     why << "ambiguous: a distinct pose has " << second_ratio << " of the best's significance (> "
         << o_.max_dense_second_ratio << ")";
+  } else if (worst == "nfa") {
+    why << "a pose this significant arises by chance among the poses correlated (log10 NFA "
+        << report->log10_nfa << " > " << o_.max_log10_nfa << ")";
   } else if (worst == "lit_agreement") {
     why << "the fit without the query's darkest " << o_.fields_dark_fraction
         << " (its shadows) lies " << shadow_move << " satellite px away (> " << max_shift << ")";
@@ -204,6 +226,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
     region = WindowAround(*centre, reach, sat_.Width(), sat_.Height());
     if (region.empty()) return;
   }
+  dense_region_ = region;
+  dense_tests_ = static_cast<double>(scales.size()) * static_cast<double>(rotations.size());
   // 2. The search.
   ReportProgress(progress_, "register", 1, 2, "dense search");
   const std::vector<DenseCandidate> candidates = DenseSearch(

@@ -3,6 +3,7 @@
 // the confidence is the least term, and the answer is ok when that reaches
 // RegisterOptions::min_confidence.
 
+#include <cmath>
 #include <map>
 #include <string>
 
@@ -21,8 +22,30 @@ struct GateInputs {
   // the crop factor).
   double residual_level_px = 0;
   double dense_score = 0;
-  double scale = 0;  // satellite px per query px
+  double scale = 0;      // satellite px per query px
+  double log10_nfa = 0;  // the a-contrario number of false alarms (Log10Nfa)
 };
+
+// log10 of the a-contrario number of false alarms of a consensus set
+// (Moisan & Stival 2004, "A probabilistic criterion to detect rigid point
+// matches between two images"; AC-RANSAC as OpenMVG computes it): k of n
+// matches within the inlier radius of a model fitted to `sample` of them,
+// when a match of an unrelated image would land there with probability
+// 10^log10_p, among 10^log10_tests hypotheses tried:
+//   NFA = tests x (n - sample) x C(n, k) x C(k, sample) x p^(k - sample).
+// (n - sample) counts the choices of k; C(k, sample) the samples that give
+// the same set. +inf when k < sample or n < k.
+double Log10Nfa(int n, int k, int sample, double log10_p, double log10_tests);
+
+// log10 of the standard normal's upper tail P(Z > z) (asymptotic where erfc
+// underflows).
+double Log10NormalTail(double z);
+
+// The a-contrario gate term: 0.5 at log10_nfa = max_log10_nfa, 0.91 three
+// decades under it, 0.09 three decades over.
+inline double GateNfa(double log10_nfa, double max_log10_nfa) {
+  return 1.0 / (1.0 + std::pow(10.0, (log10_nfa - max_log10_nfa) / 3.0));
+}
 
 // The figures of `report` (residual_px as the level residual: a report whose
 // crop is at full resolution).

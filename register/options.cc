@@ -132,6 +132,8 @@ bool VerifyOptionsValid(const RegisterOptions& o, std::string* error) {
     return fail("verify_runner_up_ratio must be in [0, 1]");
   }
   if (o.min_confidence < 0 || o.min_confidence > 1) return fail("min_confidence must be in [0, 1]");
+  if (!std::isfinite(o.max_log10_nfa) || o.max_log10_nfa > 2)
+    return fail("max_log10_nfa must be a finite number <= 2");
   if (!(o.default_prior_radius_px > 0)) return fail("default_prior_radius_px must be > 0");
   return true;
 }

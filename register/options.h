@@ -209,6 +209,18 @@ struct RegisterOptions {
   double min_dense_score = 0.15;
   double dense_floor = 0.02;
   double min_confidence = 0.5;
+  // A-contrario gate (Moisan & Stival 2004; AC-RANSAC as in OpenMVG): the
+  // answer's number of false alarms, the expected number of consensus sets at
+  // least this good among everything the search tried (scales x sectors x
+  // vote cells x verified candidates) if the query showed another place
+  // (register/gate.h Log10Nfa), must be under 10^max_log10_nfa. -3: at most
+  // one such chance answer in a thousand queries of unrelated places; lower
+  // refuses genuine cross-source answers (a dozen inliers), higher lets
+  // repetitive fields through. The dense stage's is the same from its
+  // significance (a z-score of the field correlation) and the cells it
+  // correlated. nfa_gate false: computed and reported, not judged.
+  bool nfa_gate = true;
+  double max_log10_nfa = -3.0;
 
   // The dense stage (register/dense_search.h): when the features give no
   // answer that passes the gate, orientation-field correlation over rotation x

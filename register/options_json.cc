@@ -94,6 +94,8 @@ void FineOptionsToJson(const RegisterOptions& o, Json* j) {
   r["min_dense_score"] = o.min_dense_score;
   r["dense_floor"] = o.dense_floor;
   r["min_confidence"] = o.min_confidence;
+  r["nfa_gate"] = o.nfa_gate;
+  r["max_log10_nfa"] = o.max_log10_nfa;
   r["dense_search"] = o.dense_search;
   r["dense"] = DenseSearchOptionsToJson(o.dense);
   r["field_align"] = FieldAlignOptionsToJson(o.field_align);

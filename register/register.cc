@@ -180,6 +180,10 @@ void Registrar::RunSearch(RegistrationReport* report, FineResult* best, double* 
             [&](const auto& x, const auto& y) { return score(x.first) > score(y.first); });
   if (verified.empty()) return;
   *best = verified[0].first;
+  const auto tried = std::count_if(report->hypotheses.begin(), report->hypotheses.end(),
+                                   [](const RegistrationHypothesis& h) { return h.verified; });
+  log10_tests_ =
+      std::log10(std::max(1.0, search_tests_) * std::max(1.0, static_cast<double>(tried)));
   const double best_score = std::max(1e-9, score(*best));
   *second_ratio = best->second_place_ratio;
   for (size_t k = 1; k < verified.size(); ++k) {
@@ -212,6 +216,7 @@ void Registrar::FeatureAnswer(const FineResult& best, double second_ratio,
   report->coverage = valid_area_ > 0 ? std::min(1.0, ConvexHullArea(qpts) / valid_area_) : 0;
   report->inliers = best.inliers;
   report->center_px = best.satellite_from_query * query_center_;
+  report->log10_nfa = best.log10_nfa_local + log10_tests_;
   GateInputs in = GateInputsOf(*report);
   // The residual is judged at the crop's level (in satellite pixels it grows
   // with the crop factor).

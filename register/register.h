@@ -70,6 +70,10 @@ struct RegistrationReport {
   int num_inliers = 0;
   double inlier_ratio = 0;
   double confidence = 0;
+  // log10 of the answer's a-contrario number of false alarms (gate.h
+  // Log10Nfa; the dense stage's from its significance): the expected number of
+  // answers this good by chance among everything the search tried.
+  double log10_nfa = 0;
   double residual_px = 0;  // RMS of inliers, satellite pixels
   double coverage = 0;
   double second_best_ratio = 0;  // score (inliers x dense) of the second distinct answer / best

@@ -59,6 +59,10 @@ struct FineResult {
   double second_place_ratio = 0;  // by score (inliers x dense)
   double dense_score = 0;
   std::vector<Correspondence> inliers;
+  // log10 NFA of the inliers among the guided matches for this hypothesis
+  // alone (a match of an unrelated image lands anywhere in its first-pass
+  // window); the caller adds the hypotheses tried.
+  double log10_nfa_local = 0;
 };
 
 // One scale hypothesis of the search: the satellite level and region, the
@@ -204,6 +208,14 @@ class Registrar {
   std::map<long, QueryLevel> query_levels_;
   std::map<std::string, double> timings_;
   std::vector<Candidate> candidates_;
+  // log10 of the hypotheses the verification's answer was chosen among:
+  // scale levels x rotation sectors x vote cells the search tried, times the
+  // candidates verified (0 in prior mode: one hypothesis, its window).
+  double log10_tests_ = 0;
+  double search_tests_ = 0;
+  // The dense stage's region (empty: the whole raster) and rotations x scales.
+  cv::Rect dense_region_;
+  double dense_tests_ = 1;
 };
 
 }  // namespace geoalign::internal

@@ -326,6 +326,11 @@ void Registrar::Search(RegistrationReport* report) {
         std::max(o_.vote_cell_px, o_.vote_cell_query_fraction * lv.query_factor * max_dim);
     const Eigen::Vector2d qc_work = ResizedFromFull(lv.query_factor) * query_center_;
     const std::vector<Vote> votes = CollectVotes(ql, sl, matches, qc_work);
+    // Hypotheses tried here: every vote cell of the level's region in every sector.
+    const double region_area = lv.region.empty() ? static_cast<double>(sat_.Width()) * sat_.Height()
+                                                 : static_cast<double>(lv.region.area());
+    search_tests_ += static_cast<double>(sectors.size()) *
+                     std::max(1.0, region_area / (lv.factor * lv.factor) / (cell * cell));
     int best_here = 0;
     for (double centre : sectors) {
       best_here = std::max(best_here, SearchSector(lv, votes, centre, half_width, cell, report));

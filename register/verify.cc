@@ -7,6 +7,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "register/gate.h"
 #include "register/image_util.h"
 #include "register/registrar.h"
 
@@ -255,6 +256,12 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
     if (!g.fit.inlier_mask[k]) continue;
     r.inliers.push_back({query_from_crop_wq * g.src[k], vc.full_from_crop * g.dst[k]});
   }
+  // A-contrario: each guided match of an unrelated image lands anywhere in
+  // its first-pass window (radius at least r0), so within the inlier radius of
+  // the prediction with probability (threshold / r0)^2; 2 matches fix a similarity.
+  const double eps = o_.fine_threshold_px;
+  r.log10_nfa_local = Log10Nfa(r.num_matches, r.num_inliers, 2,
+                               2 * std::log10(std::min(1.0, eps / std::max(eps, r0))), 0.0);
   r.success = true;
   return r;
 }

@@ -81,6 +81,7 @@ TEST(ConfidenceGate, JudgesItsInputsNotTheReport) {
   in.residual_level_px = 0.1;
   in.dense_score = 0.9;
   in.scale = 1.0;
+  in.log10_nfa = -20;
   RegistrationReport r;
   r.residual_px = 100;  // not judged: the inputs' level residual is
   r.confidence_terms["residual_level_px"] = 100;

@@ -208,6 +208,7 @@ TEST(ConfidenceGate, TermsAreHalfAtTheirThresholds) {
   r.residual_px = 0.1;
   r.dense_score = 0.9;
   r.scale = 1.0;
+  r.log10_nfa = -30;  // far under the a-contrario threshold (its term ~1)
   ApplyConfidenceGate(o, {}, GateInputsOf(r), &r);
   EXPECT_NEAR(r.confidence_terms["inliers"], 0.5, 1e-12);
   EXPECT_NEAR(r.confidence, 0.5, 1e-12);
