@@ -68,6 +68,14 @@ Json RegistrationReportToJson(const RegistrationReport& r, const GeoRaster& sate
   j["coverage"] = r.coverage;
   j["second_best_ratio"] = r.second_best_ratio;
   j["log10_nfa"] = std::isfinite(r.log10_nfa) ? Json(r.log10_nfa) : Json(nullptr);
+  if (ok && r.uncertainty.valid) {
+    j["uncertainty"] = {{"center_sigma_px", r.uncertainty.center_sigma_px},
+                        {"scale_sigma_rel", r.uncertainty.scale_sigma_rel},
+                        {"rotation_sigma_deg", r.uncertainty.rotation_sigma_deg},
+                        {"method", r.uncertainty.method}};
+  } else {
+    j["uncertainty"] = nullptr;
+  }
   j["dense_refined"] = r.dense_refined;
   Json terms = Json::object();
   for (const auto& [k, v] : r.confidence_terms) terms[k] = v;

@@ -235,6 +235,15 @@ DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_m
   out.num_agreeing = a.num_agreeing;
   out.rms = a.rms;
   out.level_factor = f;
+  if (a.has_covariance) {
+    const double sigma = std::max(0.5, tensor_sigma_px);
+    const double per_independent =
+        std::max(1.0, 4 * M_PI * sigma * sigma / (a.sample_stride * a.sample_stride));
+    out.uncertainty = PropagateSimilarityCovariance(
+        a.covariance * per_independent, a.reference_from_template,
+        work_from_query * Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0));
+    out.uncertainty.point_sigma_px *= f;  // level pixels -> satellite pixels
+  }
   return out;
 }
 

@@ -22,6 +22,7 @@
 #include "core/transforms.h"
 #include "register/options.h"
 #include "register/orientation_field.h"
+#include "register/similarity_fit.h"
 
 namespace geoalign {
 
@@ -80,6 +81,11 @@ struct DenseRefinement {
   int num_agreeing = 0;
   double rms = 0;
   double level_factor = 1;  // satellite pixels per level pixel of the refinement
+  // 1-sigma of the query centre's landing point (satellite px), the scale and
+  // the rotation: the alignment's covariance, its variance times the samples
+  // per independent one (the field's correlation area 4 pi sigma^2 over the
+  // sample spacing squared).
+  SimilarityUncertainty uncertainty;
 };
 
 // Dense refinement of `initial` at the level where the query's inscribed disc

@@ -151,6 +151,14 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   report->dense_score = best.agreement;
   report->dense_refined = true;
   report->center_px = best.satellite_from_query * query_center_;
+  report->uncertainty = {};
+  if (best.uncertainty.success) {
+    report->uncertainty.valid = true;
+    report->uncertainty.center_sigma_px = best.uncertainty.point_sigma_px;
+    report->uncertainty.scale_sigma_rel = best.uncertainty.scale_sigma_rel;
+    report->uncertainty.rotation_sigma_deg = best.uncertainty.rotation_sigma_deg;
+    report->uncertainty.method = "ceres_covariance_field_alignment";
+  }
   if (shadow_move > max_shift) terms["lit_agreement"] = 0.5 * max_shift / shadow_move;
   const std::string worst = GateVerdict(terms, o_.min_confidence, report);
   if (report->ok()) return;

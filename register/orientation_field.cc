@@ -292,6 +292,18 @@ FieldAlignment AlignFields(const cv::Mat& templ, const cv::Mat& reference, const
   out.agreement = FieldAgreement(templ, reference, out.reference_from_template, &out.num_samples,
                                  &out.num_agreeing);
   out.rms = n ? std::sqrt(2.0 * summary.final_cost / n) : 0;
+  out.sample_stride = stride;
+  if (n > 2) {
+    ceres::Covariance::Options co;
+    co.algorithm_type = ceres::DENSE_SVD;
+    ceres::Covariance cov(co);
+    const std::vector<std::pair<const double*, const double*>> blocks = {{p, p}};
+    Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c;
+    if (cov.Compute(blocks, &problem) && cov.GetCovarianceBlock(p, p, c.data())) {
+      out.covariance = c * (2.0 * summary.final_cost / (2.0 * n - 4));
+      out.has_covariance = out.covariance.allFinite();
+    }
+  }
   out.success = true;
   return out;
 }

@@ -71,6 +71,12 @@ struct FieldAlignment {
   int num_samples = 0;
   int num_agreeing = 0;  // samples whose orientations agree within ~25 degrees
   double rms = 0;        // RMS field difference of the samples
+  // Covariance of (a, b, tx, ty) (reference = [a -b; b a] template + t) at
+  // the result: ceres::Covariance times the residual variance, as if the
+  // samples were independent; they lie every sample_stride template pixels.
+  bool has_covariance = false;
+  Eigen::Matrix4d covariance = Eigen::Matrix4d::Zero();
+  int sample_stride = 1;
 };
 
 // Agreement of two fields under `reference_from_template`: the correlation

@@ -198,6 +198,28 @@ void Registrar::RunSearch(RegistrationReport* report, FineResult* best, double* 
   }
 }
 
+// The uncertainty of an answer of the features: the covariance of the
+// similarity fit of its inliers (query px -> satellite px) at the answer.
+RegistrationUncertainty Registrar::FeatureUncertainty(const FineResult& best) const {
+  RegistrationUncertainty u;
+  std::vector<Eigen::Vector2d> src, dst;
+  for (const Correspondence& c : best.inliers) {
+    src.push_back(c.query);
+    dst.push_back(c.satellite);
+  }
+  Eigen::Matrix4d cov;
+  if (!SimilarityFitCovariance(src, dst, best.satellite_from_query, &cov)) return u;
+  const SimilarityUncertainty s =
+      PropagateSimilarityCovariance(cov, best.satellite_from_query, query_center_);
+  if (!s.success) return u;
+  u.valid = true;
+  u.center_sigma_px = s.point_sigma_px;
+  u.scale_sigma_rel = s.scale_sigma_rel;
+  u.rotation_sigma_deg = s.rotation_sigma_deg;
+  u.method = "ceres_covariance_feature_inliers";
+  return u;
+}
+
 // The answer of the features, through the gate.
 void Registrar::FeatureAnswer(const FineResult& best, double second_ratio,
                               RegistrationReport* report) {
@@ -217,6 +239,7 @@ void Registrar::FeatureAnswer(const FineResult& best, double second_ratio,
   report->inliers = best.inliers;
   report->center_px = best.satellite_from_query * query_center_;
   report->log10_nfa = best.log10_nfa_local + log10_tests_;
+  report->uncertainty = FeatureUncertainty(best);
   GateInputs in = GateInputsOf(*report);
   // The residual is judged at the crop's level (in satellite pixels it grows
   // with the crop factor).

@@ -58,6 +58,21 @@ struct Correspondence {
   Eigen::Vector2d satellite;  // satellite pixels
 };
 
+// The registration's 1-sigma uncertainty (valid whenever the status is ok).
+struct RegistrationUncertainty {
+  bool valid = false;
+  // The query centre mapped into the satellite (satellite pixels, per axis:
+  // the square root of the mean of the two axes' variances).
+  double center_sigma_px = 0;
+  double scale_sigma_rel = 0;  // relative
+  double rotation_sigma_deg = 0;
+  // How: "ceres_covariance_feature_inliers" (the similarity fit of the
+  // verified inliers, residual variance from them) or
+  // "ceres_covariance_field_alignment" (the dense least squares of the
+  // orientation fields, its samples' correlation area counted).
+  std::string method;
+};
+
 struct RegistrationReport {
   std::string status = "rejected";  // "ok" or "rejected"
   std::string reason;
@@ -74,6 +89,7 @@ struct RegistrationReport {
   // Log10Nfa; the dense stage's from its significance): the expected number of
   // answers this good by chance among everything the search tried.
   double log10_nfa = 0;
+  RegistrationUncertainty uncertainty;
   double residual_px = 0;  // RMS of inliers, satellite pixels
   double coverage = 0;
   double second_best_ratio = 0;  // score (inliers x dense) of the second distinct answer / best

@@ -146,6 +146,7 @@ class Registrar {
   std::vector<std::pair<FineResult, int>> VerifyCandidates(const std::vector<Candidate>& distinct,
                                                            RegistrationReport* report);
   void FeatureAnswer(const FineResult& best, double second_ratio, RegistrationReport* report);
+  RegistrationUncertainty FeatureUncertainty(const FineResult& best) const;
   void PolishDense(RegistrationReport* report);
 
   // search.cc

@@ -171,4 +171,55 @@ SimilarityFit FitSimilarityHuber(const std::vector<Eigen::Vector2d>& source,
   return fit;
 }
 
+SimilarityUncertainty PropagateSimilarityCovariance(const Eigen::Matrix4d& covariance,
+                                                    const Sim2& model,
+                                                    const Eigen::Vector2d& source_point) {
+  SimilarityUncertainty u;
+  const Eigen::Matrix2d A = model.LinearPart();
+  const double a = A(0, 0), b = A(1, 0), s2 = a * a + b * b;
+  if (!(s2 > 0) || !covariance.allFinite()) return u;
+  const double x = source_point.x(), y = source_point.y();
+  Eigen::Matrix<double, 2, 4> jp;
+  jp << x, -y, 1, 0, y, x, 0, 1;
+  const Eigen::Matrix2d cp = jp * covariance * jp.transpose();
+  Eigen::Matrix<double, 1, 4> js, jr;
+  js << a / std::sqrt(s2), b / std::sqrt(s2), 0, 0;
+  jr << -b / s2, a / s2, 0, 0;
+  u.point_sigma_px = std::sqrt(std::max(0.0, 0.5 * cp.trace()));
+  u.scale_sigma_rel =
+      std::sqrt(std::max(0.0, (js * covariance * js.transpose())(0, 0))) / std::sqrt(s2);
+  u.rotation_sigma_deg =
+      std::sqrt(std::max(0.0, (jr * covariance * jr.transpose())(0, 0))) * 180.0 / M_PI;
+  u.success = true;
+  return u;
+}
+
+bool SimilarityFitCovariance(const std::vector<Eigen::Vector2d>& source,
+                             const std::vector<Eigen::Vector2d>& target, const Sim2& model,
+                             Eigen::Matrix4d* covariance) {
+  const size_t n = std::min(source.size(), target.size());
+  if (n < 3) return false;
+  const Eigen::Matrix2d A = model.LinearPart();
+  double p[4] = {A(0, 0), A(1, 0), model.translation.x(), model.translation.y()};
+  ceres::Problem problem;
+  double rss = 0;
+  for (size_t i = 0; i < n; ++i) {
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SimilarityResidual, 2, 4>(
+                                 new SimilarityResidual(source[i], target[i])),
+                             nullptr, p);
+    rss += (model * source[i] - target[i]).squaredNorm();
+  }
+  ceres::Covariance::Options co;
+  co.algorithm_type = ceres::DENSE_SVD;
+  ceres::Covariance cov(co);
+  const std::vector<std::pair<const double*, const double*>> blocks = {{p, p}};
+  if (!cov.Compute(blocks, &problem)) return false;
+  Eigen::Matrix<double, 4, 4, Eigen::RowMajor> c;
+  if (!cov.GetCovarianceBlock(p, p, c.data())) return false;
+  // Ceres' covariance is (J^T J)^-1 (unit residual variance): scaled by the
+  // residuals' variance, 2n observations less the 4 parameters.
+  *covariance = c * (rss / static_cast<double>(2 * n - 4));
+  return covariance->allFinite();
+}
+
 }  // namespace geoalign

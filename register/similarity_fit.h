@@ -49,4 +49,30 @@ SimilarityFit FitSimilarityHuber(const std::vector<Eigen::Vector2d>& source,
                                  const std::vector<Eigen::Vector2d>& target, const Sim2& initial,
                                  double huber_px, double threshold_px, bool fix_scale);
 
+// The 1-sigma uncertainty of a similarity y = [a -b; b a] x + t, from the
+// covariance of its parameters (a, b, tx, ty), at one source point.
+struct SimilarityUncertainty {
+  bool success = false;
+  // Per axis: the square root of the mean of the two axes' variances of the
+  // point's image (target pixels).
+  double point_sigma_px = 0;
+  double scale_sigma_rel = 0;  // of the scale, relative
+  double rotation_sigma_deg = 0;
+};
+
+// Propagates `covariance` of (a, b, tx, ty) at `model` to the image of
+// `source_point`, the scale sqrt(a^2 + b^2) and the angle atan2(b, a).
+SimilarityUncertainty PropagateSimilarityCovariance(const Eigen::Matrix4d& covariance,
+                                                    const Sim2& model,
+                                                    const Eigen::Vector2d& source_point);
+
+// The covariance of (a, b, tx, ty) of the least-squares similarity fit of
+// `target` from `source` (the refinement's problem, without its loss) at
+// `model`: ceres::Covariance of the Jacobian, times the residual variance
+// RSS / (2n - 4). False when there are fewer than 3 pairs or the problem is
+// rank deficient.
+bool SimilarityFitCovariance(const std::vector<Eigen::Vector2d>& source,
+                             const std::vector<Eigen::Vector2d>& target, const Sim2& model,
+                             Eigen::Matrix4d* covariance);
+
 }  // namespace geoalign

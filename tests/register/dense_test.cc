@@ -126,6 +126,14 @@ TEST(DenseStage, RegistersAnInvertedRotatedQuery) {
   EXPECT_GT(r.confidence_terms.at("dense_significance"),
             1.5 * RegisterOptions().min_dense_significance);
   EXPECT_LT(r.second_best_ratio, 0.7);
+  // The dense answer's error bars: valid, and the answer (within half a
+  // pixel) not many sigma off, nor the sigma absurdly wide.
+  ASSERT_TRUE(r.uncertainty.valid);
+  EXPECT_EQ(r.uncertainty.method, "ceres_covariance_field_alignment");
+  EXPECT_GT(r.uncertainty.center_sigma_px, 0.0);
+  EXPECT_LT(r.uncertainty.center_sigma_px, 1.0);
+  EXPECT_LT(r.uncertainty.rotation_sigma_deg, 1.0);
+  EXPECT_LT(r.log10_nfa, RegisterOptions().max_log10_nfa);
   bool listed = false;
   for (const RegistrationHypothesis& h : r.hypotheses) listed |= h.stage == "dense";
   EXPECT_TRUE(listed);
