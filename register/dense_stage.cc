@@ -22,7 +22,7 @@ constexpr double kDenseNfaSigmaPx = 1.5;
 std::vector<double> Registrar::DenseScales(double* hi_out) const {
   const int qw = query_bgr_.cols, qh = query_bgr_.rows;
   const std::optional<Sim2>& prior = hints_.satellite_from_query_prior;
-  double lo = o_.min_scale, hi = o_.max_scale;
+  double lo = SearchMinScale(o_, std::max(qw, qh)), hi = o_.max_scale;
   if (hints_.scale) {
     lo = *hints_.scale / (1 + hints_.scale_tolerance);
     hi = *hints_.scale * (1 + hints_.scale_tolerance);

@@ -98,7 +98,8 @@ void ApplyConfidenceGate(const RegisterOptions& o, const RegistrationHints& hint
   terms["margin"] = GateAbove(1.0 - in.second_best_ratio, 1.0 - o.max_second_ratio);
   terms["residual"] = GateBelow(in.residual_level_px, o.max_residual_px);
   terms["dense"] = GateAbove(in.dense_score, o.min_dense_score);
-  double s_lo = o.min_scale / o.scale_slack, s_hi = o.max_scale * o.scale_slack;
+  double s_lo = SearchMinScale(o, in.query_max_px) / o.scale_slack,
+         s_hi = o.max_scale * o.scale_slack;
   if (hints.scale) {
     s_lo = *hints.scale / (1 + hints.scale_tolerance) / o.hinted_scale_slack;
     s_hi = *hints.scale * (1 + hints.scale_tolerance) * o.hinted_scale_slack;

@@ -3,6 +3,7 @@
 // the confidence is the least term, and the answer is ok when that reaches
 // RegisterOptions::min_confidence.
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <string>
@@ -22,9 +23,17 @@ struct GateInputs {
   // the crop factor).
   double residual_level_px = 0;
   double dense_score = 0;
-  double scale = 0;      // satellite px per query px
-  double log10_nfa = 0;  // the a-contrario number of false alarms (Log10Nfa)
+  double scale = 0;         // satellite px per query px
+  double log10_nfa = 0;     // the a-contrario number of false alarms (Log10Nfa)
+  double query_max_px = 0;  // the query's longer side (0: unknown, min_scale alone)
 };
+
+// The least scale searched and plausible without a hint: min_scale, or lower
+// where the query's longer side (pixels) covers min_footprint_px satellite
+// pixels at a lower scale.
+inline double SearchMinScale(const RegisterOptions& o, double query_max_px) {
+  return query_max_px > 0 ? std::min(o.min_scale, o.min_footprint_px / query_max_px) : o.min_scale;
+}
 
 // log10 of the a-contrario number of false alarms of a consensus set
 // (Moisan & Stival 2004, "A probabilistic criterion to detect rigid point

@@ -72,6 +72,7 @@ bool SearchOptionsValid(const RegisterOptions& o, std::string* error) {
   if (o.min_search_features < 2) return fail("min_search_features must be >= 2");
   if (!(o.min_scale > 0) || !(o.max_scale >= o.min_scale))
     return fail("need 0 < min_scale <= max_scale");
+  if (!(o.min_footprint_px >= 16)) return fail("min_footprint_px must be >= 16");
   if (o.rotation_steps < 1 || o.rotation_steps > 72)
     return fail("rotation_steps must be in [1, 72]");
   if (!(o.rotation_sector_margin_deg >= 0)) return fail("rotation_sector_margin_deg must be >= 0");

@@ -104,6 +104,12 @@ struct RegisterOptions {
   // Scale range searched without a scale hint: satellite pixels per query pixel.
   double min_scale = 1.0 / 8.0;
   double max_scale = 8.0;
+  // ... and down to the scale at which the query's longer side covers this
+  // many satellite pixels, when that is lower (a large render of a small
+  // flight over coarse imagery: 2000 px over 100 satellite px is 1/20). The
+  // search's finest level needs min_search_query_px of them, so below ~64 there
+  // is too little to match.
+  double min_footprint_px = 96;
   // Rotation sectors (the rotation sweep): keypoint orientation differences are
   // split into this many overlapping sectors, each fitted separately;
   // 1 = all matches in one fit.

@@ -44,6 +44,7 @@ void SearchOptionsToJson(const RegisterOptions& o, Json* j) {
   r["min_search_features"] = o.min_search_features;
   r["min_scale"] = o.min_scale;
   r["max_scale"] = o.max_scale;
+  r["min_footprint_px"] = o.min_footprint_px;
   r["rotation_steps"] = o.rotation_steps;
   r["rotation_sector_margin_deg"] = o.rotation_sector_margin_deg;
   r["hinted_sector_margin_deg"] = o.hinted_sector_margin_deg;

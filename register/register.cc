@@ -244,6 +244,7 @@ void Registrar::FeatureAnswer(const FineResult& best, double second_ratio,
   // The residual is judged at the crop's level (in satellite pixels it grows
   // with the crop factor).
   in.residual_level_px = best.rms_crop_px;
+  in.query_max_px = std::max(query_bgr_.cols, query_bgr_.rows);
   ApplyConfidenceGate(o_, hints_, in, report);
 }
 

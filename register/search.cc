@@ -10,6 +10,7 @@
 
 #include "core/estimators.h"
 #include "core/ransac.h"
+#include "register/gate.h"
 #include "register/image_util.h"
 #include "register/registrar.h"
 
@@ -74,7 +75,8 @@ std::vector<double> Registrar::ScaleHypotheses() const {
   if (hints_.scale) return {*hints_.scale};
   if (hints_.satellite_from_query_prior) return {hints_.satellite_from_query_prior->scale};
   std::vector<double> s;
-  for (int k = static_cast<int>(std::floor(std::log2(o_.min_scale) + 1e-9));
+  const double lo = SearchMinScale(o_, std::max(query_bgr_.cols, query_bgr_.rows));
+  for (int k = static_cast<int>(std::floor(std::log2(lo) + 1e-9));
        k <= static_cast<int>(std::ceil(std::log2(o_.max_scale) - 1e-9)); ++k) {
     s.push_back(std::pow(2.0, k));
   }
@@ -106,7 +108,8 @@ bool Registrar::PlausibleScale(double s) const {
     return s >= *hints_.scale / (1 + hints_.scale_tolerance) / o_.hinted_scale_slack &&
            s <= *hints_.scale * (1 + hints_.scale_tolerance) * o_.hinted_scale_slack;
   }
-  return s >= o_.min_scale / o_.scale_slack && s <= o_.max_scale * o_.scale_slack;
+  return s >= SearchMinScale(o_, std::max(query_bgr_.cols, query_bgr_.rows)) / o_.scale_slack &&
+         s <= o_.max_scale * o_.scale_slack;
 }
 
 bool Registrar::InsidePrior(const Sim2& m, double slack_px) const {

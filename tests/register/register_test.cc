@@ -101,6 +101,24 @@ TEST(Register, ScaleFourRecovered) {
   EXPECT_LT((r.center_px - Eigen::Vector2d(512, 512)).norm(), 3.0);
 }
 
+// A large query of a small footprint (1600 px over 104 satellite px: scale
+// 1/15, under min_scale's 1/8 and its slack): searched and accepted, as a big
+// render of a small flight over coarse imagery.
+TEST(Register, AFootprintOfAHundredSatellitePixels) {
+  const int q = 1600;
+  const Sim2 truth = Truth(0.065, 31.0, Eigen::Vector2d(610.0, 430.0), q, q);
+  ASSERT_LT(truth.scale, RegisterOptions().min_scale / RegisterOptions().scale_slack);
+  RegisterOptions features_only;
+  features_only.dense_search = false;
+  const RegistrationReport r = RegisterCut(Texture(), truth, q, q, {}, features_only);
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_LT((r.center_px - truth * Eigen::Vector2d((q - 1) / 2.0, (q - 1) / 2.0)).norm(), 1.0);
+  EXPECT_NEAR(r.scale / truth.scale, 1.0, 0.02);
+  RegisterOptions floor = features_only;
+  floor.min_footprint_px = 1e9;  // the old fixed floor: min_scale alone
+  EXPECT_FALSE(RegisterCut(Texture(), truth, q, q, {}, floor).ok());
+}
+
 TEST(Register, QueryFromElsewhereRejected) {
   const cv::Mat other = ProceduralTexture(800, 800, 99);
   cv::Mat q, m;
