@@ -72,6 +72,7 @@ bool SearchOptionsValid(const RegisterOptions& o, std::string* error) {
   if (o.min_search_features < 2) return fail("min_search_features must be >= 2");
   if (!(o.min_scale > 0) || !(o.max_scale >= o.min_scale))
     return fail("need 0 < min_scale <= max_scale");
+  if (!(o.min_footprint_px >= 16)) return fail("min_footprint_px must be >= 16");
   if (o.rotation_steps < 1 || o.rotation_steps > 72)
     return fail("rotation_steps must be in [1, 72]");
   if (!(o.rotation_sector_margin_deg >= 0)) return fail("rotation_sector_margin_deg must be >= 0");
@@ -132,6 +133,8 @@ bool VerifyOptionsValid(const RegisterOptions& o, std::string* error) {
     return fail("verify_runner_up_ratio must be in [0, 1]");
   }
   if (o.min_confidence < 0 || o.min_confidence > 1) return fail("min_confidence must be in [0, 1]");
+  if (!std::isfinite(o.max_log10_nfa) || o.max_log10_nfa > 2)
+    return fail("max_log10_nfa must be a finite number <= 2");
   if (!(o.default_prior_radius_px > 0)) return fail("default_prior_radius_px must be > 0");
   return true;
 }

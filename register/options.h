@@ -104,6 +104,12 @@ struct RegisterOptions {
   // Scale range searched without a scale hint: satellite pixels per query pixel.
   double min_scale = 1.0 / 8.0;
   double max_scale = 8.0;
+  // ... and down to the scale at which the query's longer side covers this
+  // many satellite pixels, when that is lower (a large render of a small
+  // flight over coarse imagery: 2000 px over 100 satellite px is 1/20). The
+  // search's finest level needs min_search_query_px of them, so below ~64 there
+  // is too little to match.
+  double min_footprint_px = 96;
   // Rotation sectors (the rotation sweep): keypoint orientation differences are
   // split into this many overlapping sectors, each fitted separately;
   // 1 = all matches in one fit.
@@ -209,6 +215,18 @@ struct RegisterOptions {
   double min_dense_score = 0.15;
   double dense_floor = 0.02;
   double min_confidence = 0.5;
+  // A-contrario gate (Moisan & Stival 2004; AC-RANSAC as in OpenMVG): the
+  // answer's number of false alarms, the expected number of consensus sets at
+  // least this good among everything the search tried (scales x sectors x
+  // vote cells x verified candidates) if the query showed another place
+  // (register/gate.h Log10Nfa), must be under 10^max_log10_nfa. -3: at most
+  // one such chance answer in a thousand queries of unrelated places; lower
+  // refuses genuine cross-source answers (a dozen inliers), higher lets
+  // repetitive fields through. The dense stage's is the same from its
+  // significance (a z-score of the field correlation) and the cells it
+  // correlated. nfa_gate false: computed and reported, not judged.
+  bool nfa_gate = true;
+  double max_log10_nfa = -3.0;
 
   // The dense stage (register/dense_search.h): when the features give no
   // answer that passes the gate, orientation-field correlation over rotation x

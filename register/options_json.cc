@@ -44,6 +44,7 @@ void SearchOptionsToJson(const RegisterOptions& o, Json* j) {
   r["min_search_features"] = o.min_search_features;
   r["min_scale"] = o.min_scale;
   r["max_scale"] = o.max_scale;
+  r["min_footprint_px"] = o.min_footprint_px;
   r["rotation_steps"] = o.rotation_steps;
   r["rotation_sector_margin_deg"] = o.rotation_sector_margin_deg;
   r["hinted_sector_margin_deg"] = o.hinted_sector_margin_deg;
@@ -94,6 +95,8 @@ void FineOptionsToJson(const RegisterOptions& o, Json* j) {
   r["min_dense_score"] = o.min_dense_score;
   r["dense_floor"] = o.dense_floor;
   r["min_confidence"] = o.min_confidence;
+  r["nfa_gate"] = o.nfa_gate;
+  r["max_log10_nfa"] = o.max_log10_nfa;
   r["dense_search"] = o.dense_search;
   r["dense"] = DenseSearchOptionsToJson(o.dense);
   r["field_align"] = FieldAlignOptionsToJson(o.field_align);

@@ -180,6 +180,10 @@ void Registrar::RunSearch(RegistrationReport* report, FineResult* best, double* 
             [&](const auto& x, const auto& y) { return score(x.first) > score(y.first); });
   if (verified.empty()) return;
   *best = verified[0].first;
+  const auto tried = std::count_if(report->hypotheses.begin(), report->hypotheses.end(),
+                                   [](const RegistrationHypothesis& h) { return h.verified; });
+  log10_tests_ =
+      std::log10(std::max(1.0, search_tests_) * std::max(1.0, static_cast<double>(tried)));
   const double best_score = std::max(1e-9, score(*best));
   *second_ratio = best->second_place_ratio;
   for (size_t k = 1; k < verified.size(); ++k) {
@@ -192,6 +196,28 @@ void Registrar::RunSearch(RegistrationReport* report, FineResult* best, double* 
     }
     *second_ratio = std::max(*second_ratio, score(fr) / best_score);
   }
+}
+
+// The uncertainty of an answer of the features: the covariance of the
+// similarity fit of its inliers (query px -> satellite px) at the answer.
+RegistrationUncertainty Registrar::FeatureUncertainty(const FineResult& best) const {
+  RegistrationUncertainty u;
+  std::vector<Eigen::Vector2d> src, dst;
+  for (const Correspondence& c : best.inliers) {
+    src.push_back(c.query);
+    dst.push_back(c.satellite);
+  }
+  Eigen::Matrix4d cov;
+  if (!SimilarityFitCovariance(src, dst, best.satellite_from_query, &cov)) return u;
+  const SimilarityUncertainty s =
+      PropagateSimilarityCovariance(cov, best.satellite_from_query, query_center_);
+  if (!s.success) return u;
+  u.valid = true;
+  u.center_sigma_px = s.point_sigma_px;
+  u.scale_sigma_rel = s.scale_sigma_rel;
+  u.rotation_sigma_deg = s.rotation_sigma_deg;
+  u.method = "ceres_covariance_feature_inliers";
+  return u;
 }
 
 // The answer of the features, through the gate.
@@ -212,10 +238,13 @@ void Registrar::FeatureAnswer(const FineResult& best, double second_ratio,
   report->coverage = valid_area_ > 0 ? std::min(1.0, ConvexHullArea(qpts) / valid_area_) : 0;
   report->inliers = best.inliers;
   report->center_px = best.satellite_from_query * query_center_;
+  report->log10_nfa = best.log10_nfa_local + log10_tests_;
+  report->uncertainty = FeatureUncertainty(best);
   GateInputs in = GateInputsOf(*report);
   // The residual is judged at the crop's level (in satellite pixels it grows
   // with the crop factor).
   in.residual_level_px = best.rms_crop_px;
+  in.query_max_px = std::max(query_bgr_.cols, query_bgr_.rows);
   ApplyConfidenceGate(o_, hints_, in, report);
 }
 
