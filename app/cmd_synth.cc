@@ -58,6 +58,9 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--radius", o.flight.radius_m, "Orbit/spiral radius (m); 0 = altitude * tan(tilt)")
       ->capture_default_str();
+  app.add_option("--altitude-noise-m", o.flight.altitude_noise_m,
+                 "The altitude hold's error: each photo's height (sigma, m)")
+      ->capture_default_str();
   app.add_option("--attitude-noise-deg", o.flight.attitude_noise_deg, "Random attitude sigma (deg)")
       ->capture_default_str();
   app.add_option("--width", o.camera.width, "Image width (px)")->capture_default_str();

@@ -135,17 +135,23 @@ int main(int argc, char** argv) {
   const std::string colorado = (data / "sat_colorado_z18" / "colorado_z18.tif").string();
   const std::string turku = (data / "sat_turku" / "sat_map_02.tif").string();
   const std::string base = "--preset test --satellite-gsd 0.5";
+  // Real altitude holds scatter by decimetres (the generated flights would
+  // otherwise be exactly level).
+  const std::string hold = " --altitude-noise-m 0.4";
   const std::string drift = " --gps noisy --gps-altitude-drift-m 2";
   std::vector<FlightSpec> flights = {
-      {"h150-grid-slope6-gpsdrift", base + drift + " --altitude 150 --slope-percent 6"},
+      {"h150-grid-slope6-gpsdrift", base + hold + drift + " --altitude 150 --slope-percent 6"},
       {"h300-grid-slope5-gpsdrift",
-       base + drift + " --altitude 300 --slope-percent 5 --slope-azimuth-deg 120"},
-      {"h200-grid-slope6-dji", base + " --gps noisy --xmp dji --altitude 200 --slope-percent 6"},
-      {"h300-grid-slope8-nogps", base + " --gps none --altitude 300 --slope-percent 8"},
-      {"h270-orbit-slope5-nogps", base + " --gps none --flight orbit --num-images 20 --tilt-deg 25 "
-                                         "--altitude 270 --slope-percent 5 --slope-azimuth-deg 60"},
-      {"h80-orbit-slope8-nogps", base + " --gps none --flight orbit --num-images 16 --tilt-deg 30 "
-                                        "--altitude 80 --slope-percent 8"},
+       base + hold + drift + " --altitude 300 --slope-percent 5 --slope-azimuth-deg 120"},
+      {"h200-grid-slope6-dji",
+       base + hold + " --gps noisy --xmp dji --altitude 200 --slope-percent 6"},
+      {"h300-grid-slope8-nogps", base + hold + " --gps none --altitude 300 --slope-percent 8"},
+      {"h270-orbit-slope5-nogps", base + hold +
+                                      " --gps none --flight orbit --num-images 20 --tilt-deg 25 "
+                                      "--altitude 270 --slope-percent 5 --slope-azimuth-deg 60"},
+      {"h80-orbit-slope8-nogps", base + hold +
+                                     " --gps none --flight orbit --num-images 16 --tilt-deg 30 "
+                                     "--altitude 80 --slope-percent 8"},
       {"procedural-grid-gps", base + " --gps noisy"},
       {"procedural-grid-nogps", base + " --gps none"},
       {"procedural-orbit-gps", base + " --flight orbit --num-images 16 --tilt-deg 30 --gps noisy"},

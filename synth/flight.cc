@@ -77,6 +77,8 @@ bool FlightOptions::IsValid(std::string* error) const {
   if (!(side_overlap >= 0 && side_overlap < 0.98)) return fail("side overlap must be in [0, 0.98)");
   if (!(tilt_deg >= 0 && tilt_deg < 80)) return fail("tilt must be in [0, 80) degrees");
   if (radius_m < 0) return fail("radius must be >= 0");
+  if (!(altitude_noise_m >= 0 && altitude_noise_m < 50))
+    return fail("altitude noise must be in 0..50 m");
   if (!(attitude_noise_deg >= 0 && attitude_noise_deg < 20))
     return fail("attitude noise must be in [0, 20) degrees");
   return true;
@@ -204,8 +206,13 @@ std::vector<FlightPose> PlanFlight(const FlightOptions& options, const SynthCame
   // The cameras, with random attitude jitter.
   std::mt19937_64 rng(HashU64(seed ^ 0xF11647ull));
   std::normal_distribution<double> noise(0.0, RadFromDeg(options.attitude_noise_deg));
+  // The altitude hold's error: its own generator (flights without it keep
+  // the attitude jitter they always had).
+  std::mt19937_64 hold_rng(HashU64(seed ^ 0xA17ull));
+  std::normal_distribution<double> hold(0.0, 1.0);
   std::vector<FlightPose> poses;
-  for (const Waypoint& plan : plans) {
+  for (Waypoint plan : plans) {
+    if (options.altitude_noise_m > 0) plan.center.z() += options.altitude_noise_m * hold(hold_rng);
     FlightPose pose;
     pose.center = plan.center;
     Rigid3 cam_from_world = CamFromWorldLooking(plan.center, plan.yaw_deg, plan.tilt_deg);

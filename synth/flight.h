@@ -48,7 +48,8 @@ struct FlightOptions {
                                   // orbit / spiral: tilt towards the centre (0 = 45)
   double radius_m = 0;            // orbit / spiral radius; 0 = altitude * tan(tilt)
   double spiral_turns = 1.5;
-  double attitude_noise_deg = 1.0;                   // random roll/pitch/yaw of each photo (sigma)
+  double attitude_noise_deg = 1.0;  // random roll/pitch/yaw of each photo (sigma)
+  double altitude_noise_m = 0.0;    // the altitude hold's error: each photo's height (sigma)
   Eigen::Vector2d center = Eigen::Vector2d::Zero();  // world x, y of the flight's centre
   bool IsValid(std::string* error) const;
 };

@@ -523,6 +523,8 @@ void ApplySynthOptionsJson(const Json& j, SynthSurveyOptions* o) {
         o->flight.spiral_turns = v.get<double>();
       else if (k == "attitude_noise_deg")
         o->flight.attitude_noise_deg = v.get<double>();
+      else if (k == "altitude_noise_m")
+        o->flight.altitude_noise_m = v.get<double>();
       else if (k == "width")
         o->camera.width = v.get<int>();
       else if (k == "height")
@@ -612,6 +614,7 @@ Json SynthOptionsToJson(const SynthSurveyOptions& o) {
   j["radius_m"] = o.flight.radius_m;
   j["spiral_turns"] = o.flight.spiral_turns;
   j["attitude_noise_deg"] = o.flight.attitude_noise_deg;
+  j["altitude_noise_m"] = o.flight.altitude_noise_m;
   j["width"] = o.camera.width;
   j["height"] = o.camera.height;
   j["focal_px"] = o.camera.focal_px;

@@ -70,10 +70,10 @@ const SynthRun& Synth() {
 }
 
 const SynthRun& Orbit270() {
-  static const SynthRun run =
-      MakeSynthRun("synth_orbit270",
-                   "--flight orbit --num-images 16 --tilt-deg 25 --altitude 270 --gps none "
-                   "--slope-percent 6 --slope-azimuth-deg 60");
+  static const SynthRun run = MakeSynthRun("synth_orbit270",
+                                           "--flight orbit --num-images 16 --tilt-deg 25 "
+                                           "--altitude 270 --altitude-noise-m 0.4 --gps none "
+                                           "--slope-percent 6 --slope-azimuth-deg 60");
   return run;
 }
 
