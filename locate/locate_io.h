@@ -6,7 +6,8 @@
 //   DIR/locate.json        per photo: registration report, pose, priors, timings; the options
 //   DIR/report.html        the track on a crop of the raster (prior -> fix), a table with
 //                          each photo's overlay thumbnail (self-contained: images inline;
-//                          pipeline/html.h is above this layer, so the page is its own)
+//                          pipeline/html.h is above this layer; escaping and base64 are
+//                          core/html_text.h)
 
 #include <filesystem>
 #include <string>

@@ -7,49 +7,11 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "core/html_text.h"
 #include "locate/locate_io.h"
 
 namespace geoalign {
 namespace {
-
-std::string Escape(const std::string& s) {
-  std::string out;
-  for (char c : s) {
-    switch (c) {
-      case '<':
-        out += "&lt;";
-        break;
-      case '>':
-        out += "&gt;";
-        break;
-      case '&':
-        out += "&amp;";
-        break;
-      case '"':
-        out += "&quot;";
-        break;
-      default:
-        out += c;
-    }
-  }
-  return out;
-}
-
-std::string Base64(const std::vector<uchar>& bytes) {
-  static const char* kTable = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  for (size_t i = 0; i < bytes.size(); i += 3) {
-    const size_t n = std::min<size_t>(3, bytes.size() - i);
-    uint32_t v = static_cast<uint32_t>(bytes[i]) << 16;
-    if (n > 1) v |= static_cast<uint32_t>(bytes[i + 1]) << 8;
-    if (n > 2) v |= bytes[i + 2];
-    out += kTable[(v >> 18) & 63];
-    out += kTable[(v >> 12) & 63];
-    out += n > 1 ? kTable[(v >> 6) & 63] : '=';
-    out += n > 2 ? kTable[v & 63] : '=';
-  }
-  return out;
-}
 
 // "data:image/jpeg;base64,..." of an RGB image; empty for an empty one.
 std::string JpegDataUri(const ImageU8& rgb) {
@@ -59,7 +21,8 @@ std::string JpegDataUri(const ImageU8& rgb) {
   cv::cvtColor(view, bgr, cv::COLOR_RGB2BGR);
   std::vector<uchar> buf;
   cv::imencode(".jpg", bgr, buf, {cv::IMWRITE_JPEG_QUALITY, 85});
-  return "data:image/jpeg;base64," + Base64(buf);
+  return "data:image/jpeg;base64," +
+         Base64Encode(std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()));
 }
 
 std::string Num(double v, int digits) {
@@ -71,7 +34,7 @@ std::string Num(double v, int digits) {
 std::string PhotoRow(size_t index, const LocatedPhoto& p) {
   std::ostringstream row;
   const char* colour = p.ok() ? "#1a7f37" : p.status == "rejected" ? "#b35900" : "#cf222e";
-  row << "<tr><td>" << index + 1 << "</td><td>" << Escape(p.name)
+  row << "<tr><td>" << index + 1 << "</td><td>" << HtmlEscape(p.name)
       << "</td><td style=\"color:" << colour << "\">" << p.status << "</td>";
   if (p.ok()) {
     row << "<td>" << Num(p.lat, 7) << ", " << Num(p.lon, 7) << "</td><td>" << Num(p.sigma_m, 2)
@@ -80,8 +43,8 @@ std::string PhotoRow(size_t index, const LocatedPhoto& p) {
     row << "<td></td><td></td><td></td>";
   }
   row << "<td>" << (p.status == "failed" ? "" : Num(p.registration.confidence, 2)) << "</td><td>"
-      << Escape(p.prior_source) << "</td><td>" << Escape(p.attitude_source) << "</td><td>"
-      << Escape(p.reason) << "</td><td>";
+      << HtmlEscape(p.prior_source) << "</td><td>" << HtmlEscape(p.attitude_source) << "</td><td>"
+      << HtmlEscape(p.reason) << "</td><td>";
   const std::string thumb = JpegDataUri(p.thumbnail);
   if (!thumb.empty()) row << "<img src=\"" << thumb << "\" alt=\"overlay\">";
   row << "</td></tr>\n";
@@ -99,7 +62,7 @@ std::string LocateReportHtml(const LocateReport& report, const GeoRaster& satell
           "#track{max-width:100%}</style></head><body>\n<h1>geoalign locate</h1>\n<p>"
        << report.photos.size() << " photos: " << report.num_ok << " ok, " << report.num_rejected
        << " rejected, " << report.num_failed << " failed, in " << Num(report.time_s, 1)
-       << " s. Satellite: " << Escape(satellite.path()) << "</p>\n";
+       << " s. Satellite: " << HtmlEscape(satellite.path()) << "</p>\n";
   const std::string track = JpegDataUri(LocateTrackImage(report, satellite));
   if (!track.empty()) {
     html << "<p>Track: prior windows in red, prior to fix in yellow, the fixes in green (capture "

@@ -7,10 +7,10 @@
 
 #include <opencv2/core.hpp>
 
+#include "core/html_text.h"  // HtmlEscape, Base64Encode
+
 namespace geoalign {
 
-std::string HtmlEscape(std::string_view text);
-std::string Base64Encode(std::string_view bytes);
 // "data:image/jpeg;base64,..." of an image, downscaled to max_side pixels
 // (0 = keep); PNG when it has an alpha channel. Empty for an empty image.
 std::string ImageDataUri(const cv::Mat& image, int max_side = 0, int jpeg_quality = 85);

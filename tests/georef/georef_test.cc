@@ -1,5 +1,6 @@
 #include "georef/georef.h"
 
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 
@@ -79,7 +80,9 @@ TEST(ComputeGeoref, AnyEpsgAndNoVerticalReferenceWarns) {
   // crs scale = ground scale / cos(lat) (sphere; within the ellipsoid's 0.2%).
   EXPECT_NEAR(g.crs_from_model.scale / g.enu_from_model.scale, 1 / MercatorGroundScale(s.lat0),
               0.002 / MercatorGroundScale(s.lat0));
-  EXPECT_NE(g.warnings.back().find("point scale"), std::string::npos);
+  EXPECT_TRUE(std::any_of(g.warnings.begin(), g.warnings.end(), [](const std::string& w) {
+    return w.find("point scale") != std::string::npos;
+  }));
   // Heights are relative to the ground: a camera 40-60 m up is 40-60 m "above the ellipsoid".
   const Eigen::Vector3d llh = g.Wgs84FromModel(CameraCenter(s.images_in_model[0]));
   EXPECT_NEAR(llh.z(), s.camera_centers_enu[0].z(), 0.05);

@@ -318,10 +318,15 @@ TEST(ReconstructBrighton, LevelledCamerasFlyLevel) {
   // levelling tilted the flight by 4.2% of its extent.
   const Json level = ReadJsonFile(Brighton().workspace / "level.json");
   const Json& leveling = level["leveling"];
-  EXPECT_EQ(leveling["up_source"], "gps_vertical") << leveling.dump();
+  // All three cues are there (a DJI flight held at one barometric altitude)
+  // and agree; combined, up is known to a few tenths of a degree.
+  EXPECT_EQ(leveling["up_source"], "flight_plane+gps_vertical+gimbal") << leveling.dump();
   EXPECT_LT(leveling["gravity"]["gps_vertical"]["sigma_deg"].get<double>(), 0.3);
   EXPECT_EQ(leveling["gravity"]["gimbal"]["status"], "ok") << leveling.dump();
+  EXPECT_EQ(leveling["gravity"]["flight_plane"]["status"], "ok") << leveling.dump();
+  EXPECT_FALSE(leveling["gravity"]["disagree"].get<bool>()) << leveling.dump();
   EXPECT_LT(leveling["gravity"]["disagreement_deg"].get<double>(), 2.0);
+  EXPECT_LT(leveling["tilt_sigma_deg"].get<double>(), 0.3);
   EXPECT_GT(leveling["ground_slope_deg"].get<double>(), 2.0);
   EXPECT_LT(leveling["ground_slope_deg"].get<double>(), 5.0);
   std::cout << "brighton leveling: up from " << leveling["up_source"] << ", ground slope "
