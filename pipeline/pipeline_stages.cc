@@ -293,6 +293,7 @@ cv::Mat MapFigure(const GeoRaster& raster, const Sim2& satellite_from_query, con
     cams_crop.push_back(to_crop(satellite_from_query * view.PixelFromModel(c)));
   }
   std::vector<double> radii;
+  radii.reserve(camera_sigma_px.size());
   for (double r : camera_sigma_px) radii.push_back(2.0 * r * ow / w);  // 2 sigma
   return DrawMapFigure(bgr, Eigen::Vector2d::Zero(), fp_crop, cams_crop, radii);
 }
@@ -344,6 +345,7 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
     s["photos_georeferenced"] = 0;
   }
   std::vector<double> sigmas;
+  sigmas.reserve(sigma_by_image.size());
   for (const auto& [name, sigma] : sigma_by_image) sigmas.push_back(sigma);
   Verdict(*report, ReadIfPresent(ws / "level.json"), sigmas, &s);
   double total = 0;
