@@ -237,6 +237,7 @@ GravityEstimate GravityFromFlightPlane(const std::vector<Eigen::Vector3d>& model
   const Eigen::Vector3d ground_up = ground_plane.head<3>().normalized();
   const double ground_d = ground_plane[3] / ground_plane.head<3>().norm();
   std::vector<double> heights;
+  heights.reserve(model_centers.size());
   for (const auto& c : model_centers) heights.push_back(ground_up.dot(c) + ground_d);
   std::nth_element(heights.begin(), heights.begin() + n / 2, heights.end());
   const double height = heights[n / 2];
@@ -253,6 +254,7 @@ GravityEstimate GravityFromFlightPlane(const std::vector<Eigen::Vector3d>& model
     return g;
   }
   std::vector<Eigen::Vector3d> on_plane;
+  on_plane.reserve(inliers.size());
   for (int i : inliers) on_plane.push_back(model_centers[i]);
   const std::optional<Eigen::Vector4d> plane = FitPlaneLeastSquares(on_plane);
   if (!plane) return g.reason = "the cameras are collinear", g.sigma_deg = 90.0, g;
