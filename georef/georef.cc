@@ -3,10 +3,10 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
-#include <sstream>
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/format.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "core/umeyama.h"
@@ -35,13 +35,6 @@ double OptionalNumber(const Json& j, const std::string& key, double fallback) {
 
 Eigen::Vector3d Vector3FromJson(const Json& j, const std::string& what) {
   return MatrixFromJson(Json::array({j}), 1, 3, what).row(0).transpose();
-}
-
-std::string FormatDouble(double v, int precision) {
-  std::ostringstream ss;
-  ss.precision(precision);
-  ss << std::fixed << v;
-  return ss.str();
 }
 
 }  // namespace
@@ -188,8 +181,8 @@ void DemVerticalReference(const RenderChain& chain, const LatLon& center_ll,
   if (heights.size() < options.min_dem_coverage * n * n || heights.empty()) {
     throw BadInput(dem.path(), "covers " + std::to_string(heights.size()) + " of " +
                                    std::to_string(n * n) + " points under the render (centre " +
-                                   FormatDouble(center_ll.lat, 6) + ", " +
-                                   FormatDouble(center_ll.lon, 6) + "): not the flight's area");
+                                   FormatFixed(center_ll.lat, 6) + ", " +
+                                   FormatFixed(center_ll.lon, 6) + "): not the flight's area");
   }
   std::sort(heights.begin(), heights.end());
   auto Percentile = [&](double q) {
@@ -209,7 +202,7 @@ void DemVerticalReference(const RenderChain& chain, const LatLon& center_ll,
   if (out->dem_height_p90_m - out->dem_height_p10_m > 5) {
     out->warnings.push_back(
         "the ground under the render spans " +
-        FormatDouble(out->dem_height_p90_m - out->dem_height_p10_m, 1) +
+        FormatFixed(out->dem_height_p90_m - out->dem_height_p10_m, 1) +
         " m (DEM, 10th-90th percentile); the levelled ground is put at the median");
   }
 }
@@ -293,13 +286,13 @@ std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain,
   if (out->enu_fit_residual_m > 0.1 * extent) {
     // A mirrored chain (e.g. a registration with the wrong handedness) cannot be a similarity.
     throw std::invalid_argument("registration and render do not compose to a similarity (RMS " +
-                                FormatDouble(out->enu_fit_residual_m, 2) + " m over " +
-                                FormatDouble(extent, 1) + " m): mirrored or inconsistent files");
+                                FormatFixed(out->enu_fit_residual_m, 2) + " m over " +
+                                FormatFixed(extent, 1) + " m): mirrored or inconsistent files");
   }
   if (out->enu_fit_residual_m > options.max_fit_residual_m) {
     out->warnings.push_back(
         "the satellite's projection departs from a similarity over the render by " +
-        FormatDouble(out->enu_fit_residual_m, 3) + " m RMS");
+        FormatFixed(out->enu_fit_residual_m, 3) + " m RMS");
   }
   const Sim2& s2 = *fit;
   out->enu_from_leveled = Sim3FromSim2AboutZ(s2);
@@ -313,7 +306,7 @@ std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain,
     const double ratio = chain.in.gps_prior->enu_from_leveled.scale / s2.scale;
     if (ratio < 0.8 || ratio > 1.25) {
       out->warnings.push_back("the GPS prior's scale differs from the registration's by a factor " +
-                              FormatDouble(ratio, 3));
+                              FormatFixed(ratio, 3));
     }
   }
   *enu_from_leveled_2d = s2;
@@ -353,7 +346,7 @@ void FitCrsFromModel(const std::vector<Eigen::Vector2d>& leveled_xy,
   if (out->crs_fit_residual_m > options.max_fit_residual_m) {
     out->warnings.push_back("EPSG:" + std::to_string(out->epsg) +
                             " departs from a similarity over the render by " +
-                            FormatDouble(out->crs_fit_residual_m, 3) +
+                            FormatFixed(out->crs_fit_residual_m, 3) +
                             " m RMS; latitude/longitude outputs and model_geo.ply are exact, "
                             "crs_from_model is not");
   }
@@ -361,7 +354,7 @@ void FitCrsFromModel(const std::vector<Eigen::Vector2d>& leveled_xy,
   const double k = c2.scale / enu_from_leveled_2d.scale;
   if (std::abs(k - 1.0) > 0.01) {
     out->warnings.push_back("EPSG:" + std::to_string(out->epsg) + " has a point scale of " +
-                            FormatDouble(k, 4) +
+                            FormatFixed(k, 4) +
                             " here (not ground metres): crs_from_model scales heights by it too; "
                             "cameras.csv and model_geo.ply heights are exact");
   }
