@@ -27,6 +27,10 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
       ->capture_default_str();
   app->add_option("--render-source", o->render_source, "auto, true_ortho or points")
       ->capture_default_str();
+  app->add_option("--render-follow-scale", o->render_follow_scale,
+                  "Satellite pixels per render pixel aimed at when the render is re-made to "
+                  "follow the satellite's resolution (0 = keep --render-size)")
+      ->capture_default_str();
   app->add_option("--features", f->features, "rootsift, sift, akaze or orb")->capture_default_str();
   app->add_option("--rotation-steps", o->registration.rotation_steps, "Rotation sweep steps")
       ->capture_default_str();
@@ -47,6 +51,9 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
   app->add_option("--dem", o->dem,
                   "DEM raster (heights in metres, any CRS) for the vertical reference: the ground "
                   "is put at its median height under the render");
+  app->add_flag("--no-dem-tilt", f->no_dem_tilt,
+                "With --dem: do not use the DEM as a gravity cue (the model's ground fitted to it "
+                "corrects the levelling's tilt)");
   app->add_option("--dem-vertical", o->dem_vertical,
                   "What the DEM's heights are when its CRS names no vertical datum: auto (EGM96, "
                   "warned), ellipsoid, or EPSG:NNNN (a vertical CRS)")
@@ -70,6 +77,7 @@ void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads
     throw UsageError("--features: unknown feature type '" + f.features + "'");
   }
   o->use_gps_prior = !f.no_gps_prior;
+  o->dem_tilt = !f.no_dem_tilt;
   o->registration.dense_search = !f.no_dense_search;
   if (app.count("--prior-lat") || app.count("--prior-lon")) {
     if (!app.count("--prior-lat") || !app.count("--prior-lon")) {

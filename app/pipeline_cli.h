@@ -12,6 +12,7 @@ struct PipelineFlags {
   std::string level_up = "auto";
   std::string features = "rootsift";
   bool no_gps_prior = false;
+  bool no_dem_tilt = false;
   bool no_dense_search = false;
   double prior_lat = 0, prior_lon = 0;
   double ground_height = 0;

@@ -42,6 +42,8 @@ namespace {
 struct FlightSpec {
   std::string name;
   std::string args;  // for `geoalign synth`
+  // A name ending in "-dem": `run --dem` the survey's dem.tif (ellipsoidal heights).
+  bool WithDem() const { return name.size() > 4 && name.compare(name.size() - 4, 4, "-dem") == 0; }
 };
 
 int Run(const std::string& cmd, std::string* out = nullptr) {
@@ -139,6 +141,8 @@ int main(int argc, char** argv) {
   // otherwise be exactly level).
   const std::string hold = " --altitude-noise-m 0.4";
   const std::string drift = " --gps noisy --gps-altitude-drift-m 2";
+  const std::string small = "--preset test --satellite-gsd 0.5 --satellite-extent 12" + hold;
+  const std::string coarse = "--preset test --satellite-gsd 1.0 --satellite-extent 6" + hold;
   std::vector<FlightSpec> flights = {
       {"h150-grid-slope6-gpsdrift", base + hold + drift + " --altitude 150 --slope-percent 6"},
       {"h300-grid-slope5-gpsdrift",
@@ -158,10 +162,27 @@ int main(int argc, char** argv) {
       {"colorado-grid-gps", base + " --gps noisy --texture '" + colorado + "'"},
       {"colorado-grid-nogps", base + " --gps none --texture '" + colorado + "'"},
       {"turku-grid-nogps", base + " --gps none --texture '" + turku + "'"},
+      // The DEM as a gravity cue: the high flights again with --dem.
+      {"h300-grid-slope8-nogps-dem", base + hold + " --gps none --altitude 300 --slope-percent 8"},
+      {"h270-orbit-slope5-nogps-dem",
+       base + hold +
+           " --gps none --flight orbit --num-images 20 --tilt-deg 25 --altitude 270 "
+           "--slope-percent 5 --slope-azimuth-deg 60"},
+      // Small flights over coarse imagery: footprints of 100-300 satellite pixels.
+      {"fp130-h40-n9-sat05-nogps", small + " --altitude 40 --num-images 9 --gps none"},
+      {"fp130-h40-n9-sat05-gps", small + " --altitude 40 --num-images 9 --gps noisy"},
+      {"fp150-h80-sat10-nogps", coarse + " --gps none"},
+      {"fp150-h80-sat10-gps", coarse + " --gps noisy"},
+      {"fp200-h60-n12-sat05-nogps", small + " --altitude 60 --num-images 12 --gps none"},
+      {"fp250-h80-sat06-slope5-nogps",
+       "--preset test --satellite-gsd 0.6" + hold + " --gps none --slope-percent 5"},
+      {"fp140-colorado-h40-n9-nogps",
+       small + " --altitude 40 --num-images 9 --gps none --texture '" + colorado + "'"},
+      {"fp150-turku-sat10-nogps", coarse + " --gps none --texture '" + turku + "'"},
   };
-  std::printf("%-26s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s | %7s %6s\n", "flight",
+  std::printf("%-29s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s | %7s %6s | %6s\n", "flight",
               "georef'd", "median", "p90", "max", "GPS med", "GPS p90", "tilt", "ground m", "sigma",
-              "in 2s", "status", "time");
+              "in 2s", "status", "time", "fp px");
   std::vector<double> all_ratio;
   int failures = 0;
   for (const auto& f : flights) {
@@ -182,7 +203,10 @@ int main(int argc, char** argv) {
     const auto t0 = std::chrono::steady_clock::now();
     const int code = Run(bin + " run --images '" + (dir / "survey" / "images").string() +
                              "' --satellite '" + (dir / "survey" / "satellite.tif").string() +
-                             "' --out '" + (dir / "ws").string() + "'",
+                             "' --out '" + (dir / "ws").string() + "'" +
+                             (f.WithDem() ? " --dem '" + (dir / "survey" / "dem.tif").string() +
+                                                "' --dem-vertical ellipsoid"
+                                          : std::string()),
                          &log);
     const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     const Json truth = geoalign::ReadJsonFile(dir / "survey" / "truth.json");
@@ -228,11 +252,14 @@ int main(int argc, char** argv) {
     const Decomposition why = code == 0 ? Decompose(dir / "ws", truth) : Decomposition{};
     const std::string status =
         code == 0 ? "ok" : (code == 4 ? "rejected" : "failed(" + std::to_string(code) + ")");
+    // The flight's footprint in satellite pixels (its side, from the truth).
+    const double footprint_px = 2 * truth["flight"]["half_extent_m"].get<double>() /
+                                truth["satellite"]["gsd_m"].get<double>();
     std::printf(
-        "%-26s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7.2f %5.0f%% | %7s "
-        "%5.0fs\n",
+        "%-29s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7.2f %5.0f%% | %7s "
+        "%5.0fs | %6.0f\n",
         f.name.c_str(), s.n, truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90,
-        why.tilt_deg, why.ground_m, sg.median, within, status.c_str(), dt);
+        why.tilt_deg, why.ground_m, sg.median, within, status.c_str(), dt, footprint_px);
     std::fflush(stdout);
     failures += code != 0;
   }

@@ -101,6 +101,8 @@ bool GeorefOptions::IsValid(std::string* error) const {
   if (!(max_fit_residual_m > 0)) return fail("max_fit_residual_m must be positive");
   if (!(min_dem_coverage > 0 && min_dem_coverage <= 1))
     return fail("min_dem_coverage must be in (0, 1]");
+  std::string why;
+  if (!dem_tilt.IsValid(&why)) return fail("dem_tilt: " + why);
   return true;
 }
 
@@ -123,7 +125,14 @@ Json JsonFromGeorefOptions(const GeorefOptions& o) {
           {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
           {"min_dem_coverage", o.min_dem_coverage},
           {"grid_samples", o.grid_samples},
-          {"max_fit_residual_m", o.max_fit_residual_m}};
+          {"max_fit_residual_m", o.max_fit_residual_m},
+          {"dem_tilt",
+           {{"enabled", o.dem_tilt.enabled},
+            {"dem_systematic_sigma_m", o.dem_tilt.dem_systematic_sigma_m},
+            {"huber_m", o.dem_tilt.huber_m},
+            {"max_points", o.dem_tilt.max_points},
+            {"min_points", o.dem_tilt.min_points},
+            {"max_independent_samples", o.dem_tilt.max_independent_samples}}}};
 }
 
 namespace {
@@ -313,6 +322,47 @@ std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain,
   return leveled_xy;
 }
 
+// 4b. The DEM as a gravity cue: the model's points on the map against the
+// DEM's heights; the weighed tilt taken out of leveled_from_model (about the
+// render's centre on the ground, where the registration pins the model).
+void DemTiltCorrection(const GeorefInputs& in, const GeorefOptions& options,
+                       const Sim2& enu_from_leveled_2d, GeorefResult* out) {
+  if (!in.dem || in.points_leveled.empty() || options.ground_height_m) {
+    out->dem_tilt.reason = !in.dem                     ? "no DEM"
+                           : in.points_leveled.empty() ? "no model points"
+                                                       : "a ground height was given";
+    return;
+  }
+  const LocalEnu enu(out->origin_lat, out->origin_lon, out->origin_h);
+  const size_t step = std::max<size_t>(
+      1, in.points_leveled.size() / static_cast<size_t>(std::max(1, options.dem_tilt.max_points)));
+  std::vector<GroundHeightDifference> d;
+  d.reserve(in.points_leveled.size() / step + 1);
+  for (size_t i = 0; i < in.points_leveled.size(); i += step) {
+    const Eigen::Vector3d e = out->enu_from_leveled * in.points_leveled[i];
+    const Eigen::Vector3d llh = enu.Wgs84FromEnu(e);
+    const std::optional<double> h = in.dem->EllipsoidalHeightAt(llh.x(), llh.y());
+    if (!h) continue;
+    d.push_back({e.head<2>(), llh.z() - *h});
+  }
+  out->dem_tilt = FitDemTilt(d, in.tilt_sigma_deg, options.dem_tilt);
+  if (out->dem_tilt.status != "ok") return;
+  // The slope along ENU, carried into leveled x, y: enu = s R(theta) leveled.
+  const Eigen::Rotation2Dd r(enu_from_leveled_2d.angle_rad);
+  const Eigen::Vector2d slope_leveled =
+      r.toRotationMatrix().transpose() * (out->dem_tilt.weight * out->dem_tilt.slope_en);
+  out->leveled_from_model =
+      LeveledCorrectionFor(slope_leveled, in.nadir.center) * in.leveled_from_model;
+  out->enu_from_model = out->enu_from_leveled * out->leveled_from_model;
+  if (out->dem_tilt.disagrees) {
+    out->warnings.push_back("the model's ground leans " + FormatFixed(out->dem_tilt.tilt_deg, 2) +
+                            " deg against the DEM, beyond three sigma of the levelling (" +
+                            FormatFixed(in.tilt_sigma_deg.value_or(2.5), 2) +
+                            " deg) and the DEM cue (" + FormatFixed(out->dem_tilt.sigma_deg, 2) +
+                            " deg): check the DEM and its vertical datum");
+  }
+}
+
 // 5. Output CRS and crs_from_model (a Sim3 fitted to the exact map over the model's volume).
 // Horizontal: a 2D similarity fitted to the exact map of the ground grid.
 // Vertical: crs z is the ellipsoidal height, z = h0 + s_crs * z_leveled (a
@@ -408,6 +458,11 @@ GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult&
   u.tilt_known = in.tilt_sigma_deg.has_value();
   u.tilt_sigma_deg = in.tilt_sigma_deg.value_or(0.0);
   u.tilt_source = u.tilt_known ? in.tilt_source : "unknown";
+  if (out.dem_tilt.status == "ok") {
+    u.tilt_known = true;
+    u.tilt_sigma_deg = out.dem_tilt.combined_sigma_deg;
+    u.tilt_source = (in.tilt_source.empty() ? "" : in.tilt_source + "+") + "dem";
+  }
   u.center_leveled = in.nadir.center;
   return u;
 }
@@ -423,8 +478,9 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   OriginAndVerticalReference(chain, options, &out);  // 2, 3
   Sim2 enu_from_leveled_2d;
   const std::vector<Eigen::Vector2d> leveled_xy =
-      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);                       // 4
-  FitCrsFromModel(leveled_xy, enu_from_leveled_2d, in.leveled_from_model, options, &out);  // 5
+      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);                        // 4
+  DemTiltCorrection(in, options, enu_from_leveled_2d, &out);                                // 4b
+  FitCrsFromModel(leveled_xy, enu_from_leveled_2d, out.leveled_from_model, options, &out);  // 5
   out.registration =
       RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
   out.uncertainty = ComputeUncertainty(in, out);  // 7
@@ -458,7 +514,8 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
     j["vertical_reference"]["dem"] = {{"path", g.dem_path},
                                       {"samples", g.dem_samples},
                                       {"height_p10_m", g.dem_height_p10_m},
-                                      {"height_p90_m", g.dem_height_p90_m}};
+                                      {"height_p90_m", g.dem_height_p90_m},
+                                      {"tilt", JsonFromDemTiltReport(g.dem_tilt)}};
   }
   j["model_geo_offset"] = {g.crs_offset.x(), g.crs_offset.y(), g.crs_offset.z()};
   j["scale_m_per_unit"] = g.scale_m_per_unit;

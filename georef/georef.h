@@ -34,6 +34,7 @@
 #include "core/nadir_view.h"
 #include "core/transforms.h"
 #include "georef/dem.h"
+#include "georef/dem_tilt.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 
@@ -81,6 +82,9 @@ struct GeorefOptions {
   // Warn when the exact chain departs from a similarity by more than this (m RMS).
   // (EPSG:3857 is not conformal on the ellipsoid: about 0.1% of the extent.)
   double max_fit_residual_m = 0.1;
+  // With a DEM and the model's ground points: the DEM as a gravity cue (the
+  // model's ground fitted to it; the levelling corrected by the weighed tilt).
+  DemTiltOptions dem_tilt;
   bool IsValid(std::string* error) const;
 };
 
@@ -99,6 +103,9 @@ struct GeorefInputs {
   std::optional<GpsPrior> gps_prior;
   // The vertical reference from a DEM (`--dem`), when given.
   std::shared_ptr<const DemRaster> dem;
+  // The model's points in the leveled frame (model_leveled/points3D): with a
+  // DEM, its gravity cue fits their ground to it (empty: no cue).
+  std::vector<Eigen::Vector3d> points_leveled;
 };
 
 // The georeference's error budget, combined per point into a 1-sigma
@@ -123,6 +130,7 @@ struct GeorefUncertainty {
 };
 
 struct GeorefResult {
+  // level.json's, corrected by the DEM's tilt when that cue was used.
   Sim3 leveled_from_model;
   Sim3 enu_from_leveled;
   Sim3 enu_from_model;
@@ -141,6 +149,8 @@ struct GeorefResult {
   std::string dem_path;
   int dem_samples = 0;
   double dem_height_p10_m = 0, dem_height_p90_m = 0;
+  // The DEM's gravity cue (status "unused" without a DEM or points).
+  DemTiltReport dem_tilt;
   double scale_m_per_unit = 0;        // ENU metres per leveled-model unit
   double ground_gsd_m = 0;            // ground metres per render pixel
   double render_yaw_deg = 0;          // compass bearing of the render's top edge (leveled +Y)

@@ -26,6 +26,19 @@ bool PipelineOptions::IsValid(std::string* error) const {
   if (render_long_side < 64 || render_long_side > 16384) {
     return *error = "render long side must be in 64..16384 pixels", false;
   }
+  if (render_follow_scale != 0 &&
+      !(render_follow_min_scale > 0 && render_follow_min_scale < render_follow_scale &&
+        render_follow_scale < render_follow_max_scale)) {
+    return *error =
+               "render follow scales must be 0 (off) or 0 < min < scale < max satellite pixels "
+               "per render pixel",
+           false;
+  }
+  if (!(render_follow_min_long_side >= 64 &&
+        render_follow_min_long_side <= render_follow_max_long_side &&
+        render_follow_max_long_side <= 16384)) {
+    return *error = "render follow long sides must satisfy 64 <= min <= max <= 16384", false;
+  }
   if (render_source != "auto" && render_source != "true_ortho" && render_source != "points") {
     return *error = "render source must be auto, true_ortho or points", false;
   }

@@ -24,6 +24,20 @@ struct PipelineOptions {
   // "true_ortho" or "points".
   int render_long_side = 1600;
   std::string render_source = "auto";
+  // The render's resolution follows the satellite's: when the GPS prior
+  // predicts, or the registration finds, a scale (satellite pixels per render
+  // pixel) outside [render_follow_min_scale, render_follow_max_scale], the
+  // view is re-rendered at render_follow_scale (longer side kept within the
+  // two bounds) and registered again; the first answer is kept when the
+  // second does not confirm it. render_follow_scale 0 = never. The aim is
+  // about 3x finer than the satellite: a render at the satellite's own
+  // resolution verified with far fewer features and a worse fit on the
+  // bench, so a fine render is only coarsened when it is extreme.
+  double render_follow_scale = 0.35;
+  double render_follow_min_scale = 1.0 / 24;
+  double render_follow_max_scale = 1.0;
+  int render_follow_min_long_side = 512;
+  int render_follow_max_long_side = 4096;
 
   RegisterOptions registration;
   // Where the flight is, when the user knows (the levelled model's scale and
@@ -39,7 +53,10 @@ struct PipelineOptions {
   // Georeference: output EPSG (0 = the site's UTM zone); vertical reference.
   int epsg = 0;
   std::optional<double> ground_height_m;
-  std::string dem;                    // DEM raster (`--dem`): the ground height under the render
+  std::string dem;  // DEM raster (`--dem`): the ground height under the render
+  // With --dem: the DEM is also a gravity cue (the model's ground fitted to
+  // it, the levelling's tilt corrected by the weighed result); --no-dem-tilt.
+  bool dem_tilt = true;
   std::string dem_vertical = "auto";  // what its values are: DemOptions::vertical
 
   bool force = false;  // redo every stage

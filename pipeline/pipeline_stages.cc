@@ -142,19 +142,85 @@ RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws,
 
 }  // namespace
 
+namespace {
+
+// q1_from_q2: pixels of view `b` into pixels of view `a` (both sample the
+// same model XY, +Y up, so the map is a scaling and a shift).
+Sim2 PixelAFromPixelB(const NadirView& a, const NadirView& b) {
+  const Eigen::Vector2d t = a.PixelFromModel(b.ModelFromPixel(Eigen::Vector2d::Zero()));
+  return Sim2(b.gsd / a.gsd, 0.0, t);
+}
+
+// The render again at the aim's resolution, registered around `first` (its
+// answer carried into the new pixels, verified there at full detail). Adopts
+// the new render and answer only when that registration confirms; `note`
+// says what happened.
+void FollowSatelliteResolution(const PipelineOptions& o, const fs::path& ws,
+                               const GeoRaster& raster, const RegistrationHints& hints,
+                               const ProgressCallback& progress, NadirView* view,
+                               RegistrationReport* report, Json* note) {
+  const fs::path png = ws / "nadir.follow.png";
+  const fs::path json = fs::path(png).replace_extension(".json");
+  const double first_scale = report->scale;
+  const NadirView next = RenderWorkspaceNadir(
+      o, ws, view->gsd * o.render_follow_scale / first_scale, png, progress, nullptr);
+  RegistrationHints around = hints;
+  around.satellite_from_query_prior = report->satellite_from_query * PixelAFromPixelB(*view, next);
+  around.prior_radius_px = std::max(
+      4.0, 0.02 * around.satellite_from_query_prior->scale * std::max(next.width, next.height));
+  around.rotation_tolerance_deg = 2.0;
+  around.scale_tolerance = 0.05;
+  const QueryImage q = LoadQueryImage(png.string());
+  RegistrationReport second = Register(q.image, q.mask, raster, around, o.registration, progress);
+  (*note)["first_scale"] = first_scale;
+  (*note)["rendered"] = {{"width", next.width}, {"height", next.height}, {"gsd", next.gsd}};
+  std::error_code ec;
+  if (second.ok()) {
+    fs::rename(png, ws / "nadir.png");
+    fs::rename(json, ws / "nadir.json");
+    (*note)["adopted"] = true;
+    *view = next;
+    *report = std::move(second);
+  } else {
+    fs::remove(png, ec);
+    fs::remove(json, ec);
+    (*note)["adopted"] = false;
+    (*note)["why_not"] = second.reason;
+  }
+}
+
+}  // namespace
+
 Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                       const ProgressCallback& progress) {
   const auto raster = GeoRaster::Open(satellite.string());
-  const NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
-  const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
+  NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
   Json notes = Json::object();
-  const RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
-  const RegistrationReport r =
+  RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
+  Json follow;
+  // The GPS prior says the render's pixels are far from the satellite's:
+  // render at the aim before registering.
+  if (hints.scale && RenderScaleOffAim(o, *hints.scale)) {
+    follow["predicted_scale"] = *hints.scale;
+    view = RenderWorkspaceNadir(o, ws, view.gsd * o.render_follow_scale / *hints.scale,
+                                ws / "nadir.png", progress, nullptr);
+    follow["rendered"] = {{"width", view.width}, {"height", view.height}, {"gsd", view.gsd}};
+    hints = HintsForRender(o, ws, view, *raster, &notes);
+  }
+  const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
+  RegistrationReport r =
       Register(query.image, query.mask, *raster, hints, o.registration, progress);
+  // The answer says so: render at the aim, register around the answer.
+  if (r.ok() && follow.is_null() && RenderScaleOffAim(o, r.scale)) {
+    FollowSatelliteResolution(o, ws, *raster, hints, progress, &view, &r, &follow);
+  }
+  if (!follow.is_null()) notes["resolution"] = follow;
   Json j = RegistrationReportToJson(r, *raster);
   j["hints"] = notes;
   WriteJsonFileAtomic(ws / "register.json", j);
-  WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), query.image, query.mask, *raster,
+  const bool rerendered = follow.is_object() && follow.value("adopted", false);
+  const QueryImage shown = rerendered ? LoadQueryImage((ws / "nadir.png").string()) : query;
+  WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), shown.image, shown.mask, *raster,
                            r);
   if (!r.ok()) throw NoAnswer("registration rejected: " + r.reason);
   Json f;
@@ -165,6 +231,7 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   f["residual_px"] = r.residual_px;
   f["scale"] = r.scale;
   f["rotation_deg"] = r.rotation_deg;
+  if (!follow.is_null()) f["render_width"] = view.width;
   return f;
 }
 

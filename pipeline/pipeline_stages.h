@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/json_io.h"
+#include "core/nadir_view.h"
 #include "georef/georef.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/report.h"
@@ -16,6 +17,16 @@ namespace geoalign {
 Json ReconstructStageFigures(const ReconstructReport& report);
 
 Json RenderStageOptionsJson(const PipelineOptions& o);
+// Renders the workspace's levelled model straight down into `png` (and the
+// .json beside it) at `gsd` model units per pixel, the longer side kept within
+// the render_follow bounds (gsd 0: render_long_side); returns the view and,
+// when `figures` is given, the render's figures.
+NadirView RenderWorkspaceNadir(const PipelineOptions& o, const std::filesystem::path& ws,
+                               double gsd, const std::filesystem::path& png,
+                               const ProgressCallback& progress, Json* figures);
+// True when a render whose pixels cover this many satellite pixels is too far
+// from the render_follow aim (and following is on): re-render.
+bool RenderScaleOffAim(const PipelineOptions& o, double satellite_px_per_render_px);
 Json RunRenderStage(const PipelineOptions& o, const std::filesystem::path& ws,
                     const ProgressCallback& progress);
 

@@ -24,7 +24,8 @@ Json GeorefStageOptionsJson(const PipelineOptions& o) {
   return {{"epsg", o.epsg},
           {"ground_height_m", o.ground_height_m ? Json(*o.ground_height_m) : Json()},
           {"dem", o.dem},
-          {"dem_vertical", o.dem_vertical}};
+          {"dem_vertical", o.dem_vertical},
+          {"dem_tilt", o.dem_tilt}};
 }
 
 std::optional<GpsPrior> GpsPriorForGeoref(const std::string& reconstruct_json) {
@@ -69,6 +70,7 @@ GeorefOptions GeorefOptionsFor(const PipelineOptions& o) {
   GeorefOptions options;
   options.output_epsg = o.epsg;
   options.ground_height_m = o.ground_height_m;
+  options.dem_tilt.enabled = o.dem_tilt;
   return options;
 }
 
@@ -84,6 +86,13 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
     DemOptions dem_options;
     dem_options.vertical = o.dem_vertical;
     inputs.dem = DemRaster::Open(o.dem, dem_options);
+    if (o.dem_tilt) {
+      const PointCloud points = LoadLeveledWorkspace(ws).points;
+      inputs.points_leveled.reserve(points.size());
+      for (const Eigen::Vector3d& p : points.positions) {
+        inputs.points_leveled.push_back(points.origin + p);
+      }
+    }
   }
   const GeorefResult r = ComputeGeoref(inputs, *raster, options);
   Json effective = JsonFromGeorefOptions(options);

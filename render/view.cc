@@ -35,6 +35,14 @@ NadirView CompleteNadirView(const PartialNadirView& p, const Eigen::Vector2d& ex
   size = size.cwiseMax(1e-9 * std::max(1.0, longest));
 
   v.gsd = p.gsd;
+  if (v.gsd > 0 && p.width <= 0 && p.height <= 0) {
+    const double long_px = std::max(size.x(), size.y()) / v.gsd;
+    if (p.max_long_side > 0 && long_px > p.max_long_side) {
+      v.gsd = std::max(size.x(), size.y()) / p.max_long_side;
+    } else if (p.min_long_side > 0 && long_px < p.min_long_side) {
+      v.gsd = std::max(size.x(), size.y()) / p.min_long_side;
+    }
+  }
   if (v.gsd <= 0) {
     if (p.width > 0 && p.height > 0) {
       v.gsd = std::max(size.x() / p.width, size.y() / p.height);

@@ -24,6 +24,11 @@ struct PartialNadirView {
   // When neither gsd nor a size is given: the longer side gets this many pixels.
   int default_long_side = 2048;
   double margin_fraction = 0.0;  // extra border around the extent, per side
+  // With a gsd and no size given: the longer side is kept within these many
+  // pixels by coarsening or refining the gsd (0 = no bound). A gsd chosen to
+  // follow another image's resolution stays a sensible size this way.
+  int min_long_side = 0;
+  int max_long_side = 0;
 };
 
 // Completes `partial` so that the view covers [min, max] (model XY):

@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "core/json_io.h"
+#include "core/nadir_view.h"
 #include "georef/geodesy.h"
 #include "tests/cli_runner.h"
 #include "tests/pipeline/pipeline_fixture.h"
@@ -318,6 +319,49 @@ TEST_F(Pipeline, FullDiskFailsCleanlyAndARerunFinishes) {
   EXPECT_EQ(report["stages"][0]["status"], "skipped (up to date)");
   EXPECT_EQ(report["stages"][1]["status"], "done");
   EXPECT_TRUE(fs::exists(ws / "outputs" / "cameras.csv"));
+}
+
+// The render follows the satellite's resolution: a render far coarser than
+// the satellite (200 px for a flight the 1600 px default renders at ~0.2
+// satellite px per pixel) is rendered again at the aim, before registering
+// when the GPS prior predicts the scale, after the first answer without it;
+// the cameras are no worse than with the coarse render kept.
+TEST_F(Pipeline, CoarseRenderIsRenderedAgainAtTheSatellitesResolution) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  auto run = [&](const std::string& name, const std::string& flags, Json* reg) {
+    const fs::path ws = Root() / name;
+    fs::remove_all(ws);
+    fs::copy(Ws(), ws, fs::copy_options::recursive);
+    const Result r = RunCli(RunArgs(Survey() / "images", ws) + " --render-size 200 " + flags);
+    EXPECT_EQ(r.code, 0) << name << ": " << r.out;
+    *reg = ReadJsonFile(ws / "register.json");
+    return HorizontalErrors(ws / "outputs" / "cameras.csv", Survey() / "truth.json");
+  };
+  Json kept, predicted, answered;
+  const std::vector<double> coarse = run("ws_coarse", "--render-follow-scale 0", &kept);
+  const std::vector<double> gps = run("ws_follow_gps", "", &predicted);
+  const std::vector<double> nogps = run("ws_follow_nogps", "--no-gps-prior", &answered);
+  ASSERT_FALSE(kept["hints"].contains("resolution")) << kept["hints"].dump();
+  // With the GPS prior: rendered at the aim before the registration.
+  const Json& p = predicted["hints"]["resolution"];
+  EXPECT_GT(p["predicted_scale"].get<double>(), 1.0) << p.dump();
+  EXPECT_NEAR(predicted["scale"].get<double>(), 0.35, 0.35 * 0.2) << predicted.dump();
+  // Without it: the first answer's scale says so; the second registration,
+  // around the first answer, confirms it and is adopted.
+  const Json& a = answered["hints"]["resolution"];
+  EXPECT_GT(a["first_scale"].get<double>(), 1.0) << a.dump();
+  EXPECT_TRUE(a["adopted"].get<bool>()) << a.dump();
+  EXPECT_NEAR(answered["scale"].get<double>(), 0.35, 0.35 * 0.05) << answered.dump();
+  EXPECT_EQ(ReadNadirViewJson((Root() / "ws_follow_nogps" / "nadir.json").string()).width,
+            a["rendered"]["width"].get<int>());
+  ASSERT_FALSE(coarse.empty());
+  for (const auto* e : {&gps, &nogps}) {
+    ASSERT_EQ(e->size(), coarse.size());
+    std::printf("render follow: median camera error %.2f m (coarse render kept: %.2f m)\n",
+                (*e)[e->size() / 2], coarse[coarse.size() / 2]);
+    EXPECT_LE((*e)[e->size() / 2], coarse[coarse.size() / 2] + 0.1);
+    EXPECT_LE((*e)[e->size() / 2], 2.0);
+  }
 }
 
 TEST_F(Pipeline, SatelliteThatDoesNotCoverTheFlightIsRejectedWithTheReason) {

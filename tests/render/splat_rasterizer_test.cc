@@ -419,6 +419,22 @@ TEST(NadirView, SamplingJsonAndCoverage) {
   const NadirView d = CompleteNadirView(q, Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 5));
   EXPECT_DOUBLE_EQ(d.gsd, 0.1);
   EXPECT_EQ(d.height, 50);
+  // A gsd that would make the longer side leave [min, max] is coarsened or refined.
+  PartialNadirView bounded;
+  bounded.gsd = 0.001;
+  bounded.min_long_side = 64;
+  bounded.max_long_side = 512;
+  const NadirView fine = CompleteNadirView(bounded, Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 5));
+  EXPECT_EQ(fine.width, 512);
+  EXPECT_DOUBLE_EQ(fine.gsd, 10.0 / 512);
+  bounded.gsd = 1.0;
+  const NadirView coarse =
+      CompleteNadirView(bounded, Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 5));
+  EXPECT_EQ(coarse.width, 64);
+  EXPECT_EQ(coarse.height, 32);
+  bounded.gsd = 0.05;  // inside the bounds: kept
+  EXPECT_DOUBLE_EQ(CompleteNadirView(bounded, Eigen::Vector2d(0, 0), Eigen::Vector2d(10, 5)).gsd,
+                   0.05);
 }
 
 TEST(PointsToSplats, SparsePointsRenderClosed) {

@@ -1,0 +1,156 @@
+// The DEM as a gravity cue: a levelling off gravity by 1.5 degrees leaves the
+// model's ground leaning against a DEM of the true terrain; georef measures
+// the lean, weighs it against the levelling's sigma and takes it out, so the
+// cameras land where they were (not height x 1.5 degrees off).
+#include "georef/dem_tilt.h"
+
+#include <cmath>
+#include <filesystem>
+
+#include <gtest/gtest.h>
+
+#include "georef/geodesy.h"
+#include "georef/georef.h"
+#include "tests/georef/synthetic_georef.h"
+
+namespace geoalign {
+namespace {
+
+namespace fs = std::filesystem;
+using testing_georef::MakeSyntheticGeoref;
+using testing_georef::SyntheticGeoref;
+
+// The true ground: a 4% slope down to the south-west with gentle bumps (ENU metres).
+double TrueGroundEnuZ(double e, double n) {
+  return 0.04 * e + 0.025 * n + 0.6 * std::sin(e / 17.0) * std::cos(n / 23.0);
+}
+
+struct TiltedCase {
+  SyntheticGeoref s;
+  GeorefInputs in;
+  Sim3 leveled_true_from_leveled_given;
+};
+
+// The synthetic problem with the ground above, a DEM of it, the model's
+// ground points, and a levelling off by `error_deg` claiming `claimed_sigma_deg`.
+TiltedCase MakeTiltedCase(const std::string& name, double error_deg, double claimed_sigma_deg) {
+  TiltedCase c;
+  const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / ("dem_tilt_" + name);
+  fs::remove_all(dir);
+  c.s = MakeSyntheticGeoref(dir);
+  const SyntheticGeoref& s = c.s;
+  const LocalEnu enu = s.TrueEnu();
+  // DEM: 2 m posts over 400 m x 400 m around the origin, UTM 13N, ellipsoidal.
+  const UtmZone zone{13, true};
+  const Eigen::Vector2d o = UtmFromWgs84(s.lat0, s.lon0, zone);
+  const int n = 200;
+  const double post = 2.0;
+  const GeoTransform gt = {o.x() - 200, post, 0, o.y() + 200, 0, -post};
+  std::vector<float> heights;
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < n; ++j) {
+      const Eigen::Vector2d utm(gt[0] + (j + 0.5) * post, gt[3] - (i + 0.5) * post);
+      const Eigen::Vector2d ll = Wgs84FromUtm(utm, zone);
+      const Eigen::Vector3d e = enu.EnuFromWgs84(ll.x(), ll.y(), s.h0);
+      heights.push_back(
+          static_cast<float>(enu.Wgs84FromEnu({e.x(), e.y(), TrueGroundEnuZ(e.x(), e.y())}).z()));
+    }
+  }
+  const std::string dem_tif = (dir / "dem.tif").string();
+  WriteDemGeoTiff(dem_tif, heights, n, n, gt, "EPSG:32613");
+  DemOptions dem_options;
+  dem_options.vertical = "ellipsoid";
+  // The levelling's error: a rotation about a horizontal axis through the
+  // render's centre on the ground.
+  const Eigen::Vector3d c0(s.nadir.center.x(), s.nadir.center.y(), 0);
+  const Eigen::Quaterniond q(
+      Eigen::AngleAxisd(error_deg * M_PI / 180, Eigen::Vector3d(0.6, 0.8, 0).normalized()));
+  const Sim3 given_from_true(1.0, q, c0 - q * c0);
+  c.leveled_true_from_leveled_given = given_from_true.Inverse();
+  c.in = InputsOf(s);
+  c.in.leveled_from_model = given_from_true * s.leveled_from_model;
+  c.in.tilt_sigma_deg = claimed_sigma_deg;
+  c.in.tilt_source = "flight_plane";
+  c.in.dem = DemRaster::Open(dem_tif, dem_options);
+  // The model's ground points under the render, in the given leveled frame.
+  const Sim3 leveled_from_enu = s.enu_from_leveled.Inverse();
+  for (int a = 0; a < 60; ++a) {
+    for (int b = 0; b < 45; ++b) {
+      const Eigen::Vector2d xy = s.nadir.ModelFromPixel(
+          Eigen::Vector2d(s.nadir.width * (a + 0.5) / 60, s.nadir.height * (b + 0.5) / 45));
+      const Eigen::Vector3d e = s.enu_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0);
+      const Eigen::Vector3d p_true =
+          leveled_from_enu * Eigen::Vector3d(e.x(), e.y(), TrueGroundEnuZ(e.x(), e.y()));
+      c.in.points_leveled.push_back(given_from_true * p_true);
+    }
+  }
+  return c;
+}
+
+double WorstCameraErrorM(const TiltedCase& c, const GeorefResult& g) {
+  const LocalEnu truth = c.s.TrueEnu();
+  double worst = 0;
+  for (size_t i = 0; i < c.s.images_in_model.size(); ++i) {
+    const Eigen::Vector3d llh = g.Wgs84FromModel(CameraCenter(c.s.images_in_model[i]));
+    const Eigen::Vector3d got = truth.EnuFromWgs84(llh.x(), llh.y(), llh.z());
+    worst = std::max(worst, (got - c.s.camera_centers_enu[i]).head<2>().norm());
+  }
+  return worst;
+}
+
+TEST(DemTilt, TakesOutALevellingErrorTheDemSees) {
+  const TiltedCase c = MakeTiltedCase("error", 1.5, 1.0);
+  const auto satellite = GeoRaster::Open(c.s.satellite_tif);
+  GeorefOptions off;
+  off.dem_tilt.enabled = false;
+  const GeorefResult before = ComputeGeoref(c.in, *satellite, off);
+  const GeorefResult after = ComputeGeoref(c.in, *satellite, GeorefOptions{});
+  const double worst_before = WorstCameraErrorM(c, before);
+  const double worst_after = WorstCameraErrorM(c, after);
+  std::printf("dem tilt: lean %.3f deg (sigma %.3f), weight %.3f; worst camera %.2f m -> %.2f m\n",
+              after.dem_tilt.tilt_deg, after.dem_tilt.sigma_deg, after.dem_tilt.weight,
+              worst_before, worst_after);
+  EXPECT_EQ(before.dem_tilt.status, "unused");
+  ASSERT_EQ(after.dem_tilt.status, "ok") << after.dem_tilt.reason;
+  EXPECT_NEAR(after.dem_tilt.tilt_deg, 1.5, 0.1);
+  EXPECT_GT(worst_before, 0.9);  // 40-60 m up x 1.5 degrees
+  EXPECT_LT(worst_after, 0.25);
+  EXPECT_FALSE(after.dem_tilt.disagrees);
+  EXPECT_EQ(after.uncertainty.tilt_source, "flight_plane+dem");
+  EXPECT_LT(after.uncertainty.tilt_sigma_deg, 0.3);
+  EXPECT_GT(after.dem_tilt.sigma_deg, 0.0);
+  // georef.json states the cue.
+  const Json j = GeorefJsonFromResult(after);
+  EXPECT_EQ(j["vertical_reference"]["dem"]["tilt"]["status"], "ok") << j.dump();
+}
+
+TEST(DemTilt, AConfidentLevellingTheDemContradictsIsAWarning) {
+  const TiltedCase c = MakeTiltedCase("disagree", 1.5, 0.05);
+  const auto satellite = GeoRaster::Open(c.s.satellite_tif);
+  const GeorefResult g = ComputeGeoref(c.in, *satellite, GeorefOptions{});
+  ASSERT_EQ(g.dem_tilt.status, "ok");
+  EXPECT_TRUE(g.dem_tilt.disagrees);
+  bool warned = false;
+  for (const std::string& w : g.warnings) warned |= w.find("against the DEM") != std::string::npos;
+  EXPECT_TRUE(warned);
+}
+
+TEST(DemTilt, FitIsRobustToTreesAndNeedsEnoughPoints) {
+  // A flat ground with 20% of the points 8-15 m up (canopy): no lean found.
+  std::vector<GroundHeightDifference> d;
+  for (int i = 0; i < 40; ++i) {
+    for (int j = 0; j < 40; ++j) {
+      const double canopy = (i * 7 + j * 3) % 5 == 0 ? 8.0 + (i % 8) : 0.0;
+      d.push_back({Eigen::Vector2d(5.0 * i, 5.0 * j), 3.0 + canopy + 0.1 * std::sin(i * j)});
+    }
+  }
+  const DemTiltReport r = FitDemTilt(d, 1.0, DemTiltOptions{});
+  ASSERT_EQ(r.status, "ok") << r.reason;
+  EXPECT_LT(r.tilt_deg, 0.1);
+  EXPECT_NEAR(r.offset_m, 3.0, 0.3);
+  d.resize(10);
+  EXPECT_EQ(FitDemTilt(d, 1.0, DemTiltOptions{}).status, "unused");
+}
+
+}  // namespace
+}  // namespace geoalign
