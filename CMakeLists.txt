@@ -44,6 +44,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(GEOGRAPHICLIB REQUIRED IMPORTED_TARGET geographiclib)
 pkg_check_modules(EXIV2 REQUIRED IMPORTED_TARGET exiv2)
 find_package(nanoflann REQUIRED)
+find_package(TinyGLTF REQUIRED)  # georef: the splats as glTF (Debian ships it as a shared library)
 set(PCL_FIND_QUIETLY ON)
 find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus segmentation kdtree search registration)
 

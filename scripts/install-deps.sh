@@ -18,6 +18,7 @@ PACKAGES=(
   libceres-dev                                   # register: robust refinement
   libgdal-dev gdal-bin                           # georef: rasters, CRS; gdalinfo for tests
   libgeographiclib-dev                           # georef: UTM, ENU, geodesy
+  libtinygltf-dev                                # georef: the splats as glTF (KHR_gaussian_splatting)
   chromium                                       # tests: the HTML report in a real headless browser
   clang-format clang-tidy                        # scripts/lint.sh: the house style
   dpkg-dev file                                  # scripts/package.sh: dpkg-shlibdeps for the .deb's Depends

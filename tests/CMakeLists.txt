@@ -49,9 +49,10 @@ set(GEOALIGN_SERIAL_SUITES_locate Locate)
 set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d
     opencv_calib3d)
-set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs)
+set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_locate opencv_core opencv_imgcodecs)
 set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)
+set(GEOALIGN_TEST_EXTRA_georef TinyGLTF::TinyGLTF)  # the glTF read back by tinygltf
 
 foreach(folder core reconstruct render register georef locate merge synth pipeline app)
   geoalign_test_suite(${folder})
