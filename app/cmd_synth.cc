@@ -93,6 +93,10 @@ int RunSynth(int argc, char** argv) {
       ->capture_default_str();
   app.add_option("--samples", o.photo_samples_per_axis, "Photo supersampling per axis")
       ->capture_default_str();
+  app.add_option("--splat-spacing", o.splat_spacing_m,
+                 "Also write OUT/splats_world.ply: the world as 3D Gaussian splats on a grid of "
+                 "this step (m); 0 = none")
+      ->capture_default_str();
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   try {
     o.flight.pattern = FlightPatternFromName(flight);
@@ -106,6 +110,8 @@ int RunSynth(int argc, char** argv) {
   std::printf("synth: %d photos, %s (%dx%d at %.2f m, EPSG:%d), %s in %.1f s\n", r.num_images,
               r.satellite_path.c_str(), r.satellite_width, r.satellite_height, r.satellite_gsd_m,
               r.epsg, r.truth_path.c_str(), r.time_total_s);
+  if (!r.splats_path.empty())
+    std::printf("synth: %d splats, %s\n", r.num_splats, r.splats_path.c_str());
   return 0;
 }
 

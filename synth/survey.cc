@@ -11,6 +11,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/log.h"
+#include "core/ply_io.h"
 #include "core/timer.h"
 #include "georef/dem.h"
 #include "georef/geodesy.h"
@@ -19,6 +20,7 @@
 #include "synth/drape.h"
 #include "synth/noise.h"
 #include "synth/photo.h"
+#include "synth/splats.h"
 
 namespace geoalign {
 namespace fs = std::filesystem;
@@ -483,6 +485,8 @@ bool SynthSurveyOptions::IsValid(std::string* error) const {
     return fail("photo samples must be in 1..8");
   if (relief_m < 0 || building_density < 0 || tree_density < 0 || num_ponds < 0)
     return fail("world parameters must be >= 0");
+  if (!(splat_spacing_m == 0 || (splat_spacing_m >= 0.05 && splat_spacing_m <= 20)))
+    return fail("--splat-spacing must be 0 (no splats) or in 0.05..20 m");
   return true;
 }
 
@@ -589,6 +593,8 @@ void ApplySynthOptionsJson(const Json& j, SynthSurveyOptions* o) {
         o->jpeg_quality = v.get<int>();
       else if (k == "photo_noise_sigma")
         o->photo_noise_sigma = v.get<double>();
+      else if (k == "splat_spacing_m")
+        o->splat_spacing_m = v.get<double>();
       else
         throw std::invalid_argument("unknown field '" + k + "'");
     } catch (const nlohmann::json::exception& e) {
@@ -647,6 +653,7 @@ Json SynthOptionsToJson(const SynthSurveyOptions& o) {
   j["photo_samples_per_axis"] = o.photo_samples_per_axis;
   j["jpeg_quality"] = o.jpeg_quality;
   j["photo_noise_sigma"] = o.photo_noise_sigma;
+  j["splat_spacing_m"] = o.splat_spacing_m;
   return j;
 }
 
@@ -707,7 +714,22 @@ SynthSurveyReport GenerateSynthSurvey(const SynthSurveyOptions& options_in,
   report.time_satellite_s = t_sat.Seconds();
   ReportProgress(progress, "satellite", 1, 1, sat.path.string());
 
-  // 5. The DEM, 6. the truth and the effective options.
+  // 5. The world as splats, when asked for.
+  if (options.splat_spacing_m > 0) {
+    SynthSplatOptions so;
+    so.center = options.flight.center;
+    so.half_extent_m = plan.flight_half * 1.1;
+    so.spacing_m = options.splat_spacing_m;
+    so.num_threads = options.num_threads;
+    const GaussianSplats splats =
+        SynthWorldSplats(sw.world, *sw.caster, SurveyDayLook(options.seed), so);
+    report.splats_path = (out / "splats_world.ply").string();
+    report.num_splats = static_cast<int>(splats.size());
+    WriteSplatsPly(report.splats_path, splats,
+                   {"geoalign synth: the world as splats, frame world (truth.json)"});
+  }
+
+  // 6. The DEM, 7. the truth and the effective options.
   WriteTruthDem(options, plan.world_options, sw.world, site, out);
   const fs::path truth_path = out / "truth.json";
   WriteJsonFileAtomic(truth_path, TruthJson(options, plan, sw, site, images, sat));

@@ -20,6 +20,8 @@
 //                      buildings_removed, buildings_added}, world {half_extent_m, num_buildings,
 //                      num_trees, num_ponds, texture}
 //   OUT/synth_options.json  the effective options
+//   OUT/splats_world.ply    with splat_spacing_m > 0: the world as splats (frame "world",
+//                           synth/splats.h)
 //
 // World frame: x = easting - origin easting, y = northing - origin northing
 // (UTM grid metres of the site's zone), z = ellipsoidal height - origin height.
@@ -79,6 +81,9 @@ struct SynthSurveyOptions {
   int photo_samples_per_axis = 2;
   int jpeg_quality = 92;
   double photo_noise_sigma = 1.5;
+  // OUT/splats_world.ply: the world as 3D Gaussian splats on a grid of this
+  // step (m) over the flight's footprint (synth/splats.h); 0 = none.
+  double splat_spacing_m = 0.0;
   int num_threads = 0;
 
   bool IsValid(std::string* error) const;
@@ -101,6 +106,8 @@ struct SynthSurveyReport {
   std::vector<std::string> image_paths;
   std::string satellite_path;
   std::string truth_path;
+  std::string splats_path;  // empty without splats
+  int num_splats = 0;
   int epsg = 0;
   double flight_half_extent_m = 0;
   double satellite_gsd_m = 0;
