@@ -19,7 +19,7 @@ int RunPipeline(int argc, char** argv) {
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   RequireDirectory(images, "--images");
   RequireReadableFile(satellite, "--satellite");
-  RequireOutputPath(out, "--out", {images, satellite, options.dem});
+  RequireOutputPath(out, "--out", {images, satellite, options.dem, options.splats});
   ApplyPipelineFlags(app, flags, common.threads, &options);
 
   CliSession session(common);

@@ -27,6 +27,10 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
       ->capture_default_str();
   app->add_option("--render-source", o->render_source, "auto, true_ortho or points")
       ->capture_default_str();
+  app->add_option("--splats", o->splats,
+                  "A trained 3D Gaussian splatting PLY in the frame of WS/model: the nadir view "
+                  "is rendered from it (default: WS/splats.ply when present) and run exports it "
+                  "georeferenced");
   app->add_option("--features", f->features, "rootsift, sift, akaze or orb")->capture_default_str();
   app->add_option("--rotation-steps", o->registration.rotation_steps, "Rotation sweep steps")
       ->capture_default_str();
@@ -80,6 +84,7 @@ void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads
   }
   if (app.count("--ground-height")) o->ground_height_m = f.ground_height;
   if (!o->dem.empty()) RequireReadableFile(o->dem, "--dem");
+  if (!o->splats.empty()) RequireReadableFile(o->splats, "--splats");
   o->num_threads = threads;
   o->reconstruct.num_threads = threads;
   o->registration.num_threads = threads;

@@ -7,6 +7,7 @@
 
 #include "core/cancel.h"
 #include "core/log.h"
+#include "core/nadir_view.h"
 #include "core/timer.h"
 #include "core/workspace_lock.h"
 #include "georef/crs.h"
@@ -15,6 +16,7 @@
 #include "pipeline/manifest.h"
 #include "pipeline/pipeline_stages.h"
 #include "pipeline/report.h"
+#include "pipeline/splats_input.h"
 
 namespace geoalign {
 
@@ -87,6 +89,19 @@ namespace {
 
 const char* const kStages[] = {"reconstruct", "render", "register", "georef", "export"};
 
+// Whether WS/nadir.json says the render was of a splat model (then the export writes them).
+bool RenderWasOfSplats(const fs::path& ws) {
+  std::error_code ec;
+  if (!fs::exists(ws / "nadir.json", ec)) return false;
+  try {
+    std::string source;
+    ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
+    return source == "splats";
+  } catch (const std::exception&) {
+    return false;
+  }
+}
+
 std::vector<fs::path> StageOutputs(const fs::path& ws, const std::string& stage) {
   if (stage == "reconstruct") {
     return {ws / "model_leveled", ws / "level.json", ws / "reconstruct.json"};
@@ -94,7 +109,7 @@ std::vector<fs::path> StageOutputs(const fs::path& ws, const std::string& stage)
   if (stage == "render") return {ws / "nadir.png", ws / "nadir.json"};
   if (stage == "register") return {ws / "register.json"};
   if (stage == "georef") return {ws / "georef.json"};
-  if (stage == "export") return ExportOutputs(ws / "outputs");
+  if (stage == "export") return ExportOutputs(ws / "outputs", RenderWasOfSplats(ws));
   return {};
 }
 
@@ -112,6 +127,9 @@ void RemoveOutputsFrom(const fs::path& ws, const std::string& stage) {
     // stay beside a later failure's report.
     std::error_code ec;
     if (std::string(s) == "render") fs::remove(ws / "outputs" / "nadir.jpg", ec);
+    if (std::string(s) == "export") {
+      for (const auto& p : ExportOutputs(ws / "outputs", true)) fs::remove(p, ec);
+    }
     if (std::string(s) == "register") {
       fs::remove(ws / "register.overlay.jpg", ec);
       fs::remove(ws / "outputs" / "overlay.jpg", ec);
@@ -192,8 +210,11 @@ class StageRunner {
 
 void RunGeorefStages(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                      const ProgressCallback& progress, StageRunner* runner) {
-  runner->Run("render", "", RenderStageOptionsJson(o),
-              [&] { return RunRenderStage(o, ws, progress); });
+  // A splat model is an input of the render: its content, not only its name.
+  const std::string splats = SplatsForWorkspace(o.splats, ws);
+  runner->Run("render",
+              splats.empty() ? "" : FingerprintOfFiles({splats}) + fs::absolute(splats).string(),
+              RenderStageOptionsJson(o), [&] { return RunRenderStage(o, ws, progress); });
   runner->Run("register", FingerprintOfFiles({satellite}) + fs::absolute(satellite).string(),
               RegisterStageOptionsJson(o),
               [&] { return RunRegisterStage(o, satellite, ws, progress); });

@@ -24,6 +24,10 @@ struct PipelineOptions {
   // "true_ortho" or "points".
   int render_long_side = 1600;
   std::string render_source = "auto";
+  // A trained 3D Gaussian splat model (PLY, frame of WS/model) to render
+  // instead of the photos (`--splats`); empty: WS/splats.ply when it exists
+  // (pipeline/splats_input.h). The export then writes the splats georeferenced.
+  std::string splats;
 
   RegisterOptions registration;
   // Where the flight is, when the user knows (the levelled model's scale and

@@ -145,7 +145,8 @@ RegistrationHints HintsForRender(const PipelineOptions& o, const fs::path& ws,
 Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                       const ProgressCallback& progress) {
   const auto raster = GeoRaster::Open(satellite.string());
-  const NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
+  std::string source;
+  const NadirView view = ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
   const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
   Json notes = Json::object();
   const RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
@@ -153,6 +154,7 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
       Register(query.image, query.mask, *raster, hints, o.registration, progress);
   Json j = RegistrationReportToJson(r, *raster);
   j["hints"] = notes;
+  j["query_source"] = source;  // what the nadir render was made from
   WriteJsonFileAtomic(ws / "register.json", j);
   WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), query.image, query.mask, *raster,
                            r);
@@ -329,9 +331,12 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
       s["center_lon"] = reg["center"].value("lon", 0.0);
     }
   }
+  const Json nadir_json = ReadIfPresent(ws / "nadir.json");
+  if (nadir_json.is_object()) s["render_source"] = nadir_json.value("source", "");
   const Json geo = ReadIfPresent(ws / "georef.json");
   if (geo.is_object()) {
     s["epsg"] = geo.value("epsg", 0);
+    if (geo.contains("splats")) s["splats"] = geo["splats"];
     if (geo.contains("warnings")) {
       for (const auto& w : geo["warnings"])
         report->warnings.push_back("georef: " + w.get<std::string>());

@@ -37,7 +37,13 @@ GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& 
 Json RunGeorefStage(const PipelineOptions& o, const std::filesystem::path& satellite,
                     const std::filesystem::path& ws, const ProgressCallback& progress);
 
-std::vector<std::filesystem::path> ExportOutputs(const std::filesystem::path& outputs_dir);
+// The export's files; with_splats: also splats_geo.ply and splats.glb (when
+// the render was of a splat model).
+std::vector<std::filesystem::path> ExportOutputs(const std::filesystem::path& outputs_dir,
+                                                 bool with_splats);
+// georef.json's `splats` block: the splat file the render used, and where and
+// in which CRS and offset run's export writes it.
+Json SplatsGeorefJson(const std::string& splats_path, const GeorefResult& georef);
 Json RunExportStage(const PipelineOptions& o, const std::filesystem::path& satellite,
                     const std::filesystem::path& ws, const ProgressCallback& progress);
 

@@ -8,6 +8,7 @@
 #include "core/log.h"
 #include "core/options.h"
 #include "core/ply_io.h"
+#include "pipeline/splats_input.h"
 #include "reconstruct/workspace.h"
 #include "render/image_io.h"
 #include "render/mesh_render.h"
@@ -70,6 +71,9 @@ bool NadirRenderRequest::IsValid(std::string* error) const {
       workspace_source != "points") {
     return *error = "workspace source must be auto, true_ortho or points", false;
   }
+  if (!workspace_splats.empty() && workspace.empty()) {
+    return *error = "workspace splats need a workspace", false;
+  }
   if (!(background.array() >= 0).all() || !(background.array() <= 1).all()) {
     return *error = "background must be 0..255 per channel", false;
   }
@@ -93,6 +97,7 @@ Json JsonFromNadirRenderRequest(const NadirRenderRequest& r) {
                {"margin_fraction", v.margin_fraction}};
   j["background"] = {r.background.x(), r.background.y(), r.background.z()};
   j["workspace_source"] = r.workspace_source;
+  if (!r.workspace_splats.empty()) j["workspace_splats"] = r.workspace_splats;
   j["num_threads"] = r.num_threads;
   return j;
 }
@@ -128,7 +133,13 @@ NadirRenderResult RenderNadir(const NadirRenderRequest& r, const ProgressCallbac
     out.frame = "leveled";
     out.view = ViewFor(r, ws.points.positions, ws.points.origin, 0.01);
     bool done = false;
-    if (r.workspace_source != "points" && !ws.images.empty()) {
+    if (!r.workspace_splats.empty()) {  // a trained splat model instead of the photos
+      SplatFit fit;
+      RenderSplatsInto(LeveledSplatsFitting(r.workspace_splats, ws, &fit), r, &out);
+      out.source = "splats";
+      out.figures["splat_fit"] = fit.ToJson();
+      done = true;
+    } else if (r.workspace_source != "points" && !ws.images.empty()) {
       try {
         TrueOrthoOptions to;
         to.num_threads = r.num_threads;

@@ -21,6 +21,9 @@ struct NadirRenderRequest {
   // For a workspace: "auto" (true ortho, points as splats when the photos
   // cannot be used), "true_ortho" or "points".
   std::string workspace_source = "auto";
+  // For a workspace: a splat PLY in the frame of WS/model to render instead
+  // (levelled, checked against the model: pipeline/splats_input.h).
+  std::string workspace_splats;
   int num_threads = 0;
   bool IsValid(std::string* error) const;
 };

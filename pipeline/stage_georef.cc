@@ -8,11 +8,14 @@
 #include "core/error.h"
 #include "core/nadir_view.h"
 #include "core/options.h"
+#include "core/ply_io.h"
 #include "georef/apply.h"
 #include "georef/export.h"
 #include "georef/georef.h"
 #include "georef/raster.h"
+#include "georef/splats_export.h"
 #include "pipeline/pipeline_stages.h"
+#include "pipeline/splats_input.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
 
@@ -89,7 +92,14 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
   Json effective = JsonFromGeorefOptions(options);
   effective["dem"] = o.dem;
   effective["dem_vertical"] = o.dem_vertical;
-  WriteGeorefJson((ws / "georef.json").string(), r, effective);
+  Json j = GeorefJsonFromResult(r);
+  j["options"] = effective;
+  std::string source;
+  ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
+  j["render_source"] = source;
+  const std::string splats = SplatsForWorkspace(o.splats, ws);
+  if (source == "splats" && !splats.empty()) j["splats"] = SplatsGeorefJson(splats, r);
+  WriteJsonFileAtomic(ws / "georef.json", j);
   ReportProgress(progress, "georef", 1, 1);
   Json f;
   f["epsg"] = r.epsg;
@@ -105,12 +115,31 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
   return f;
 }
 
-std::vector<fs::path> ExportOutputs(const fs::path& dir) {
-  return {dir / "cameras.csv", dir / "cameras.geojson", dir / "footprint.geojson",
-          dir / "ortho.tif", dir / "model_geo.ply"};
+Json SplatsGeorefJson(const std::string& splats_path, const GeorefResult& g) {
+  std::error_code ec;
+  const fs::path abs = fs::absolute(splats_path, ec);
+  return {{"source", ec ? splats_path : abs.string()},
+          {"frame", "model"},
+          {"ply", "outputs/splats_geo.ply"},
+          {"gltf", "outputs/splats.glb"},
+          {"epsg", g.epsg},
+          {"crs", "EPSG:" + std::to_string(g.epsg)},
+          {"offset", {g.crs_offset.x(), g.crs_offset.y(), g.crs_offset.z()}},
+          {"vertical", "metres above the WGS84 ellipsoid"}};
 }
 
-Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
+std::vector<fs::path> ExportOutputs(const fs::path& dir, bool with_splats) {
+  std::vector<fs::path> files = {dir / "cameras.csv", dir / "cameras.geojson",
+                                 dir / "footprint.geojson", dir / "ortho.tif",
+                                 dir / "model_geo.ply"};
+  if (with_splats) {
+    files.push_back(dir / "splats_geo.ply");
+    files.push_back(dir / "splats.glb");
+  }
+  return files;
+}
+
+Json RunExportStage(const PipelineOptions& o, const fs::path&, const fs::path& ws,
                     const ProgressCallback& progress) {
   const GeorefResult g = ReadGeorefJson((ws / "georef.json").string());
   const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
@@ -141,10 +170,19 @@ Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
   PointCloud points = lw.points;
   TransformPointCloud(model_from_leveled, &points, Eigen::Vector3d::Zero());
   WriteModelGeoPly((out / "model_geo.ply").string(), points, g);
-  ReportProgress(progress, "export", 1, 1);
   Json f;
   f["cameras"] = static_cast<int>(cameras.size());
   f["points"] = static_cast<int64_t>(points.size());
+  // The splats the render used, georeferenced.
+  const std::string splats = SplatsForWorkspace(o.splats, ws);
+  if (source == "splats" && !splats.empty()) {
+    const GaussianSplats geo = SplatsInCrs(ReadSplatsPly(splats), g);
+    WriteSplatsGeoPly((out / "splats_geo.ply").string(), geo, g);
+    WriteSplatsGlb((out / "splats.glb").string(), geo, g);
+    f["splats"] = static_cast<int64_t>(geo.size());
+    f["splats_sh_degree"] = geo.sh_degree;
+  }
+  ReportProgress(progress, "export", 1, 1);
   return f;
 }
 

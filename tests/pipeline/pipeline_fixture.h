@@ -35,7 +35,8 @@ class Pipeline : public ::testing::Test {
   static void SetUpTestSuite() {
     std::filesystem::remove_all(Root());
     std::filesystem::create_directories(Root());
-    synth_ = RunCli("synth --preset test --out " + Q(Survey()));
+    // --splat-spacing: the world as splats too (tests/pipeline/splats_test.cc).
+    synth_ = RunCli("synth --preset test --splat-spacing 1 --out " + Q(Survey()));
     if (synth_.code != 0) return;
     const auto t0 = std::chrono::steady_clock::now();
     run_ = RunCli(RunArgs(Survey() / "images", Ws()));
