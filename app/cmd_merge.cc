@@ -56,6 +56,16 @@ int RunMerge(int argc, char** argv) {
               r.overlap_residual_m ? (std::to_string(*r.overlap_residual_m) + " m").c_str()
                                    : "none (no overlap)",
               out.c_str());
+  std::string with_splats;
+  int num_splat_models = 0;
+  for (const auto& m : r.models) {
+    if (!m.has_splats) continue;
+    with_splats += (num_splat_models++ ? ", " : "") + m.workspace;
+  }
+  if (num_splat_models > 0) {
+    std::printf("splats from %d of %zu workspaces (%s): %s/splats.ply\n", num_splat_models,
+                r.models.size(), with_splats.c_str(), out.c_str());
+  }
   return 0;
 }
 

@@ -46,7 +46,26 @@ struct LoadedModel {
   std::vector<PosedImage> images;  // cam_from_common-ENU
   Sim3 common_from_model;
   bool has_splats = false;
+  fs::path splats;  // the splat model (frame of WS/model), when it has one
 };
+
+// The splats of a workspace: WS/splats.ply, else the file its render used
+// (georef.json's `splats.source`, written when `run --splats FILE` rendered
+// them); empty when neither exists.
+fs::path SplatsOfWorkspace(const fs::path& ws, const fs::path& georef_json) {
+  std::error_code ec;
+  if (fs::is_regular_file(ws / "splats.ply", ec)) return ws / "splats.ply";
+  try {
+    const Json g = ReadJsonFile(georef_json);
+    if (g.contains("splats") && g["splats"].is_object()) {
+      const fs::path p = g["splats"].value("source", "");
+      if (!p.empty() && fs::is_regular_file(p, ec)) return p;
+    }
+  } catch (const std::exception&) {
+    // georef.json itself was read (and checked) by ReadGeorefJson.
+  }
+  return {};
+}
 
 // ENU_a -> ENU_b is exactly rigid (both are Cartesian frames of ECEF): fit it
 // on a few points converted through WGS84.
@@ -210,7 +229,8 @@ LoadedModel LoadModel(const fs::path& ws, const LocalEnu* common) {
   TransformPointCloud(common_from_leveled, &m.points, Eigen::Vector3d::Zero());
   m.images = lw.images;
   TransformPosedImages(common_from_leveled, &m.images);
-  m.has_splats = fs::exists(ws / "splats.ply", ec);
+  m.splats = SplatsOfWorkspace(ws, georef_json);
+  m.has_splats = !m.splats.empty();
   return m;
 }
 
@@ -289,6 +309,7 @@ void GeolocateModels(const std::vector<LoadedModel>& models, const LocalEnu& com
     s.num_cameras = static_cast<int>(m.images.size());
     s.num_points = static_cast<int>(m.points.size());
     s.has_splats = m.has_splats;
+    s.splats = m.splats.string();
     report->models.push_back(s);
   }
 }
@@ -316,14 +337,14 @@ void WriteMergedSplats(const std::vector<LoadedModel>& models, const LocalEnu& c
   GaussianSplats all;
   for (const auto& m : models) {
     if (!m.has_splats) continue;
-    GaussianSplats s = ReadSplatsPly((m.workspace / "splats.ply").string());
+    GaussianSplats s = ReadSplatsPly(m.splats.string());
     TransformSplats(crs_from_common * m.common_from_model, &s, origin);
     if (all.size() == 0) {
       all = std::move(s);
       continue;
     }
     if (s.sh_degree != all.sh_degree) {
-      report->warnings.push_back(m.workspace.string() + "/splats.ply: SH degree differs, skipped");
+      report->warnings.push_back(m.splats.string() + ": SH degree differs, skipped");
       continue;
     }
     auto append = [](std::vector<float>* a, const std::vector<float>& b) {
@@ -390,7 +411,8 @@ Json MergeReportToJson(const MergeReport& r) {
     models.push_back({{"workspace", m.workspace},
                       {"num_cameras", m.num_cameras},
                       {"num_points", m.num_points},
-                      {"has_splats", m.has_splats}});
+                      {"has_splats", m.has_splats},
+                      {"splats", m.has_splats ? Json(m.splats) : Json()}});
   }
   j["models"] = models;
   j["overlap_residual_m"] = r.overlap_residual_m ? Json(*r.overlap_residual_m) : Json();

@@ -37,6 +37,7 @@ struct MergeModelSummary {
   int num_cameras = 0;
   int num_points = 0;
   bool has_splats = false;
+  std::string splats;  // its splat file (WS/splats.ply or georef.json's splats.source)
 };
 
 struct MergePairResidual {
