@@ -58,7 +58,7 @@ fs::path SplatsOfWorkspace(const fs::path& ws, const fs::path& georef_json) {
   try {
     const Json g = ReadJsonFile(georef_json);
     if (g.contains("splats") && g["splats"].is_object()) {
-      const fs::path p = g["splats"].value("source", "");
+      fs::path p = g["splats"].value("source", "");
       if (!p.empty() && fs::is_regular_file(p, ec)) return p;
     }
   } catch (const std::exception&) {

@@ -79,12 +79,12 @@ SplatFit MeasureSplatFit(const GaussianSplats& s, const PointCloud& points) {
   return fit;
 }
 
-GaussianSplats LeveledSplatsFitting(const std::string& path, const LeveledWorkspace& ws,
+GaussianSplats LeveledSplatsFitting(const std::string& path, const LeveledWorkspace& workspace,
                                     SplatFit* fit_out) {
   GaussianSplats s = ReadSplatsPly(path);
   if (s.size() == 0) throw BadInput(path, "no splats");
-  TransformSplats(ws.leveled_from_model, &s);
-  const SplatFit fit = MeasureSplatFit(s, ws.points);
+  TransformSplats(workspace.leveled_from_model, &s);
+  const SplatFit fit = MeasureSplatFit(s, workspace.points);
   if (fit_out) *fit_out = fit;
   if (fit.inside_fraction < 0.5 || !(fit.extent_ratio > 1.0 / 3 && fit.extent_ratio < 3.0)) {
     throw BadInput(path, "the splats do not fit the workspace's model (" +
