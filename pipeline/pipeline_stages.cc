@@ -336,7 +336,9 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
   const Json geo = ReadIfPresent(ws / "georef.json");
   if (geo.is_object()) {
     s["epsg"] = geo.value("epsg", 0);
-    if (geo.contains("splats")) s["splats"] = geo["splats"];
+    if (geo.contains("splats") && geo["splats"].is_object()) {
+      s["splats"] = geo["splats"].value("source", "");  // the splat file the render used
+    }
     if (geo.contains("warnings")) {
       for (const auto& w : geo["warnings"])
         report->warnings.push_back("georef: " + w.get<std::string>());

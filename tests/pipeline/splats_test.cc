@@ -115,6 +115,14 @@ TEST_F(Pipeline, SplatsOfAnotherFrameAreRefusedNamingTheFile) {
   EXPECT_EQ(r.code, 3) << r.out;
   EXPECT_NE(r.out.find("splats_world.ply: the splats do not fit"), std::string::npos) << r.out;
   EXPECT_FALSE(fs::exists(ws / "georef.json"));
+  // The same file as WS/splats.ply is picked up without --splats, and refused the same way.
+  fs::copy_file(Survey() / "splats_world.ply", ws / "splats.ply");
+  const CliResult picked =
+      RunCli("georef --workspace " + Q(ws) + " --satellite " + Q(Survey() / "satellite.tif"));
+  EXPECT_EQ(picked.code, 3) << picked.out;
+  EXPECT_NE(picked.out.find((ws / "splats.ply").string() + ": the splats do not fit"),
+            std::string::npos)
+      << picked.out;
 }
 
 }  // namespace
