@@ -38,6 +38,10 @@ struct PipelineOptions {
   double render_follow_max_scale = 1.0;
   int render_follow_min_long_side = 512;
   int render_follow_max_long_side = 4096;
+  // A trained 3D Gaussian splat model (PLY, frame of WS/model) to render
+  // instead of the photos (`--splats`); empty: WS/splats.ply when it exists
+  // (pipeline/splats_input.h). The export then writes the splats georeferenced.
+  std::string splats;
 
   RegisterOptions registration;
   // Where the flight is, when the user knows (the levelled model's scale and

@@ -194,7 +194,8 @@ void FollowSatelliteResolution(const PipelineOptions& o, const fs::path& ws,
 Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const fs::path& ws,
                       const ProgressCallback& progress) {
   const auto raster = GeoRaster::Open(satellite.string());
-  NadirView view = ReadNadirViewJson((ws / "nadir.json").string());
+  std::string source;
+  NadirView view = ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
   Json notes = Json::object();
   RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
   Json follow;
@@ -217,6 +218,7 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   if (!follow.is_null()) notes["resolution"] = follow;
   Json j = RegistrationReportToJson(r, *raster);
   j["hints"] = notes;
+  j["query_source"] = source;  // what the nadir render was made from
   WriteJsonFileAtomic(ws / "register.json", j);
   const bool rerendered = follow.is_object() && follow.value("adopted", false);
   const QueryImage shown = rerendered ? LoadQueryImage((ws / "nadir.png").string()) : query;
@@ -396,9 +398,14 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
       s["center_lon"] = reg["center"].value("lon", 0.0);
     }
   }
+  const Json nadir_json = ReadIfPresent(ws / "nadir.json");
+  if (nadir_json.is_object()) s["render_source"] = nadir_json.value("source", "");
   const Json geo = ReadIfPresent(ws / "georef.json");
   if (geo.is_object()) {
     s["epsg"] = geo.value("epsg", 0);
+    if (geo.contains("splats") && geo["splats"].is_object()) {
+      s["splats"] = geo["splats"].value("source", "");  // the splat file the render used
+    }
     if (geo.contains("warnings")) {
       for (const auto& w : geo["warnings"])
         report->warnings.push_back("georef: " + w.get<std::string>());

@@ -1,11 +1,13 @@
 // The render stage: the nadir view of the levelled model, through the same
 // RenderNadir() as `geoalign render --workspace` (the true orthophoto from
-// the photos by default, points as splats as the fallback): WS/nadir.png
+// the photos by default, points as splats as the fallback; a trained splat
+// model when one is given or WS/splats.ply exists): WS/nadir.png
 // (RGBA, alpha 0 where there is no data) and WS/nadir.json.
 #include <cmath>
 
 #include "pipeline/pipeline_stages.h"
 #include "pipeline/render_nadir.h"
+#include "pipeline/splats_input.h"
 
 namespace geoalign {
 
@@ -14,6 +16,7 @@ namespace fs = std::filesystem;
 Json RenderStageOptionsJson(const PipelineOptions& o) {
   return {{"long_side", o.render_long_side},
           {"source", o.render_source},
+          {"splats", o.splats},
           {"follow_scale", o.render_follow_scale},
           {"follow_min_scale", o.render_follow_min_scale},
           {"follow_max_scale", o.render_follow_max_scale},
@@ -27,6 +30,7 @@ NadirView RenderWorkspaceNadir(const PipelineOptions& o, const fs::path& ws, dou
   NadirRenderRequest request;
   request.workspace = ws.string();
   request.workspace_source = o.render_source;
+  request.workspace_splats = SplatsForWorkspace(o.splats, ws);
   request.view.default_long_side = o.render_long_side;
   request.view.margin_fraction = 0.02;
   if (gsd > 0) {
@@ -40,6 +44,7 @@ NadirView RenderWorkspaceNadir(const PipelineOptions& o, const fs::path& ws, dou
   if (figures) {
     *figures = result.figures;
     (*figures)["source"] = result.source;
+    if (!request.workspace_splats.empty()) (*figures)["splats"] = request.workspace_splats;
     (*figures)["width"] = result.view.width;
     (*figures)["height"] = result.view.height;
     (*figures)["gsd_model_units"] = result.view.gsd;
