@@ -4,8 +4,8 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
+#include "core/cancel.h"
 #include "core/error.h"
-#include "core/image_header.h"
 #include "core/json_io.h"
 #include "georef/raster.h"
 #include "pipeline/register_io.h"
@@ -61,6 +61,7 @@ int RunRegister(int argc, char** argv) {
   RequireReadableFile(satellite, "--satellite");
   RequireOutputPath(out, "--out", {query, satellite});
   CliSession session(common);
+  InstallInterruptHandlers();  // SIGINT/SIGTERM: stop at the search's next safe point (130/143)
   options.dense_refine = !no_dense;
   options.dense_search = !no_dense_search;
   options.num_threads = common.threads;
@@ -68,8 +69,7 @@ int RunRegister(int argc, char** argv) {
   std::string error;
   if (!options.IsValid(&error)) throw UsageError(error);
 
-  RequireDecodableSize(query);  // before the decoder allocates what the header declares
-  const QueryImage q = LoadQueryImage(query);
+  const QueryImage q = LoadQueryImage(query);  // its declared size checked before decoding
   {
     const int short_side = std::min(q.image.width, q.image.height);
     const int long_side = std::max(q.image.width, q.image.height);

@@ -11,6 +11,7 @@
 #include "core/workspace_lock.h"
 #include "georef/crs.h"
 #include "georef/dem.h"
+#include "georef/raster.h"
 #include "pipeline/batch.h"
 #include "pipeline/manifest.h"
 #include "pipeline/pipeline_stages.h"
@@ -290,6 +291,9 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
                                 const fs::path& satellite, const fs::path& ws,
                                 const ProgressCallback& progress) {
   return Guarded(o, /*with_reconstruct=*/true, satellite, ws, [&](RunReport* report) {
+    // The satellite raster checked before any COLMAP minutes are spent: a
+    // raster GDAL cannot read, or one without a geotransform or CRS, is exit 3 naming it.
+    GeoRaster::Open(satellite.string());
     StageRunner runner(o, ws, report);
     // Canonical, so that the same photos reached through a link are the same input.
     const fs::path images = fs::weakly_canonical(images_dir);
@@ -309,6 +313,7 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
 PipelineResult RunGeorefPipeline(const PipelineOptions& o, const fs::path& satellite,
                                  const fs::path& ws, const ProgressCallback& progress) {
   return Guarded(o, /*with_reconstruct=*/false, satellite, ws, [&](RunReport* report) {
+    GeoRaster::Open(satellite.string());  // checked before the render (exit 3 naming it)
     StageRunner runner(o, ws, report);
     // The reconstruction is an input here: fingerprint what it left.
     runner.Run("inputs",

@@ -6,11 +6,13 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/image_header.h"
 #include "register/image_util.h"
 
 namespace geoalign {
 
 QueryImage LoadQueryImage(const std::string& path) {
+  RequireDecodableSize(path);  // before the decoder allocates what the header declares
   cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
   if (raw.empty()) throw BadInput(path, "cannot read the image (missing, corrupt or unsupported)");
   if (raw.depth() == CV_16U) raw.convertTo(raw, CV_8U, 1.0 / 257.0);

@@ -14,7 +14,9 @@ struct QueryImage {
 };
 
 // Reads a photo or a render (PNG alpha = validity mask, 16-bit scaled to 8).
-// Throws BadInput (exit 3) naming the file when unreadable.
+// Throws BadInput (exit 3) naming the file when unreadable, or when its header
+// declares more pixels than core/image_header.h's decode budget (checked
+// before the decoder allocates them).
 QueryImage LoadQueryImage(const std::string& path);
 
 }  // namespace geoalign

@@ -9,9 +9,11 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/error.h"
 #include "georef/raster.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
+#include "register/query_image.h"
 #include "tests/cli_runner.h"
 
 namespace geoalign {
@@ -103,6 +105,39 @@ TEST(BadInputCli, RenderCapsItsSizeAndRefusesImpossiblePlyCounts) {
   ExpectError(RunCli(points + " --gsd 0" + out), 2, "--gsd");
   ExpectError(RunCli(points + " --out " + (d / "ok.ply").string()), 2, "it would be overwritten");
   EXPECT_FALSE(fs::exists(d / "o.png"));
+}
+
+TEST(BadInputCli, LoadQueryImageChecksTheDeclaredSizeBeforeDecoding) {
+  const fs::path d = TmpDir("query_image");
+  WritePngHeader(d / "nadir.png", 30000, 30000);
+  try {
+    LoadQueryImage((d / "nadir.png").string());
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("nadir.png: the image declares 30000 x 30000 pixels"),
+              std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(BadInputCli, RunChecksTheSatelliteBeforeReconstructing) {
+  const fs::path d = TmpDir("run_satellite");
+  fs::create_directories(d / "images");
+  const cv::Mat texture = ProceduralTexture(640, 480, 3);
+  for (int i = 0; i < 3; ++i) {
+    cv::imwrite((d / "images" / ("p" + std::to_string(i) + ".jpg")).string(), texture);
+  }
+  std::ofstream(d / "plain.tif") << "not a raster";
+  cv::imwrite((d / "nogeo.png").string(), texture);  // readable, no geotransform nor CRS
+  for (const char* sat : {"plain.tif", "nogeo.png", "missing.tif"}) {
+    const fs::path ws = d / (std::string("ws_") + sat);
+    const CliResult r = RunCli("run --quiet --images " + (d / "images").string() + " --satellite " +
+                               (d / sat).string() + " --out " + ws.string());
+    ExpectError(r, 3, sat);
+    EXPECT_FALSE(fs::exists(ws / "colmap")) << sat << ": COLMAP ran first";
+    EXPECT_FALSE(fs::exists(ws / "reconstruct.json")) << sat << ": reconstruct ran first";
+  }
 }
 
 }  // namespace
