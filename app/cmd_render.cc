@@ -3,6 +3,7 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
+#include "core/cancel.h"
 #include "core/error.h"
 #include "pipeline/render_nadir.h"
 
@@ -77,6 +78,7 @@ int RunRender(int argc, char** argv) {
   RequireOutputPath(out, "--out", {r.splats, r.points, r.mesh});
   r.num_threads = common.threads;
   CliSession session(common);
+  InstallInterruptHandlers();  // SIGINT/SIGTERM: the render stops between chunks (130/143)
   const NadirRenderResult result = RenderNadir(r, session.progress());
   WriteNadirRender(out, result);
   return 0;

@@ -4,6 +4,8 @@
 #include <atomic>
 #include <exception>
 
+#include "core/cancel.h"
+
 namespace geoalign {
 
 int EffectiveNumThreads(int requested) {
@@ -56,6 +58,7 @@ void ParallelFor(int64_t begin, int64_t end, const std::function<void(int64_t, i
     try {
       for (;;) {
         if (failed.load(std::memory_order_relaxed)) return;
+        ThrowIfInterrupted("a parallel loop");  // SIGINT/SIGTERM: stop within a chunk
         const int64_t start = next.fetch_add(grain);
         if (start >= end) return;
         const int64_t stop = std::min(end, start + grain);

@@ -50,6 +50,9 @@ class ThreadPool {
 // Calls fn(i, thread_index) for i in [begin, end), thread_index in
 // [0, num_threads). Items are handed out in chunks of `grain`. The first
 // exception thrown by any call stops the remaining items and is re-thrown.
+// An interruption (core/cancel.h) is a safe point between chunks: the loop
+// stops and throws Interrupted, so a long render or search stops within a
+// chunk's time of SIGINT/SIGTERM.
 void ParallelFor(int64_t begin, int64_t end,
                  const std::function<void(int64_t index, int thread_index)>& fn,
                  int num_threads = 0, int64_t grain = 1);

@@ -5,6 +5,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/cancel.h"
 #include "register/image_util.h"
 
 namespace geoalign {
@@ -112,6 +113,7 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
     ++min_level;
   std::mutex mu;
   for (double s : scales) {
+    ThrowIfInterrupted("the dense search's scales");
     int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
     level = std::max({level, min_level, 0});
     const int f = 1 << level;
@@ -137,6 +139,7 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
     cv::parallel_for_(cv::Range(0, static_cast<int>(rotations_deg.size())), [&](const cv::Range&
                                                                                     range) {
       for (int k = range.start; k < range.end; ++k) {
+        if (InterruptRequested()) return;  // thrown after the loop (not through OpenCV's threads)
         const double rot = rotations_deg[k];
         const double a = RadFromDeg(-rot);  // pixel-frame angle of satellite_from_query
         const double ca = std::cos(a), sa = std::sin(a);
@@ -178,6 +181,7 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
       }
     });
   }
+  ThrowIfInterrupted("the dense search's rotations");
   std::sort(found.begin(), found.end(), [](const DenseCandidate& a, const DenseCandidate& b) {
     if (a.significance != b.significance) return a.significance > b.significance;
     return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic

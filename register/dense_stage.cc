@@ -7,6 +7,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "core/cancel.h"
 #include "register/gate.h"
 #include "register/image_util.h"
 #include "register/registrar.h"
@@ -71,6 +72,7 @@ std::vector<RefinedPose> Registrar::RefineDenseCandidates(
     const std::vector<DenseCandidate>& candidates, RegistrationReport* report) {
   std::vector<RefinedPose> refined;
   for (const DenseCandidate& c : candidates) {
+    ThrowIfInterrupted("the dense refinement");
     const DenseRefinement r = RefineDenseCoarseToFine(query_grey_, query_mask_, sat_,
                                                       c.satellite_from_query, o_.field_align);
     RegistrationHypothesis h;

@@ -7,6 +7,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/cancel.h"
 #include "core/error.h"
 #include "core/log.h"
 #include "register/gate.h"
@@ -144,6 +145,7 @@ std::vector<std::pair<FineResult, int>> Registrar::VerifyCandidates(
   std::vector<std::pair<FineResult, int>> verified;
   const double best_coarse = distinct.empty() ? 0 : distinct[0].inliers;
   for (size_t k = 0; k < distinct.size() && static_cast<int>(k) < o_.max_verified; ++k) {
+    ThrowIfInterrupted("the verification of the candidates");
     const Candidate& c = distinct[k];
     if (k > 0 && (c.inliers < o_.verify_runner_up_ratio * best_coarse || c.inliers < 4)) break;
     const double radius = std::clamp(3.0 * c.rms_level_px * c.level_factor + 3 * c.level_factor,

@@ -8,6 +8,7 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/cancel.h"
 #include "core/estimators.h"
 #include "core/ransac.h"
 #include "register/gate.h"
@@ -306,6 +307,7 @@ void Registrar::Search(RegistrationReport* report) {
   const double half_width = SectorHalfWidth();
   int done = 0;
   for (double s : scales) {
+    ThrowIfInterrupted("the registration's scale search");
     ReportProgress(progress_, "register", done++, static_cast<int64_t>(scales.size()),
                    "scale " + std::to_string(s));
     SearchLevel lv;
@@ -336,6 +338,7 @@ void Registrar::Search(RegistrationReport* report) {
                      std::max(1.0, region_area / (lv.factor * lv.factor) / (cell * cell));
     int best_here = 0;
     for (double centre : sectors) {
+      ThrowIfInterrupted("the registration's rotation sectors");
       best_here = std::max(best_here, SearchSector(lv, votes, centre, half_width, cell, report));
     }
     timings_["ransac"] += t2.Seconds();

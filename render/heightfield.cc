@@ -4,6 +4,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "core/cancel.h"
+
 namespace geoalign {
 
 bool HeightFieldOptions::IsValid(std::string* error) const {
@@ -84,6 +86,7 @@ void RemoveOutlierCells(int win, double mads, HeightField* field, HeightFieldRep
   std::vector<float> local;
   std::vector<float> all_dev;
   for (int r = 0; r < f.rows; ++r) {
+    ThrowIfInterrupted("the height field's outlier cells");
     for (int c = 0; c < f.cols; ++c) {
       const size_t k = f.Index(c, r);
       if (!f.valid[k]) continue;
@@ -121,6 +124,7 @@ void FillHoles(int max_passes, HeightField* field, HeightFieldReport* rep) {
   std::vector<uint8_t> next = f.valid;
   std::vector<float> next_z = f.z;
   for (int pass = 0; pass < max_passes; ++pass) {
+    ThrowIfInterrupted("the height field's hole filling");
     bool changed = false;
     for (int r = 0; r < f.rows; ++r) {
       for (int c = 0; c < f.cols; ++c) {

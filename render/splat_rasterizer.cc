@@ -8,6 +8,7 @@
 
 #include <Eigen/Geometry>
 
+#include "core/cancel.h"
 #include "core/parallel.h"
 #include "core/sh_basis.h"
 #include "core/timer.h"
@@ -435,6 +436,7 @@ TileLists BinIntoTiles(const std::vector<Projected>& sorted, int ntx, int nty,
         uint32_t* counts = &cursor[static_cast<size_t>(c) * ntiles];
         const int64_t end = std::min(nv, (c + 1) * chunk);
         for (int64_t r = c * chunk; r < end; ++r) {
+          if ((r & 4095) == 0) ThrowIfInterrupted("binning the splats");
           ForEachTile(sorted[r], ntx, [&](int t) { ++counts[t]; });
         }
       },
@@ -469,6 +471,7 @@ TileLists BinIntoTiles(const std::vector<Projected>& sorted, int ntx, int nty,
         uint32_t* cur = &cursor[static_cast<size_t>(c) * ntiles];
         const int64_t end = std::min(nv, (c + 1) * chunk);
         for (int64_t r = c * chunk; r < end; ++r) {
+          if ((r & 4095) == 0) ThrowIfInterrupted("binning the splats");
           const uint32_t rank = static_cast<uint32_t>(r);
           ForEachTile(sorted[r], ntx, [&](int t) { lists.entries[cur[t]++] = rank; });
         }

@@ -5,6 +5,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <csignal>
 #include <cstdint>
 #include <filesystem>
@@ -17,6 +18,7 @@
 #include "core/error.h"
 #include "core/image_header.h"
 #include "core/json_io.h"
+#include "core/parallel.h"
 #include "core/ply_io.h"
 #include "core/workspace_lock.h"
 #include "tests/expect_bad_input.h"
@@ -192,6 +194,30 @@ TEST(Cancel, TheFlagThrowsAtTheNextSafePointWithTheSignalsExitCode) {
   EXPECT_EQ(InterruptExitCode(), 130);
   ClearInterruptForTesting();
   EXPECT_FALSE(InterruptRequested());
+}
+
+TEST(Cancel, AParallelLoopStopsAtTheNextChunkAfterTheFlag) {
+  ClearInterruptForTesting();
+  std::atomic<int64_t> calls{0};
+  try {
+    ParallelFor(
+        0, 1000000,
+        [&](int64_t i, int) {
+          ++calls;
+          if (i == 5000) RequestInterruptForTesting(SIGINT);
+        },
+        2, 100);
+    ADD_FAILURE() << "no Interrupted";
+  } catch (const Interrupted& e) {
+    EXPECT_EQ(e.signal(), SIGINT);
+  }
+  // The chunks under way finish; none is started after the flag.
+  EXPECT_LT(calls.load(), 5000 + 4 * 100);
+  ClearInterruptForTesting();
+  calls = 0;
+  ParallelFor(
+      0, 1000, [&](int64_t, int) { ++calls; }, 2, 10);
+  EXPECT_EQ(calls.load(), 1000);
 }
 
 }  // namespace
