@@ -700,7 +700,8 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
   const PlyHeader& h = reader.header();
   int vi = -1;
   const PlyElement& v = RequireElement(reader, "vertex", &vi);
-  if (v.count == 0) reader.Fail("element 'vertex' is empty (no splats)");
+  // An empty element is zero splats (as zero points or an empty mesh): the
+  // render then says there is no extent to cover (exit 2) unless the view is given.
 
   const int px = Require(reader, v, "x"), py = Require(reader, v, "y"),
             pz = Require(reader, v, "z");

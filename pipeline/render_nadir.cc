@@ -47,6 +47,15 @@ void RenderSplatsInto(const GaussianSplats& splats, const NadirRenderRequest& r,
   out->figures["splats"] = rep.num_splats;
   out->figures["visible"] = rep.num_visible;
   out->figures["render_s"] = rep.preprocess_s + rep.binning_s + rep.composite_s;
+  if (rep.num_clipped > 0) {  // the footprint cap (render/splat_rasterizer.h)
+    const std::string w = "render: " + std::to_string(rep.num_clipped) + " of " +
+                          std::to_string(rep.num_huge) +
+                          " splats each covering over 1/16 of the view were clipped (left out "
+                          "behind the front ones) to bound the work";
+    LogWarning(w);
+    out->figures["clipped_splats"] = rep.num_clipped;
+    out->figures["warning"] = w;
+  }
 }
 
 void PointsAsSplats(const PointCloud& cloud, const NadirRenderRequest& r, NadirRenderResult* out) {

@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <cstring>
 #include <stdexcept>
 
 #include <Eigen/Eigenvalues>
@@ -37,6 +38,81 @@ struct LocalShape {
   bool planar = false;
   Eigen::Quaternionf rotation = Eigen::Quaternionf::Identity();
 };
+
+// Each position's shape from its k nearest neighbours.
+std::vector<LocalShape> LocalShapes(const std::vector<Eigen::Vector3d>& pts,
+                                    const PointSplatOptions& options) {
+  const size_t n = pts.size();
+  CloudAdaptor adaptor{&pts};
+  KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  const int k = static_cast<int>(std::min<size_t>(options.num_neighbors, n - 1));
+  std::vector<LocalShape> shapes(n);
+  ParallelFor(
+      0, static_cast<int64_t>(n),
+      [&](int64_t i, int) {
+        LocalShape& sh = shapes[i];
+        if (k == 0) return;
+        std::array<size_t, kMaxNeighbors + 1> idx;
+        std::array<double, kMaxNeighbors + 1> d2;
+        const Eigen::Vector3d& p = pts[i];
+        const size_t found = tree.knnSearch(p.data(), k + 1, idx.data(), d2.data());
+        double sum = 0;
+        int count = 0;
+        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+        for (size_t j = 0; j < found; ++j) mean += pts[idx[j]];
+        mean /= static_cast<double>(std::max<size_t>(1, found));
+        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+        for (size_t j = 0; j < found; ++j) {
+          const Eigen::Vector3d d = pts[idx[j]] - mean;
+          cov += d * d.transpose();
+          if (idx[j] == static_cast<size_t>(i)) continue;
+          sum += std::sqrt(d2[j]);
+          ++count;
+        }
+        if (count == 0) return;
+        sh.sigma = static_cast<float>(options.scale_factor * sum / count);
+        if (!options.flatten || found < 4) return;
+        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
+        eig.computeDirect(cov);
+        const Eigen::Vector3d ev = eig.eigenvalues();  // ascending
+        if (!(ev[1] > 0) || ev[0] > options.planarity * ev[1]) return;
+        // Local axes: the two tangents, then the normal.
+        Eigen::Matrix3d axes;
+        axes.col(0) = eig.eigenvectors().col(2);
+        axes.col(1) = eig.eigenvectors().col(1);
+        axes.col(2) = axes.col(0).cross(axes.col(1)).normalized();
+        sh.planar = true;
+        sh.rotation = Eigen::Quaternionf(Eigen::Quaterniond(axes).normalized().cast<float>());
+      },
+      options.num_threads, 256);
+
+  return shapes;
+}
+
+// The distinct positions and each point's index among them; both empty when
+// every position is distinct (the usual cloud).
+std::vector<Eigen::Vector3d> DistinctPositions(const std::vector<Eigen::Vector3d>& positions,
+                                               std::vector<uint32_t>* distinct_of) {
+  distinct_of->clear();
+  std::vector<uint32_t> order(positions.size());
+  for (size_t i = 0; i < order.size(); ++i) order[i] = static_cast<uint32_t>(i);
+  auto key = [&](uint32_t i) {  // the bits: a strict order even for NaN
+    std::array<uint64_t, 3> bits;
+    std::memcpy(bits.data(), positions[i].data(), sizeof(bits));
+    return bits;
+  };
+  std::sort(order.begin(), order.end(), [&](uint32_t a, uint32_t b) { return key(a) < key(b); });
+  bool any = false;
+  for (size_t k = 1; k < order.size() && !any; ++k) any = key(order[k]) == key(order[k - 1]);
+  if (!any) return {};
+  std::vector<Eigen::Vector3d> distinct;
+  distinct_of->resize(positions.size());
+  for (size_t k = 0; k < order.size(); ++k) {
+    if (k == 0 || key(order[k]) != key(order[k - 1])) distinct.push_back(positions[order[k]]);
+    (*distinct_of)[order[k]] = static_cast<uint32_t>(distinct.size() - 1);
+  }
+  return distinct;
+}
 
 }  // namespace
 
@@ -73,48 +149,18 @@ GaussianSplats SplatsFromPoints(const PointCloud& cloud, const PointSplatOptions
     return s;
   }
 
-  CloudAdaptor adaptor{&cloud.positions};
-  KdTree tree(3, adaptor, nanoflann::KDTreeSingleIndexAdaptorParams(16));
-  const int k = static_cast<int>(std::min<size_t>(options.num_neighbors, n - 1));
-  std::vector<LocalShape> shapes(n);
-  ParallelFor(
-      0, static_cast<int64_t>(n),
-      [&](int64_t i, int) {
-        LocalShape& sh = shapes[i];
-        if (k == 0) return;
-        std::array<size_t, kMaxNeighbors + 1> idx;
-        std::array<double, kMaxNeighbors + 1> d2;
-        const Eigen::Vector3d& p = cloud.positions[i];
-        const size_t found = tree.knnSearch(p.data(), k + 1, idx.data(), d2.data());
-        double sum = 0;
-        int count = 0;
-        Eigen::Vector3d mean = Eigen::Vector3d::Zero();
-        for (size_t j = 0; j < found; ++j) mean += cloud.positions[idx[j]];
-        mean /= static_cast<double>(std::max<size_t>(1, found));
-        Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
-        for (size_t j = 0; j < found; ++j) {
-          const Eigen::Vector3d d = cloud.positions[idx[j]] - mean;
-          cov += d * d.transpose();
-          if (idx[j] == static_cast<size_t>(i)) continue;
-          sum += std::sqrt(d2[j]);
-          ++count;
-        }
-        if (count == 0) return;
-        sh.sigma = static_cast<float>(options.scale_factor * sum / count);
-        if (!options.flatten || found < 4) return;
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig;
-        eig.computeDirect(cov);
-        const Eigen::Vector3d ev = eig.eigenvalues();  // ascending
-        if (!(ev[1] > 0) || ev[0] > options.planarity * ev[1]) return;
-        // Local axes: the two tangents, then the normal.
-        Eigen::Matrix3d axes;
-        axes.col(0) = eig.eigenvectors().col(2);
-        axes.col(1) = eig.eigenvectors().col(1);
-        axes.col(2) = axes.col(0).cross(axes.col(1)).normalized();
-        sh.planar = true;
-        sh.rotation = Eigen::Quaternionf(Eigen::Quaterniond(axes).normalized().cast<float>());
-      },
-      options.num_threads, 256);
+  // Neighbourhoods of the distinct positions: many points at one position
+  // (a degenerate cloud) leave the k-d tree a leaf it cannot split, which
+  // every query would then scan (minutes for 200 000 points at one place).
+  std::vector<uint32_t> distinct_of;
+  const std::vector<Eigen::Vector3d> distinct = DistinctPositions(cloud.positions, &distinct_of);
+  std::vector<LocalShape> shapes =
+      LocalShapes(distinct_of.empty() ? cloud.positions : distinct, options);
+  if (!distinct_of.empty()) {
+    std::vector<LocalShape> per_point(n);
+    for (size_t i = 0; i < n; ++i) per_point[i] = shapes[distinct_of[i]];
+    shapes.swap(per_point);
+  }
 
   std::vector<float> sigmas;
   sigmas.reserve(n);

@@ -412,6 +412,30 @@ std::vector<Projected> SortByDepth(std::vector<Projected>* proj, int num_threads
   return sorted;
 }
 
+// The footprint cap (SplatRenderOptions::huge_view_fraction): in depth order,
+// huge splats past the work budget are removed (the order of the rest kept).
+void ClipHugeSplats(const SplatRenderOptions& options, int64_t view_px,
+                    std::vector<Projected>* sorted, SplatRenderReport* report) {
+  const double huge_px = options.huge_view_fraction * static_cast<double>(view_px);
+  int64_t huge_work = 0;
+  size_t kept = 0;
+  for (size_t i = 0; i < sorted->size(); ++i) {
+    const Projected& s = (*sorted)[i];
+    const int64_t area = (int64_t{s.x1} - s.x0 + 1) * (int64_t{s.y1} - s.y0 + 1);
+    if (static_cast<double>(area) > huge_px) {
+      ++report->num_huge;
+      if (huge_work + area > options.max_huge_work_px) {
+        ++report->num_clipped;
+        continue;
+      }
+      huge_work += area;
+    }
+    if (kept != i) (*sorted)[kept] = s;
+    ++kept;
+  }
+  sorted->resize(kept);
+}
+
 // Every tile's list of splat ranks (in the depth order): tile t's entries
 // are entries[tile_start[t] .. tile_start[t + 1]).
 struct TileLists {
@@ -516,8 +540,9 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   report.preprocess_s = watch.Seconds();
   watch.Restart();
   int64_t peak_sort_bytes = 0;
-  const std::vector<Projected> sorted =
+  std::vector<Projected> sorted =
       SortByDepth(&proj, options.num_threads, num_threads, &peak_sort_bytes);
+  ClipHugeSplats(options, static_cast<int64_t>(width) * height, &sorted, &report);
   report.sort_s = watch.Seconds();
   watch.Restart();
   const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
@@ -528,7 +553,7 @@ SplatRenderReport Render(const GaussianSplats& splats, const Projection& project
   CompositeTiles(composite, sorted, lists, ntx, width, height, options, &counters, image);
   report.composite_s = watch.Seconds();
 
-  report.num_visible = static_cast<int64_t>(sorted.size());
+  report.num_visible = static_cast<int64_t>(sorted.size()) + report.num_clipped;
   for (const TileCounters& c : counters) {
     report.num_evaluations += c.evaluations;
     report.num_blended += c.blended;
@@ -556,6 +581,10 @@ bool SplatRenderOptions::IsValid(std::string* error) const {
   if (!(low_pass_px2 >= 0) || !std::isfinite(low_pass_px2)) {
     return *error = "low_pass_px2 must be >= 0", false;
   }
+  if (!(huge_view_fraction > 0 && huge_view_fraction <= 1)) {
+    return *error = "huge_view_fraction must be in (0, 1]", false;
+  }
+  if (max_huge_work_px < 0) return *error = "max_huge_work_px must be >= 0", false;
   return true;
 }
 

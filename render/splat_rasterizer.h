@@ -63,6 +63,15 @@ struct SplatRenderOptions {
   // baseline (x86-64 SSE2) build of the same code. The images agree to
   // float rounding.
   bool cpu_dispatch = true;
+  // The footprint cap, which bounds the work of degenerate inputs (thousands
+  // of splats each covering much of the view): a splat whose pixel box (where
+  // its alpha can reach 1/255) covers more than `huge_view_fraction` of the
+  // view's pixels is huge; huge splats are composited front to back until
+  // their boxes add up to `max_huge_work_px` pixels, the rest are clipped
+  // (left out, counted in the report). A render with few huge splats (every
+  // ordinary one) is unchanged; the default is about a second of work.
+  double huge_view_fraction = 1.0 / 16;
+  int64_t max_huge_work_px = int64_t{1} << 30;
   bool IsValid(std::string* error) const;
 };
 
@@ -72,6 +81,8 @@ struct SplatRenderReport {
   int64_t num_tile_entries = 0;  // (splat, tile) pairs composited
   int64_t num_evaluations = 0;   // (pixel, splat) Gaussian evaluations (exp calls)
   int64_t num_blended = 0;       // of which passed the 1/255 cut and were blended
+  int64_t num_huge = 0;          // splats over the footprint cap's view fraction
+  int64_t num_clipped = 0;       // of which left out (past max_huge_work_px)
   std::string kernel;            // the compositor used: "avx2+fma" or "baseline"
   double preprocess_s = 0;       // projection (EWA, SH colour)
   double sort_s = 0;             // the global depth sort

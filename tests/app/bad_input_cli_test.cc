@@ -107,6 +107,32 @@ TEST(BadInputCli, RenderCapsItsSizeAndRefusesImpossiblePlyCounts) {
   EXPECT_FALSE(fs::exists(d / "o.png"));
 }
 
+TEST(BadInputCli, EmptySplatsPointsAndMeshesAreTreatedAlike) {
+  // An empty PLY is not corrupt: without a view there is no extent to cover
+  // (exit 2 naming the flags to give); with one, the background.
+  const fs::path d = TmpDir("empty");
+  const std::string xyz = "property float x\nproperty float y\nproperty float z\n";
+  std::ofstream(d / "points.ply") << "ply\nformat ascii 1.0\nelement vertex 0\n" + xyz +
+                                         "end_header\n";
+  std::ofstream(d / "mesh.ply") << "ply\nformat ascii 1.0\nelement vertex 0\n" + xyz +
+                                       "element face 0\nproperty list uchar int vertex_indices\n"
+                                       "end_header\n";
+  std::string splat = "ply\nformat ascii 1.0\nelement vertex 0\n" + xyz;
+  for (const char* p : {"f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
+                        "rot_0", "rot_1", "rot_2", "rot_3"}) {
+    splat += std::string("property float ") + p + "\n";
+  }
+  std::ofstream(d / "splats.ply") << splat + "end_header\n";
+  for (const char* kind : {"points", "mesh", "splats"}) {
+    const std::string base = std::string("render --") + kind + " " +
+                             (d / (std::string(kind) + ".ply")).string() + " --out " +
+                             (d / (std::string(kind) + ".png")).string();
+    ExpectError(RunCli(base), 2, "no XY extent");
+    const CliResult r = RunCli(base + " --center 0,0 --gsd 1 --width 8 --height 8");
+    EXPECT_EQ(r.code, 0) << kind << ": " << r.out;
+  }
+}
+
 TEST(BadInputCli, LoadQueryImageChecksTheDeclaredSizeBeforeDecoding) {
   const fs::path d = TmpDir("query_image");
   WritePngHeader(d / "nadir.png", 30000, 30000);

@@ -157,7 +157,6 @@ TEST(PlyIo, RejectsBrokenSplatFilesNamingTheFileAndTheProblem) {
        "'z' is not a number"},
       {"zero_rotation", SplatHeader("ascii", 1) + "0 0 0 1 1 1 0.5 -1 -1 -1 0 0 0 0\n",
        "rotation rot_0..3 is zero"},
-      {"empty", SplatHeader("ascii", 0), "no splats"},
       {"no_vertex", "ply\nformat ascii 1.0\nelement face 0\nend_header\n", "no element 'vertex'"},
   };
   for (const Case& c : cases) {
@@ -169,6 +168,9 @@ TEST(PlyIo, RejectsBrokenSplatFilesNamingTheFileAndTheProblem) {
   }
   EXPECT_THAT(BadInputMessage([&] { ReadSplatsPly((d / "absent.ply").string()); }),
               HasSubstr("cannot read"));
+  // No splats is not corrupt: zero splats, as an empty point or mesh PLY reads.
+  WriteText(d / "empty.ply", SplatHeader("ascii", 0));
+  EXPECT_EQ(ReadSplatsPly((d / "empty.ply").string()).size(), 0u);
 }
 
 TEST(PlyIo, RejectsTruncatedAndOverlongBinary) {

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <numeric>
 #include <random>
 
@@ -454,6 +455,111 @@ TEST(PointsToSplats, SparsePointsRenderClosed) {
   }
   EXPECT_EQ(open, 0);
   EXPECT_NEAR(red / (200.0 * 200.0), 200.0 / 255.0, 0.02);
+}
+
+// The footprint cap (issue 17): bounds the work of degenerate splats and
+// leaves every ordinary render as it was.
+SplatRenderOptions Uncapped() {
+  SplatRenderOptions o;
+  o.huge_view_fraction = 1.0;
+  o.max_huge_work_px = std::numeric_limits<int64_t>::max();
+  return o;
+}
+
+NadirView SquareView(double center, double gsd, int side) {
+  NadirView view;
+  view.center = Eigen::Vector2d(center, center);
+  view.gsd = gsd;
+  view.width = view.height = side;
+  return view;
+}
+
+TEST(SplatFootprintCap, OrdinaryScenesRenderExactlyAsWithoutIt) {
+  // Splats up to 1.2 units (3 sigma ~ 36 px at 0.1): none near 1/16 of the view.
+  const GaussianSplats s = RandomScene(4000, 1, 11);
+  const NadirView view = SquareView(10, 0.1, 200);
+  RgbaImageF capped, uncapped;
+  const SplatRenderReport rep = RenderSplats(s, view, SplatRenderOptions{}, &capped);
+  RenderSplats(s, view, Uncapped(), &uncapped);
+  EXPECT_EQ(rep.num_clipped, 0);
+  EXPECT_EQ(capped.data, uncapped.data);
+  // A few huge splats (under the budget) are composited as before too.
+  GaussianSplats big = s;
+  for (int i = 0; i < 20; ++i) {
+    for (int c = 0; c < 3; ++c) big.log_scales[3 * i + c] = std::log(8.0f);
+  }
+  const SplatRenderReport big_rep = RenderSplats(big, view, SplatRenderOptions{}, &capped);
+  RenderSplats(big, view, Uncapped(), &uncapped);
+  EXPECT_GE(big_rep.num_huge, 10);
+  EXPECT_EQ(big_rep.num_clipped, 0);
+  EXPECT_EQ(capped.data, uncapped.data);
+}
+
+TEST(SplatFootprintCap, HugeSplatsPastTheBudgetAreClippedBehindTheFrontOnes) {
+  // 3000 faint splats each covering the whole view: without the cap every
+  // pixel evaluates all of them.
+  GaussianSplats s;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int i = 0; i < 3000; ++i) {
+    s.positions.insert(s.positions.end(), {5 + u(rng), 5 + u(rng), 100 * u(rng)});
+    s.sh.insert(s.sh.end(), {u(rng), u(rng), u(rng)});
+    s.opacity_logit.push_back(-4.0f);
+    s.log_scales.insert(s.log_scales.end(), {std::log(50.0f), std::log(50.0f), 0.0f});
+    s.rotations.insert(s.rotations.end(), {1, 0, 0, 0});
+  }
+  const NadirView view = SquareView(5.5, 0.1, 128);
+  const int64_t view_px = 128 * 128;
+  SplatRenderOptions o;
+  o.max_huge_work_px = 200 * view_px;
+  RgbaImageF capped;
+  const SplatRenderReport rep = RenderSplats(s, view, o, &capped);
+  EXPECT_EQ(rep.num_huge, 3000);
+  EXPECT_EQ(rep.num_clipped, 2800);
+  EXPECT_LE(rep.num_evaluations, 200 * view_px);
+  // What is kept is the 200 front-most (highest) splats, composited as ever.
+  std::vector<int> order(3000);
+  std::iota(order.begin(), order.end(), 0);
+  std::sort(order.begin(), order.end(),
+            [&](int a, int b) { return s.positions[3 * a + 2] > s.positions[3 * b + 2]; });
+  GaussianSplats front;
+  for (int k = 0; k < 200; ++k) {
+    const int i = order[k];
+    front.positions.insert(front.positions.end(), &s.positions[3 * i], &s.positions[3 * i + 3]);
+    front.sh.insert(front.sh.end(), &s.sh[3 * i], &s.sh[3 * i + 3]);
+    front.opacity_logit.push_back(s.opacity_logit[i]);
+    front.log_scales.insert(front.log_scales.end(), &s.log_scales[3 * i], &s.log_scales[3 * i + 3]);
+    front.rotations.insert(front.rotations.end(), &s.rotations[4 * i], &s.rotations[4 * i + 4]);
+  }
+  RgbaImageF expected;
+  RenderSplats(front, view, Uncapped(), &expected);
+  EXPECT_EQ(capped.data, expected.data);
+}
+
+TEST(PointsToSplats, PointsAtOnePositionTakeTheirPositionsShape) {
+  // 30 000 points at one place among a grid (a degenerate cloud: the k-d
+  // tree's leaf of identical points used to be scanned by every query).
+  PointCloud cloud, distinct;
+  for (int y = 0; y < 20; ++y) {
+    for (int x = 0; x < 20; ++x) distinct.positions.emplace_back(x * 0.5, y * 0.5, 0.1 * (x % 3));
+  }
+  cloud = distinct;
+  std::vector<size_t> of(cloud.size());
+  std::iota(of.begin(), of.end(), 0);
+  for (int i = 0; i < 30000; ++i) {
+    cloud.positions.push_back(distinct.positions[42]);
+    of.push_back(42);
+  }
+  PointSplatOptions o;
+  o.flatten = false;
+  const GaussianSplats s = SplatsFromPoints(cloud, o, nullptr);
+  const GaussianSplats d = SplatsFromPoints(distinct, o, nullptr);
+  ASSERT_EQ(s.size(), cloud.size());
+  for (size_t i = 0; i < cloud.size(); i += 97) {
+    for (int c = 0; c < 3; ++c) {
+      ASSERT_FLOAT_EQ(s.log_scales[3 * i + c], d.log_scales[3 * of[i] + c]) << i;
+    }
+  }
 }
 
 }  // namespace
