@@ -32,12 +32,22 @@ bool IsPhotoFileName(const fs::path& path) {
 
 namespace {
 
-bool HoldsPhotos(const fs::path& dir) {
+// Whether `dir` holds a photo; an entry that cannot be read (a link loop) is
+// not one. *problem says why `dir` itself cannot be listed.
+bool HoldsPhotos(const fs::path& dir, std::string* problem) {
   std::error_code ec;
-  for (const auto& e : fs::directory_iterator(dir, ec)) {
-    if (e.is_regular_file(ec) && IsPhotoFileName(e.path())) return true;
+  fs::directory_iterator it(dir, ec);
+  for (; !ec && it != fs::directory_iterator(); it.increment(ec)) {
+    std::error_code entry_ec;
+    if (it->is_regular_file(entry_ec) && IsPhotoFileName(it->path())) return true;
   }
+  if (ec) *problem = "cannot list the folder (" + ec.message() + ")";
   return false;
+}
+
+// The batch's own outputs in OUT (a flight named like one cannot have its workspace there).
+bool IsBatchOutputName(const std::string& name) {
+  return name == "summary.json" || name == "summary.html";
 }
 
 }  // namespace
@@ -86,14 +96,39 @@ Json FiguresFromReport(const fs::path& workspace) {
 std::vector<Flight> FindFlights(const fs::path& survey_dir) {
   std::vector<Flight> flights;
   std::error_code ec;
-  for (const auto& e : fs::directory_iterator(survey_dir, ec)) {
-    if (!e.is_directory(ec)) continue;
-    const std::string name = e.path().filename().string();
+  fs::directory_iterator it(survey_dir, ec);
+  for (; !ec && it != fs::directory_iterator(); it.increment(ec)) {
+    const fs::path& path = it->path();
+    const std::string name = path.filename().string();
     if (name.empty() || name[0] == '.') continue;
-    if (HoldsPhotos(e.path())) {
-      flights.push_back({name, e.path()});
-    } else if (fs::is_directory(e.path() / "images", ec) && HoldsPhotos(e.path() / "images")) {
-      flights.push_back({name, e.path() / "images"});
+    // Each entry's own error (a link loop, a dangling link) is that entry's,
+    // never the whole survey's.
+    std::error_code entry_ec;
+    const bool is_dir = fs::is_directory(path, entry_ec);
+    if (entry_ec && entry_ec != std::errc::no_such_file_or_directory) {
+      flights.push_back(
+          {name, path, path.string() + ": cannot be read (" + entry_ec.message() + ")"});
+      continue;
+    }
+    if (!is_dir) continue;  // a file, or a dangling link
+    std::string problem, nested_problem;
+    if (HoldsPhotos(path, &problem)) {
+      flights.push_back({name, path, ""});
+    } else if (!problem.empty()) {
+      flights.push_back({name, path, path.string() + ": " + problem});
+    } else if (fs::is_directory(path / "images", entry_ec) &&
+               HoldsPhotos(path / "images", &nested_problem)) {
+      flights.push_back({name, path / "images", ""});
+    } else if (!nested_problem.empty()) {
+      flights.push_back(
+          {name, path / "images", (path / "images").string() + ": " + nested_problem});
+    }
+  }
+  for (Flight& f : flights) {
+    if (f.problem.empty() && IsBatchOutputName(f.name)) {
+      f.problem = "the flight folder '" + f.name +
+                  "' has the name of one of the batch's own outputs (OUT/" + f.name +
+                  "): rename it to run it";
     }
   }
   if (ec) throw BadInput(survey_dir.string(), "cannot list folder: " + ec.message());
@@ -261,7 +296,8 @@ void BatchWorker(BatchRun* run) {
   for (;;) {
     const size_t i = run->next.fetch_add(1);
     if (i >= run->flights.size() || InterruptRequested()) return;
-    if (run->report.flights[i].skipped) continue;  // counted as finished up front
+    // Counted as finished up front: done earlier, or not runnable.
+    if (run->report.flights[i].skipped || !run->flights[i].problem.empty()) continue;
     const Flight& flight = run->flights[i];
     FlightResult result =
         RunFlight(run->options, flight, run->report.flights[i].workspace, run->exe,
@@ -309,6 +345,14 @@ BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir,
     FlightResult& f = run.report.flights[i];
     f.flight = flights[i];
     f.workspace = out_dir / flights[i].name;
+    if (!flights[i].problem.empty()) {  // recorded, never run (nor its workspace made)
+      f.status = "failed";
+      f.exit_code = static_cast<int>(ExitCode::kBadInput);
+      f.reason = flights[i].problem;
+      f.workspace.clear();
+      ++run.finished;
+      continue;
+    }
     if (auto done = DoneEarlier(options, flights[i], f.workspace)) {
       f = *done;
       ++run.finished;
@@ -384,8 +428,10 @@ std::string BatchSummaryHtml(const BatchReport& report) {
       figures += HtmlEscape(k) + ": " +
                  HtmlEscape(v.is_string() ? v.get<std::string>() : v.dump()) + "<br>";
     }
-    const std::string thumb =
-        ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
+    const std::string thumb =  // none for a flight that was not runnable (no workspace)
+        f.workspace.empty()
+            ? std::string()
+            : ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
     body += "<tr><td><a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\">" +
             HtmlEscape(f.flight.name) + "</a></td><td class=\"" + HtmlEscape(f.status) + "\">" +
             HtmlEscape(f.status) + (f.skipped ? " (earlier batch)" : "") +

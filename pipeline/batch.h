@@ -36,6 +36,10 @@ struct BatchOptions {
 struct Flight {
   std::string name;                  // subfolder name
   std::filesystem::path images_dir;  // where its photos are
+  // Why the flight cannot be run (a symbolic-link loop, a folder that cannot
+  // be listed, a name that is one of the batch's own outputs); empty when it can.
+  // The batch records it failed (exit 3) with this reason instead of running it.
+  std::string problem;
 };
 
 struct FlightResult {

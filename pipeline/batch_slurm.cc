@@ -147,7 +147,8 @@ fs::path PlanPath(const fs::path& out_dir) { return BatchDir(out_dir) / "plan.js
 std::string Absolute(const fs::path& p) { return fs::absolute(p).lexically_normal().string(); }
 
 // The plan of a submission: the batch options and every flight, with its
-// array index (-1: done earlier, not submitted).
+// array index (-1: done earlier, not submitted; -2: not runnable, its
+// problem recorded in the plan).
 Json MakePlan(const BatchOptions& options, const SlurmOptions& slurm,
               const std::vector<Flight>& flights, const fs::path& out_dir,
               std::vector<int>* task_of_flight) {
@@ -163,6 +164,15 @@ Json MakePlan(const BatchOptions& options, const SlurmOptions& slurm,
   Json list = Json::array();
   int next_task = 0;
   for (const Flight& f : flights) {
+    if (!f.problem.empty()) {
+      task_of_flight->push_back(-2);
+      list.push_back({{"name", f.name},
+                      {"images", Absolute(f.images_dir)},
+                      {"workspace", ""},
+                      {"task", -2},
+                      {"problem", f.problem}});
+      continue;
+    }
     const bool done = DoneEarlier(options, f, out_dir / f.name).has_value();
     task_of_flight->push_back(done ? -1 : next_task++);
     list.push_back({{"name", f.name},
@@ -296,7 +306,7 @@ int RunSlurmTask(const fs::path& out_dir) {
   const char* array = std::getenv("SLURM_ARRAY_JOB_ID");
   for (const Json& f : plan.at("flights")) {
     if (f.at("task").get<int>() != index) continue;
-    const Flight flight{f.at("name").get<std::string>(), f.at("images").get<std::string>()};
+    const Flight flight{f.at("name").get<std::string>(), f.at("images").get<std::string>(), ""};
     FlightResult r = RunFlight(options, flight, f.at("workspace").get<std::string>(),
                                options.executable, threads, nullptr);
     r.job_id = std::string(array ? array : "?") + "_" + index_env;
@@ -360,9 +370,17 @@ BatchReport SummarizeSlurmBatch(const fs::path& out_dir, const std::string& arra
                                                ? std::map<int, SlurmRecord>{}
                                                : TasksByIndex(ScontrolJobs(array_job_id));
   for (const Json& f : plan.at("flights")) {
-    const Flight flight{f.at("name").get<std::string>(), f.at("images").get<std::string>()};
+    const Flight flight{f.at("name").get<std::string>(), f.at("images").get<std::string>(), ""};
     const fs::path workspace = f.at("workspace").get<std::string>();
     const int index = f.at("task").get<int>();
+    if (index == -2) {  // not runnable (FindFlights' problem): failed, never submitted
+      FlightResult r;
+      r.flight = flight;
+      r.exit_code = static_cast<int>(ExitCode::kBadInput);
+      r.reason = f.value("problem", "");
+      report.flights.push_back(r);
+      continue;
+    }
     if (index < 0) {
       std::optional<FlightResult> done = ReadFlightRecord(flight, workspace, nullptr);
       FlightResult r = done.value_or(FlightResult{});

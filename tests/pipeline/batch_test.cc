@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <thread>
 
 #include <gtest/gtest.h>
@@ -88,6 +89,37 @@ TEST_F(Batch, OneFailureDoesNotStopTheOthers) {
   EXPECT_EQ(s["flights"][2]["reason"], "registration rejected: confidence 0.12 under the gate 0.5");
   EXPECT_TRUE(fs::exists(root_ / "out" / "summary.html"));
   EXPECT_TRUE(fs::exists(root_ / "out" / "a_good" / "run.log"));
+}
+
+TEST_F(Batch, LinkLoopsAndAFlightNamedLikeAnOutputAreFailedWithTheirReasonTheRestRuns) {
+  // A symbolic-link loop beside the flights and inside one, a dangling link,
+  // and a flight folder named like the batch's summary (issue 17).
+  fs::create_symlink("loop", survey_ / "loop");
+  fs::create_symlink("loopy", survey_ / "a_good" / "loopy");
+  fs::create_symlink("nowhere", survey_ / "dangling");
+  fs::create_directories(survey_ / "summary.json");
+  std::ofstream(survey_ / "summary.json" / "p.jpg") << "x";
+  BatchOptions o;
+  o.satellite = (root_ / "sat.tif").string();
+  o.executable = fake_.string();
+  const BatchReport r = RunBatch(o, survey_, root_ / "out", nullptr);
+  std::map<std::string, FlightResult> by_name;
+  for (const FlightResult& f : r.flights) by_name[f.flight.name] = f;
+  ASSERT_EQ(r.flights.size(), 7u);
+  EXPECT_EQ(by_name.count("dangling"), 0u) << "a dangling link is not a flight";
+  EXPECT_EQ(by_name["a_good"].status, "ok") << by_name["a_good"].reason;
+  EXPECT_EQ(by_name["nested"].status, "ok");
+  EXPECT_EQ(by_name["loop"].status, "failed");
+  EXPECT_EQ(by_name["loop"].exit_code, 3);
+  EXPECT_NE(by_name["loop"].reason.find("symbolic links"), std::string::npos)
+      << by_name["loop"].reason;
+  EXPECT_EQ(by_name["summary.json"].status, "failed");
+  EXPECT_NE(by_name["summary.json"].reason.find("the batch's own outputs"), std::string::npos);
+  EXPECT_TRUE(fs::is_regular_file(root_ / "out" / "summary.json"));
+  const Json s = ReadJsonFile(root_ / "out" / "summary.json");
+  ASSERT_EQ(s["flights"].size(), 7u);
+  for (const auto& f : s["flights"]) EXPECT_NE(f["status"], "pending") << f.dump();
+  EXPECT_EQ(r.exit_code, ExitCode::kBadInput);
 }
 
 int ReadInt(const fs::path& p) {
