@@ -9,6 +9,9 @@
 #                  library and app sources: ~14 min of clang-tidy on 2 cores for
 #                  everything, ~10 for the non-test half; clang-format checks all)
 #   --no-package   skip the package and its install check
+#   --no-fuzz      skip the fuzz smoke (scripts/fuzz.sh --smoke: each libFuzzer
+#                  target 5 s under ASan+UBSan, when clang++ is installed; ~30 s
+#                  with a warm ccache, a few minutes to compile the first time)
 #   -L LABEL / -R REGEX / -E REGEX are passed to ctest
 # CI (CI=true) builds with warnings as errors (scripts/build.sh).
 set -euo pipefail
@@ -20,14 +23,16 @@ build_dir=build
 lint=1
 lint_args=(--no-tests)
 package=1
+fuzz=1
 while [ $# -gt 0 ]; do
   case "$1" in
     --sanitize) build_args+=(--sanitize); build_dir=build-asan; package=0 ;;
     --no-lint) lint=0 ;;
     --lint-all) lint_args=() ;;
     --no-package) package=0 ;;
+    --no-fuzz) fuzz=0 ;;
     -L|-R|-E) ctest_args+=("$1" "$2"); shift ;;
-    -h|--help) sed -n '2,13p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,16p' "$0"; exit 0 ;;
     *) echo "test.sh: unknown option $1" >&2; exit 2 ;;
   esac
   shift
@@ -55,6 +60,9 @@ export ASAN_OPTIONS=detect_leaks=0:abort_on_error=1
 ctest --test-dir "$build_dir" --output-on-failure -j "$(nproc)" --timeout 1500 "${ctest_args[@]}" ||
   failed+=(ctest)
 if [ $slurm_started -eq 1 ]; then $slurm_sudo bash scripts/slurm-local.sh stop || true; fi
+if [ $fuzz -eq 1 ] && command -v clang++ >/dev/null; then
+  bash scripts/fuzz.sh --smoke || failed+=(fuzz)
+fi
 if [ $lint -eq 1 ]; then
   bash scripts/lint.sh "${lint_args[@]}" "$build_dir" || failed+=(lint)
 fi
