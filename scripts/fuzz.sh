@@ -42,7 +42,7 @@ declare -A sources=(
   [workspace_json]="reconstruct/workspace.cc reconstruct/colmap_model.cc reconstruct/gps_prior.cc
     georef/georef.cc georef/crs.cc georef/gdal_util.cc georef/raster.cc georef/dem.cc
     georef/geodesy.cc core/camera.cc core/umeyama.cc
-    core/ply_io.cc $json"
+    core/ply_io.cc core/nadir_view.cc $json"
 )
 declare -A libs=(
   [exif]="-lexiv2"

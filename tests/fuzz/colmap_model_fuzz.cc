@@ -33,8 +33,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     }
   }
   try {
-    const geoalign::ColmapModel model = binary ? geoalign::ReadColmapModelBinary(dir)
-                                               : geoalign::ReadColmapModelText(dir);
+    const geoalign::ColmapModel model =
+        binary ? geoalign::ReadColmapModelBinary(dir) : geoalign::ReadColmapModelText(dir);
     (void)model;
   } catch (const geoalign::Error&) {
   }

@@ -17,7 +17,8 @@
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size < 1) return 0;
-  static const std::string path = "/tmp/geoalign_ws_json_fuzz_" + std::to_string(getpid()) + ".json";
+  static const std::string path =
+      "/tmp/geoalign_ws_json_fuzz_" + std::to_string(getpid()) + ".json";
   FILE* f = std::fopen(path.c_str(), "wb");
   if (f == nullptr) return 0;
   std::fwrite(data + 1, 1, size - 1, f);
