@@ -3,19 +3,30 @@
 // memory per splat, and the true orthophoto of the demo survey at
 // 2048x2048 (target <= 10 s). Prints figures and the floor of the work; not
 // a test. Usage: bench_render [--threads N] [--repeat R] [--quick] [--baseline]
-// (--baseline: the x86-64 baseline compositor instead of the AVX2+FMA one).
+//                     [--process] [--compare-binary PATH] [--keep DIR]
+// (--baseline: the x86-64 baseline compositor instead of the AVX2+FMA one;
+// --process: only `geoalign render` as a whole process (PLY read, render, PNG
+// write) on the same clouds written as PLY, targets 1.0 s and 0.3 s wall;
+// --compare-binary: another geoalign binary timed alternately in the same run,
+// and the ratio printed; --keep DIR: the PLYs written there once and kept).
 
+#include <sys/wait.h>
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <filesystem>
 #include <fstream>
 #include <random>
 #include <string>
+#include <vector>
 
+#include "core/ply_io.h"
+#include "render/image_io.h"
 #include "render/splat_rasterizer.h"
 #include "render/true_ortho.h"
 #include "render/view.h"
@@ -201,12 +212,111 @@ void BenchTrueOrtho(int threads) {
               idle / floor_s);
 }
 
+// Wall seconds of `binary render --splats PLY --width S --height S --out PNG`
+// as a child process (stdout and stderr to /dev/null); negative on failure.
+double RenderProcessSeconds(const std::string& binary, const std::string& ply, int size,
+                            const std::string& png, int threads) {
+  const std::string s = std::to_string(size);
+  std::vector<std::string> args = {
+      binary,     "render", "-q",      "--threads", std::to_string(threads),
+      "--splats", ply,      "--width", s,           "--height",
+      s,          "--out",  png};
+  std::vector<char*> argv;
+  argv.reserve(args.size() + 1);
+  for (std::string& a : args) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  const auto t0 = std::chrono::steady_clock::now();
+  const pid_t pid = fork();
+  if (pid == 0) {
+    std::FILE* null = std::fopen("/dev/null", "w");
+    if (null) {
+      dup2(fileno(null), 1);
+      dup2(fileno(null), 2);
+    }
+    execv(argv[0], argv.data());
+    _exit(127);
+  }
+  int status = 0;
+  waitpid(pid, &status, 0);
+  const double t = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return WIFEXITED(status) && WEXITSTATUS(status) == 0 ? t : -1.0;
+}
+
+// Where the time of `geoalign render --splats` goes, in this process: the
+// PLY read, the rasterizer's stages, the float-to-8-bit conversion and the
+// PNG encode + atomic write (one run each, wall seconds).
+void StageBreakdown(const std::string& ply, int size, const std::string& png, int threads) {
+  using Clock = std::chrono::steady_clock;
+  auto since = [](Clock::time_point t) {
+    return std::chrono::duration<double>(Clock::now() - t).count();
+  };
+  auto t = Clock::now();
+  const GaussianSplats s = ReadSplatsPly(ply);
+  const double read_s = since(t);
+  NadirView view;
+  view.center = Eigen::Vector2d(50, 50);
+  view.gsd = 100.0 / size;
+  view.width = view.height = size;
+  SplatRenderOptions options;
+  options.num_threads = threads;
+  RgbaImageF img;
+  t = Clock::now();
+  const SplatRenderReport rep = RenderSplats(s, view, options, &img);
+  const double render_s = since(t);
+  t = Clock::now();
+  const ImageU8 rgba = ToRgbaU8(img);
+  const double convert_s = since(t);
+  t = Clock::now();
+  WriteImageAtomic(png, rgba);
+  const double write_s = since(t);
+  std::printf(
+      "  in-process stages: PLY read %.3f s | render %.3f s (project %.3f, sort %.3f, bin %.3f, "
+      "composite %.3f) | to 8-bit %.3f s | PNG encode+write %.3f s\n",
+      read_s, render_s, rep.preprocess_s, rep.sort_s, rep.binning_s, rep.composite_s, convert_s,
+      write_s);
+}
+
+// `geoalign render` as a process on the clouds of BenchSplats written as PLY
+// (SH 3, as a splatting reconstruction leaves them); the best of `repeat`
+// runs, alternating with `compare` (another binary) when given.
+void BenchRenderProcess(int n, int size, double target_s, int threads, int repeat,
+                        const std::string& compare, const std::string& keep) {
+  namespace fs = std::filesystem;
+  const fs::path dir = keep.empty() ? fs::temp_directory_path() /
+                                          ("geoalign_bench_render_" + std::to_string(getpid()))
+                                    : fs::path(keep);
+  fs::create_directories(dir);
+  const std::string ply = (dir / ("splats_" + std::to_string(n) + ".ply")).string();
+  const std::string png = (dir / ("render_" + std::to_string(n) + ".png")).string();
+  if (keep.empty() || !fs::exists(ply)) WriteSplatsPly(ply, SiteSplats(n, 42));
+  const double mb = static_cast<double>(fs::file_size(ply)) / 1e6;
+  double best = 1e30, best_cmp = 1e30;
+  for (int r = 0; r < repeat; ++r) {
+    const double t = RenderProcessSeconds(GEOALIGN_BINARY, ply, size, png, threads);
+    if (t >= 0) best = std::min(best, t);
+    if (!compare.empty()) {
+      const double c = RenderProcessSeconds(compare, ply, size, png, threads);
+      if (c >= 0) best_cmp = std::min(best_cmp, c);
+    }
+  }
+  std::printf(
+      "process: geoalign render %d splats (%.0f MB PLY) at %dx%d: wall %.3f s (target %.1f s) %s\n",
+      n, mb, size, size, best, target_s, best <= target_s ? "ok" : "OVER");
+  if (!compare.empty()) {
+    std::printf("  %s: wall %.3f s; this binary takes %.2fx its time\n", compare.c_str(), best_cmp,
+                best / best_cmp);
+  }
+  StageBreakdown(ply, size, png, threads);
+  if (keep.empty()) fs::remove_all(dir);
+}
+
 }  // namespace
 }  // namespace geoalign
 
 int main(int argc, char** argv) {
   int threads = 2, repeat = 3;
-  bool quick = false, dispatch = true;
+  bool quick = false, dispatch = true, process = false;
+  std::string compare, keep;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--threads") && i + 1 < argc)
       threads = std::atoi(argv[++i]);
@@ -216,8 +326,20 @@ int main(int argc, char** argv) {
       quick = true;
     else if (!std::strcmp(argv[i], "--baseline"))
       dispatch = false;  // the x86-64 baseline compositor, not the AVX2 one
+    else if (!std::strcmp(argv[i], "--process"))
+      process = true;
+    else if (!std::strcmp(argv[i], "--compare-binary") && i + 1 < argc)
+      compare = argv[++i];
+    else if (!std::strcmp(argv[i], "--keep") && i + 1 < argc)
+      keep = argv[++i];
   }
   std::printf("render bench, load average %s\n", geoalign::LoadAverage().c_str());
+  if (process) {
+    geoalign::BenchRenderProcess(200000, 1024, 0.3, threads, repeat, compare, keep);
+    if (!quick) geoalign::BenchRenderProcess(1000000, 2048, 1.0, threads, repeat, compare, keep);
+    std::printf("load average after: %s\n", geoalign::LoadAverage().c_str());
+    return 0;
+  }
   geoalign::BenchSplats(200000, 1024, 0.3, threads, repeat, dispatch);
   if (!quick) geoalign::BenchSplats(1000000, 2048, 2.0, threads, repeat, dispatch);
   if (!quick) geoalign::BenchTrueOrtho(threads);

@@ -25,6 +25,8 @@ namespace {
 // ---------------------------------------------------------------------------
 // Header model.
 
+constexpr bool kHostLittleEndian = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
+
 enum class PlyType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
 enum class PlyFormat { kAscii, kBinaryLittleEndian, kBinaryBigEndian };
 
@@ -153,9 +155,41 @@ class PlyReader {
                                    const std::vector<std::vector<double>>& lists)>;
   void ReadAll(const std::vector<bool>& wanted, const RowFn& fn) {
     for (size_t e = 0; e < header_.elements.size(); ++e) {
-      ReadElement(static_cast<int>(e), wanted[e], fn);
+      ReadElement(static_cast<int>(e), wanted[e], fn, nullptr);
     }
     CheckEnd();
+  }
+
+  // The bulk path of binary files: element `element_index` (binary, scalar
+  // properties only: CanReadInBlocks) is read in blocks of whole rows straight
+  // from the file, `fn(rows, row0, n)` picking its properties by byte offset
+  // (PropertyOffset, DecodeAt) instead of one decoded double per property and
+  // a call per row; the other elements are skipped as ReadAll skips them.
+  using BlockFn = std::function<void(const char* rows, int64_t row0, int64_t n)>;
+  bool CanReadInBlocks(int element_index) const {
+    return header_.format != PlyFormat::kAscii && header_.elements[element_index].AllScalar();
+  }
+  void ReadAllInBlocks(int element_index, const BlockFn& fn) {
+    for (size_t e = 0; e < header_.elements.size(); ++e) {
+      const bool mine = static_cast<int>(e) == element_index;
+      ReadElement(static_cast<int>(e), false, nullptr, mine ? &fn : nullptr);
+    }
+    CheckEnd();
+  }
+  static size_t PropertyOffset(const PlyElement& e, int k) {
+    size_t off = 0;
+    for (int i = 0; i < k; ++i) off += TypeSize(e.properties[i].type);
+    return off;
+  }
+  // Property `k` of element `e` in a row's bytes (ReadAllInBlocks).
+  double DecodeAt(const char* row, size_t offset, PlyType t) const {
+    if (t == PlyType::kFloat32 && header_.format == PlyFormat::kBinaryLittleEndian &&
+        kHostLittleEndian) {  // what splatting writes: no byte swap, no switch
+      float v;
+      std::memcpy(&v, row + offset, 4);
+      return v;
+    }
+    return Decode(row + offset, t);
   }
 
  private:
@@ -173,6 +207,18 @@ class PlyReader {
   }
   bool ReadBytes(char* dst, size_t n) {
     while (n > 0) {
+      if (begin_ == end_ && n >= buffer_.size() && !eof_) {
+        // A large read goes straight into its destination, past the buffer.
+        const size_t k = std::fread(dst, 1, n, file_);
+        if (k < n && std::ferror(file_)) Fail(std::string("read error: ") + std::strerror(errno));
+        if (k == 0) {
+          eof_ = true;
+          return false;
+        }
+        dst += k;
+        n -= k;
+        continue;
+      }
       if (begin_ == end_ && !Fill()) return false;
       const size_t k = std::min(n, end_ - begin_);
       std::memcpy(dst, buffer_.data() + begin_, k);
@@ -393,7 +439,7 @@ class PlyReader {
     return static_cast<int64_t>(v);
   }
 
-  void ReadElement(int index, bool wanted, const RowFn& fn) {
+  void ReadElement(int index, bool wanted, const RowFn& fn, const BlockFn* block_fn) {
     const PlyElement& e = header_.elements[index];
     const size_t np = e.properties.size();
     std::vector<double> scalars(np, std::numeric_limits<double>::quiet_NaN());
@@ -407,12 +453,15 @@ class PlyReader {
         offsets[k] = off;
         off += TypeSize(e.properties[k].type);
       }
-      const int64_t block_rows = std::max<int64_t>(1, (1 << 18) / std::max<size_t>(1, stride));
+      // Blocks of about 8 MB (the count was checked against the file's size).
+      const int64_t block_rows =
+          std::max<int64_t>(1, std::min<int64_t>(e.count, (1 << 23) / std::max<size_t>(1, stride)));
       std::vector<char> block(static_cast<size_t>(block_rows) * stride);
       for (int64_t row0 = 0; row0 < e.count; row0 += block_rows) {
         const int64_t n = std::min(block_rows, e.count - row0);
         const size_t bytes = static_cast<size_t>(n) * stride;
         if (!ReadBytes(block.data(), bytes)) Truncated(e, row0);
+        if (block_fn) (*block_fn)(block.data(), row0, n);
         if (!wanted) continue;
         for (int64_t r = 0; r < n; ++r) {
           const char* base = block.data() + static_cast<size_t>(r) * stride;
@@ -501,13 +550,47 @@ int Optional(const PlyElement& e, const std::string& name) {
   return k;
 }
 
-double Finite(const PlyReader& reader, const PlyElement& e, int64_t row, const double* v, int k) {
-  const double x = v[k];
+double FiniteValue(const PlyReader& reader, const PlyElement& e, int64_t row, int k, double x) {
   if (!std::isfinite(x)) {
     reader.Fail(RowWhere(e.name, row) + ": property '" + e.properties[k].name + "' is " +
                 (std::isnan(x) ? "NaN" : "infinite"));
   }
   return x;
+}
+
+double Finite(const PlyReader& reader, const PlyElement& e, int64_t row, const double* v, int k) {
+  return FiniteValue(reader, e, row, k, v[k]);
+}
+
+// Visits the rows of element `vi` as `row_fn(row, get)`, `get(k)` the value
+// of property k: in blocks straight from a binary file (each property
+// decoded at its byte offset), else through ReadAll's rows.
+template <typename RowFnT>
+void ForEachRow(PlyReader& reader, int vi, const RowFnT& row_fn) {
+  const PlyElement& v = reader.header().elements[vi];
+  if (reader.CanReadInBlocks(vi)) {
+    const size_t np = v.properties.size();
+    std::vector<size_t> offsets(np);
+    std::vector<PlyType> types(np);
+    for (size_t k = 0; k < np; ++k) {
+      offsets[k] = PlyReader::PropertyOffset(v, static_cast<int>(k));
+      types[k] = v.properties[k].type;
+    }
+    const size_t stride = v.Stride();
+    reader.ReadAllInBlocks(vi, [&](const char* rows, int64_t row0, int64_t n) {
+      for (int64_t r = 0; r < n; ++r) {
+        const char* base = rows + static_cast<size_t>(r) * stride;
+        row_fn(row0 + r, [&](int k) { return reader.DecodeAt(base, offsets[k], types[k]); });
+      }
+    });
+    return;
+  }
+  std::vector<bool> wanted(reader.header().elements.size(), false);
+  wanted[vi] = true;
+  reader.ReadAll(wanted,
+                 [&](int, int64_t row, const double* val, const std::vector<std::vector<double>>&) {
+                   row_fn(row, [val](int k) { return val[k]; });
+                 });
 }
 
 const PlyElement& RequireElement(const PlyReader& reader, const std::string& name, int* index) {
@@ -737,24 +820,21 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
   s.log_scales.resize(3 * n);
   s.rotations.resize(4 * n);
 
-  std::vector<bool> wanted(h.elements.size(), false);
-  wanted[vi] = true;
-  reader.ReadAll(wanted, [&](int, int64_t row, const double* val,
-                             const std::vector<std::vector<double>>&) {
+  ForEachRow(reader, vi, [&](int64_t row, const auto& get) {
+    auto val = [&](int k) { return FiniteValue(reader, v, row, k, get(k)); };
     const size_t i = static_cast<size_t>(row);
-    s.positions[3 * i + 0] = static_cast<float>(Finite(reader, v, row, val, px));
-    s.positions[3 * i + 1] = static_cast<float>(Finite(reader, v, row, val, py));
-    s.positions[3 * i + 2] = static_cast<float>(Finite(reader, v, row, val, pz));
+    s.positions[3 * i + 0] = static_cast<float>(val(px));
+    s.positions[3 * i + 1] = static_cast<float>(val(py));
+    s.positions[3 * i + 2] = static_cast<float>(val(pz));
     float* sh = &s.sh[i * k * 3];
     for (int c = 0; c < 3; ++c) {
-      sh[c] = static_cast<float>(Finite(reader, v, row, val, dc[c]));
-      for (int j = 1; j < k; ++j) {
-        sh[j * 3 + c] = static_cast<float>(Finite(reader, v, row, val, rest[c * (k - 1) + j - 1]));
-      }
+      sh[c] = static_cast<float>(val(dc[c]));
+      for (int j = 1; j < k; ++j)
+        sh[j * 3 + c] = static_cast<float>(val(rest[c * (k - 1) + j - 1]));
     }
-    s.opacity_logit[i] = static_cast<float>(Finite(reader, v, row, val, op));
+    s.opacity_logit[i] = static_cast<float>(val(op));
     for (int c = 0; c < 3; ++c) {
-      const double ls = Finite(reader, v, row, val, sc[c]);
+      const double ls = val(sc[c]);
       if (ls > 80.0)
         reader.Fail(RowWhere(v.name, row) + ": scale_" + std::to_string(c) + " = " +
                     std::to_string(ls) + " (log scale) overflows");
@@ -762,7 +842,7 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
     }
     double norm2 = 0.0;
     for (int c = 0; c < 4; ++c) {
-      const double q = Finite(reader, v, row, val, rot[c]);
+      const double q = val(rot[c]);
       s.rotations[4 * i + c] = static_cast<float>(q);
       norm2 += q * q;
     }
@@ -836,11 +916,13 @@ ColorColumns FindColors(const PlyReader& reader, const PlyElement& v) {
   return cc;
 }
 
+// `get(k)`: the row's value of property k.
+template <typename Get>
 Eigen::Matrix<uint8_t, 3, 1> ReadColor(const PlyReader& reader, const PlyElement& e, int64_t row,
-                                       const double* val, const ColorColumns& cc) {
+                                       const Get& get, const ColorColumns& cc) {
   Eigen::Matrix<uint8_t, 3, 1> rgb;
   for (int c = 0; c < 3; ++c) {
-    const double x = Finite(reader, e, row, val, cc.k[c]) * cc.scale;
+    const double x = FiniteValue(reader, e, row, cc.k[c], get(cc.k[c])) * cc.scale;
     rgb[c] = static_cast<uint8_t>(std::clamp(std::lround(x), 0L, 255L));
   }
   return rgb;
@@ -867,25 +949,17 @@ PointCloud ReadPointsPly(const std::string& path, std::vector<std::string>* comm
   if (cc.present()) cloud.colors.resize(n);
   if (has_normals) cloud.normals.resize(n);
   if (tl >= 0) cloud.track_lengths.resize(n);
-  std::vector<bool> wanted(h.elements.size(), false);
-  wanted[vi] = true;
-  reader.ReadAll(
-      wanted, [&](int, int64_t row, const double* val, const std::vector<std::vector<double>>&) {
-        const size_t i = static_cast<size_t>(row);
-        cloud.positions[i] =
-            Eigen::Vector3d(Finite(reader, v, row, val, px), Finite(reader, v, row, val, py),
-                            Finite(reader, v, row, val, pz));
-        if (cc.present()) cloud.colors[i] = ReadColor(reader, v, row, val, cc);
-        if (has_normals) {
-          cloud.normals[i] = Eigen::Vector3f(static_cast<float>(Finite(reader, v, row, val, nx)),
-                                             static_cast<float>(Finite(reader, v, row, val, ny)),
-                                             static_cast<float>(Finite(reader, v, row, val, nz)));
-        }
-        if (tl >= 0) {
-          const double t = Finite(reader, v, row, val, tl);
-          cloud.track_lengths[i] = static_cast<uint32_t>(std::clamp(t, 0.0, 4.0e9));
-        }
-      });
+  ForEachRow(reader, vi, [&](int64_t row, const auto& get) {
+    auto val = [&](int k) { return FiniteValue(reader, v, row, k, get(k)); };
+    const size_t i = static_cast<size_t>(row);
+    cloud.positions[i] = Eigen::Vector3d(val(px), val(py), val(pz));
+    if (cc.present()) cloud.colors[i] = ReadColor(reader, v, row, get, cc);
+    if (has_normals) {
+      cloud.normals[i] = Eigen::Vector3f(static_cast<float>(val(nx)), static_cast<float>(val(ny)),
+                                         static_cast<float>(val(nz)));
+    }
+    if (tl >= 0) cloud.track_lengths[i] = static_cast<uint32_t>(std::clamp(val(tl), 0.0, 4.0e9));
+  });
   ReturnComments(reader, comments);
   return cloud;
 }
@@ -963,7 +1037,9 @@ TriangleMesh ReadMeshPly(const std::string& path, std::vector<std::string>* comm
       mesh.vertices[i] =
           Eigen::Vector3d(Finite(reader, v, row, val, px), Finite(reader, v, row, val, py),
                           Finite(reader, v, row, val, pz));
-      if (cc.present()) mesh.colors[i] = ReadColor(reader, v, row, val, cc);
+      if (cc.present())
+        mesh.colors[i] = ReadColor(
+            reader, v, row, [val](int k) { return val[k]; }, cc);
       return;
     }
     if (fi < vi) reader.Fail("element 'face' comes before element 'vertex'");

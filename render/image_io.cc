@@ -32,6 +32,10 @@ void WriteImageAtomic(const std::string& path, const ImageU8& image, int jpeg_qu
     out = mat;
   // Encoded in memory, then written through core's atomic writer, so a full
   // disk is one error naming the file and its cause (and no codec prints).
+  // PNG keeps OpenCV's own setting (zlib's fastest level with the RLE
+  // strategy): on a 2048 x 2048 render it encodes in 0.43-0.59 s, against
+  // 0.87 s at IMWRITE_PNG_COMPRESSION 1 (which switches to the default
+  // strategy), 0.55-0.66 s uncompressed (1.7x the bytes) and 1.2 s at level 3.
   std::vector<uint8_t> bytes;
   bool ok = false;
   try {

@@ -287,5 +287,45 @@ TEST(PlyIo, MeshesReadPolygonsAsFansAndCheckIndices) {
   }
 }
 
+// The bulk binary path picks each property at its byte offset: mixed types
+// (a leading uchar, a double), little endian, an element after the vertices.
+TEST(PlyIo, BinarySplatsWithMixedTypesAreReadByOffset) {
+  const fs::path p = TestDir("mixed") / "mixed.ply";
+  std::string h =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 2\nproperty uchar flag\n"
+      "property double x\nproperty float y\nproperty float z\n";
+  for (const char* name : {"f_dc_0", "f_dc_1", "f_dc_2", "opacity", "scale_0", "scale_1", "scale_2",
+                           "rot_0", "rot_1", "rot_2", "rot_3"}) {
+    h += std::string("property float ") + name + "\n";
+  }
+  h += "element extra 2\nproperty int id\nend_header\n";
+  auto le = [](auto v) {
+    std::string b(sizeof(v), '\0');
+    std::memcpy(b.data(), &v, sizeof(v));
+    return b;
+  };
+  std::string body;
+  for (int i = 0; i < 2; ++i) {
+    body += le(static_cast<uint8_t>(7)) + le(100.5 + i) + le(-2.0f * i) + le(3.25f);
+    for (float f : {0.1f, 0.2f, 0.3f + i, -1.0f, -2.0f, -3.0f, -4.0f - i, 1.0f, 0.0f, 0.0f, 0.5f})
+      body += le(f);
+  }
+  body += le(int32_t{11}) + le(int32_t{12});
+  WriteText(p, h + body);
+  const GaussianSplats s = ReadSplatsPly(p.string());
+  ASSERT_EQ(s.size(), 2u);
+  EXPECT_EQ(s.sh_degree, 0);
+  EXPECT_FLOAT_EQ(s.positions[3], 101.5f);
+  EXPECT_FLOAT_EQ(s.positions[4], -2.0f);
+  EXPECT_FLOAT_EQ(s.positions[5], 3.25f);
+  EXPECT_FLOAT_EQ(s.sh[3 + 2], 1.3f);
+  EXPECT_FLOAT_EQ(s.opacity_logit[1], -1.0f);
+  EXPECT_FLOAT_EQ(s.log_scales[3 + 2], -5.0f);
+  EXPECT_FLOAT_EQ(s.rotations[4 + 3], 0.5f);
+  // One byte short of the extra element: truncated, found before any allocation.
+  WriteText(p, h + body.substr(0, body.size() - 1));
+  EXPECT_THAT(BadInputMessage([&] { ReadSplatsPly(p.string()); }), HasSubstr("truncated"));
+}
+
 }  // namespace
 }  // namespace geoalign
