@@ -15,6 +15,7 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/huge_pages.h"
 
 namespace geoalign {
 
@@ -456,7 +457,8 @@ class PlyReader {
       // Blocks of about 8 MB (the count was checked against the file's size).
       const int64_t block_rows =
           std::max<int64_t>(1, std::min<int64_t>(e.count, (1 << 23) / std::max<size_t>(1, stride)));
-      std::vector<char> block(static_cast<size_t>(block_rows) * stride);
+      std::vector<char> block;
+      ResizeOnHugePages(&block, static_cast<size_t>(block_rows) * stride);
       for (int64_t row0 = 0; row0 < e.count; row0 += block_rows) {
         const int64_t n = std::min(block_rows, e.count - row0);
         const size_t bytes = static_cast<size_t>(n) * stride;
@@ -814,11 +816,11 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
   if (h.has_offset) s.origin = h.offset;
   const size_t n = static_cast<size_t>(v.count);
   const int k = s.NumShCoefficients();
-  s.positions.resize(3 * n);
-  s.sh.resize(3 * static_cast<size_t>(k) * n);
-  s.opacity_logit.resize(n);
-  s.log_scales.resize(3 * n);
-  s.rotations.resize(4 * n);
+  ResizeOnHugePages(&s.positions, 3 * n);
+  ResizeOnHugePages(&s.sh, 3 * static_cast<size_t>(k) * n);
+  ResizeOnHugePages(&s.opacity_logit, n);
+  ResizeOnHugePages(&s.log_scales, 3 * n);
+  ResizeOnHugePages(&s.rotations, 4 * n);
 
   ForEachRow(reader, vi, [&](int64_t row, const auto& get) {
     auto val = [&](int k) { return FiniteValue(reader, v, row, k, get(k)); };
@@ -945,7 +947,7 @@ PointCloud ReadPointsPly(const std::string& path, std::vector<std::string>* comm
   PointCloud cloud;
   if (h.has_offset) cloud.origin = h.offset;
   const size_t n = static_cast<size_t>(v.count);
-  cloud.positions.resize(n);
+  ResizeOnHugePages(&cloud.positions, n);
   if (cc.present()) cloud.colors.resize(n);
   if (has_normals) cloud.normals.resize(n);
   if (tl >= 0) cloud.track_lengths.resize(n);

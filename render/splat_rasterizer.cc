@@ -8,6 +8,7 @@
 
 #include <Eigen/Geometry>
 
+#include "core/huge_pages.h"
 #include "core/parallel.h"
 #include "core/sh_basis.h"
 #include "core/timer.h"
@@ -100,7 +101,7 @@ void ProjectSplats(const GaussianSplats& s, const Projection& proj, int width, i
                    const SplatRenderOptions& options, std::vector<Projected>* out) {
   const int64_t n = static_cast<int64_t>(s.size());
   const int k = s.NumShCoefficients();
-  out->resize(static_cast<size_t>(n));
+  ResizeOnHugePages(out, static_cast<size_t>(n));
   const double low_pass = options.low_pass_px2;
   ParallelFor(
       0, (n + 255) / 256,
@@ -396,7 +397,8 @@ std::vector<Projected> SortByDepth(std::vector<Projected>* proj, int num_threads
                          order.data() + end);
     }
   }
-  std::vector<Projected> sorted(static_cast<size_t>(nv));
+  std::vector<Projected> sorted;
+  ResizeOnHugePages(&sorted, static_cast<size_t>(nv));
   ParallelFor(
       0, (nv + 4095) / 4096,
       [&](int64_t b, int) {
@@ -462,7 +464,7 @@ TileLists BinIntoTiles(const std::vector<Projected>& sorted, int ntx, int nty,
       }
     }
   }
-  lists.entries.resize(total);
+  ResizeOnHugePages(&lists.entries, total);
   ParallelFor(
       0, nchunks,
       [&](int64_t c, int) {
@@ -485,7 +487,7 @@ void CompositeTiles(CompositeTileFn composite, const std::vector<Projected>& sor
                     RgbaImageF* image) {
   image->width = width;
   image->height = height;
-  image->data.resize(static_cast<size_t>(width) * height * 4);  // every pixel is written
+  ResizeOnHugePages(&image->data, static_cast<size_t>(width) * height * 4);  // all written
   const float background[3] = {options.background[0], options.background[1], options.background[2]};
   const std::vector<uint64_t>& tile_start = lists.tile_start;
   ParallelFor(
