@@ -20,6 +20,13 @@ void AddCommonFlags(CLI::App* app, CommonFlags* flags) {
       ->capture_default_str();
 }
 
+void AddIndexCacheFlags(CLI::App* app, std::string* dir, bool* off) {
+  app->add_option("--index-cache", *dir,
+                  "Folder where the satellite's prepared index is kept and reused")
+      ->capture_default_str();
+  app->add_flag("--no-index-cache", *off, "Prepare the satellite in memory only");
+}
+
 std::optional<int> ParseCommandLine(CLI::App* app, int argc, char** argv) {
   try {
     app->parse(argc, argv);

@@ -23,6 +23,10 @@ struct CommonFlags {
 // Adds --json-progress, --quiet, --verbose, --threads.
 void AddCommonFlags(CLI::App* app, CommonFlags* flags);
 
+// Adds --index-cache DIR (default: *dir as given) and --no-index-cache: where
+// the prepared satellite (register/satellite_index.h) is kept across runs.
+void AddIndexCacheFlags(CLI::App* app, std::string* dir, bool* off);
+
 // Parses; on --help prints it and returns 0, on a usage error prints
 // `error: ...` and returns 2; returns nullopt when the command should run.
 std::optional<int> ParseCommandLine(CLI::App* app, int argc, char** argv);

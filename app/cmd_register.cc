@@ -24,6 +24,8 @@ int RunRegister(int argc, char** argv) {
   RegisterOptions options;
   bool no_dense = false;
   bool no_dense_search = false;
+  std::string index_cache = DefaultIndexCacheDir();
+  bool no_index_cache = false;
   app.add_option("--query", query, "Nadir image (photo or render; PNG alpha = valid pixels)")
       ->required();
   app.add_option("--satellite", satellite, "Georeferenced raster (GeoTIFF, world file, ...)")
@@ -46,6 +48,7 @@ int RunRegister(int argc, char** argv) {
                "Skip the dense (orientation-field) refinement of a feature answer");
   app.add_flag("--no-dense-search", no_dense_search,
                "Features only: no orientation-field search when the features find no answer");
+  AddIndexCacheFlags(&app, &index_cache, &no_index_cache);
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   if (!ParseFeatureType(feature, &options.features.type))
     throw UsageError("--feature: unknown '" + feature + "'");
@@ -102,9 +105,13 @@ int RunRegister(int argc, char** argv) {
   if (prior_lat) hints.prior_radius_px = (prior_radius_m ? *prior_radius_m : 100.0) / sat_gsd;
   if (!hints.IsValid(&error)) throw UsageError(error);
 
+  IndexCacheOptions cache;
+  if (!no_index_cache) cache = {index_cache, satellite};
+  SatelliteIndex index(*raster, options, cache);
   const RegistrationReport report =
-      Register(q.image, q.mask, *raster, hints, options, session.progress());
+      Register(q.image, q.mask, *raster, hints, options, session.progress(), &index);
   Json json = RegistrationReportToJson(report, *raster);
+  json["index_cache"] = IndexCacheReportToJson(index.cache_report());
   const std::filesystem::path overlay = OverlayPathFor(out);
   if (WriteRegistrationOverlay(overlay, q.image, q.mask, *raster, report)) {
     json["overlay"] = overlay.filename().string();

@@ -124,4 +124,21 @@ bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& 
   return true;
 }
 
+Json IndexCacheReportToJson(const IndexCacheReport& r) {
+  Json j = {{"enabled", r.enabled},
+            {"dir", r.dir},
+            {"key", r.key},
+            {"hits", r.hits},
+            {"built", r.built},
+            {"rebuilt", r.rebuilt},
+            {"write_failures", r.write_failures},
+            {"build_s", r.build_s},
+            {"load_s", r.load_s},
+            {"bytes_read", r.bytes_read},
+            {"bytes_written", r.bytes_written},
+            {"problems", r.problems}};
+  if (!r.enabled) j["reason"] = r.reason;
+  return j;
+}
+
 }  // namespace geoalign

@@ -26,6 +26,10 @@ Json RegistrationReportToJson(const RegistrationReport& report, const GeoRaster&
 // RegisterOptionsToJson, the nested stages as objects).
 Json RegisterOptionsJson(const RegisterOptions& options);
 
+// REG.json's "index_cache": what the satellite index cache did (folder, key,
+// hits, entries built and rebuilt, build and load seconds, bytes).
+Json IndexCacheReportToJson(const IndexCacheReport& report);
+
 // Writes the overlay (JPEG, atomically); returns false when there is nothing to draw.
 bool WriteRegistrationOverlay(const std::filesystem::path& path, const ImageU8& query,
                               const ImageU8& query_mask, const RasterSource& satellite,

@@ -5,7 +5,9 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/timer.h"
 #include "register/image_util.h"
+#include "register/index_cache.h"
 
 namespace geoalign {
 
@@ -37,12 +39,18 @@ const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& re
   auto lv = std::make_unique<Level>();
   lv->level = level;
   lv->region_full = region;
-  const int f = 1 << level;
-  cv::Rect crop(region.x, region.y, (region.width + f - 1) / f * f,
-                (region.height + f - 1) / f * f);
-  cv::Mat grey, mask;
-  ReadLevel(satellite_, crop, f, &grey, &mask);
-  lv->field = ComputeOrientationField(grey, mask, 1.0, tensor_sigma_px);
+  const std::string name = RegionName("field", level, region) + "_s" +
+                           std::to_string(std::lround(tensor_sigma_px * 100));
+  if (!disk_ || !disk_->LoadMat(name, &lv->field) || lv->field.type() != CV_32FC2) {
+    const Stopwatch built;
+    const int f = 1 << level;
+    cv::Rect crop(region.x, region.y, (region.width + f - 1) / f * f,
+                  (region.height + f - 1) / f * f);
+    cv::Mat grey, mask;
+    ReadLevel(satellite_, crop, f, &grey, &mask);
+    lv->field = ComputeOrientationField(grey, mask, 1.0, tensor_sigma_px);
+    if (disk_) disk_->SaveMat(name, lv->field, built.Seconds());
+  }
   lv->correlator =
       std::make_unique<FieldCorrelator>(lv->field, cv::Size(max_template_px, max_template_px));
   return *levels_.emplace(key, std::move(lv)).first->second;

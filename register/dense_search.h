@@ -40,9 +40,14 @@ struct DenseCandidate {
 
 // Satellite orientation fields per pyramid level and region, with their FFT
 // correlators, kept for further queries against the same raster. Thread-safe.
+class IndexDiskCache;
+
+// The fields (not their spectra, which take a DFT to remake) also go to
+// `disk` when given (register/index_cache.h; it outlives this).
 class DenseLevelCache {
  public:
-  explicit DenseLevelCache(const RasterSource& satellite) : satellite_(satellite) {}
+  explicit DenseLevelCache(const RasterSource& satellite, IndexDiskCache* disk = nullptr)
+      : satellite_(satellite), disk_(disk) {}
   struct Level {
     int level = 0;
     cv::Rect region_full;  // satellite pixels covered (level pixel 0 at its corner)
@@ -54,6 +59,7 @@ class DenseLevelCache {
 
  private:
   const RasterSource& satellite_;
+  IndexDiskCache* disk_;
   std::mutex mu_;
   std::map<std::tuple<int, int, int, int, int, int, int>, std::unique_ptr<Level>> levels_;
 };

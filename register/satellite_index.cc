@@ -6,17 +6,25 @@
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/timer.h"
 #include "register/image_util.h"
+#include "register/index_cache.h"
 #include "register/satellite_levels.h"
 
 namespace geoalign {
 
-SatelliteIndex::SatelliteIndex(const RasterSource& satellite, const RegisterOptions& options)
-    : satellite_(satellite), levels_(std::make_unique<SatelliteLevels>(satellite, options)) {}
+SatelliteIndex::SatelliteIndex(const RasterSource& satellite, const RegisterOptions& options,
+                               const IndexCacheOptions& cache)
+    : satellite_(satellite),
+      disk_(std::make_unique<IndexDiskCache>(cache, options)),
+      levels_(std::make_unique<SatelliteLevels>(satellite, options, disk_.get())) {}
 SatelliteIndex::~SatelliteIndex() = default;
 
-SatelliteLevels::SatelliteLevels(const RasterSource& satellite, const RegisterOptions& options)
-    : satellite_(satellite), options_(options), dense_(satellite) {}
+IndexCacheReport SatelliteIndex::cache_report() const { return disk_->report(); }
+
+SatelliteLevels::SatelliteLevels(const RasterSource& satellite, const RegisterOptions& options,
+                                 IndexDiskCache* disk)
+    : satellite_(satellite), options_(options), disk_(disk), dense_(satellite, disk) {}
 
 int SatelliteLevels::MaxLevel() const {
   int l = 0;
@@ -31,6 +39,12 @@ const SatelliteLevels::Level& SatelliteLevels::Get(int level, const cv::Rect& re
   auto it = cache_.find(key);
   if (it != cache_.end()) return *it->second;
   auto lv = std::make_unique<Level>();
+  const std::string name = RegionName("features", level, region);
+  if (disk_ && disk_->LoadFeatures(name, &lv->features)) {
+    lv->index = FeatureIndex(lv->features);
+    return *cache_.emplace(key, std::move(lv)).first->second;
+  }
+  const Stopwatch built;
   const int f = 1 << level;
   // Level pixels of the whole raster: level pixel (i) covers full pixels [i f, (i+1) f).
   const int lx0 = region.x / f, ly0 = region.y / f;
@@ -60,6 +74,7 @@ const SatelliteLevels::Level& SatelliteLevels::Get(int level, const cv::Rect& re
     kp.pt.x += lx0;
     kp.pt.y += ly0;
   }
+  if (disk_) disk_->SaveFeatures(name, lv->features, built.Seconds());
   lv->index = FeatureIndex(lv->features);
   return *cache_.emplace(key, std::move(lv)).first->second;
 }

@@ -14,9 +14,13 @@
 
 namespace geoalign {
 
+class IndexDiskCache;
+
 class SatelliteLevels {
  public:
-  SatelliteLevels(const RasterSource& satellite, const RegisterOptions& options);
+  // `disk` (may be null) keeps the levels across processes; it outlives this.
+  SatelliteLevels(const RasterSource& satellite, const RegisterOptions& options,
+                  IndexDiskCache* disk = nullptr);
   DenseLevelCache& dense() { return dense_; }
   int MaxLevel() const;
   struct Level {
@@ -29,6 +33,7 @@ class SatelliteLevels {
  private:
   const RasterSource& satellite_;
   RegisterOptions options_;
+  IndexDiskCache* disk_;
   std::map<std::tuple<int, int, int, int, int>, std::unique_ptr<Level>> cache_;
   DenseLevelCache dense_;
 };
