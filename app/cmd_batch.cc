@@ -1,4 +1,5 @@
 #include <cstdio>
+#include <filesystem>
 
 #include "app/cli.h"
 #include "app/commands.h"
@@ -14,6 +15,8 @@ struct BatchFlags {
   std::string survey, out, engine = "local", slurm_args;
   bool slurm_task = false, summarize_only = false;
   std::string array_job_id;
+  std::string index_cache;  // default OUT/.index-cache, shared by the flights
+  bool no_index_cache = false;
 };
 
 void AddBatchFlags(CLI::App* app, BatchFlags* f, BatchOptions* o, SlurmOptions* s) {
@@ -39,6 +42,10 @@ void AddBatchFlags(CLI::App* app, BatchFlags* f, BatchOptions* o, SlurmOptions* 
   app->add_flag("--summarize-only", f->summarize_only,
                 "Write the summary of a Slurm batch in --out from its flights' records");
   app->add_option("--slurm-array-job", f->array_job_id)->group("");
+  app->add_option("--index-cache", f->index_cache,
+                  "Folder where the satellite's prepared index is kept, shared by the flights "
+                  "(default: OUT/.index-cache)");
+  app->add_flag("--no-index-cache", f->no_index_cache, "Each flight prepares the satellite itself");
 }
 
 void RequireFlag(const std::string& value, const char* flag) {
@@ -70,6 +77,16 @@ int RunBatch(int argc, char** argv) {
     RequireDirectory(f.survey, "--survey");
     RequireReadableFile(options.satellite, "--satellite");
     options.threads = common.threads;
+    // One index of the satellite for every flight and task (each `run` reads
+    // it, the first to need an entry writes it).
+    if (f.no_index_cache) {
+      options.run_args.push_back("--no-index-cache");
+    } else {
+      const std::string dir = f.index_cache.empty()
+                                  ? (std::filesystem::absolute(f.out) / ".index-cache").string()
+                                  : std::filesystem::absolute(f.index_cache).string();
+      options.run_args.insert(options.run_args.end(), {"--index-cache", dir});
+    }
     slurm.extra_args = SplitSlurmArgs(f.slurm_args);
     report = f.engine == "slurm"
                  ? RunSlurmBatch(options, slurm, f.survey, f.out, session.progress())

@@ -18,6 +18,8 @@ struct LocateFlags {
   std::string images, satellite, out, dem, dem_vertical = "auto", feature = "rootsift";
   bool no_gps_prior = false;
   bool resection = false;
+  std::string index_cache = DefaultIndexCacheDir();
+  bool no_index_cache = false;
 };
 
 void AddLocateFlags(CLI::App* app, LocateFlags* f, LocateOptions* o) {
@@ -65,6 +67,7 @@ int RunLocate(int argc, char** argv) {
   LocateFlags flags;
   LocateOptions options;
   AddLocateFlags(&app, &flags, &options);
+  AddIndexCacheFlags(&app, &flags.index_cache, &flags.no_index_cache);
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   if (!ParseFeatureType(flags.feature, &options.registration.features.type))
     throw UsageError("--feature: unknown '" + flags.feature + "'");
@@ -74,6 +77,7 @@ int RunLocate(int argc, char** argv) {
     throw UsageError("--camera and --camera-params go together");
   options.use_gps_prior = !flags.no_gps_prior;
   options.resection = flags.resection;
+  if (!flags.no_index_cache) options.index_cache = {flags.index_cache, flags.satellite};
   options.registration.num_threads = common.threads;
   options.registration.features.num_threads = common.threads;
   std::string error;

@@ -52,6 +52,8 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
                   "warned), ellipsoid, or EPSG:NNNN (a vertical CRS)")
       ->capture_default_str();
   app->add_flag("--force", o->force, "Redo every stage");
+  f->index_cache = DefaultIndexCacheDir();
+  AddIndexCacheFlags(app, &f->index_cache, &f->no_index_cache);
 }
 
 void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads,
@@ -70,6 +72,7 @@ void ApplyPipelineFlags(const CLI::App& app, const PipelineFlags& f, int threads
     throw UsageError("--features: unknown feature type '" + f.features + "'");
   }
   o->use_gps_prior = !f.no_gps_prior;
+  o->index_cache_dir = f.no_index_cache ? "" : f.index_cache;
   o->registration.dense_search = !f.no_dense_search;
   if (app.count("--prior-lat") || app.count("--prior-lon")) {
     if (!app.count("--prior-lat") || !app.count("--prior-lon")) {

@@ -15,6 +15,8 @@ struct PipelineFlags {
   bool no_dense_search = false;
   double prior_lat = 0, prior_lon = 0;
   double ground_height = 0;
+  std::string index_cache;  // --index-cache (AddPipelineFlags sets the default)
+  bool no_index_cache = false;
 };
 
 void AddPipelineFlags(CLI::App* app, PipelineOptions* options, PipelineFlags* flags,

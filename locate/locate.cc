@@ -268,7 +268,7 @@ LocateReport LocatePhotos(const std::vector<fs::path>& photos, const GeoRaster& 
   Stopwatch total;
   LocateReport report;
   const std::vector<PhotoInput> inputs = ReadInputsInCaptureOrder(photos);
-  SatelliteIndex index(satellite, options.registration);
+  SatelliteIndex index(satellite, options.registration, options.index_cache);
   SequenceState seq;
   const int n = static_cast<int>(inputs.size());
   for (int i = 0; i < n; ++i) {

@@ -7,10 +7,13 @@
 #include <vector>
 
 #include "register/options.h"
+#include "register/satellite_index.h"
 
 namespace geoalign {
 
 struct LocateOptions {
+  // Where the prepared satellite is kept across runs (empty dir: memory only).
+  IndexCacheOptions index_cache;
   // The stabilised nadir view is made at most this large (longer side, pixels).
   int working_px = 1024;
 

@@ -26,6 +26,9 @@ struct PipelineOptions {
   std::string render_source = "auto";
 
   RegisterOptions registration;
+  // Where the prepared satellite is kept across runs (register/satellite_index.h
+  // IndexCacheOptions; empty: memory only).
+  std::string index_cache_dir;
   // Where the flight is, when the user knows (the levelled model's scale and
   // heading are unknown to a user, so only a position hint makes sense here);
   // the GPS prior of reconstruct.json adds scale, heading and position.

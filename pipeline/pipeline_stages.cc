@@ -149,10 +149,14 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
   Json notes = Json::object();
   const RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
+  IndexCacheOptions cache;
+  if (!o.index_cache_dir.empty()) cache = {o.index_cache_dir, satellite.string()};
+  SatelliteIndex index(*raster, o.registration, cache);
   const RegistrationReport r =
-      Register(query.image, query.mask, *raster, hints, o.registration, progress);
+      Register(query.image, query.mask, *raster, hints, o.registration, progress, &index);
   Json j = RegistrationReportToJson(r, *raster);
   j["hints"] = notes;
+  j["index_cache"] = IndexCacheReportToJson(index.cache_report());
   WriteJsonFileAtomic(ws / "register.json", j);
   WriteRegistrationOverlay(OverlayPathFor(ws / "register.json"), query.image, query.mask, *raster,
                            r);
