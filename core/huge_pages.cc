@@ -8,11 +8,12 @@ namespace geoalign {
 
 void AdviseHugePages(void* data, size_t bytes) {
 #ifdef MADV_HUGEPAGE
-  constexpr uintptr_t kHuge = uintptr_t{2} << 20;
+  constexpr size_t kHuge = size_t{2} << 20;
   if (!data || bytes < 2 * kHuge) return;
-  const uintptr_t begin = (reinterpret_cast<uintptr_t>(data) + kHuge - 1) & ~(kHuge - 1);
-  const uintptr_t end = (reinterpret_cast<uintptr_t>(data) + bytes) & ~(kHuge - 1);
-  if (end > begin) madvise(reinterpret_cast<void*>(begin), end - begin, MADV_HUGEPAGE);
+  char* p = static_cast<char*>(data);
+  const size_t skip = (kHuge - reinterpret_cast<uintptr_t>(p) % kHuge) % kHuge;
+  const size_t len = (bytes - skip) / kHuge * kHuge;  // bytes >= 2 kHuge > skip
+  if (len > 0) madvise(p + skip, len, MADV_HUGEPAGE);
 #else
   (void)data;
   (void)bytes;
