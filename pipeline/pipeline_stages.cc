@@ -157,8 +157,8 @@ Sim2 PixelAFromPixelB(const NadirView& a, const NadirView& b) {
 // says what happened.
 void FollowSatelliteResolution(const PipelineOptions& o, const fs::path& ws,
                                const GeoRaster& raster, const RegistrationHints& hints,
-                               const ProgressCallback& progress, NadirView* view,
-                               RegistrationReport* report, Json* note) {
+                               const ProgressCallback& progress, SatelliteIndex* index,
+                               NadirView* view, RegistrationReport* report, Json* note) {
   const fs::path png = ws / "nadir.follow.png";
   const fs::path json = fs::path(png).replace_extension(".json");
   const double first_scale = report->scale;
@@ -171,7 +171,8 @@ void FollowSatelliteResolution(const PipelineOptions& o, const fs::path& ws,
   around.rotation_tolerance_deg = 2.0;
   around.scale_tolerance = 0.05;
   const QueryImage q = LoadQueryImage(png.string());
-  RegistrationReport second = Register(q.image, q.mask, raster, around, o.registration, progress);
+  RegistrationReport second =
+      Register(q.image, q.mask, raster, around, o.registration, progress, index);
   (*note)["first_scale"] = first_scale;
   (*note)["rendered"] = {{"width", next.width}, {"height", next.height}, {"gsd", next.gsd}};
   std::error_code ec;
@@ -198,6 +199,9 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   NadirView view = ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
   Json notes = Json::object();
   RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
+  IndexCacheOptions cache;
+  if (!o.index_cache_dir.empty()) cache = {o.index_cache_dir, satellite.string()};
+  SatelliteIndex index(*raster, o.registration, cache);
   Json follow;
   // The GPS prior says the render's pixels are far from the satellite's:
   // render at the aim before registering.
@@ -210,15 +214,16 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   }
   const QueryImage query = LoadQueryImage((ws / "nadir.png").string());
   RegistrationReport r =
-      Register(query.image, query.mask, *raster, hints, o.registration, progress);
+      Register(query.image, query.mask, *raster, hints, o.registration, progress, &index);
   // The answer says so: render at the aim, register around the answer.
   if (r.ok() && follow.is_null() && RenderScaleOffAim(o, r.scale)) {
-    FollowSatelliteResolution(o, ws, *raster, hints, progress, &view, &r, &follow);
+    FollowSatelliteResolution(o, ws, *raster, hints, progress, &index, &view, &r, &follow);
   }
   if (!follow.is_null()) notes["resolution"] = follow;
   Json j = RegistrationReportToJson(r, *raster);
   j["hints"] = notes;
   j["query_source"] = source;  // what the nadir render was made from
+  j["index_cache"] = IndexCacheReportToJson(index.cache_report());
   WriteJsonFileAtomic(ws / "register.json", j);
   const bool rerendered = follow.is_object() && follow.value("adopted", false);
   const QueryImage shown = rerendered ? LoadQueryImage((ws / "nadir.png").string()) : query;
