@@ -6,11 +6,16 @@
 //   denied  no GPS: an area prior (300 m) for the first photo, then the
 //           sequence (the previous fix, the window growing with time).
 // Per tier: share localised, median / p90 horizontal error of the fixes,
-// wrong fixes (ok but more than 10 m off), median sigma_m, time per photo.
+// wrong fixes (ok but more than 10 m off), median sigma_m and the share of
+// fixes within 2 sigma_m of the truth (the error bars' calibration), time
+// per photo.
 //
 //   bench_locate [--images N] [--gps-noise-m S] [--gps-radius-m R] [--seed S]
 //                [--tiers gps,denied] [--survey DIR (reuse)] [--out DIR] [--threads T]
-//                [--resection]
+//                [--resection] [--xmp none|dji]
+// A bad-GNSS tier: --gps-noise-m 25 --gps-radius-m 90 (the window about 3
+// sigma of the noise); an attitude tier: --xmp dji (gimbal angles and
+// RelativeAltitude in the photos, with their noise and bias).
 #include <time.h>
 
 #include <algorithm>
@@ -45,6 +50,7 @@ struct BenchArgs {
   std::string out = "/tmp/bench_locate";
   int threads = 0;
   bool resection = false;
+  std::string xmp = "none";  // synth --xmp: "dji" writes gimbal attitude and RelativeAltitude
 };
 
 double CpuSeconds() {
@@ -77,6 +83,8 @@ BenchArgs ParseArgs(int argc, char** argv) {
       a.survey = v;
     else if (k == "--out")
       a.out = v;
+    else if (k == "--xmp")
+      a.xmp = v;
     else if (k == "--threads")
       a.threads = std::atoi(v.c_str());
     else {
@@ -95,11 +103,12 @@ fs::path MakeSurvey(const BenchArgs& a) {
   o.seed = a.seed;
   o.flight.num_images = a.images;
   o.gps_noise_m = a.gps_noise_m;
+  o.xmp = a.xmp;
   o.num_threads = a.threads;
   const auto t0 = std::chrono::steady_clock::now();
   GenerateSynthSurvey(o);
-  std::printf("survey: %d photos, GPS noise %.1f m per axis, made in %.1f s: %s\n", a.images,
-              a.gps_noise_m,
+  std::printf("survey: %d photos, GPS noise %.1f m per axis, XMP %s, made in %.1f s: %s\n",
+              a.images, a.gps_noise_m, a.xmp.c_str(),
               std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(),
               o.out_dir.c_str());
   return o.out_dir;
@@ -145,7 +154,7 @@ void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   const double cpu = CpuSeconds() - cpu0;
   std::vector<double> errors, gnss, sigmas;
-  int wrong = 0;
+  int wrong = 0, within_2_sigma = 0;
   for (const LocatedPhoto& p : report.photos) {
     const Json& t = TruthOf(truth, p.name);
     const double lat = t["lat"].get<double>(), lon = t["lon"].get<double>();
@@ -157,13 +166,16 @@ void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
     errors.push_back(e);
     sigmas.push_back(p.sigma_m);
     wrong += e > 10.0;
+    within_2_sigma += e <= 2.0 * p.sigma_m;
   }
   const size_t n = report.photos.size();
   std::printf(
       "%-7s localised %3d/%zu (%5.1f%%)  error median %5.2f m  p90 %5.2f m  wrong(>10 m) %d  "
-      "sigma median %4.2f m  %.2f s/photo (cpu %.2f s)",
+      "sigma median %4.2f m  within 2 sigma %5.1f%%  %.2f s/photo (cpu %.2f s)",
       tier.c_str(), report.num_ok, n, 100.0 * report.num_ok / n, Percentile(errors, 0.5),
-      Percentile(errors, 0.9), wrong, Percentile(sigmas, 0.5), wall / n, cpu / n);
+      Percentile(errors, 0.9), wrong, Percentile(sigmas, 0.5),
+      errors.empty() ? 0.0 : 100.0 * within_2_sigma / static_cast<double>(errors.size()), wall / n,
+      cpu / n);
   if (tier == "gps" && !gnss.empty())
     std::printf("  | GNSS alone: median %5.2f m  p90 %5.2f m", Percentile(gnss, 0.5),
                 Percentile(gnss, 0.9));
@@ -177,7 +189,7 @@ int main(int argc, char** argv) {
     std::printf(
         "bench_locate [--images N=30] [--gps-noise-m S=4] [--gps-radius-m R=30] [--seed S=11]\n"
         "             [--tiers gps,denied] [--survey DIR] [--out DIR=/tmp/bench_locate] "
-        "[--threads T] [--resection]\n");
+        "[--threads T] [--resection] [--xmp none|dji]\n");
     return 0;
   }
   const BenchArgs a = ParseArgs(argc, argv);

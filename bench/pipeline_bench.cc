@@ -22,13 +22,12 @@
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
-#include <fstream>
-#include <sstream>
 #include <string>
 #include <vector>
 
 #include "core/json_io.h"
 #include "core/umeyama.h"
+#include "georef/export.h"
 #include "georef/geodesy.h"
 #include "georef/georef.h"
 #include "reconstruct/workspace.h"
@@ -196,27 +195,18 @@ int main(int argc, char** argv) {
                                      t["lat"].get<double>(), t["lon"].get<double>()));
       }
     }
-    std::ifstream csv(dir / "ws" / "outputs" / "cameras.csv");
-    std::string line;
-    std::getline(csv, line);
-    while (code == 0 && std::getline(csv, line)) {
-      std::stringstream ss(line);
-      std::string name, lat, lon, alt, yaw, sigma_m;
-      std::getline(ss, name, ',');
-      std::getline(ss, lat, ',');
-      std::getline(ss, lon, ',');
-      std::getline(ss, alt, ',');
-      std::getline(ss, yaw, ',');
-      std::getline(ss, sigma_m, ',');
+    const fs::path cameras_csv = dir / "ws" / "outputs" / "cameras.csv";
+    std::vector<geoalign::GeolocatedCamera> cameras;
+    if (code == 0) cameras = geoalign::ReadCamerasCsv(cameras_csv.string());
+    for (const geoalign::GeolocatedCamera& c : cameras) {
       for (const auto& t : truth["images"]) {
-        if (t["name"] == name) {
-          err.push_back(Horizontal(enu, std::stod(lat), std::stod(lon), t["lat"].get<double>(),
-                                   t["lon"].get<double>()));
-          if (!sigma_m.empty()) {
-            sigma.push_back(std::stod(sigma_m));
-            ratio.push_back(err.back() / std::max(1e-9, sigma.back()));
-            all_ratio.push_back(ratio.back());
-          }
+        if (t["name"] != c.image) continue;
+        err.push_back(
+            Horizontal(enu, c.lat, c.lon, t["lat"].get<double>(), t["lon"].get<double>()));
+        if (c.sigma_m > 0) {
+          sigma.push_back(c.sigma_m);
+          ratio.push_back(err.back() / std::max(1e-9, sigma.back()));
+          all_ratio.push_back(ratio.back());
         }
       }
     }

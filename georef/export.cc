@@ -2,9 +2,11 @@
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <sstream>
 #include <stdexcept>
 
+#include "core/error.h"
 #include "core/file_util.h"
 #include "core/format.h"
 #include "core/ply_io.h"
@@ -77,13 +79,106 @@ std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& im
 }
 
 void WriteCamerasCsv(const std::string& path, const std::vector<GeolocatedCamera>& cameras) {
-  std::string s = "image,lat,lon,alt_m,yaw_deg,sigma_m\n";
+  std::string s = "image,lat,lon,alt_m,yaw_deg,sigma_m,source\n";
   for (const GeolocatedCamera& c : cameras) {
     s += CsvField(c.image) + "," + FormatFixed(c.lat, 9) + "," + FormatFixed(c.lon, 9) + "," +
          FormatFixed(c.alt_m, 3) + "," + FormatFixed(c.yaw_deg, 3) + "," +
-         FormatFixed(c.sigma_m, 3) + "\n";
+         FormatFixed(c.sigma_m, 3) + "," + CsvField(c.source) + "\n";
   }
   WriteFileAtomic(path, s);
+}
+
+namespace {
+
+// RFC 4180 records: fields split at commas outside quotes, "" inside quotes
+// a quote, CRLF or LF line ends.
+std::vector<std::vector<std::string>> ParseCsv(const std::string& text) {
+  std::vector<std::vector<std::string>> rows;
+  std::vector<std::string> row;
+  std::string field;
+  bool quoted = false;
+  for (size_t i = 0; i < text.size(); ++i) {
+    const char c = text[i];
+    if (quoted) {
+      if (c != '"') {
+        field += c;
+      } else if (i + 1 < text.size() && text[i + 1] == '"') {
+        field += '"';
+        ++i;
+      } else {
+        quoted = false;
+      }
+    } else if (c == '"') {
+      quoted = true;
+    } else if (c == ',') {
+      row.push_back(std::move(field));
+      field.clear();
+    } else if (c == '\n' || c == '\r') {
+      if (c == '\r' && i + 1 < text.size() && text[i + 1] == '\n') ++i;
+      row.push_back(std::move(field));
+      field.clear();
+      rows.push_back(std::move(row));
+      row.clear();
+    } else {
+      field += c;
+    }
+  }
+  if (!field.empty() || !row.empty()) {
+    row.push_back(std::move(field));
+    rows.push_back(std::move(row));
+  }
+  return rows;
+}
+
+bool ParseFiniteDouble(const std::string& s, double* v) {
+  if (s.empty()) return false;
+  char* end = nullptr;
+  *v = std::strtod(s.c_str(), &end);
+  return end == s.c_str() + s.size() && std::isfinite(*v);
+}
+
+}  // namespace
+
+std::vector<GeolocatedCamera> ReadCamerasCsv(const std::string& path) {
+  const std::vector<std::vector<std::string>> rows = ParseCsv(ReadFileToString(path));
+  if (rows.empty()) throw BadInput(path, "empty (no header)");
+  const std::vector<std::string>& header = rows[0];
+  auto column = [&](const std::string& name) -> int {
+    for (size_t i = 0; i < header.size(); ++i)
+      if (header[i] == name) return static_cast<int>(i);
+    return -1;
+  };
+  const int image = column("image"), lat = column("lat"), lon = column("lon"),
+            alt = column("alt_m"), yaw = column("yaw_deg"), sigma = column("sigma_m"),
+            source = column("source");
+  if (image != 0 || lat < 0 || lon < 0 || alt < 0 || yaw < 0)
+    throw BadInput(path, "not a cameras.csv: the header lacks image,lat,lon,alt_m,yaw_deg");
+  std::vector<GeolocatedCamera> cameras;
+  for (size_t r = 1; r < rows.size(); ++r) {
+    const std::vector<std::string>& f = rows[r];
+    if (f.size() == 1 && f[0].empty()) continue;  // a blank line
+    const std::string where = "row " + std::to_string(r + 1);
+    if (f.size() != header.size())
+      throw BadInput(path, where + ": " + std::to_string(f.size()) + " fields, the header has " +
+                               std::to_string(header.size()));
+    auto number = [&](int k) {
+      double v = 0;
+      if (!ParseFiniteDouble(f[static_cast<size_t>(k)], &v))
+        throw BadInput(path, where + ": '" + f[static_cast<size_t>(k)] + "' is not a number (" +
+                                 header[static_cast<size_t>(k)] + ")");
+      return v;
+    };
+    GeolocatedCamera c;
+    c.image = f[0];
+    c.lat = number(lat);
+    c.lon = number(lon);
+    c.alt_m = number(alt);
+    c.yaw_deg = number(yaw);
+    if (sigma >= 0) c.sigma_m = number(sigma);
+    if (source >= 0) c.source = f[static_cast<size_t>(source)];
+    cameras.push_back(std::move(c));
+  }
+  return cameras;
 }
 
 void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCamera>& cameras) {
@@ -92,8 +187,9 @@ void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCa
     Json f;
     f["type"] = "Feature";
     f["geometry"] = {{"type", "Point"}, {"coordinates", RoundedPosition(c.lon, c.lat, c.alt_m)}};
-    f["properties"] = {{"image", c.image}, {"lat", c.lat},         {"lon", c.lon},
-                       {"alt_m", c.alt_m}, {"yaw_deg", c.yaw_deg}, {"sigma_m", c.sigma_m}};
+    f["properties"] = {{"image", c.image},  {"lat", c.lat},         {"lon", c.lon},
+                       {"alt_m", c.alt_m},  {"yaw_deg", c.yaw_deg}, {"sigma_m", c.sigma_m},
+                       {"source", c.source}};
     features.push_back(std::move(f));
   }
   Json j;

@@ -23,6 +23,9 @@ struct GeolocatedCamera {
   Eigen::Vector3d crs = Eigen::Vector3d::Zero();  // in the output CRS (exact), z = alt_m
   // Estimated 1-sigma horizontal error (m, radial RMS; GeorefUncertainty).
   double sigma_m = 0;
+  // Where the row came from: "sfm" (the georeferenced reconstruction) or
+  // "photo" (the photo located on its own, locate/).
+  std::string source = "sfm";
 };
 
 // Compass bearing (degrees clockwise from north, [0, 360)) of a camera whose
@@ -35,10 +38,18 @@ double CameraYawDeg(const Rigid3& cam_from_enu);
 std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& images,
                                                const GeorefResult& georef);
 
-// Header `image,lat,lon,alt_m,yaw_deg,sigma_m`: the contract's five columns,
-// then the estimated 1-sigma horizontal error.
+// Header `image,lat,lon,alt_m,yaw_deg,sigma_m,source`: the contract's five
+// columns, then the estimated 1-sigma horizontal error and the row's source.
 void WriteCamerasCsv(const std::string& path, const std::vector<GeolocatedCamera>& cameras);
-// A FeatureCollection of Points [lon, lat, alt] with image, alt_m, yaw_deg, sigma_m.
+// The one reader of cameras.csv (run's, merge's; also one written before
+// sigma_m or source existed: sigma_m 0, source "sfm"): columns found by their
+// header names (extra columns ignored), RFC 4180 quoting. Fills image, lat,
+// lon, alt_m, yaw_deg, sigma_m and source (enu and crs stay zero). Throws
+// BadInput naming the file when it is missing, has no contract header, or a
+// row is malformed.
+std::vector<GeolocatedCamera> ReadCamerasCsv(const std::string& path);
+// A FeatureCollection of Points [lon, lat, alt] with image, alt_m, yaw_deg,
+// sigma_m, source.
 void WriteCamerasGeoJson(const std::string& path, const std::vector<GeolocatedCamera>& cameras);
 
 // The rendered area on the ground (the render's outer pixel corners at leveled

@@ -9,6 +9,7 @@
 #include "core/options.h"
 #include "core/timer.h"
 #include "georef/geodesy.h"
+#include "locate/anchors.h"
 #include "locate/capture_info.h"
 #include "locate/pose.h"
 #include "locate/stabilised_view.h"
@@ -49,11 +50,8 @@ std::vector<PhotoInput> ReadInputsInCaptureOrder(const std::vector<fs::path>& ph
     inputs.push_back(std::move(in));
   }
   std::stable_sort(inputs.begin(), inputs.end(), [](const PhotoInput& a, const PhotoInput& b) {
-    if (a.capture.time_s.has_value() != b.capture.time_s.has_value())
-      return a.capture.time_s.has_value();
-    if (a.capture.time_s && *a.capture.time_s != *b.capture.time_s)
-      return *a.capture.time_s < *b.capture.time_s;
-    return a.path.filename() < b.path.filename();
+    return CapturedBefore({a.capture.time_s, a.path.filename().string()},
+                          {b.capture.time_s, b.path.filename().string()});
   });
   return inputs;
 }
@@ -65,7 +63,9 @@ Camera CameraFor(const PhotoInput& in, const LocateOptions& options, int width, 
   Camera camera;
   camera.width = width;
   camera.height = height;
-  if (!options.camera_model.empty()) {
+  const bool size_matches = options.camera_width == 0 ||
+                            (options.camera_width == width && options.camera_height == height);
+  if (!options.camera_model.empty() && size_matches) {
     camera.model = CameraModelFromName(options.camera_model);
     camera.params = options.camera_params;
     out->camera_source = "options";
@@ -146,10 +146,38 @@ struct SequenceState {
   int index = -1;
 };
 
-// The prior window: own GPS, else the sequence, else the area prior.
+// Heading and height hints from the anchors, where the photo's metadata and
+// the options give none (or only GPS heights, which the anchors beat).
+void AddAnchorHints(const AnchorPrior& anchor, const DemRaster* dem, const LocateOptions& options,
+                    LocatedPhoto* out) {
+  if (!out->yaw_hint_deg && anchor.yaw_deg) {
+    out->yaw_hint_deg = anchor.yaw_deg;
+    out->yaw_hint_spread_deg = anchor.yaw_spread_deg;
+    out->yaw_source = "anchors";
+  }
+  const bool weak_height = !out->height_hint_m || out->height_source == "gps - dem" ||
+                           out->height_source == "gps - ground height";
+  if (!weak_height || !anchor.alt_m) return;
+  std::optional<double> ground = options.ground_height_m;
+  if (dem) ground = dem->EllipsoidalHeightAt(anchor.position.lat, anchor.position.lon);
+  if (ground && *anchor.alt_m - *ground > 1.0) {
+    out->height_hint_m = *anchor.alt_m - *ground;
+    out->height_source = "anchors";
+  }
+}
+
+// The prior window: own GPS or the anchors (the smaller window), else the
+// sequence, else the area prior.
 void ChoosePrior(const LocateOptions& options, const SequenceState& seq, int index,
-                 LocatedPhoto* out) {
-  if (options.use_gps_prior && out->gps) {
+                 const std::optional<AnchorPrior>& anchor, LocatedPhoto* out) {
+  const bool gps = options.use_gps_prior && out->gps;
+  if (anchor && (!gps || anchor->radius_m < options.gps_radius_m)) {
+    out->prior_source = "anchors";
+    out->prior = anchor->position;
+    out->prior_radius_m = anchor->radius_m;
+    return;
+  }
+  if (gps) {
     out->prior_source = "gps";
     out->prior = out->gps;
     out->prior_radius_m = options.gps_radius_m;
@@ -202,7 +230,7 @@ bool BuildHints(const GeoRaster& satellite, const StabilisedView& view, LocatedP
   }
   if (out->yaw_hint_deg) {
     hints->rotation_deg = WrapDegrees360(-*out->yaw_hint_deg);
-    hints->rotation_tolerance_deg = options.yaw_tolerance_deg;
+    hints->rotation_tolerance_deg = options.yaw_tolerance_deg + out->yaw_hint_spread_deg / 2;
   }
   return true;
 }
@@ -222,6 +250,13 @@ void LocateOne(const PhotoInput& in, const QueryImage& q, const GeoRaster& satel
   const StabilisedView view =
       MakeStabilisedView(q.image, camera, out->tilt_deg, out->input_roll_deg, options.working_px);
   out->timings_s["view"] = watch.Seconds();
+  const double texture = ViewTextureStd(view);
+  if (texture < options.min_texture_std) {
+    out->status = "rejected";
+    out->reason = "the photo is blank: its grey levels spread " + std::to_string(texture) +
+                  " (under " + std::to_string(options.min_texture_std) + "), nothing to register";
+    return;
+  }
   RegistrationHints hints;
   if (!BuildHints(satellite, view, out, options, &hints)) {
     out->status = "rejected";
@@ -263,11 +298,12 @@ std::vector<fs::path> ListPhotos(const fs::path& dir) {
 
 LocateReport LocatePhotos(const std::vector<fs::path>& photos, const GeoRaster& satellite,
                           const DemRaster* dem, const LocateOptions& options,
-                          const ProgressCallback& progress) {
+                          const ProgressCallback& progress, const std::vector<AnchorFix>& anchors) {
   ThrowIfInvalid(options, "locate options");
   Stopwatch total;
   LocateReport report;
   const std::vector<PhotoInput> inputs = ReadInputsInCaptureOrder(photos);
+  const AnchorTimeline timeline(anchors);
   SatelliteIndex index(satellite, options.registration);
   SequenceState seq;
   const int n = static_cast<int>(inputs.size());
@@ -286,7 +322,10 @@ LocateReport LocatePhotos(const std::vector<fs::path>& photos, const GeoRaster& 
       out.height = q.image.height;
       out.timings_s["read"] = watch.Seconds();
       ReadAttitudeAndHeight(in, dem, options, &out);
-      ChoosePrior(options, seq, i, &out);
+      const std::optional<AnchorPrior> anchor =
+          timeline.PriorAt({out.capture_time_s, out.name}, options);
+      if (anchor) AddAnchorHints(*anchor, dem, options, &out);
+      ChoosePrior(options, seq, i, anchor, &out);
       LocateOne(in, q, satellite, dem, options, &index, &out);
     } catch (const Error& e) {
       if (e.code() == ExitCode::kUsage) throw;

@@ -10,8 +10,9 @@
 //     (XMP gimbal, else the --pitch/--roll flags, else nadir assumed);
 //  3. the hints of register/: scale from the height above ground and the
 //     focal length, heading from the yaw, the prior window (the photo's own
-//     GPS; else the last trusted fix of the sequence, the window growing with
-//     the time since; else the area prior; else none);
+//     GPS or, when its window is smaller, the anchors around the photo in
+//     capture order; else the last trusted fix of the sequence, the window
+//     growing with the time since; else the area prior; else none);
 //  4. Register() with its gate: a photo it is not sure of is "rejected";
 //  5. the camera position: the view's nadir point on the satellite, its
 //     ground height from the DEM (or the ground plane), the camera's height
@@ -48,14 +49,16 @@ struct LocatedPhoto {
   double tilt_deg = 0;          // from nadir, forward (pitch + 90)
   double input_roll_deg = 0;
   std::optional<double> yaw_hint_deg;   // compass
-  std::string yaw_source;               // "xmp gimbal", "xmp flight", ""
+  std::string yaw_source;               // "xmp gimbal", "xmp flight", "anchors", ""
+  double yaw_hint_spread_deg = 0;       // the anchors' disagreement (widens the tolerance)
   std::optional<double> height_hint_m;  // camera above ground, before registration
-  std::string height_source;  // "options", "xmp relative altitude", "gps - dem", "gps - ground"
+  // "options", "xmp relative altitude", "anchors", "gps - dem", "gps - ground height"
+  std::string height_source;
   std::optional<LatLon> gps;
   std::optional<double> gps_altitude_m;
 
   // The prior window.
-  std::string prior_source = "none";  // "gps", "sequence", "area", "none"
+  std::string prior_source = "none";  // "gps", "anchors", "sequence", "area", "none"
   std::optional<LatLon> prior;
   double prior_radius_m = 0;
 
@@ -65,8 +68,10 @@ struct LocatedPhoto {
 
   // The fix (status "ok").
   double lat = 0, lon = 0;
-  std::optional<double> alt_m;  // ellipsoidal
-  double yaw_deg = 0;           // compass bearing of the image top
+  // Ellipsoidal: the ground under the fix plus the registered height; without
+  // a ground reference (DEM, ground height, RelativeAltitude) the GPS height.
+  std::optional<double> alt_m;
+  double yaw_deg = 0;  // compass bearing of the image top
   double pitch_deg = -90, roll_deg = 0;
   double sigma_m = 0;
   std::string sigma_source;
@@ -89,14 +94,26 @@ struct LocateReport {
   double time_s = 0;
 };
 
+// A photo fixed by other means (`run`'s georeferenced SfM cameras): it is not
+// located again; its fix seeds the prior window, the heading and the height
+// of the photos next to it in capture order (LocateOptions anchor_radius_m).
+struct AnchorFix {
+  std::filesystem::path path;  // the photo (its capture time is read from it)
+  LatLon position;
+  std::optional<double> alt_m;  // camera centre, ellipsoidal
+  std::optional<double> yaw_deg;
+};
+
 // The photos of a folder (jpg, jpeg, png, tif, tiff; any case), by name.
 // Throws BadInput naming the folder when it is missing or has none.
 std::vector<std::filesystem::path> ListPhotos(const std::filesystem::path& dir);
 
-// Locates `photos`. `dem` may be null. Throws UsageError for invalid options;
-// never for one bad photo (its row is "failed").
+// Locates `photos`. `dem` may be null. `anchors` (may be empty) are the
+// photos of the same sequence already fixed. Throws UsageError for invalid
+// options; never for one bad photo (its row is "failed").
 LocateReport LocatePhotos(const std::vector<std::filesystem::path>& photos,
                           const GeoRaster& satellite, const DemRaster* dem,
-                          const LocateOptions& options, const ProgressCallback& progress = {});
+                          const LocateOptions& options, const ProgressCallback& progress = {},
+                          const std::vector<AnchorFix>& anchors = {});
 
 }  // namespace geoalign

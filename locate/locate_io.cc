@@ -162,8 +162,13 @@ Json LocateOptionsToJson(const LocateOptions& o) {
           {"sequence_growth_m_per_s", o.sequence_growth_m_per_s},
           {"sequence_interval_s", o.sequence_interval_s},
           {"max_sequence_radius_m", o.max_sequence_radius_m},
+          {"camera_width", o.camera_width},
+          {"camera_height", o.camera_height},
+          {"anchor_radius_m", o.anchor_radius_m},
+          {"anchor_growth_m_per_s", o.anchor_growth_m_per_s},
           {"max_prior_shift_ratio", o.max_prior_shift_ratio},
           {"satellite_sigma_px", o.satellite_sigma_px},
+          {"min_texture_std", o.min_texture_std},
           {"resection", o.resection},
           {"resection_threshold_px", o.resection_threshold_px},
           {"min_resection_points", o.min_resection_points},
@@ -192,6 +197,7 @@ Json LocatedPhotoToJson(const LocatedPhoto& p, const GeoRaster& satellite) {
   j["prior"] = LatLonJson(p.prior);
   if (p.prior) j["prior"]["radius_m"] = p.prior_radius_m;
   j["prior_source"] = p.prior_source;
+  if (p.yaw_hint_deg) j["yaw_hint"]["spread_deg"] = p.yaw_hint_spread_deg;
   j["registration"] =
       p.status == "failed" ? Json(nullptr) : RegistrationJson(p.registration, satellite);
   j["pose"] = PoseJson(p);
@@ -220,6 +226,34 @@ Json LocateReportToJson(const LocateReport& report, const GeoRaster& satellite,
   j["options"] = LocateOptionsToJson(options);
   j["photos"] = photos;
   return j;
+}
+
+std::vector<LocateFix> ReadLocateJson(const std::filesystem::path& path) {
+  const Json j = ReadJsonFile(path);
+  if (!j.is_object() || !j.contains("photos") || !j["photos"].is_array())
+    throw BadInput(path.string(), "not a locate.json: no \"photos\" list");
+  std::vector<LocateFix> fixes;
+  for (const Json& p : j["photos"]) {
+    try {
+      LocateFix f;
+      f.image = p.at("image").get<std::string>();
+      f.status = p.at("status").get<std::string>();
+      f.reason = p.value("reason", "");
+      if (f.ok()) {
+        const Json& pose = p.at("pose");
+        f.lat = pose.at("lat").get<double>();
+        f.lon = pose.at("lon").get<double>();
+        if (pose.contains("alt_m") && !pose["alt_m"].is_null())
+          f.alt_m = pose["alt_m"].get<double>();
+        f.yaw_deg = pose.at("yaw_deg").get<double>();
+        f.sigma_m = pose.at("sigma_m").get<double>();
+      }
+      fixes.push_back(std::move(f));
+    } catch (const Json::exception& e) {
+      throw BadInput(path.string(), std::string("a photo's entry is malformed: ") + e.what());
+    }
+  }
+  return fixes;
 }
 
 void WriteLocateOutputs(const std::filesystem::path& out_dir, const LocateReport& report,

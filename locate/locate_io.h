@@ -10,7 +10,9 @@
 //                          core/html_text.h)
 
 #include <filesystem>
+#include <optional>
 #include <string>
+#include <vector>
 
 #include "core/json_io.h"
 #include "georef/dem.h"
@@ -36,6 +38,19 @@ Json LocateReportToJson(const LocateReport& report, const GeoRaster& satellite,
 ImageU8 LocateTrackImage(const LocateReport& report, const GeoRaster& satellite, int max_px = 1200);
 
 std::string LocateReportHtml(const LocateReport& report, const GeoRaster& satellite);
+
+// What a later stage (run's export) reads back from locate.json: each photo's
+// status and, when "ok", its fix.
+struct LocateFix {
+  std::string image, status, reason;
+  double lat = 0, lon = 0;
+  std::optional<double> alt_m;
+  double yaw_deg = 0, sigma_m = 0;
+  bool ok() const { return status == "ok"; }
+};
+// locate.json's one reader. Throws BadInput naming the file when it is
+// missing, not JSON, or a photo lacks its fields.
+std::vector<LocateFix> ReadLocateJson(const std::filesystem::path& path);
 
 // Writes the four files into `out_dir` (created when missing). Throws BadInput
 // naming a file that cannot be written.

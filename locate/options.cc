@@ -38,6 +38,10 @@ bool LocateOptions::IsValid(std::string* error) const {
       !(max_sequence_radius_m >= sequence_radius_m))
     return Fail(error,
                 "sequence prior: radius > 0, growth >= 0, interval > 0, max radius >= radius");
+  if (!(anchor_radius_m > 0) || !(anchor_growth_m_per_s >= 0))
+    return Fail(error, "anchor prior: radius > 0, growth >= 0");
+  if (camera_width < 0 || camera_height < 0 || (camera_width > 0) != (camera_height > 0))
+    return Fail(error, "camera_width and camera_height: both > 0, or both 0 (any size)");
   if (!(max_prior_shift_ratio >= 1)) return Fail(error, "max_prior_shift_ratio must be >= 1");
   if (!camera_model.empty()) {
     try {
@@ -51,6 +55,7 @@ bool LocateOptions::IsValid(std::string* error) const {
   } else if (!camera_params.empty()) {
     return Fail(error, "camera_params need camera_model");
   }
+  if (!(min_texture_std >= 0)) return Fail(error, "min_texture_std must be >= 0");
   if (!(satellite_sigma_px >= 0)) return Fail(error, "satellite_sigma_px must be >= 0");
   if (!(resection_threshold_px > 0) || min_resection_points < 6 || !(max_resection_shift_ratio > 0))
     return Fail(error, "resection: threshold > 0, at least 6 points, shift ratio > 0");

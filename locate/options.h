@@ -27,6 +27,9 @@ struct LocateOptions {
   // (lens distortion removed); empty = a pinhole from the EXIF focal length.
   std::string camera_model;
   std::vector<double> camera_params;
+  // The size the camera above was calibrated for (e.g. `run`'s COLMAP
+  // camera): photos of another size use their EXIF focal. 0 = every photo.
+  int camera_width = 0, camera_height = 0;
 
   // Height of the camera above the ground (metres) for every photo; unset:
   // XMP RelativeAltitude, else GPS altitude minus the DEM or --ground-height,
@@ -55,6 +58,14 @@ struct LocateOptions {
   double sequence_growth_m_per_s = 8.0;
   double sequence_interval_s = 2.0;
   double max_sequence_radius_m = 600.0;
+  // The anchors' prior (LocatePhotos `anchors`: photos fixed by other means,
+  // e.g. run's georeferenced SfM cameras): the position interpolated in
+  // capture time between the anchors before and after the photo (or the
+  // nearer one alone), within anchor_radius_m plus anchor_growth_m_per_s for
+  // every second to the nearer anchor. The photo's own GPS is used instead
+  // when its window is smaller.
+  double anchor_radius_m = 10.0;
+  double anchor_growth_m_per_s = 4.0;
   // A fix further than this many window radii from its prior is not trusted.
   double max_prior_shift_ratio = 1.2;
 
@@ -72,6 +83,10 @@ struct LocateOptions {
   double resection_threshold_px = 3.0;
   int min_resection_points = 12;
   double max_resection_shift_ratio = 0.15;
+
+  // A view whose grey levels spread less than this (standard deviation,
+  // 0..255) is blank: rejected without a search (locate/stabilised_view.h).
+  double min_texture_std = 2.0;
 
   RegisterOptions registration;
 

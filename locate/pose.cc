@@ -20,6 +20,15 @@ double DistanceM(const LatLon& a, const LatLon& b) {
   return enu.EnuFromWgs84(b.lat, b.lon, 0.0).head<2>().norm();
 }
 
+double RegistrationSigmaM(const RegistrationReport& reg, double satellite_gsd_m, std::string* how) {
+  if (reg.uncertainty.valid && reg.uncertainty.center_sigma_px > 0) {
+    if (how) *how = "registration uncertainty.center_sigma_px (" + reg.uncertainty.method + ")";
+    return reg.uncertainty.center_sigma_px * satellite_gsd_m;
+  }
+  if (how) *how = "registration residual_px / sqrt(num_inliers)";
+  return reg.residual_px / std::sqrt(std::max(1, reg.num_inliers)) * satellite_gsd_m;
+}
+
 namespace {
 
 // The ellipsoidal height of the ground under the fix, when something says it.
@@ -49,7 +58,11 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite, co
   const double height = reg.scale * sat_gsd * view.focal_px;
   out->height_above_ground_m = height;
   out->ground_height_m = GroundHeightAt(fix, dem, options, *out);
-  if (out->ground_height_m) out->alt_m = *out->ground_height_m + height;
+  if (out->ground_height_m) {
+    out->alt_m = *out->ground_height_m + height;
+  } else if (out->gps_altitude_m) {
+    out->alt_m = out->gps_altitude_m;  // no ground reference: the photo's own GPS height
+  }
 
   // Yaw: the view's up direction (100 view pixels up) on the ground.
   const Eigen::Vector2d up_px =
@@ -59,7 +72,8 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite, co
   out->roll_deg = out->input_roll_deg;
 
   // 1-sigma horizontal error.
-  const double reg_sigma_m = reg.residual_px / std::sqrt(std::max(1, reg.num_inliers)) * sat_gsd;
+  std::string reg_how;
+  const double reg_sigma_m = RegistrationSigmaM(reg, sat_gsd, &reg_how);
   const double attitude_sigma_deg = out->attitude_source == "assumed nadir"
                                         ? options.assumed_attitude_sigma_deg
                                         : options.attitude_sigma_deg;
@@ -67,11 +81,11 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite, co
   const double raster_sigma_m = options.satellite_sigma_px * sat_gsd;
   out->sigma_m = std::sqrt(reg_sigma_m * reg_sigma_m + attitude_sigma_m * attitude_sigma_m +
                            raster_sigma_m * raster_sigma_m);
-  out->sigma_source = "registration residual_px / sqrt(num_inliers) x satellite gsd (" +
-                      std::to_string(reg_sigma_m) + " m) + height x tan(" +
-                      std::to_string(attitude_sigma_deg) + " deg attitude sigma) (" +
-                      std::to_string(attitude_sigma_m) + " m) + the raster's own error (" +
-                      std::to_string(raster_sigma_m) + " m), in quadrature";
+  out->sigma_source = reg_how + " x satellite gsd (" + std::to_string(reg_sigma_m) +
+                      " m) + height x tan(" + std::to_string(attitude_sigma_deg) +
+                      " deg attitude sigma) (" + std::to_string(attitude_sigma_m) +
+                      " m) + the raster's own error (" + std::to_string(raster_sigma_m) +
+                      " m), in quadrature";
   out->confidence = reg.confidence;
   out->pose_method = "ground plane";
   if (options.resection) RefineByResection(view, satellite, dem, options, out);

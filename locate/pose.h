@@ -8,9 +8,9 @@
 // the ground there (the DEM, else the ground plane). Its yaw is the compass
 // bearing of the view's up direction on the satellite.
 //
-// sigma_m (1-sigma, horizontal): the registration's centre uncertainty,
-// residual_px / sqrt(num_inliers) satellite pixels in ground metres, and the
-// attitude's, height x tan(attitude sigma), added in quadrature.
+// sigma_m (1-sigma, horizontal): the registration's centre uncertainty
+// (RegistrationSigmaM), the attitude's, height x tan(attitude sigma), and the
+// raster's own error, added in quadrature.
 
 #include "georef/dem.h"
 #include "georef/raster.h"
@@ -36,6 +36,12 @@ void SolveFixOnGround(const StabilisedView& view, const GeoRaster& satellite, co
 // not (too few points, no solution, or a solution far from the ground fix).
 bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite, const DemRaster* dem,
                        const LocateOptions& options, LocatedPhoto* out);
+
+// The registration's 1-sigma uncertainty of where the view's centre lands,
+// in ground metres: REG.json's `uncertainty.center_sigma_px` (the Ceres
+// covariance of the fit) when it is valid, else residual_px /
+// sqrt(num_inliers); x the satellite's ground gsd. `how` (may be null) says which.
+double RegistrationSigmaM(const RegistrationReport& reg, double satellite_gsd_m, std::string* how);
 
 // Compass bearing (degrees, [0, 360)) from `from` to `to` on the local plane.
 double BearingDeg(const LatLon& from, const LatLon& to);

@@ -154,18 +154,16 @@ bool RefineByResection(const StabilisedView& view, const GeoRaster& satellite, c
   out->pose_method = "resection";
   out->resection_inliers = static_cast<int>(inliers.size());
   out->resection_rms_px = rms * view.focal_px;
-  const double reg_sigma_m = out->registration.residual_px /
-                             std::sqrt(std::max(1, out->registration.num_inliers)) *
-                             out->satellite_gsd_m;
+  std::string reg_how;
+  const double reg_sigma_m = RegistrationSigmaM(out->registration, out->satellite_gsd_m, &reg_how);
   const double raster_sigma_m = options.satellite_sigma_px * out->satellite_gsd_m;
   out->sigma_m =
       std::sqrt(sigma_xy * sigma_xy + reg_sigma_m * reg_sigma_m + raster_sigma_m * raster_sigma_m);
-  out->sigma_source = "resection covariance, largest horizontal axis (" + std::to_string(sigma_xy) +
-                      " m, " + std::to_string(inliers.size()) + " points, rms " +
-                      std::to_string(out->resection_rms_px) +
-                      " px) + registration residual_px / sqrt(num_inliers) x satellite gsd (" +
-                      std::to_string(reg_sigma_m) + " m) + the raster's own error (" +
-                      std::to_string(raster_sigma_m) + " m), in quadrature";
+  out->sigma_source =
+      "resection covariance, largest horizontal axis (" + std::to_string(sigma_xy) + " m, " +
+      std::to_string(inliers.size()) + " points, rms " + std::to_string(out->resection_rms_px) +
+      " px) + " + reg_how + " x satellite gsd (" + std::to_string(reg_sigma_m) +
+      " m) + the raster's own error (" + std::to_string(raster_sigma_m) + " m), in quadrature";
   return true;
 }
 

@@ -23,6 +23,23 @@ Eigen::Matrix3d ViewFromCam(double tilt_deg, double roll_deg) {
   return view_from_cam;
 }
 
+double ViewTextureStd(const StabilisedView& view) {
+  if (view.image.empty()) return 0.0;
+  const cv::Mat rgb(view.image.height, view.image.width, CV_8UC(view.image.channels),
+                    const_cast<uint8_t*>(view.image.data.data()));
+  cv::Mat grey = rgb;
+  if (view.image.channels == 3) cv::cvtColor(rgb, grey, cv::COLOR_RGB2GRAY);
+  if (view.image.channels == 4) cv::cvtColor(rgb, grey, cv::COLOR_RGBA2GRAY);
+  cv::Mat mask;
+  if (!view.mask.empty()) {
+    mask = cv::Mat(view.mask.height, view.mask.width, CV_8UC1,
+                   const_cast<uint8_t*>(view.mask.data.data()));
+  }
+  cv::Scalar mean, stddev;
+  cv::meanStdDev(grey, mean, stddev, mask);
+  return stddev[0];
+}
+
 Eigen::Vector2d CamNormalisedFromView(const StabilisedView& view, const Eigen::Vector2d& view_px) {
   const Eigen::Vector3d ray_view((view_px.x() - view.principal_px.x()) / view.focal_px,
                                  (view_px.y() - view.principal_px.y()) / view.focal_px, 1.0);

@@ -41,6 +41,11 @@ Eigen::Matrix3d ViewFromCam(double tilt_deg, double roll_deg);
 StabilisedView MakeStabilisedView(const ImageU8& photo, const Camera& camera, double tilt_deg,
                                   double roll_deg, int max_px);
 
+// The spread of the view's grey levels where the photo covers it (the
+// standard deviation of (R + G + B) / 3, 0..255): a blank photo (a lens cap,
+// fog, a white wall) has next to none and nothing to register.
+double ViewTextureStd(const StabilisedView& view);
+
 // The view's ray of a view pixel mapped back to the real camera's normalised
 // image plane (x/z, y/z, undistorted).
 Eigen::Vector2d CamNormalisedFromView(const StabilisedView& view, const Eigen::Vector2d& view_px);

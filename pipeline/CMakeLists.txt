@@ -3,5 +3,5 @@
 file(GLOB PIPELINE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 geoalign_library(pipeline
   SOURCES ${PIPELINE_SOURCES}
-  DEPS core reconstruct render register georef
+  DEPS core reconstruct render register georef locate
   PRIVATE_LIBS opencv_core opencv_imgproc opencv_imgcodecs)

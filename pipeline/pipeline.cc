@@ -85,7 +85,7 @@ Json JsonFromPipelineOptions(const PipelineOptions& o, bool with_reconstruct) {
 
 namespace {
 
-const char* const kStages[] = {"reconstruct", "render", "register", "georef", "export"};
+const char* const kStages[] = {"reconstruct", "render", "register", "georef", "locate", "export"};
 
 std::vector<fs::path> StageOutputs(const fs::path& ws, const std::string& stage) {
   if (stage == "reconstruct") {
@@ -94,6 +94,7 @@ std::vector<fs::path> StageOutputs(const fs::path& ws, const std::string& stage)
   if (stage == "render") return {ws / "nadir.png", ws / "nadir.json"};
   if (stage == "register") return {ws / "register.json"};
   if (stage == "georef") return {ws / "georef.json"};
+  if (stage == "locate") return {ws / "locate"};
   if (stage == "export") return ExportOutputs(ws / "outputs");
   return {};
 }
@@ -243,6 +244,36 @@ ExitCode InterruptedExitCode() {
                                                                         : ExitCode::kInterrupted;
 }
 
+// The reconstruction failed (exit 4): every photo located on its own instead
+// (a "locate" stage entry in the report), then the run still ends with exit 4
+// and a reason that says what was written: never an SfM georeference.
+void LocateWithoutReconstruction(const PipelineOptions& o, const fs::path& images_dir,
+                                 const fs::path& satellite, const fs::path& ws,
+                                 const ProgressCallback& progress, const std::string& why,
+                                 RunReport* report) {
+  Json entry = {{"stage", "locate"}, {"mode", "every photo (the reconstruction failed)"}};
+  const Stopwatch watch;
+  Json figures;
+  try {
+    figures = LocateEveryPhoto(o, images_dir, satellite, ws, progress);
+  } catch (const std::exception& e) {
+    entry["status"] = "failed";
+    entry["time_s"] = watch.Seconds();
+    entry["reason"] = e.what();
+    report->stages.push_back(entry);
+    throw NoAnswer(why + "; locating the photos on their own failed too: " + e.what());
+  }
+  entry["status"] = "done";
+  entry["time_s"] = watch.Seconds();
+  entry["figures"] = figures;
+  report->stages.push_back(entry);
+  const int ok = figures.value("cameras", 0);
+  if (ok == 0) throw NoAnswer(why + "; no photo could be located on its own either");
+  throw NoAnswer(why + "; no SfM georeference: " + std::to_string(ok) + " of " +
+                 std::to_string(figures.value("photos_located", 0)) +
+                 " photos located on their own (outputs/cameras.csv, source photo)");
+}
+
 template <typename Body>
 PipelineResult Guarded(const PipelineOptions& o, bool with_reconstruct, const fs::path& satellite,
                        const fs::path& ws, Body&& body) {
@@ -293,14 +324,26 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
     StageRunner runner(o, ws, report);
     // Canonical, so that the same photos reached through a link are the same input.
     const fs::path images = fs::weakly_canonical(images_dir);
-    runner.Run("reconstruct", FingerprintOfFiles(PhotoFiles(images)) + images.string(),
-               JsonFromReconstructOptions(o.reconstruct), [&] {
-                 const ReconstructReport r =
-                     ReconstructWorkspace(o.reconstruct, images_dir, ws, progress);
-                 ThrowIfFailed(r);
-                 return ReconstructStageFigures(r);
-               });
+    bool reconstruction_failed = false;
+    try {
+      runner.Run("reconstruct", FingerprintOfFiles(PhotoFiles(images)) + images.string(),
+                 JsonFromReconstructOptions(o.reconstruct), [&] {
+                   const ReconstructReport r =
+                       ReconstructWorkspace(o.reconstruct, images_dir, ws, progress);
+                   reconstruction_failed = r.status == ReconstructStatus::kFailed;
+                   ThrowIfFailed(r);
+                   return ReconstructStageFigures(r);
+                 });
+    } catch (const Error& e) {
+      if (!reconstruction_failed || InterruptRequested()) throw;
+      LocateWithoutReconstruction(o, images_dir, satellite, ws, progress, e.what(), report);
+    }
     RunGeorefStages(o, satellite, ws, progress, &runner);
+    runner.Run(
+        "locate",
+        FingerprintOfFiles({ws / "model_leveled" / "images.bin"}) +
+            (o.dem.empty() ? "" : FingerprintOfFiles({o.dem}) + fs::absolute(o.dem).string()),
+        LocateStageOptionsJson(o), [&] { return RunLocateStage(o, satellite, ws, progress); });
     runner.Run("export", "", Json::object(),
                [&] { return RunExportStage(o, satellite, ws, progress); });
   });

@@ -184,42 +184,6 @@ Json ReadIfPresent(const fs::path& p) {
   }
 }
 
-int CountCsvRows(const fs::path& p) {
-  std::ifstream in(p);
-  if (!in) return -1;
-  std::string line;
-  int n = -1;  // the header
-  while (std::getline(in, line)) n += !line.empty();
-  return std::max(n, 0);
-}
-
-// cameras.csv's sigma_m column by image name (empty without one).
-std::map<std::string, double> CameraSigmas(const fs::path& csv) {
-  std::map<std::string, double> sigmas;
-  std::ifstream in(csv);
-  std::string line;
-  if (!std::getline(in, line)) return sigmas;
-  std::vector<std::string> header;
-  std::stringstream hs(line);
-  for (std::string f; std::getline(hs, f, ',');) header.push_back(f);
-  const auto it = std::find(header.begin(), header.end(), "sigma_m");
-  if (it == header.end()) return sigmas;
-  const size_t column = static_cast<size_t>(it - header.begin());
-  while (std::getline(in, line)) {
-    // Image names with commas are quoted: take the fields from the right.
-    std::vector<std::string> fields;
-    std::stringstream ls(line);
-    for (std::string f; std::getline(ls, f, ',');) fields.push_back(f);
-    if (fields.size() < header.size()) continue;
-    const size_t from_right = header.size() - column;
-    std::string name = fields[0];
-    for (size_t k = 1; k + header.size() - 1 < fields.size(); ++k) name += "," + fields[k];
-    if (name.size() >= 2 && name.front() == '"') name = name.substr(1, name.size() - 2);
-    sigmas[name] = std::strtod(fields[fields.size() - from_right].c_str(), nullptr);
-  }
-  return sigmas;
-}
-
 double MedianOf(std::vector<double> v) {
   if (v.empty()) return 0.0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
@@ -250,6 +214,12 @@ void Verdict(const RunReport& report, const Json& level, const std::vector<doubl
   s["camera_sigma_max_m"] = worst;
   s["verdict"] = "trusted: cameras within about " + FormatFixed(median, median < 10 ? 1 : 0) +
                  " m (1 sigma, median; worst " + FormatFixed(worst, worst < 10 ? 1 : 0) + " m)";
+  const int from_photo = s.value("cameras_from_photo", 0);
+  if (from_photo > 0) {
+    s["verdict"] = s["verdict"].get<std::string>() + "; " + std::to_string(from_photo) + " photo" +
+                   (from_photo == 1 ? "" : "s") +
+                   " the reconstruction left out located on their own (source photo)";
+  }
 }
 
 // The satellite around the footprint with the footprint and cameras drawn.
@@ -337,16 +307,27 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
         report->warnings.push_back("georef: " + w.get<std::string>());
     }
   }
-  std::map<std::string, double> sigma_by_image;
-  if (report->status == "ok") {
-    s["photos_georeferenced"] = CountCsvRows(ws / "outputs" / "cameras.csv");
-    sigma_by_image = CameraSigmas(ws / "outputs" / "cameras.csv");
+  std::map<std::string, double> sigma_by_image;  // the SfM cameras'
+  std::vector<double> sigmas;
+  const fs::path cameras_csv = ws / "outputs" / "cameras.csv";
+  std::error_code ec;
+  if (fs::exists(cameras_csv, ec)) {
+    int from_sfm = 0, from_photo = 0;
+    for (const GeolocatedCamera& c : ReadCamerasCsv(cameras_csv.string())) {
+      if (c.source == "photo") {
+        ++from_photo;
+        continue;
+      }
+      ++from_sfm;
+      sigma_by_image[c.image] = c.sigma_m;
+      sigmas.push_back(c.sigma_m);
+    }
+    s["cameras_from_sfm"] = from_sfm;
+    s["cameras_from_photo"] = from_photo;
+    s["photos_georeferenced"] = report->status == "ok" ? from_sfm + from_photo : 0;
   } else {
     s["photos_georeferenced"] = 0;
   }
-  std::vector<double> sigmas;
-  sigmas.reserve(sigma_by_image.size());
-  for (const auto& [name, sigma] : sigma_by_image) sigmas.push_back(sigma);
   Verdict(*report, ReadIfPresent(ws / "level.json"), sigmas, &s);
   double total = 0;
   for (const auto& st : report->stages) total += st.value("time_s", 0.0);

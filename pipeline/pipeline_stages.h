@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "core/json_io.h"
+#include "georef/export.h"
 #include "georef/georef.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/report.h"
@@ -36,6 +37,26 @@ GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& 
                               const std::string& reconstruct_json = "");
 Json RunGeorefStage(const PipelineOptions& o, const std::filesystem::path& satellite,
                     const std::filesystem::path& ws, const ProgressCallback& progress);
+
+// The locate stage (pipeline/stage_locate.cc): the photos of the images
+// folder that are not in the model, located on their own (locate/) with the
+// model's camera, the georef's DEM or ground height and the georeferenced SfM
+// cameras as anchors; writes WS/locate/.
+Json LocateStageOptionsJson(const PipelineOptions& o);
+Json RunLocateStage(const PipelineOptions& o, const std::filesystem::path& satellite,
+                    const std::filesystem::path& ws, const ProgressCallback& progress);
+// Without a reconstruction: every photo of `images_dir` located on its own
+// (WS/locate/), and WS/outputs/cameras.{csv,geojson} of the fixes (source
+// "photo"); nothing else is written.
+Json LocateEveryPhoto(const PipelineOptions& o, const std::filesystem::path& images_dir,
+                      const std::filesystem::path& satellite, const std::filesystem::path& ws,
+                      const ProgressCallback& progress);
+// The model's cameras in WS (source "sfm") and the "ok" fixes of a
+// locate.json (source "photo"; none when the file is missing; `g`, when
+// given, fills their enu).
+std::vector<GeolocatedCamera> SfmCameras(const std::filesystem::path& ws, const GeorefResult& g);
+std::vector<GeolocatedCamera> LocatedCameras(const std::filesystem::path& locate_json,
+                                             const GeorefResult* g);
 
 std::vector<std::filesystem::path> ExportOutputs(const std::filesystem::path& outputs_dir);
 Json RunExportStage(const PipelineOptions& o, const std::filesystem::path& satellite,

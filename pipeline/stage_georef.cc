@@ -118,9 +118,11 @@ Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
   const fs::path out = ws / "outputs";
   fs::create_directories(out);
 
-  std::vector<PosedImage> images = lw.images;
-  TransformPosedImages(model_from_leveled, &images);
-  const std::vector<GeolocatedCamera> cameras = GeolocateCameras(images, g);
+  // The model's cameras, then the photos it left out that locate fixed.
+  std::vector<GeolocatedCamera> cameras = SfmCameras(ws, g);
+  const size_t num_sfm = cameras.size();
+  for (GeolocatedCamera& c : LocatedCameras(ws / "locate" / "locate.json", &g))
+    cameras.push_back(std::move(c));
   WriteCamerasCsv((out / "cameras.csv").string(), cameras);
   WriteCamerasGeoJson((out / "cameras.geojson").string(), cameras);
 
@@ -144,6 +146,8 @@ Json RunExportStage(const PipelineOptions&, const fs::path&, const fs::path& ws,
   ReportProgress(progress, "export", 1, 1);
   Json f;
   f["cameras"] = static_cast<int>(cameras.size());
+  f["cameras_from_sfm"] = static_cast<int>(num_sfm);
+  f["cameras_from_photo"] = static_cast<int>(cameras.size() - num_sfm);
   f["points"] = static_cast<int64_t>(points.size());
   return f;
 }

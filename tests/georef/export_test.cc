@@ -8,6 +8,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/error.h"
 #include "core/file_util.h"
 #include "core/ply_io.h"
 #include "georef/apply.h"
@@ -62,7 +63,7 @@ TEST(GeolocateCameras, CsvHeaderRowsAndValues) {
   std::istringstream in(ReadFileToString(path));
   std::string line;
   std::getline(in, line);
-  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg,sigma_m");
+  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg,sigma_m,source");
   int rows = 0;
   while (std::getline(in, line)) {
     if (rows == 0) {
@@ -78,6 +79,48 @@ TEST(GeolocateCameras, CsvHeaderRowsAndValues) {
     ++rows;
   }
   EXPECT_EQ(rows, 9);
+}
+
+// The one reader of cameras.csv reads back what the writer wrote (a quoted
+// name, the source column), a file from before sigma_m and source, and names
+// the file of a malformed one.
+TEST(ReadCamerasCsv, RoundTripsOldFilesAndRefusesMalformedOnes) {
+  const Fixture f = Make("csv_read");
+  std::vector<GeolocatedCamera> cams = GeolocateCameras(f.s.images_in_model, f.g);
+  ASSERT_GE(cams.size(), 2u);
+  cams[1].image = "flight 2, \"north\".jpg";
+  cams[1].source = "photo";
+  const std::string path = (f.s.dir / "outputs/cameras_rt.csv").string();
+  WriteCamerasCsv(path, cams);
+  const std::vector<GeolocatedCamera> back = ReadCamerasCsv(path);
+  ASSERT_EQ(back.size(), cams.size());
+  for (size_t i = 0; i < cams.size(); ++i) {
+    EXPECT_EQ(back[i].image, cams[i].image);
+    EXPECT_EQ(back[i].source, i == 1 ? "photo" : "sfm");
+    EXPECT_NEAR(back[i].lat, cams[i].lat, 1e-9);
+    EXPECT_NEAR(back[i].lon, cams[i].lon, 1e-9);
+    EXPECT_NEAR(back[i].alt_m, cams[i].alt_m, 1e-3);
+    EXPECT_NEAR(back[i].yaw_deg, cams[i].yaw_deg, 1e-3);
+    EXPECT_NEAR(back[i].sigma_m, cams[i].sigma_m, 1e-3);
+  }
+  const std::string old = (f.s.dir / "outputs/cameras_old.csv").string();
+  WriteFileAtomic(old, "image,lat,lon,alt_m,yaw_deg\r\na.jpg,50.1,-1.2,30.5,90\r\n");
+  const std::vector<GeolocatedCamera> old_rows = ReadCamerasCsv(old);
+  ASSERT_EQ(old_rows.size(), 1u);
+  EXPECT_EQ(old_rows[0].image, "a.jpg");
+  EXPECT_EQ(old_rows[0].source, "sfm");
+  EXPECT_EQ(old_rows[0].sigma_m, 0.0);
+  EXPECT_DOUBLE_EQ(old_rows[0].alt_m, 30.5);
+  const std::string bad = (f.s.dir / "outputs/cameras_bad.csv").string();
+  WriteFileAtomic(bad, "image,lat,lon,alt_m,yaw_deg,sigma_m,source\na.jpg,50.1,east,30,90,1,sfm\n");
+  try {
+    ReadCamerasCsv(bad);
+    ADD_FAILURE() << "a malformed row was read";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("cameras_bad.csv"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("row 2"), std::string::npos) << e.what();
+  }
 }
 
 TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {

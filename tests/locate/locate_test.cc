@@ -20,6 +20,7 @@
 
 #include "core/json_io.h"
 #include "georef/geodesy.h"
+#include "locate/anchors.h"
 #include "locate/capture_info.h"
 #include "locate/locate_io.h"
 #include "locate/stabilised_view.h"
@@ -128,6 +129,63 @@ TEST_F(Locate, GnssDeniedPhotosAreFixedFromAnAreaPriorAndTheSequence) {
     }
   }
   EXPECT_GE(from_sequence, 3);  // after the first fix, the previous fix is the prior
+}
+
+// Anchors (photos fixed by other means) before and after a photo in capture
+// order: the prior is interpolated at its capture time, the window grows
+// with the time to the nearer one, the heading is used where both agree.
+TEST_F(Locate, AnchorsAroundAPhotoGiveItsPriorAndTheyLocateItWithoutGps) {
+  auto anchor = [&](const std::string& name, double yaw) {
+    const Json& t = TruthOf(name);
+    return AnchorFix{Survey() / "images" / name,
+                     {t["lat"].get<double>(), t["lon"].get<double>()},
+                     t["height_m"].get<double>(),
+                     yaw};
+  };
+  const Json& t1 = TruthOf("img_0001.jpg");
+  const Json& t3 = TruthOf("img_0003.jpg");
+  const AnchorTimeline timeline({anchor("img_0003.jpg", 10.0), anchor("img_0001.jpg", 20.0)});
+  LocateOptions options;
+  const CaptureInfo c2 = ReadCaptureInfo(Survey() / "images" / "img_0002.jpg");
+  ASSERT_TRUE(c2.time_s.has_value());
+  const std::optional<AnchorPrior> mid = timeline.PriorAt({c2.time_s, "img_0002.jpg"}, options);
+  ASSERT_TRUE(mid.has_value());
+  // The synthetic photos are 2 s apart: halfway, 2 s to either anchor.
+  EXPECT_NEAR(mid->position.lat, 0.5 * (t1["lat"].get<double>() + t3["lat"].get<double>()), 1e-9);
+  EXPECT_NEAR(mid->position.lon, 0.5 * (t1["lon"].get<double>() + t3["lon"].get<double>()), 1e-9);
+  EXPECT_NEAR(mid->dt_s, 2.0, 1e-9);
+  EXPECT_NEAR(mid->radius_m, options.anchor_radius_m + 2.0 * options.anchor_growth_m_per_s, 1e-9);
+  ASSERT_TRUE(mid->yaw_deg.has_value());
+  EXPECT_NEAR(*mid->yaw_deg, 15.0, 1e-9);
+  EXPECT_NEAR(mid->yaw_spread_deg, 10.0, 1e-9);
+  // After the last anchor: its position, the window growing with the time since.
+  const CaptureInfo c5 = ReadCaptureInfo(Survey() / "images" / "img_0005.jpg");
+  const std::optional<AnchorPrior> after = timeline.PriorAt({c5.time_s, "img_0005.jpg"}, options);
+  ASSERT_TRUE(after.has_value());
+  EXPECT_NEAR(after->dt_s, 4.0, 1e-9);
+  EXPECT_NEAR(after->position.lat, t3["lat"].get<double>(), 1e-12);
+  EXPECT_FALSE(after->yaw_deg.has_value());
+  options.max_sequence_radius_m = 20;  // wider than this: no anchor prior
+  EXPECT_FALSE(timeline.PriorAt({c5.time_s, "img_0005.jpg"}, options).has_value());
+
+  // Located with the anchors and no GPS: the anchors are the prior, and the
+  // fixes land within metres of the truth.
+  LocateOptions located;
+  located.use_gps_prior = false;
+  const std::vector<fs::path> photos = {Survey() / "images" / "img_0002.jpg",
+                                        Survey() / "images" / "img_0004.jpg"};
+  const std::vector<AnchorFix> anchors = {
+      anchor("img_0001.jpg", TruthOf("img_0001.jpg")["yaw_deg"].get<double>()),
+      anchor("img_0003.jpg", TruthOf("img_0003.jpg")["yaw_deg"].get<double>()),
+      anchor("img_0005.jpg", TruthOf("img_0005.jpg")["yaw_deg"].get<double>())};
+  const LocateReport report = LocatePhotos(photos, *satellite_, dem_.get(), located, {}, anchors);
+  ASSERT_EQ(report.photos.size(), 2u);
+  for (const LocatedPhoto& p : report.photos) {
+    ASSERT_TRUE(p.ok()) << p.name << ": " << p.reason;
+    EXPECT_EQ(p.prior_source, "anchors");
+    EXPECT_EQ(p.height_source, "anchors");
+    EXPECT_LT(ErrorM(p), 5.0) << p.name;
+  }
 }
 
 TEST_F(Locate, APhotoOfSomewhereElseIsRejected) {

@@ -19,6 +19,7 @@
 #include <gtest/gtest.h>
 
 #include "core/json_io.h"
+#include "georef/export.h"
 #include "georef/geodesy.h"
 #include "tests/cli_runner.h"
 #include "tests/pipeline/pipeline_fixture.h"
@@ -30,40 +31,14 @@ namespace fs = std::filesystem;
 
 using Result = CliResult;
 
-struct CsvCamera {
-  std::string image;
-  double lat, lon, alt;
-};
-
-std::vector<CsvCamera> ReadCamerasCsv(const fs::path& p) {
-  std::ifstream in(p);
-  std::string line;
-  std::getline(in, line);
-  EXPECT_EQ(line, "image,lat,lon,alt_m,yaw_deg,sigma_m");
-  std::vector<CsvCamera> cams;
-  while (std::getline(in, line)) {
-    if (line.empty()) continue;
-    std::stringstream ss(line);
-    CsvCamera c;
-    std::string f;
-    std::getline(ss, c.image, ',');
-    std::getline(ss, f, ',');
-    c.lat = std::stod(f);
-    std::getline(ss, f, ',');
-    c.lon = std::stod(f);
-    std::getline(ss, f, ',');
-    c.alt = std::stod(f);
-    cams.push_back(c);
-  }
-  return cams;
-}
+std::vector<GeolocatedCamera> ReadCameras(const fs::path& p) { return ReadCamerasCsv(p.string()); }
 
 // Horizontal camera errors (m) against truth.json, sorted.
 std::vector<double> HorizontalErrors(const fs::path& cameras_csv, const fs::path& truth_json) {
   const Json truth = ReadJsonFile(truth_json);
   const LocalEnu enu(truth["origin"]["lat"].get<double>(), truth["origin"]["lon"].get<double>(), 0);
   std::vector<double> errors;
-  for (const auto& c : ReadCamerasCsv(cameras_csv)) {
+  for (const auto& c : ReadCameras(cameras_csv)) {
     for (const auto& t : truth["images"]) {
       if (t["name"] != c.image) continue;
       const Eigen::Vector3d a = enu.EnuFromWgs84(c.lat, c.lon, 0);
@@ -107,7 +82,7 @@ TEST_F(Pipeline, RerunSkipsEveryStage) {
   const double dt = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   ASSERT_EQ(again.code, 0) << again.out;
   const Json report = ReadJsonFile(Ws() / "outputs" / "report.json");
-  ASSERT_EQ(report["stages"].size(), 5u);
+  ASSERT_EQ(report["stages"].size(), 6u);
   for (const auto& s : report["stages"]) {
     EXPECT_EQ(s["status"], "skipped (up to date)") << s.dump();
   }
@@ -203,7 +178,7 @@ TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {
               mj["overlap_residual_m"].get<double>());
   EXPECT_LT(mj["overlap_residual_before_refine_m"].get<double>(), 5.0);
   EXPECT_LT(mj["overlap_residual_m"].get<double>(), 1.0);
-  const auto cams = ReadCamerasCsv(out / "cameras.csv");
+  const auto cams = ReadCameras(out / "cameras.csv");
   EXPECT_EQ(static_cast<int>(cams.size()),
             mj["models"][0]["num_cameras"].get<int>() + mj["models"][1]["num_cameras"].get<int>());
   const std::vector<double> err = HorizontalErrors(out / "cameras.csv", Survey() / "truth.json");
