@@ -4,4 +4,5 @@ file(GLOB LOCATE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.cc)
 geoalign_library(locate
   SOURCES ${LOCATE_SOURCES}
   DEPS core reconstruct register georef
-  PRIVATE_LIBS opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d PkgConfig::EXIV2)
+  PRIVATE_LIBS opencv_core opencv_imgproc opencv_imgcodecs opencv_calib3d PkgConfig::EXIV2
+               Ceres::ceres)

@@ -13,6 +13,7 @@
 #include "locate/capture_info.h"
 #include "locate/pose.h"
 #include "locate/stabilised_view.h"
+#include "locate/track_smoothing.h"
 #include "reconstruct/exif.h"
 #include "register/overlay.h"
 #include "register/query_image.h"
@@ -342,6 +343,9 @@ LocateReport LocatePhotos(const std::vector<fs::path>& photos, const GeoRaster& 
     report.num_failed += out.status == "failed";
     report.photos.push_back(std::move(out));
   }
+  const TrackSmoothingReport track = SmoothTrack(options.smoothing, &report);
+  report.num_track_checked = track.num_checked;
+  report.num_track_flagged = track.num_flagged;
   ReportProgress(progress, "locate", n, n, "done");
   report.time_s = total.Seconds();
   return report;

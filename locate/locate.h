@@ -17,6 +17,8 @@
 //  5. the camera position: the view's nadir point on the satellite, its
 //     ground height from the DEM (or the ground plane), the camera's height
 //     above it from the registered scale (ground metres per view pixel x focal).
+//  6. the track: a robust smoother over the fixes in capture time; a fix
+//     inconsistent with its neighbours is "rejected" (locate/track_smoothing.h).
 // A photo that cannot be read is "failed" and the rest go on.
 
 #include <filesystem>
@@ -81,6 +83,9 @@ struct LocatedPhoto {
   std::optional<double> height_above_ground_m;             // from the registered scale
   Eigen::Vector2d satellite_px = Eigen::Vector2d::Zero();  // the ground fix's nadir point
   std::string pose_method;                                 // "resection" or "ground plane"
+  // Distance (m) from the smoothed capture-time track (locate/track_smoothing.h),
+  // for the fixes it checked (a flagged one is "rejected").
+  std::optional<double> track_residual_m;
   int resection_inliers = 0;
   double resection_rms_px = 0;  // view pixels
 
@@ -91,6 +96,7 @@ struct LocatedPhoto {
 struct LocateReport {
   std::vector<LocatedPhoto> photos;  // capture order
   int num_ok = 0, num_rejected = 0, num_failed = 0;
+  int num_track_checked = 0, num_track_flagged = 0;  // the track smoothing's
   double time_s = 0;
 };
 

@@ -169,6 +169,12 @@ Json LocateOptionsToJson(const LocateOptions& o) {
           {"max_prior_shift_ratio", o.max_prior_shift_ratio},
           {"satellite_sigma_px", o.satellite_sigma_px},
           {"min_texture_std", o.min_texture_std},
+          {"smoothing",
+           {{"enabled", o.smoothing.enabled},
+            {"min_fixes", o.smoothing.min_fixes},
+            {"accel_sigma_m_s2", o.smoothing.accel_sigma_m_s2},
+            {"flag_sigmas", o.smoothing.flag_sigmas},
+            {"flag_min_m", o.smoothing.flag_min_m}}},
           {"resection", o.resection},
           {"resection_threshold_px", o.resection_threshold_px},
           {"min_resection_points", o.min_resection_points},
@@ -201,6 +207,7 @@ Json LocatedPhotoToJson(const LocatedPhoto& p, const GeoRaster& satellite) {
   j["registration"] =
       p.status == "failed" ? Json(nullptr) : RegistrationJson(p.registration, satellite);
   j["pose"] = PoseJson(p);
+  j["track_residual_m"] = Optional(p.track_residual_m);
   j["timings_s"] = p.timings_s;
   return j;
 }
@@ -222,6 +229,8 @@ Json LocateReportToJson(const LocateReport& report, const GeoRaster& satellite,
                   {"num_ok", report.num_ok},
                   {"num_rejected", report.num_rejected},
                   {"num_failed", report.num_failed},
+                  {"num_track_checked", report.num_track_checked},
+                  {"num_track_flagged", report.num_track_flagged},
                   {"time_s", report.time_s}};
   j["options"] = LocateOptionsToJson(options);
   j["photos"] = photos;

@@ -14,6 +14,12 @@ bool Fail(std::string* error, const std::string& message) {
 
 }  // namespace
 
+bool TrackSmoothingOptions::IsValid(std::string* error) const {
+  if (min_fixes < 3 || !(accel_sigma_m_s2 > 0) || !(flag_sigmas > 0) || !(flag_min_m >= 0))
+    return Fail(error, "smoothing: min_fixes >= 3, accel sigma > 0, flag sigmas > 0, min >= 0");
+  return true;
+}
+
 bool LocateOptions::IsValid(std::string* error) const {
   if (working_px < 64) return Fail(error, "working_px must be >= 64");
   if (pitch_deg && !(*pitch_deg >= -135 && *pitch_deg <= -45))
@@ -59,6 +65,7 @@ bool LocateOptions::IsValid(std::string* error) const {
   if (!(satellite_sigma_px >= 0)) return Fail(error, "satellite_sigma_px must be >= 0");
   if (!(resection_threshold_px > 0) || min_resection_points < 6 || !(max_resection_shift_ratio > 0))
     return Fail(error, "resection: threshold > 0, at least 6 points, shift ratio > 0");
+  if (!smoothing.IsValid(error)) return false;
   std::string sub;
   if (!registration.IsValid(&sub)) return Fail(error, "registration: " + sub);
   return true;

@@ -10,6 +10,16 @@
 
 namespace geoalign {
 
+// The track's consistency check (locate/track_smoothing.h).
+struct TrackSmoothingOptions {
+  bool enabled = true;
+  int min_fixes = 4;              // fewer trusted fixes with a capture time: nothing is checked
+  double accel_sigma_m_s2 = 2.0;  // the constant-velocity prior's 1-sigma change of velocity
+  double flag_sigmas = 4.0;       // a fix this many of its sigma_m from the smoothed track ...
+  double flag_min_m = 8.0;        // ... and at least this far is inconsistent
+  bool IsValid(std::string* error) const;
+};
+
 struct LocateOptions {
   // The stabilised nadir view is made at most this large (longer side, pixels).
   int working_px = 1024;
@@ -88,6 +98,7 @@ struct LocateOptions {
   // 0..255) is blank: rejected without a search (locate/stabilised_view.h).
   double min_texture_std = 2.0;
 
+  TrackSmoothingOptions smoothing;
   RegisterOptions registration;
 
   bool IsValid(std::string* error) const;

@@ -24,6 +24,7 @@
 #include "locate/capture_info.h"
 #include "locate/locate_io.h"
 #include "locate/stabilised_view.h"
+#include "locate/track_smoothing.h"
 #include "tests/cli_runner.h"
 
 namespace geoalign {
@@ -330,6 +331,73 @@ TEST(LocateCapture, ExifDateTimesAreSecondsSinceTheEpoch) {
   EXPECT_EQ(SecondsFromExifDateTime("2026:06:21 10:00:02"), 1782036002.0);
   EXPECT_FALSE(SecondsFromExifDateTime("2026-06-21").has_value());
   EXPECT_FALSE(SecondsFromExifDateTime("2026:13:21 10:00:02").has_value());
+}
+
+}  // namespace
+}  // namespace geoalign
+
+namespace geoalign {
+namespace {
+
+// A track of fixes 2 s apart (ENU metres around a real place), sigma 1.5 m.
+LocateReport TrackOf(const std::vector<Eigen::Vector2d>& en) {
+  const LocalEnu enu(50.82, -0.14, 0.0);
+  LocateReport report;
+  for (size_t i = 0; i < en.size(); ++i) {
+    LocatedPhoto p;
+    p.name = "p" + std::to_string(i);
+    p.status = "ok";
+    p.capture_time_s = 1000.0 + 2.0 * static_cast<double>(i);
+    const Eigen::Vector3d llh = enu.Wgs84FromEnu(Eigen::Vector3d(en[i].x(), en[i].y(), 0.0));
+    p.lat = llh.x();
+    p.lon = llh.y();
+    p.sigma_m = 1.5;
+    report.photos.push_back(p);
+  }
+  report.num_ok = static_cast<int>(en.size());
+  return report;
+}
+
+TEST(LocateTrack, AFixInconsistentWithItsNeighboursIsFlaggedNotMoved) {
+  // A straight line at 6 m/s with 1 m of scatter, one fix 30 m off to the side.
+  std::vector<Eigen::Vector2d> en;
+  for (int i = 0; i < 10; ++i) en.emplace_back(12.0 * i, (i % 2 ? 1.0 : -1.0));
+  en[5].y() += 30.0;
+  LocateReport report = TrackOf(en);
+  const double lat5 = report.photos[5].lat;
+  const TrackSmoothingReport r = SmoothTrack(TrackSmoothingOptions{}, &report);
+  EXPECT_EQ(r.num_checked, 10);
+  EXPECT_EQ(r.num_flagged, 1);
+  EXPECT_EQ(report.photos[5].status, "rejected");
+  EXPECT_NE(report.photos[5].reason.find("inconsistent with its neighbours"), std::string::npos);
+  EXPECT_EQ(report.photos[5].lat, lat5);  // flagged, not moved
+  ASSERT_TRUE(report.photos[5].track_residual_m.has_value());
+  EXPECT_GT(*report.photos[5].track_residual_m, 20.0);
+  EXPECT_EQ(report.num_ok, 9);
+  EXPECT_EQ(report.num_rejected, 1);
+  for (int i : {0, 4, 6, 9}) {
+    EXPECT_EQ(report.photos[static_cast<size_t>(i)].status, "ok") << i;
+    EXPECT_LT(*report.photos[static_cast<size_t>(i)].track_residual_m, 3.0) << i;
+  }
+}
+
+TEST(LocateTrack, ATurnAtTheEndOfALineIsNoOutlier) {
+  // Out along a line, 25 m across, back along the next (a survey grid).
+  std::vector<Eigen::Vector2d> en;
+  for (int i = 0; i < 6; ++i) en.emplace_back(12.0 * i, 0.0);
+  en.emplace_back(66.0, 12.5);
+  for (int i = 5; i >= 0; --i) en.emplace_back(12.0 * i, 25.0);
+  LocateReport report = TrackOf(en);
+  const TrackSmoothingReport r = SmoothTrack(TrackSmoothingOptions{}, &report);
+  EXPECT_EQ(r.num_checked, 13);
+  EXPECT_EQ(r.num_flagged, 0);
+  // Too short a track is not checked; disabled checks nothing.
+  LocateReport short_track = TrackOf({{0, 0}, {12, 0}, {60, 40}});
+  EXPECT_EQ(SmoothTrack(TrackSmoothingOptions{}, &short_track).num_checked, 0);
+  TrackSmoothingOptions off;
+  off.enabled = false;
+  LocateReport again = TrackOf(en);
+  EXPECT_EQ(SmoothTrack(off, &again).num_checked, 0);
 }
 
 }  // namespace
