@@ -20,9 +20,11 @@
 
 #include "core/json_io.h"
 #include "georef/geodesy.h"
+#include "locate/anchors.h"
 #include "locate/capture_info.h"
 #include "locate/locate_io.h"
 #include "locate/stabilised_view.h"
+#include "locate/track_smoothing.h"
 #include "tests/cli_runner.h"
 
 namespace geoalign {
@@ -128,6 +130,63 @@ TEST_F(Locate, GnssDeniedPhotosAreFixedFromAnAreaPriorAndTheSequence) {
     }
   }
   EXPECT_GE(from_sequence, 3);  // after the first fix, the previous fix is the prior
+}
+
+// Anchors (photos fixed by other means) before and after a photo in capture
+// order: the prior is interpolated at its capture time, the window grows
+// with the time to the nearer one, the heading is used where both agree.
+TEST_F(Locate, AnchorsAroundAPhotoGiveItsPriorAndTheyLocateItWithoutGps) {
+  auto anchor = [&](const std::string& name, double yaw) {
+    const Json& t = TruthOf(name);
+    return AnchorFix{Survey() / "images" / name,
+                     {t["lat"].get<double>(), t["lon"].get<double>()},
+                     t["height_m"].get<double>(),
+                     yaw};
+  };
+  const Json& t1 = TruthOf("img_0001.jpg");
+  const Json& t3 = TruthOf("img_0003.jpg");
+  const AnchorTimeline timeline({anchor("img_0003.jpg", 10.0), anchor("img_0001.jpg", 20.0)});
+  LocateOptions options;
+  const CaptureInfo c2 = ReadCaptureInfo(Survey() / "images" / "img_0002.jpg");
+  ASSERT_TRUE(c2.time_s.has_value());
+  const std::optional<AnchorPrior> mid = timeline.PriorAt({c2.time_s, "img_0002.jpg"}, options);
+  ASSERT_TRUE(mid.has_value());
+  // The synthetic photos are 2 s apart: halfway, 2 s to either anchor.
+  EXPECT_NEAR(mid->position.lat, 0.5 * (t1["lat"].get<double>() + t3["lat"].get<double>()), 1e-9);
+  EXPECT_NEAR(mid->position.lon, 0.5 * (t1["lon"].get<double>() + t3["lon"].get<double>()), 1e-9);
+  EXPECT_NEAR(mid->dt_s, 2.0, 1e-9);
+  EXPECT_NEAR(mid->radius_m, options.anchor_radius_m + 2.0 * options.anchor_growth_m_per_s, 1e-9);
+  ASSERT_TRUE(mid->yaw_deg.has_value());
+  EXPECT_NEAR(*mid->yaw_deg, 15.0, 1e-9);
+  EXPECT_NEAR(mid->yaw_spread_deg, 10.0, 1e-9);
+  // After the last anchor: its position, the window growing with the time since.
+  const CaptureInfo c5 = ReadCaptureInfo(Survey() / "images" / "img_0005.jpg");
+  const std::optional<AnchorPrior> after = timeline.PriorAt({c5.time_s, "img_0005.jpg"}, options);
+  ASSERT_TRUE(after.has_value());
+  EXPECT_NEAR(after->dt_s, 4.0, 1e-9);
+  EXPECT_NEAR(after->position.lat, t3["lat"].get<double>(), 1e-12);
+  EXPECT_FALSE(after->yaw_deg.has_value());
+  options.max_sequence_radius_m = 20;  // wider than this: no anchor prior
+  EXPECT_FALSE(timeline.PriorAt({c5.time_s, "img_0005.jpg"}, options).has_value());
+
+  // Located with the anchors and no GPS: the anchors are the prior, and the
+  // fixes land within metres of the truth.
+  LocateOptions located;
+  located.use_gps_prior = false;
+  const std::vector<fs::path> photos = {Survey() / "images" / "img_0002.jpg",
+                                        Survey() / "images" / "img_0004.jpg"};
+  const std::vector<AnchorFix> anchors = {
+      anchor("img_0001.jpg", TruthOf("img_0001.jpg")["yaw_deg"].get<double>()),
+      anchor("img_0003.jpg", TruthOf("img_0003.jpg")["yaw_deg"].get<double>()),
+      anchor("img_0005.jpg", TruthOf("img_0005.jpg")["yaw_deg"].get<double>())};
+  const LocateReport report = LocatePhotos(photos, *satellite_, dem_.get(), located, {}, anchors);
+  ASSERT_EQ(report.photos.size(), 2u);
+  for (const LocatedPhoto& p : report.photos) {
+    ASSERT_TRUE(p.ok()) << p.name << ": " << p.reason;
+    EXPECT_EQ(p.prior_source, "anchors");
+    EXPECT_EQ(p.height_source, "anchors");
+    EXPECT_LT(ErrorM(p), 5.0) << p.name;
+  }
 }
 
 TEST_F(Locate, APhotoOfSomewhereElseIsRejected) {
@@ -272,6 +331,73 @@ TEST(LocateCapture, ExifDateTimesAreSecondsSinceTheEpoch) {
   EXPECT_EQ(SecondsFromExifDateTime("2026:06:21 10:00:02"), 1782036002.0);
   EXPECT_FALSE(SecondsFromExifDateTime("2026-06-21").has_value());
   EXPECT_FALSE(SecondsFromExifDateTime("2026:13:21 10:00:02").has_value());
+}
+
+}  // namespace
+}  // namespace geoalign
+
+namespace geoalign {
+namespace {
+
+// A track of fixes 2 s apart (ENU metres around a real place), sigma 1.5 m.
+LocateReport TrackOf(const std::vector<Eigen::Vector2d>& en) {
+  const LocalEnu enu(50.82, -0.14, 0.0);
+  LocateReport report;
+  for (size_t i = 0; i < en.size(); ++i) {
+    LocatedPhoto p;
+    p.name = "p" + std::to_string(i);
+    p.status = "ok";
+    p.capture_time_s = 1000.0 + 2.0 * static_cast<double>(i);
+    const Eigen::Vector3d llh = enu.Wgs84FromEnu(Eigen::Vector3d(en[i].x(), en[i].y(), 0.0));
+    p.lat = llh.x();
+    p.lon = llh.y();
+    p.sigma_m = 1.5;
+    report.photos.push_back(p);
+  }
+  report.num_ok = static_cast<int>(en.size());
+  return report;
+}
+
+TEST(LocateTrack, AFixInconsistentWithItsNeighboursIsFlaggedNotMoved) {
+  // A straight line at 6 m/s with 1 m of scatter, one fix 30 m off to the side.
+  std::vector<Eigen::Vector2d> en;
+  for (int i = 0; i < 10; ++i) en.emplace_back(12.0 * i, (i % 2 ? 1.0 : -1.0));
+  en[5].y() += 30.0;
+  LocateReport report = TrackOf(en);
+  const double lat5 = report.photos[5].lat;
+  const TrackSmoothingReport r = SmoothTrack(TrackSmoothingOptions{}, &report);
+  EXPECT_EQ(r.num_checked, 10);
+  EXPECT_EQ(r.num_flagged, 1);
+  EXPECT_EQ(report.photos[5].status, "rejected");
+  EXPECT_NE(report.photos[5].reason.find("inconsistent with its neighbours"), std::string::npos);
+  EXPECT_EQ(report.photos[5].lat, lat5);  // flagged, not moved
+  ASSERT_TRUE(report.photos[5].track_residual_m.has_value());
+  EXPECT_GT(*report.photos[5].track_residual_m, 20.0);
+  EXPECT_EQ(report.num_ok, 9);
+  EXPECT_EQ(report.num_rejected, 1);
+  for (int i : {0, 4, 6, 9}) {
+    EXPECT_EQ(report.photos[static_cast<size_t>(i)].status, "ok") << i;
+    EXPECT_LT(*report.photos[static_cast<size_t>(i)].track_residual_m, 3.0) << i;
+  }
+}
+
+TEST(LocateTrack, ATurnAtTheEndOfALineIsNoOutlier) {
+  // Out along a line, 25 m across, back along the next (a survey grid).
+  std::vector<Eigen::Vector2d> en;
+  for (int i = 0; i < 6; ++i) en.emplace_back(12.0 * i, 0.0);
+  en.emplace_back(66.0, 12.5);
+  for (int i = 5; i >= 0; --i) en.emplace_back(12.0 * i, 25.0);
+  LocateReport report = TrackOf(en);
+  const TrackSmoothingReport r = SmoothTrack(TrackSmoothingOptions{}, &report);
+  EXPECT_EQ(r.num_checked, 13);
+  EXPECT_EQ(r.num_flagged, 0);
+  // Too short a track is not checked; disabled checks nothing.
+  LocateReport short_track = TrackOf({{0, 0}, {12, 0}, {60, 40}});
+  EXPECT_EQ(SmoothTrack(TrackSmoothingOptions{}, &short_track).num_checked, 0);
+  TrackSmoothingOptions off;
+  off.enabled = false;
+  LocateReport again = TrackOf(en);
+  EXPECT_EQ(SmoothTrack(off, &again).num_checked, 0);
 }
 
 }  // namespace
