@@ -117,6 +117,8 @@ Json RunLocateStage(const PipelineOptions& o, const fs::path& satellite, const f
   const GeorefResult g = ReadGeorefJson((ws / "georef.json").string());
   const LeveledWorkspace lw = LoadLeveledWorkspace(ws);
   LocateOptions options = LocateOptionsFor(o);
+  // The register stage's satellite index, read back rather than rebuilt.
+  if (!o.index_cache_dir.empty()) options.index_cache = {o.index_cache_dir, satellite.string()};
   UseCalibratedCamera(lw.images, &options);
   const std::unique_ptr<DemRaster> dem = OpenDem(o);
   if (!dem && !options.ground_height_m && g.vertical_reference != "none")
@@ -145,6 +147,8 @@ Json LocateEveryPhoto(const PipelineOptions& o, const fs::path& images_dir,
                       const fs::path& satellite, const fs::path& ws,
                       const ProgressCallback& progress) {
   LocateOptions options = LocateOptionsFor(o);
+  // The register stage's satellite index, read back rather than rebuilt.
+  if (!o.index_cache_dir.empty()) options.index_cache = {o.index_cache_dir, satellite.string()};
   const std::unique_ptr<DemRaster> dem = OpenDem(o);
   ThrowIfInvalid(options, "locate options");
   const auto raster = GeoRaster::Open(satellite.string());
