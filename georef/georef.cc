@@ -323,10 +323,13 @@ std::vector<Eigen::Vector2d> FitEnuFromLeveled(const RenderChain& chain,
 }
 
 // 4b. The DEM as a gravity cue: the model's points on the map against the
-// DEM's heights; the weighed tilt taken out of leveled_from_model (about the
-// render's centre on the ground, where the registration pins the model).
+// DEM's heights; the weighed tilt taken out (a rotation of the leveled frame
+// about the render's centre on the ground, where the registration pins the
+// model) of enu_from_leveled and, through `corrected_leveled_from_model`,
+// of crs_from_model.
 void DemTiltCorrection(const GeorefInputs& in, const GeorefOptions& options,
-                       const Sim2& enu_from_leveled_2d, GeorefResult* out) {
+                       const Sim2& enu_from_leveled_2d, GeorefResult* out,
+                       Sim3* corrected_leveled_from_model) {
   if (!in.dem || in.points_leveled.empty() || options.ground_height_m) {
     out->dem_tilt.reason = !in.dem                     ? "no DEM"
                            : in.points_leveled.empty() ? "no model points"
@@ -351,9 +354,13 @@ void DemTiltCorrection(const GeorefInputs& in, const GeorefOptions& options,
   const Eigen::Rotation2Dd r(enu_from_leveled_2d.angle_rad);
   const Eigen::Vector2d slope_leveled =
       r.toRotationMatrix().transpose() * (out->dem_tilt.weight * out->dem_tilt.slope_en);
-  out->leveled_from_model =
-      LeveledCorrectionFor(slope_leveled, in.nadir.center) * in.leveled_from_model;
-  out->enu_from_model = out->enu_from_leveled * out->leveled_from_model;
+  // leveled_from_model stays level.json's (the frame of model_leveled/ and
+  // nadir.json, which every reader of the workspace maps through it); the
+  // correction goes into the maps out of that frame.
+  const Sim3 correction = LeveledCorrectionFor(slope_leveled, in.nadir.center);
+  out->enu_from_leveled = out->enu_from_leveled * correction;
+  out->enu_from_model = out->enu_from_leveled * in.leveled_from_model;
+  *corrected_leveled_from_model = correction * in.leveled_from_model;
   if (out->dem_tilt.disagrees) {
     out->warnings.push_back("the model's ground leans " + FormatFixed(out->dem_tilt.tilt_deg, 2) +
                             " deg against the DEM, beyond three sigma of the levelling (" +
@@ -478,9 +485,11 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   OriginAndVerticalReference(chain, options, &out);  // 2, 3
   Sim2 enu_from_leveled_2d;
   const std::vector<Eigen::Vector2d> leveled_xy =
-      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);                        // 4
-  DemTiltCorrection(in, options, enu_from_leveled_2d, &out);                                // 4b
-  FitCrsFromModel(leveled_xy, enu_from_leveled_2d, out.leveled_from_model, options, &out);  // 5
+      FitEnuFromLeveled(chain, options, &out, &enu_from_leveled_2d);  // 4
+  Sim3 corrected_leveled_from_model = in.leveled_from_model;
+  DemTiltCorrection(in, options, enu_from_leveled_2d, &out, &corrected_leveled_from_model);  // 4b
+  FitCrsFromModel(leveled_xy, enu_from_leveled_2d, corrected_leveled_from_model, options,
+                  &out);  // 5
   out.registration =
       RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
   out.uncertainty = ComputeUncertainty(in, out);  // 7

@@ -130,7 +130,8 @@ struct GeorefUncertainty {
 };
 
 struct GeorefResult {
-  // level.json's, corrected by the DEM's tilt when that cue was used.
+  // level.json's (the frame of model_leveled/ and nadir.json); a DEM tilt
+  // correction is in enu_from_leveled and crs_from_model.
   Sim3 leveled_from_model;
   Sim3 enu_from_leveled;
   Sim3 enu_from_model;

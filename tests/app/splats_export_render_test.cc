@@ -12,58 +12,16 @@
 
 #include "georef/apply.h"
 #include "georef/splats_export.h"
-#include "render/splat_rasterizer.h"
-#include "render/view.h"
+#include "tests/app/splat_scene.h"
 #include "tests/georef/synthetic_georef.h"
 
 namespace geoalign {
 namespace {
 
 namespace fs = std::filesystem;
-
-GaussianSplats Scene(int degree, const Eigen::Vector3d& center, uint32_t seed) {
-  std::mt19937 rng(seed);
-  std::uniform_real_distribution<float> u(-1.0f, 1.0f);
-  std::normal_distribution<float> sh(0.0f, 0.7f);
-  GaussianSplats s;
-  s.origin = center;
-  s.sh_degree = degree;
-  for (int i = 0; i < 300; ++i) {
-    for (int d = 0; d < 3; ++d) s.positions.push_back(u(rng));
-    for (int c = 0; c < s.NumShCoefficients() * 3; ++c) s.sh.push_back(sh(rng));
-    s.opacity_logit.push_back(1.5f + u(rng));
-    for (int d = 0; d < 3; ++d) s.log_scales.push_back(std::log(0.04f + 0.05f * (u(rng) + 1)));
-    Eigen::Vector4f q(u(rng), u(rng), u(rng), u(rng));
-    q.normalize();
-    for (int d = 0; d < 4; ++d) s.rotations.push_back(q[d]);
-  }
-  return s;
-}
-
-ImageU8 Render(const GaussianSplats& s, const Rigid3& cam_from_world) {
-  PinholeView view;
-  view.camera.model = CameraModelId::kPinhole;
-  view.camera.width = 256;
-  view.camera.height = 192;
-  view.camera.params = {220, 220, 128, 96};
-  view.cam_from_world = cam_from_world;
-  RgbaImageF img;
-  RenderSplats(s, view, SplatRenderOptions(), &img);
-  return ToRgbaU8(img);
-}
-
-double Psnr(const ImageU8& a, const ImageU8& b) {
-  double se = 0;
-  size_t n = 0;
-  for (size_t i = 0; i < a.data.size(); ++i) {
-    if (i % 4 == 3) continue;
-    const double d = double(a.data[i]) - double(b.data[i]);
-    se += d * d;
-    ++n;
-  }
-  const double mse = se / static_cast<double>(n);
-  return mse <= 0 ? 99.0 : 10.0 * std::log10(255.0 * 255.0 / mse);
-}
+using testing_splats::Psnr;
+using testing_splats::RandomScene;
+using testing_splats::Render;
 
 TEST(SplatsExportThroughRenderer, ExportedSplatsFromTheCarriedCameraMatch) {
   const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / "splats_export_render";
@@ -82,7 +40,7 @@ TEST(SplatsExportThroughRenderer, ExportedSplatsFromTheCarriedCameraMatch) {
   crs_local_from_model.translation -= g.crs_offset;
   TransformPosedImage(crs_local_from_model, &cam_crs);
   for (int degree : {1, 2, 3}) {
-    const GaussianSplats model = Scene(degree, center, 40 + degree);
+    const GaussianSplats model = RandomScene(300, degree, 40 + degree, center);
     GaussianSplats crs = SplatsInCrs(model, g);
     crs.origin -= g.crs_offset;  // the camera's frame: CRS minus the offset
     const ImageU8 want = Render(model, cam.cam_from_world);

@@ -119,6 +119,22 @@ TEST(DemTilt, TakesOutALevellingErrorTheDemSees) {
   EXPECT_EQ(after.uncertainty.tilt_source, "flight_plane+dem");
   EXPECT_LT(after.uncertainty.tilt_sigma_deg, 0.3);
   EXPECT_GT(after.dem_tilt.sigma_deg, 0.0);
+  // The workspace's readers map model_leveled/ through leveled_from_model:
+  // it stays level.json's, and the cameras taken that way (as export and
+  // merge do) get the correction too, in WGS84 and through crs_from_model.
+  EXPECT_TRUE(after.leveled_from_model.ToMatrix4().isApprox(c.in.leveled_from_model.ToMatrix4()));
+  const LocalEnu truth = c.s.TrueEnu();
+  for (size_t i = 0; i < c.s.images_in_model.size(); ++i) {
+    const Eigen::Vector3d in_files = c.in.leveled_from_model * CameraCenter(c.s.images_in_model[i]);
+    const Eigen::Vector3d model = after.leveled_from_model.Inverse() * in_files;
+    const Eigen::Vector3d e = after.enu_from_model * model;
+    const Eigen::Vector3d t = truth.Wgs84FromEnu(c.s.camera_centers_enu[i]);
+    const Eigen::Vector3d got =
+        truth.EnuFromWgs84(after.Enu().Wgs84FromEnu(e).x(), after.Enu().Wgs84FromEnu(e).y(), t.z());
+    EXPECT_LT((got - c.s.camera_centers_enu[i]).head<2>().norm(), 0.25) << i;
+    const Eigen::Vector2d utm = UtmFromWgs84(t.x(), t.y(), {13, true});
+    EXPECT_LT(((after.crs_from_model * model).head<2>() - utm).norm(), 0.25) << i;
+  }
   // georef.json states the cue.
   const Json j = GeorefJsonFromResult(after);
   EXPECT_EQ(j["vertical_reference"]["dem"]["tilt"]["status"], "ok") << j.dump();

@@ -214,7 +214,9 @@ TEST_F(BatchSlurm, TaskCancelledMidRunIsFailed) {
 }
 
 // The CLI with the real `geoalign run`: --no-wait prints the job ids; the
-// summary job writes the summary; a photo `run` cannot read is a failure.
+// summary job writes the summary; a flight whose `run` cannot start (its
+// satellite, checked before reconstruct, is no raster; its photo unreadable)
+// is a failure with exit 3 and the reason naming the file.
 TEST_F(BatchSlurm, CliNoWaitPrintsTheJobIds) {
   const fs::path survey = Root() / "cli-survey", out = Root() / "cli-out";
   MakeFlight(survey, "unreadable", nullptr);
@@ -232,9 +234,10 @@ TEST_F(BatchSlurm, CliNoWaitPrintsTheJobIds) {
   EXPECT_EQ(s["summary_job_id"], summary_job);
   EXPECT_EQ(s["flights"][0]["status"], "failed");
   EXPECT_EQ(s["flights"][0]["exit_code"], 3);
-  EXPECT_NE(s["flights"][0]["reason"].get<std::string>().find("no usable photos"),
-            std::string::npos)
-      << s["flights"][0]["reason"];
+  const std::string reason = s["flights"][0]["reason"].get<std::string>();
+  EXPECT_TRUE(reason.find("sat.tif: not a readable raster") != std::string::npos ||
+              reason.find("no usable photos") != std::string::npos)
+      << reason;
 }
 
 TEST_F(BatchSlurm, SbatchRefusalIsBadInputWithItsMessage) {

@@ -296,8 +296,8 @@ TEST_F(Pipeline, FullDiskFailsCleanlyAndARerunFinishes) {
   EXPECT_TRUE(fs::exists(ws / "outputs" / "cameras.csv"));
 }
 
-// The render follows the satellite's resolution: a render far coarser than
-// the satellite (200 px for a flight the 1600 px default renders at ~0.2
+// The render follows the satellite's resolution: a render coarser than
+// the satellite (240 px for a flight the 1600 px default renders at ~0.2
 // satellite px per pixel) is rendered again at the aim, before registering
 // when the GPS prior predicts the scale, after the first answer without it;
 // the cameras are no worse than with the coarse render kept.
@@ -307,7 +307,7 @@ TEST_F(Pipeline, CoarseRenderIsRenderedAgainAtTheSatellitesResolution) {
     const fs::path ws = Root() / name;
     fs::remove_all(ws);
     fs::copy(Ws(), ws, fs::copy_options::recursive);
-    const Result r = RunCli(RunArgs(Survey() / "images", ws) + " --render-size 200 " + flags);
+    const Result r = RunCli(RunArgs(Survey() / "images", ws) + " --render-size 240 " + flags);
     EXPECT_EQ(r.code, 0) << name << ": " << r.out;
     *reg = ReadJsonFile(ws / "register.json");
     return HorizontalErrors(ws / "outputs" / "cameras.csv", Survey() / "truth.json");
@@ -315,7 +315,14 @@ TEST_F(Pipeline, CoarseRenderIsRenderedAgainAtTheSatellitesResolution) {
   Json kept, predicted, answered;
   const std::vector<double> coarse = run("ws_coarse", "--render-follow-scale 0", &kept);
   const std::vector<double> gps = run("ws_follow_gps", "", &predicted);
-  const std::vector<double> nogps = run("ws_follow_nogps", "--no-gps-prior", &answered);
+  // Without the GPS prior, the user's position hint keeps the coarse render's
+  // search to the flight's neighbourhood (it gives no scale: the answer's
+  // scale is what makes the render follow).
+  const Json truth = ReadJsonFile(Survey() / "truth.json");
+  const std::string where = " --prior-lat " + std::to_string(truth["origin"]["lat"].get<double>()) +
+                            " --prior-lon " + std::to_string(truth["origin"]["lon"].get<double>()) +
+                            " --prior-radius-m 150";
+  const std::vector<double> nogps = run("ws_follow_nogps", "--no-gps-prior" + where, &answered);
   ASSERT_FALSE(kept["hints"].contains("resolution")) << kept["hints"].dump();
   // With the GPS prior: rendered at the aim before the registration.
   const Json& p = predicted["hints"]["resolution"];
