@@ -35,6 +35,9 @@ double Median(std::vector<double> v) {
 
 bool DemTiltOptions::IsValid(std::string* error) const {
   if (!(dem_systematic_sigma_m >= 0)) return *error = "dem_systematic_sigma_m must be >= 0", false;
+  if (!(model_shape_sigma_deg >= 0 && model_shape_sigma_deg < 45)) {
+    return *error = "model_shape_sigma_deg must be in [0, 45)", false;
+  }
   if (!(huber_m > 0)) return *error = "huber_m must be > 0", false;
   if (min_points < 3 || max_points < min_points) {
     return *error = "need 3 <= min_points <= max_points", false;
@@ -117,7 +120,8 @@ DemTiltReport FitDemTilt(const std::vector<GroundHeightDifference>& differences,
   r.slope_en = Eigen::Vector2d(p[0], p[1]);
   r.offset_m = p[2] - r.slope_en.dot(mean);
   r.tilt_deg = DegFromRadian(std::atan(r.slope_en.norm()));
-  r.sigma_deg = DegFromRadian(std::atan(std::hypot(fit_slope, systematic)));
+  r.sigma_deg = std::hypot(DegFromRadian(std::atan(std::hypot(fit_slope, systematic))),
+                           options.model_shape_sigma_deg);
   // Against the levelling's own sigma (the ground normal's when unknown).
   const double level = level_sigma_deg.value_or(2.5);
   const double vl = level * level, vd = r.sigma_deg * r.sigma_deg;

@@ -23,6 +23,11 @@ struct DemTiltOptions {
   // The DEM's height error that does not average out over a footprint
   // (metres, one sigma, e.g. a DEM tile's own tilt): the floor of the cue.
   double dem_systematic_sigma_m = 0.5;
+  // The reconstruction's own bend (doming, a long flight's drift) that the
+  // plane fit reads as a lean (degrees, one sigma). 0.1 from the bench's two
+  // high flights with a DEM (the cue was 0.04 and about 0.1 degrees off);
+  // not calibrated over more.
+  double model_shape_sigma_deg = 0.1;
   // Huber threshold of the height differences (metres): trees, buildings and
   // DSM/DTM differences weigh less beyond it.
   double huber_m = 1.0;

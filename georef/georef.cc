@@ -129,6 +129,7 @@ Json JsonFromGeorefOptions(const GeorefOptions& o) {
           {"dem_tilt",
            {{"enabled", o.dem_tilt.enabled},
             {"dem_systematic_sigma_m", o.dem_tilt.dem_systematic_sigma_m},
+            {"model_shape_sigma_deg", o.dem_tilt.model_shape_sigma_deg},
             {"huber_m", o.dem_tilt.huber_m},
             {"max_points", o.dem_tilt.max_points},
             {"min_points", o.dem_tilt.min_points},
