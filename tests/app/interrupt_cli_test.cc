@@ -16,12 +16,12 @@
 
 #include "core/ply_io.h"
 #include "core/scene.h"
+#include "tests/cli_runner.h"
 
 namespace geoalign {
 namespace {
 
 namespace fs = std::filesystem;
-using Clock = std::chrono::steady_clock;
 
 fs::path TmpDir(const std::string& name) {
   const fs::path d = fs::path(GEOALIGN_TEST_TMP_DIR) / ("interrupt_" + name);
@@ -50,49 +50,6 @@ fs::path FaintSplats(const fs::path& dir, int n) {
   return p;
 }
 
-struct Stopped {
-  int status = -1;
-  bool sent = false;
-  double after_signal_s = 0;  // from the signal to the process's end
-};
-
-// Starts geoalign ARGS, waits for `needle` on its stderr and `delay_s` more,
-// sends `signal` and waits for the end.
-Stopped RunAndSignalAfter(const std::string& args, const std::string& needle, double delay_s,
-                          int signal) {
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args;
-  Stopped out;
-  int fds[2];
-  if (pipe(fds) != 0) return out;
-  const pid_t pid = fork();
-  if (pid == 0) {
-    dup2(fds[1], 2);
-    close(fds[0]);
-    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), nullptr);
-    _exit(127);
-  }
-  close(fds[1]);
-  FILE* err = fdopen(fds[0], "r");
-  char line[4096];
-  while (fgets(line, sizeof(line), err)) {
-    if (std::string(line).find(needle) != std::string::npos) break;
-  }
-  std::this_thread::sleep_for(std::chrono::duration<double>(delay_s));
-  int status = 0;
-  if (waitpid(pid, &status, WNOHANG) == 0) {  // still running
-    kill(pid, signal);
-    out.sent = true;
-  }
-  const auto t0 = Clock::now();
-  while (fgets(line, sizeof(line), err)) {
-  }
-  fclose(err);
-  if (out.sent) waitpid(pid, &status, 0);
-  out.after_signal_s = std::chrono::duration<double>(Clock::now() - t0).count();
-  out.status = status;
-  return out;
-}
-
 void ExpectOnlyTheInput(const fs::path& dir, const fs::path& input) {
   for (const auto& e : fs::directory_iterator(dir)) {
     EXPECT_EQ(e.path(), input) << "left behind: " << e.path();
@@ -104,7 +61,7 @@ TEST(InterruptCli, SigintDuringALongRenderStopsWithin2SecondsWith130) {
   const fs::path ply = FaintSplats(d, 60000);
   const std::string args = "render --json-progress --splats " + ply.string() +
                            " --width 2400 --height 2400 --out " + (d / "o.png").string();
-  const Stopped r = RunAndSignalAfter(args, "\"stage\":\"render\"", 1.0, SIGINT);
+  const SignalledRun r = RunAndSignal(args, {"\"stage\":\"render\""}, SIGINT, 1.0);
   ASSERT_TRUE(r.sent) << "the render ended before the signal";
   ASSERT_TRUE(WIFEXITED(r.status)) << "killed by the signal instead of stopping";
   EXPECT_EQ(WEXITSTATUS(r.status), 130);
@@ -117,7 +74,7 @@ TEST(InterruptCli, SigtermDuringALongRenderStopsWith143) {
   const fs::path ply = FaintSplats(d, 60000);
   const std::string args = "render --json-progress --splats " + ply.string() +
                            " --width 2400 --height 2400 --out " + (d / "o.png").string();
-  const Stopped r = RunAndSignalAfter(args, "\"stage\":\"render\"", 1.0, SIGTERM);
+  const SignalledRun r = RunAndSignal(args, {"\"stage\":\"render\""}, SIGTERM, 1.0);
   ASSERT_TRUE(r.sent) << "the render ended before the signal";
   ASSERT_TRUE(WIFEXITED(r.status)) << "killed by the signal instead of stopping";
   EXPECT_EQ(WEXITSTATUS(r.status), 143);

@@ -49,39 +49,13 @@ class Pipeline : public ::testing::Test {
   static inline double run_time_s_ = 0;
 };
 
-// Runs `geoalign ARGS` (stderr read line by line) and sends `signal` to it on
-// the first stderr line that contains any of `needles`. Returns the wait
-// status; *sent tells whether the signal was sent.
+// The shared runner (tests/cli_runner.h) as the suite's tests call it: the
+// wait status, and in *sent whether the signal was sent.
 inline int RunAndSignal(const std::string& args, const std::vector<std::string>& needles,
                         int signal, bool* sent) {
-  const std::string cmd = std::string(GEOALIGN_BINARY) + " " + args;
-  int fds[2];
-  if (pipe(fds) != 0) return -1;
-  const pid_t pid = fork();
-  if (pid == 0) {
-    dup2(fds[1], 2);
-    close(fds[0]);
-    execl("/bin/sh", "sh", "-c", ("exec " + cmd).c_str(), nullptr);
-    _exit(127);
-  }
-  close(fds[1]);
-  FILE* err = fdopen(fds[0], "r");
-  char line[4096];
-  *sent = false;
-  while (!*sent && fgets(line, sizeof(line), err)) {
-    for (const auto& n : needles) {
-      if (std::string(line).find(n) == std::string::npos) continue;
-      kill(pid, signal);
-      *sent = true;
-      break;
-    }
-  }
-  while (fgets(line, sizeof(line), err)) {
-  }
-  fclose(err);
-  int status = 0;
-  waitpid(pid, &status, 0);
-  return status;
+  const SignalledRun r = RunAndSignal(args, needles, signal);
+  *sent = r.sent;
+  return r.status;
 }
 
 }  // namespace geoalign
