@@ -50,6 +50,10 @@ int RunReconstruct(int argc, char** argv) {
                  "else the ground normal) or ground (always the ground normal)")
       ->check(CLI::IsMember({"auto", "ground"}))
       ->capture_default_str();
+  app.add_flag_callback(
+      "--colmap-focal", [&o] { o.focal.enabled = false; },
+      "Keep the focal COLMAP refined (by default it is weighed against the EXIF's: on near-nadir "
+      "flights the focal and the flight height trade off)");
   if (auto code = ParseCommandLine(&app, argc, argv)) return *code;
   RequireDirectory(images, "--images");
   o.num_threads = common.threads;

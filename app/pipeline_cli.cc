@@ -22,6 +22,10 @@ void AddPipelineFlags(CLI::App* app, PipelineOptions* o, PipelineFlags* f, bool 
                     "precise, else the ground normal) or ground (always the ground normal)")
         ->check(CLI::IsMember({"auto", "ground"}))
         ->capture_default_str();
+    app->add_flag_callback(
+        "--colmap-focal", [&r] { r.focal.enabled = false; },
+        "Keep the focal COLMAP refined (by default it is weighed against the EXIF's: on near-nadir "
+        "flights the focal and the flight height trade off)");
   }
   app->add_option("--render-size", o->render_long_side, "Nadir render: longer side in pixels")
       ->capture_default_str();

@@ -71,7 +71,12 @@ std::optional<double> ImageMetadata::FocalLengthPixels() const {
   if (!focal_length_35mm || *focal_length_35mm <= 0 || width <= 0 || height <= 0) {
     return std::nullopt;
   }
-  const double diag_px = std::hypot(static_cast<double>(width), static_cast<double>(height));
+  // The 35 mm equivalent is the sensor's: a frame wider than 4:3 is taken as
+  // a crop of a 4:3 sensor of the same width (drones' 16:9 modes report the
+  // full sensor's equivalent: the Brighton photos, 4000x2250 at 20 mm, have a
+  // 2340 px lens; their own diagonal would say 2121 px).
+  const double w = std::max(width, height), h = std::min(width, height);
+  const double diag_px = std::hypot(w, std::max(h, 0.75 * w));
   return *focal_length_35mm / 43.266615305567875 * diag_px;
 }
 
@@ -95,6 +100,12 @@ std::optional<ImageMetadata> ReadImageMetadata(const std::filesystem::path& path
       m.model = ExifString(exif, "Exif.Image.Model");
       m.focal_length_mm = ExifNumber(exif, "Exif.Photo.FocalLength");
       m.focal_length_35mm = ExifNumber(exif, "Exif.Photo.FocalLengthIn35mmFilm");
+      if (auto res = ExifNumber(exif, "Exif.Photo.FocalPlaneXResolution"); res && *res > 0) {
+        // FocalPlaneResolutionUnit: 2 = inch (the default), 3 = cm, 4 = mm.
+        const auto unit = ExifNumber(exif, "Exif.Photo.FocalPlaneResolutionUnit");
+        const double mm_per_unit = unit && *unit == 3 ? 10.0 : unit && *unit == 4 ? 1.0 : 25.4;
+        m.focal_plane_px_per_mm = *res / mm_per_unit;
+      }
       if (m.width <= 0 || m.height <= 0) {
         const auto w = ExifNumber(exif, "Exif.Photo.PixelXDimension");
         const auto h = ExifNumber(exif, "Exif.Photo.PixelYDimension");
@@ -140,6 +151,7 @@ Json JsonFromImageMetadata(const ImageMetadata& m) {
   j["model"] = m.model;
   j["focal_length_mm"] = OptionalJson(m.focal_length_mm);
   j["focal_length_35mm"] = OptionalJson(m.focal_length_35mm);
+  j["focal_plane_px_per_mm"] = OptionalJson(m.focal_plane_px_per_mm);
   if (m.gps) {
     j["gps"] = {{"lat", m.gps->latitude_deg},
                 {"lon", m.gps->longitude_deg},

@@ -23,6 +23,8 @@ struct ImageMetadata {
   std::string make, model;
   std::optional<double> focal_length_mm;
   std::optional<double> focal_length_35mm;  // EXIF FocalLengthIn35mmFilm
+  // EXIF FocalPlaneXResolution in pixels per millimetre (the sensor's pitch).
+  std::optional<double> focal_plane_px_per_mm;
   std::optional<GpsFix> gps;
   // DJI XMP (drone-dji namespace).
   std::optional<double> relative_altitude_m;  // above the take-off point
@@ -31,7 +33,8 @@ struct ImageMetadata {
   std::optional<double> flight_yaw_deg, flight_pitch_deg, flight_roll_deg;
 
   // The focal length in pixels that the metadata implies for an image of
-  // `width` x `height` pixels, from the 35 mm equivalent (diagonal of 43.27 mm).
+  // `width` x `height` pixels, from the 35 mm equivalent (diagonal of 43.27 mm;
+  // a frame wider than 4:3 counts as a crop of a 4:3 sensor of its width).
   std::optional<double> FocalLengthPixels() const;
 };
 

@@ -1,6 +1,7 @@
 #include "reconstruct/reconstruct.h"
 
 #include <algorithm>
+#include <cmath>
 #include <map>
 #include <sstream>
 #include <stdexcept>
@@ -8,6 +9,7 @@
 #include "core/camera.h"
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/format.h"
 #include "core/log.h"
 #include "core/options.h"
 #include "core/timer.h"
@@ -59,7 +61,8 @@ bool ReconstructOptions::IsValid(std::string* error) const {
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1)) {
     return *error = "min_registered_fraction must be in [0, 1]", false;
   }
-  return ground.IsValid(error) && gravity.IsValid(error) && gps.IsValid(error);
+  return focal.IsValid(error) && ground.IsValid(error) && gravity.IsValid(error) &&
+         gps.IsValid(error);
 }
 
 MatcherType ReconstructOptions::ResolveMatcher(int num_images, int num_with_gps) const {
@@ -95,6 +98,11 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
                  {"min_cameras_above_fraction", o.ground.min_cameras_above_fraction},
                  {"max_view_angle_deg", o.ground.max_view_angle_deg},
                  {"max_below_fraction", o.ground.max_below_fraction}};
+  j["focal"] = {{"enabled", o.focal.enabled},
+                {"convention_sigma_fraction", o.focal.convention_sigma_fraction},
+                {"focal_plane_sigma_fraction", o.focal.focal_plane_sigma_fraction},
+                {"rms_tolerance_fraction", o.focal.rms_tolerance_fraction},
+                {"min_change_fraction", o.focal.min_change_fraction}};
   j["level_up"] = LevelUpName(o.level_up);
   j["gravity"] = JsonFromGravityOptions(o.gravity);
   j["fit_gps_prior"] = o.fit_gps_prior;
@@ -173,6 +181,7 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
                       {"chosen", static_cast<int>(i) == r.chosen_model}});
   }
   j["models"] = models;
+  j["focal"] = JsonFromFocalReport(r.focal);
   j["level"] = {{"num_inliers", r.ground.num_inliers},
                 {"num_points", r.ground.num_points},
                 {"threshold", r.ground.threshold},
@@ -535,7 +544,51 @@ void ChooseModel(ReconstructRun* run) {
   std::error_code ec;
   fs::remove(run->ws / "level.json", ec);
   fs::remove_all(run->ws / "model_leveled", ec);
+}
+
+// 3c. The focal weighed against the EXIF's (reconstruct/focal.h); the model
+// written as WS/model.
+void WeighFocal(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  const FocalOptions& options = run->options.focal;
+  FocalReport& focal = report.focal;
+  ColmapModel& model = run->model;
+  if (!model.cameras.empty()) focal.colmap_px = model.cameras[0].params.at(0);
+  std::vector<std::optional<FocalPrior>> priors;
+  for (const auto& im : report.scan.images) {
+    if (std::binary_search(report.registered.begin(), report.registered.end(), im.name)) {
+      priors.push_back(FocalPriorFromMetadata(im.metadata, options));
+    }
+  }
+  if (!options.enabled) {
+    focal.reason = "switched off";
+  } else if (model.cameras.size() != 1) {
+    focal.reason = std::to_string(model.cameras.size()) + " cameras (a single camera is weighed)";
+  } else if (priors.empty() || !priors.front() ||
+             std::any_of(priors.begin(), priors.end(), [&](const auto& p) {
+               return !p || std::abs(p->focal_px - priors.front()->focal_px) >
+                                1e-6 * priors.front()->focal_px;
+             })) {
+    focal.reason = "the photos give no single EXIF focal";
+  } else {
+    const size_t before = report.stages.size();
+    focal = WeighModelFocal(run->options.colmap_executable, *priors.front(), options,
+                            run->colmap_dir / "focal", run->logs, &model, &report.stages);
+    for (size_t i = before; i < report.stages.size(); ++i) {
+      report.colmap_time_s += report.stages[i].time_s;
+      report.colmap_cpu_time_s += report.stages[i].cpu_time_s;
+    }
+    if (focal.weighing && focal.weighing->disagreement_sigmas > 3.0) {
+      Warn(&report, "COLMAP's focal " + FormatFixed(focal.colmap_px, 1) + " px and the EXIF's " +
+                        FormatFixed(priors.front()->focal_px, 1) + " px (" +
+                        priors.front()->source + ") disagree by " +
+                        FormatFixed(focal.weighing->disagreement_sigmas, 1) +
+                        " sigma; the focal used is " + FormatFixed(focal.final_px, 1) + " px");
+    }
+  }
+  const Stopwatch watch;
   WriteColmapModelFolderAtomic(model, run->ws / "model");
+  report.model_io_time_s += watch.Seconds();
 }
 
 // 4a. The heights of the GPS fixes: DJI's barometric relative altitude
@@ -676,6 +729,7 @@ void ReconstructSteps(ReconstructRun* run) {
   ReadModels(run);
   ChooseModel(run);
   run->report->model_io_time_s += watch.Seconds();
+  WeighFocal(run);
   LevelModel(run);           // 4
   FitPrior(run);             // 5
   WriteLeveledOutputs(run);  // 6

@@ -21,6 +21,7 @@
 #include "core/json_io.h"
 #include "core/progress.h"
 #include "reconstruct/colmap_driver.h"
+#include "reconstruct/focal.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/gravity.h"
 #include "reconstruct/ground_plane.h"
@@ -69,6 +70,8 @@ struct ReconstructOptions {
   // Fewer registered photos than this share of the usable ones is a failed
   // reconstruction (exit 4); fewer than 3 always is.
   double min_registered_fraction = 0.5;
+  // The focal weighed between COLMAP's and the EXIF's (reconstruct/focal.h).
+  FocalOptions focal;
   GroundPlaneOptions ground;
   // The levelled +Z: gravity (GPS vertical, then the DJI gimbal) when the
   // photos give it precisely enough, else the ground plane's normal
@@ -116,6 +119,7 @@ struct ReconstructReport {
   std::vector<std::string> registered;    // names
   std::vector<std::string> unregistered;  // usable but not in the chosen model
   int num_points = 0;
+  FocalReport focal;  // COLMAP's focal against the EXIF's
   GroundPlaneReport ground;
   LevelingReport leveling;                  // the up direction chosen, leveled_from_model
   std::optional<GpsPriorReport> gps_prior;  // when photos carry GPS

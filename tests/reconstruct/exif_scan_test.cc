@@ -34,9 +34,12 @@ TEST(Exif, ReadsDjiExifAndXmp) {
   ASSERT_TRUE(m->gimbal_pitch_deg);
   EXPECT_NEAR(*m->gimbal_pitch_deg, -90.0, 1.0);  // near-nadir
   EXPECT_TRUE(m->gimbal_yaw_deg && m->gimbal_roll_deg && m->flight_yaw_deg);
-  // 20 mm equivalent on a 4000x2250 frame: about 2121 px.
+  // 20 mm equivalent on a 16:9 crop of a 4:3 sensor 4000 px wide: 2311 px;
+  // the lens is 3.61 mm on a 6.17 mm wide sensor, 2340 px (the crop's own
+  // diagonal would say 2121 px).
   ASSERT_TRUE(m->FocalLengthPixels());
-  EXPECT_NEAR(*m->FocalLengthPixels(), 20.0 / 43.2666 * std::hypot(4000.0, 2250.0), 1.0);
+  EXPECT_NEAR(*m->FocalLengthPixels(), 20.0 / 43.2666 * 5000.0, 1.0);
+  EXPECT_LT(std::abs(*m->FocalLengthPixels() - 3.61 / 6.17 * 4000.0), 0.015 * 2340.0);
   const Json j = JsonFromImageMetadata(*m);
   EXPECT_TRUE(j["gps"].is_object());
   EXPECT_TRUE(j["relative_altitude_m"].is_number());

@@ -2,6 +2,7 @@
 // (reconstructed once per test binary, see test_support.h).
 #include "reconstruct/reconstruct.h"
 
+#include <cmath>
 #include <cstdio>
 #include <fstream>
 
@@ -366,6 +367,25 @@ TEST(ReconstructBrighton, GpsPriorGivesMetricScaleAndHeading) {
   EXPECT_LT(g["tilt_deg"].get<double>(), 1.0);
   std::cout << "brighton gps prior: scale " << scale << " m/unit, flight height " << mean_h * scale
             << " m, heading " << g["heading_deg"] << ", rms " << g["residuals_m"]["rms"] << " m\n";
+}
+
+// The focal/height trade-off on a real near-nadir flight: COLMAP's bundle
+// adjustment alone put the focal at 2808 px (the lens: 3.61 mm on a 6.17 mm
+// wide sensor, 2340 px at 4000 px) and the cameras 47 m above the ground for
+// a flight DJI logged 40 m above its take-off. The focal is weighed towards
+// the EXIF's and the model rebuilt with it.
+TEST(ReconstructBrighton, FocalIsWeighedTowardsTheLens) {
+  GEOALIGN_REQUIRE_BRIGHTON();
+  const Json& f = Brighton().report["focal"];
+  ASSERT_TRUE(f.is_object());
+  EXPECT_EQ(f["status"], "adjusted") << f.dump();
+  EXPECT_EQ(f["prior"]["source"], "exif_35mm");
+  const double lens_px = 3.61 / 6.17 * 4000.0;
+  EXPECT_LT(std::abs(f["final_px"].get<double>() - lens_px) / lens_px, 0.03) << f.dump();
+  const ColmapModel model = ReadColmapModel(fs::path(Brighton().workspace) / "model");
+  ASSERT_EQ(model.cameras.size(), 1u);
+  EXPECT_NEAR(model.cameras[0].params[0], f["final_px"].get<double>(), 1e-6);
+  std::cout << "brighton focal: " << f.dump() << "\n";
 }
 
 TEST(ReconstructBrighton, WorkspaceFilesAreComplete) {
