@@ -31,7 +31,8 @@ void AddLocateFlags(CLI::App* app, LocateFlags* f, LocateOptions* o) {
       ->capture_default_str();
   app->add_option("--pitch-deg", o->pitch_deg,
                   "Camera pitch of photos without XMP attitude (-90 = straight down)");
-  app->add_option("--roll-deg", o->roll_deg, "... and roll (positive: towards the image right)");
+  app->add_option("--roll-deg", o->roll_deg,
+                  "... and roll (positive: right side down, the axis towards the image left)");
   app->add_option("--altitude-m", o->altitude_m, "Camera height above the ground, every photo");
   app->add_option("--ground-height", o->ground_height_m,
                   "Ellipsoidal height of the ground plane (without --dem)");

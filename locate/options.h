@@ -27,9 +27,10 @@ struct LocateOptions {
   // The stabilised nadir view is made at most this large (longer side, pixels).
   int working_px = 1024;
 
-  // Attitude for photos whose metadata has none: DJI gimbal convention
-  // (pitch -90 = straight down; roll positive = the optical axis towards the
-  // image's right). Unset: nadir assumed (and said in locate.json).
+  // Attitude for photos whose metadata has none: DJI gimbal convention,
+  // core/gimbal.h (pitch -90 = straight down; roll positive = the camera's
+  // right side down, near nadir the optical axis towards the image's left).
+  // Unset: nadir assumed (and said in locate.json).
   std::optional<double> pitch_deg;
   std::optional<double> roll_deg;
   // 1-sigma of the attitude: from metadata or the flags, and when assumed.

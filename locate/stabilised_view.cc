@@ -6,21 +6,15 @@
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/transforms.h"
+#include "core/gimbal.h"
 
 namespace geoalign {
 
 Eigen::Matrix3d ViewFromCam(double tilt_deg, double roll_deg) {
-  const double t = RadFromDeg(tilt_deg), r = RadFromDeg(roll_deg);
-  // Tilt about the camera's x axis (the optical axis towards the image top),
-  // then roll about the forward direction (towards the image's right).
-  const Eigen::Vector3d x1(1, 0, 0), y1(0, std::cos(t), std::sin(t)),
-      z1(0, -std::sin(t), std::cos(t));
-  Eigen::Matrix3d view_from_cam;
-  view_from_cam.col(0) = std::cos(r) * x1 - std::sin(r) * z1;
-  view_from_cam.col(1) = y1;
-  view_from_cam.col(2) = std::cos(r) * z1 + std::sin(r) * x1;
-  return view_from_cam;
+  // The real camera and the virtual nadir one at the same yaw, both from
+  // DJI's angles (core/gimbal.h); the yaw cancels.
+  return EnuFromCamera(GimbalAngles{0.0, -90.0, 0.0}).transpose() *
+         EnuFromCamera(GimbalAngles{0.0, tilt_deg - 90.0, roll_deg});
 }
 
 double ViewTextureStd(const StabilisedView& view) {

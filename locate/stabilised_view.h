@@ -11,9 +11,10 @@
 // "view" = the virtual nadir camera (same axes, z straight down), pixels of
 // the view with its principal point at its centre.
 //
-// Attitude (DJI gimbal convention): pitch_deg -90 = straight down (tilt from
-// nadir = pitch + 90, forward, towards the image top); roll_deg positive =
-// the optical axis tilted towards the image's right.
+// Attitude (DJI gimbal convention, core/gimbal.h): pitch -90 = straight down
+// (tilt from nadir = pitch + 90, forward, towards the image top); roll
+// positive = the camera's right side down, near nadir the optical axis
+// tilted towards the image's left.
 
 #include <Eigen/Core>
 
@@ -31,7 +32,8 @@ struct StabilisedView {
 };
 
 // The rotation of the real camera in the view's frame (columns: the camera's
-// axes in view coordinates) for a tilt from nadir and a roll (degrees).
+// axes in view coordinates) for a tilt from nadir and a roll (degrees):
+// core/gimbal.h's attitude at pitch tilt - 90 seen from the nadir one.
 Eigen::Matrix3d ViewFromCam(double tilt_deg, double roll_deg);
 
 // `photo` RGB; `camera` its model (COLMAP conventions, photo's size). The view

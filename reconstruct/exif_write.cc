@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <iomanip>
 #include <sstream>
 
 #include <exiv2/exiv2.hpp>
@@ -68,10 +69,11 @@ void WriteExif(const std::string& jpeg_path, const ExifWriteData& data) {
     if (data.dji) {
       Exiv2::XmpProperties::registerNs("http://www.dji.com/drone-dji/1.0/", "drone-dji");
       Exiv2::XmpData xmp;
+      // As a DJI drone writes them: signed, two decimals ("+45.00", "-89.90").
       auto number = [](double v) {
+        const double rounded = std::round(v * 100.0) / 100.0;
         std::ostringstream s;
-        s.precision(10);
-        s << std::showpos << v;
+        s << std::showpos << std::fixed << std::setprecision(2) << (rounded == 0.0 ? 0.0 : rounded);
         return s.str();
       };
       const DjiXmp& d = *data.dji;

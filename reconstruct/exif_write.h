@@ -14,8 +14,9 @@ struct ExifGps {
 };
 
 // DJI's XMP (namespace http://www.dji.com/drone-dji/1.0/), as DJI drones
-// write it: barometric height above the take-off point and the gimbal's
-// angles (pitch -90 = straight down).
+// write it (signed, two decimals): barometric height above the take-off point
+// and the gimbal's angles in DJI's convention (core/gimbal.h; pitch -90 =
+// straight down).
 struct DjiXmp {
   double relative_altitude_m = 0;
   double gimbal_pitch_deg = -90, gimbal_roll_deg = 0, gimbal_yaw_deg = 0;

@@ -8,6 +8,7 @@
 
 #include "core/estimators.h"
 #include "core/format.h"
+#include "core/gimbal.h"
 #include "core/ransac.h"
 #include "core/umeyama.h"
 #include "reconstruct/gps_prior.h"
@@ -54,15 +55,6 @@ bool GravityOptions::IsValid(std::string* error) const {
          positive(max_flight_plane_ground_angle_deg, "max_flight_plane_ground_angle_deg") &&
          positive(ground_normal_sigma_deg, "ground_normal_sigma_deg") &&
          positive(max_disagreement_sigmas, "max_disagreement_sigmas");
-}
-
-Eigen::Vector3d DownInCameraFromGimbal(double pitch_deg, double roll_deg) {
-  // Gimbal frame (x forward, y right, z down), R_ned_from_gimbal =
-  // Rz(yaw) Ry(pitch) Rx(roll); gravity (0, 0, 1) in NED is, in the gimbal
-  // frame, Rx(-roll) Ry(-pitch) (0, 0, 1) = (-sin p, cos p sin r, cos p cos r).
-  // COLMAP's camera axes are (gimbal y, gimbal z, gimbal x).
-  const double p = RadFromDeg(pitch_deg), r = RadFromDeg(roll_deg);
-  return Eigen::Vector3d(std::cos(p) * std::sin(r), std::cos(p) * std::cos(r), -std::sin(p));
 }
 
 namespace {
@@ -188,7 +180,7 @@ GravityEstimate GravityFromGimbal(const std::vector<GimbalObservation>& observat
   std::vector<Eigen::Vector3d> down(n);
   for (int i = 0; i < n; ++i) {
     down[i] = observations[i].cam_from_model.conjugate() *
-              DownInCameraFromGimbal(observations[i].pitch_deg, observations[i].roll_deg);
+              DownInCamera(GimbalAngles{0.0, observations[i].pitch_deg, observations[i].roll_deg});
   }
   // Mean direction, then once more without the photos far from it.
   Eigen::Vector3d mean = Eigen::Vector3d::Zero();

@@ -113,12 +113,6 @@ struct GravityEstimate {
   double rms_residual = 0.0;
 };
 
-// The gravity direction ("down", unit) in COLMAP's camera frame (x right, y
-// down, z along the optical axis) for DJI gimbal angles: pitch -90 looks
-// straight down, 0 at the horizon; roll about the gimbal's forward axis
-// (yaw does not change where gravity is in the camera frame).
-Eigen::Vector3d DownInCameraFromGimbal(double pitch_deg, double roll_deg);
-
 // `model_centers[i]` and `lat_lon_alt[i]` (degrees, metres of any consistent
 // datum) of camera i; `altitude_drift_m` is how far the altitudes may drift
 // over the flight (GravityOptions::gnss_altitude_drift_m or
@@ -135,7 +129,8 @@ GravityEstimate GravityFromFlightPlane(const std::vector<Eigen::Vector3d>& model
                                        const GravityOptions& options = {});
 
 // `cam_from_model[i]` of every registered photo, with its gimbal pitch and
-// roll when the photo carries them. `num_photos` is the number of registered
+// roll when the photo carries them (DJI's convention, core/gimbal.h, which
+// turns them into gravity in the camera). `num_photos` is the number of registered
 // photos (those without gimbal data count against min_gimbal_fraction).
 struct GimbalObservation {
   Eigen::Quaterniond cam_from_model = Eigen::Quaterniond::Identity();

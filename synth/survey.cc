@@ -10,6 +10,7 @@
 
 #include "core/error.h"
 #include "core/file_util.h"
+#include "core/gimbal.h"
 #include "core/log.h"
 #include "core/ply_io.h"
 #include "core/timer.h"
@@ -196,11 +197,12 @@ Json AddExifGps(const SynthSurveyOptions& options, const Site& site, const Eigen
               {"error_m", {en_noisy.x() - en.x(), en_noisy.y() - en.y(), h_noisy - h}}};
 }
 
-// DJI XMP of a photo from its true pose: the gimbal's Z-Y-X angles (so
-// reconstruct/gravity.h's DownInCameraFromGimbal gives gravity back; the
-// yaw a true-north bearing), plus the flight's bias and the photo's noise
-// on pitch and roll; the relative altitude is the height above the take-off ground plus
-// the barometer's drift (a random walk like the GPS's).
+// DJI XMP of a photo from its true pose: the gimbal angles of its attitude in
+// true-north ENU (core/gimbal.h, the convention reconstruct/'s gravity cue and
+// locate/ read: near nadir a small roll and the heading as yaw, as a DJI
+// gimbal reports them), plus the flight's bias and the photo's noise on pitch
+// and roll; the relative altitude is the height above the take-off ground
+// plus the barometer's drift (a random walk like the GPS's).
 struct XmpNoise {
   XmpNoise(uint64_t seed, const SynthSurveyOptions& options, size_t num_photos)
       : rng(HashU64(seed ^ 0x3B1Dull)) {
@@ -217,26 +219,20 @@ struct XmpNoise {
 Json AddDjiXmp(const SynthSurveyOptions& options, const FlightPose& pose, double takeoff_z,
                double convergence_deg, XmpNoise* noise, ExifWriteData* exif) {
   if (options.xmp != "dji") return nullptr;
-  // The gimbal frame (x forward = camera z, y right = camera x, z down =
-  // camera y) in NED (north = world y, east = world x, down = -world z):
-  // R_ned_from_gimbal = Rz(yaw) Ry(pitch) Rx(roll), DJI's Z-Y-X angles.
-  const Eigen::Matrix3d world_from_cam =
-      pose.cam_from_world.rotation.conjugate().toRotationMatrix();
-  auto ned = [](const Eigen::Vector3d& v) { return Eigen::Vector3d(v.y(), v.x(), -v.z()); };
-  Eigen::Matrix3d r;
-  r.col(0) = ned(world_from_cam.col(2));
-  r.col(1) = ned(world_from_cam.col(0));
-  r.col(2) = ned(world_from_cam.col(1));
-  const double pitch = DegFromRad(std::asin(std::clamp(-r(2, 0), -1.0, 1.0)));
-  const double roll = DegFromRad(std::atan2(r(2, 1), r(2, 2)));
-  const double yaw = DegFromRad(std::atan2(r(1, 0), r(0, 0))) + convergence_deg;
+  // The world is grid ENU (x easting, y northing, z up); true north is the
+  // grid's turned by the convergence (a true bearing = the grid one +
+  // convergence_deg).
+  const Eigen::Matrix3d enu_from_world =
+      Eigen::AngleAxisd(-RadFromDeg(convergence_deg), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const GimbalAngles truth = GimbalAnglesFromEnuFromCamera(
+      enu_from_world * pose.cam_from_world.rotation.conjugate().toRotationMatrix());
   noise->drift_m += noise->drift_step_m * noise->gauss(noise->rng);
   DjiXmp x;
   x.gimbal_pitch_deg =
-      pitch + noise->pitch_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
+      truth.pitch_deg + noise->pitch_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
   x.gimbal_roll_deg =
-      roll + noise->roll_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
-  x.gimbal_yaw_deg = x.flight_yaw_deg = std::remainder(yaw, 360.0);
+      truth.roll_deg + noise->roll_bias_deg + options.gimbal_noise_deg * noise->gauss(noise->rng);
+  x.gimbal_yaw_deg = x.flight_yaw_deg = truth.yaw_deg;
   x.relative_altitude_m = pose.center.z() - takeoff_z + noise->drift_m;
   exif->dji = x;
   return Json{{"relative_altitude_m", x.relative_altitude_m},

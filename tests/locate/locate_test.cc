@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include "core/gimbal.h"
 #include "core/json_io.h"
 #include "georef/geodesy.h"
 #include "locate/anchors.h"
@@ -287,7 +288,7 @@ TEST_F(Locate, BadInputsAndUsageErrorsHaveTheirExitCodes) {
   EXPECT_NE(help.out.find("--gps-radius-m FLOAT=30"), std::string::npos) << help.out;
 }
 
-TEST(LocateView, ViewFromCamTiltsTheAxisForwardAndRollsItRight) {
+TEST(LocateView, ViewFromCamTiltsTheAxisForwardAndRollsItLeft) {
   const Eigen::Matrix3d level = ViewFromCam(0, 0);
   EXPECT_TRUE(level.isApprox(Eigen::Matrix3d::Identity(), 1e-15));
   // Tilted forward 10 degrees: the optical axis leans towards the image top
@@ -303,8 +304,12 @@ TEST(LocateView, ViewFromCamTiltsTheAxisForwardAndRollsItRight) {
   const Eigen::Vector2d down = CamNormalisedFromView(view, view.principal_px);
   EXPECT_NEAR(down.x(), 0.0, 1e-12);
   EXPECT_NEAR(down.y(), std::tan(RadFromDeg(10)), 1e-12);
-  // Rolled 5 degrees: the axis leans towards the image right (view +x).
-  EXPECT_GT(ViewFromCam(0, 5).col(2).x(), 0.08);
+  // Rolled 5 degrees (DJI: the camera's right side down): the axis leans
+  // towards the image's left (view -x), as core/gimbal.h's attitude says.
+  EXPECT_LT(ViewFromCam(0, 5).col(2).x(), -0.08);
+  const Eigen::Matrix3d enu_from_view = EnuFromCamera(GimbalAngles{30.0, -90.0, 0.0});
+  EXPECT_TRUE((enu_from_view * ViewFromCam(4, -3))
+                  .isApprox(EnuFromCamera(GimbalAngles{30.0, -86.0, -3.0}), 1e-12));
 }
 
 TEST(LocateView, StabilisedViewOfANadirPinholeIsThePhotoItself) {

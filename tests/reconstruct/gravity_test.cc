@@ -10,6 +10,7 @@
 
 #include <gtest/gtest.h>
 
+#include "core/gimbal.h"
 #include "reconstruct/gps_prior.h"
 
 namespace geoalign {
@@ -25,28 +26,6 @@ Eigen::Matrix3d Rx(double deg) {
 Eigen::Matrix3d Ry(double deg) {
   return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitY()).toRotationMatrix();
 }
-Eigen::Matrix3d Rz(double deg) {
-  return Eigen::AngleAxisd(RadFromDeg(deg), Eigen::Vector3d::UnitZ()).toRotationMatrix();
-}
-
-TEST(Gravity, DownInCameraFromGimbalAngles) {
-  EXPECT_LT((DownInCameraFromGimbal(-90, 0) - Eigen::Vector3d(0, 0, 1)).norm(), 1e-12);  // nadir
-  EXPECT_LT((DownInCameraFromGimbal(0, 0) - Eigen::Vector3d(0, 1, 0)).norm(), 1e-12);    // horizon
-  EXPECT_LT((DownInCameraFromGimbal(0, 90) - Eigen::Vector3d(1, 0, 0)).norm(),
-            1e-12);  // rolled right
-  // Against the rotation itself: NED_from_gimbal = Rz(yaw) Ry(pitch) Rx(roll),
-  // camera axes (x right, y down, z forward) = gimbal (y, z, x).
-  Eigen::Matrix3d gimbal_from_camera;
-  gimbal_from_camera << 0, 0, 1, 1, 0, 0, 0, 1, 0;
-  std::mt19937_64 rng(3);
-  std::uniform_real_distribution<double> yaw(-180, 180), pitch(-90, 30), roll(-30, 30);
-  for (int i = 0; i < 50; ++i) {
-    const double y = yaw(rng), p = pitch(rng), r = roll(rng);
-    const Eigen::Matrix3d ned_from_camera = Rz(y) * Ry(p) * Rx(r) * gimbal_from_camera;
-    const Eigen::Vector3d down_camera = ned_from_camera.transpose() * Eigen::Vector3d(0, 0, 1);
-    EXPECT_LT((DownInCameraFromGimbal(p, r) - down_camera).norm(), 1e-12) << p << " " << r;
-  }
-}
 
 // A flight in ENU metres at the origin below: camera centres, their GPS
 // fixes, rotations and the ground's points, then all of it in an arbitrary
@@ -54,6 +33,9 @@ TEST(Gravity, DownInCameraFromGimbalAngles) {
 struct Flight {
   std::vector<Eigen::Vector3d> points_model, centers_model, axes_model, lla;
   std::vector<GimbalObservation> gimbal;
+  // The true attitudes as a DJI gimbal reports them (core/gimbal.h: what
+  // synth writes).
+  std::vector<GimbalObservation> gimbal_true;
   Sim3 model_from_enu;
   Eigen::Vector3d up_model;  // truth
 };
@@ -129,6 +111,8 @@ Flight MakeFlight(const FlightSpec& spec) {
           (f.model_from_enu.rotation.toRotationMatrix() * enu_from_camera).transpose());
       f.axes_model.push_back(cam_from_model.conjugate() * Eigen::Vector3d::UnitZ());
       f.gimbal.push_back({cam_from_model, -90.0, 0.0});  // what the DJI XMP says
+      const GimbalAngles angles = GimbalAnglesFromEnuFromCamera(enu_from_camera);
+      f.gimbal_true.push_back({cam_from_model, angles.pitch_deg, angles.roll_deg});
     }
   }
   const double reach = spec.orbit ? spec.orbit_radius_m + 50.0 : 70.0;
@@ -251,6 +235,26 @@ TEST(Gravity, GimbalGivesUpWhenGpsCannot) {
   // Too few photos with gimbal data.
   std::vector<GimbalObservation> few(f.gimbal.begin(), f.gimbal.begin() + 10);
   EXPECT_FALSE(GravityFromGimbal(few, 18).success);
+}
+
+TEST(Gravity, GimbalReadsBackTheAttitudesDjiAnglesDescribe) {
+  // Each photo's true attitude (1 degree of tilt noise about both horizontal
+  // axes) written as DJI angles: pitch near -90, roll the sideways tilt.
+  // The cue finds up to the angles' rounding, the residual is nothing.
+  FlightSpec spec;
+  spec.seed = 9;
+  const Flight f = MakeFlight(spec);
+  double max_roll = 0.0;
+  for (const GimbalObservation& o : f.gimbal_true) {
+    EXPECT_NEAR(o.pitch_deg, -90.0, 5.0);
+    max_roll = std::max(max_roll, std::abs(o.roll_deg));
+  }
+  EXPECT_GT(max_roll, 0.5);  // the sideways tilts are in the roll
+  EXPECT_LT(max_roll, 5.0);
+  const GravityEstimate gimbal = GravityFromGimbal(f.gimbal_true, 18);
+  ASSERT_TRUE(gimbal.success) << gimbal.reason;
+  EXPECT_LT(AngleDeg(gimbal.up_model, f.up_model), 1e-6);
+  EXPECT_LT(gimbal.rms_residual, 1e-6);
 }
 
 TEST(Gravity, CollinearFlightHasNoGpsVertical) {

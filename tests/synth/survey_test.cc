@@ -10,7 +10,9 @@
 
 #include <gtest/gtest.h>
 
+#include "core/gimbal.h"
 #include "core/json_io.h"
+#include "core/transforms.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "reconstruct/exif.h"
@@ -101,6 +103,49 @@ TEST(Synth, FilesAgreeWithTruth) {
     EXPECT_LT(std::abs(std::remainder(
                   im["yaw_deg"].get<double>() - im["grid_yaw_deg"].get<double>(), 360.0)),
               2.0);
+  }
+}
+
+// The XMP of `--xmp dji` reads like a DJI photo's: near nadir the roll is
+// the small sideways tilt and the yaw the heading of the image top (never the
+// gimbal-lock split, yaw ~heading + 90 and roll ~-90), and core/gimbal.h turns
+// the angles back into the true attitude (to the 2 decimals written).
+TEST(Synth, DjiXmpIsTheAttitudeAsADjiGimbalReportsIt) {
+  for (const double tilt_deg : {0.0, 30.0}) {
+    SynthSurveyOptions o = TinySurvey("tiny_dji_" + std::to_string(static_cast<int>(tilt_deg)));
+    o.xmp = "dji";
+    o.gimbal_noise_deg = 0.0, o.gimbal_bias_deg = 0.0;  // the angles of the true attitude
+    o.flight.tilt_deg = tilt_deg;
+    o.flight.heading_deg = 358.0;
+    const SynthSurveyReport r = GenerateSynthSurvey(o);
+    const Json truth = ReadJsonFile(r.truth_path);
+    ASSERT_EQ(truth["images"].size(), 4u);
+    for (const Json& im : truth["images"]) {
+      std::string error;
+      const auto meta =
+          ReadImageMetadata(fs::path(o.out_dir) / "images" / im["name"].get<std::string>(), &error);
+      ASSERT_TRUE(meta) << error;
+      ASSERT_TRUE(meta->gimbal_pitch_deg && meta->gimbal_roll_deg && meta->gimbal_yaw_deg);
+      const GimbalAngles a{*meta->gimbal_yaw_deg, *meta->gimbal_pitch_deg, *meta->gimbal_roll_deg};
+      // 1 degree of attitude noise per axis (the flight's), 4 sigma.
+      EXPECT_LT(std::abs(a.roll_deg), 4.0) << im["name"];
+      EXPECT_NEAR(a.pitch_deg, tilt_deg - 90.0, 4.0) << im["name"];
+      EXPECT_LT(std::abs(std::remainder(a.yaw_deg - im["yaw_deg"].get<double>(), 360.0)), 4.0)
+          << im["name"] << " yaw " << a.yaw_deg << " image top " << im["yaw_deg"];
+      EXPECT_EQ(meta->flight_yaw_deg, meta->gimbal_yaw_deg);
+      // The attitude back, in the world (grid) frame: true bearing = grid + convergence.
+      const Eigen::Matrix3d cam_from_world =
+          MatrixFromJson(im["cam_from_world"], 3, 4, "cam_from_world").block<3, 3>(0, 0);
+      const double convergence =
+          std::remainder(im["yaw_deg"].get<double>() - im["grid_yaw_deg"].get<double>(), 360.0);
+      const Eigen::Matrix3d world_from_enu =
+          Eigen::AngleAxisd(RadFromDeg(convergence), Eigen::Vector3d::UnitZ()).toRotationMatrix();
+      const Eigen::Matrix3d read = world_from_enu * EnuFromCamera(a);
+      const double angle_deg = DegFromRad(Eigen::AngleAxisd(read * cam_from_world).angle());
+      EXPECT_LT(angle_deg, 0.02) << im["name"];
+      // truth.json records what was written.
+      EXPECT_NEAR(im["exif_dji"]["gimbal_roll_deg"].get<double>(), a.roll_deg, 0.006);
+    }
   }
 }
 
