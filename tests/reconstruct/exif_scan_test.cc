@@ -1,7 +1,11 @@
 // EXIF/XMP reading on real DJI photos, and the photo-folder scan (which files
 // COLMAP gets to see).
+#include <cmath>
+
 #include <gtest/gtest.h>
 
+#include "core/gimbal.h"
+#include "core/transforms.h"
 #include "reconstruct/exif.h"
 #include "reconstruct/image_scan.h"
 #include "test_support.h"
@@ -40,6 +44,36 @@ TEST(Exif, ReadsDjiExifAndXmp) {
   const Json j = JsonFromImageMetadata(*m);
   EXPECT_TRUE(j["gps"].is_object());
   EXPECT_TRUE(j["relative_altitude_m"].is_number());
+}
+
+// The first strip of the Brighton flight (DJI_0018-0023, untouched since the
+// drone wrote them; the next strip was turned 180 degrees by a photo viewer
+// later): core/gimbal.h makes each a camera looking straight down (0.1
+// degree off) with its image top along the flight, which flies north-east
+// with the gimbal's yaw. (On the photos themselves the ground moves down the
+// frame from one to the next: the camera moves towards the image top.)
+TEST(Exif, BrightonGimbalAnglesLookDownWithTheImageTopAlongTheFlight) {
+  if (!testing::HaveBrighton()) GTEST_SKIP() << "needs ../shared/data/brighton_beach/images";
+  std::string error;
+  const auto first = ReadImageMetadata(testing::BrightonImages() / "DJI_0018.JPG", &error);
+  const auto last = ReadImageMetadata(testing::BrightonImages() / "DJI_0023.JPG", &error);
+  ASSERT_TRUE(first && last) << error;
+  ASSERT_TRUE(first->gps && last->gps);
+  const double north_m = (last->gps->latitude_deg - first->gps->latitude_deg) * 111200.0;
+  const double east_m = (last->gps->longitude_deg - first->gps->longitude_deg) * 111200.0 *
+                        std::cos(RadFromDeg(first->gps->latitude_deg));
+  const double track_deg = DegFromRad(std::atan2(east_m, north_m));
+  EXPECT_GT(std::hypot(east_m, north_m), 40.0);
+  for (const auto& m : {first, last}) {
+    ASSERT_TRUE(m->gimbal_yaw_deg && m->gimbal_pitch_deg && m->gimbal_roll_deg);
+    const Eigen::Matrix3d enu_from_camera =
+        EnuFromCamera({*m->gimbal_yaw_deg, *m->gimbal_pitch_deg, *m->gimbal_roll_deg});
+    EXPECT_GT(-enu_from_camera(2, 2), std::cos(RadFromDeg(0.2)));  // looking down
+    const Eigen::Vector3d top = -enu_from_camera.col(1);
+    const double top_deg = DegFromRad(std::atan2(top.x(), top.y()));
+    EXPECT_LT(std::abs(std::remainder(top_deg - track_deg, 360.0)), 10.0)
+        << "image top " << top_deg << ", track " << track_deg;
+  }
 }
 
 TEST(Exif, PhotosWithoutMetadataAreFine) {
