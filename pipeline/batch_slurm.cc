@@ -44,7 +44,7 @@ namespace {
 
 // One record of `scontrol show job -o`: the fields batch uses.
 struct SlurmRecord {
-  std::string job_id, array_job_id, array_task_id, state, reason, time_limit;
+  std::string job_id, array_job_id, array_task_id, state, reason, time_limit, node_list;
 };
 
 // `scontrol show job -o` prints one line of KEY=VALUE words per job (per
@@ -67,6 +67,7 @@ std::vector<SlurmRecord> ParseScontrol(const std::vector<std::string>& lines) {
       if (key == "JobState") r.state = value;
       if (key == "Reason") r.reason = value;
       if (key == "TimeLimit") r.time_limit = value;
+      if (key == "NodeList") r.node_list = value;
     }
     records.push_back(r);
   }
@@ -112,7 +113,14 @@ std::string SlurmKillReason(const SlurmRecord& r) {
   const std::string task = "Slurm task " + r.array_job_id + "_" + r.array_task_id + " ";
   if (r.state == "TIMEOUT") return task + "killed at its time limit (" + r.time_limit + ")";
   if (r.state == "CANCELLED") return task + "cancelled (scancel)";
-  if (r.state == "NODE_FAIL") return task + "killed: its node failed";
+  if (r.state == "NODE_FAIL") {  // Reason NodeDown; the array is --no-requeue
+    const bool named = !r.node_list.empty() && r.node_list != "(null)";
+    const bool why = !r.reason.empty() && r.reason != "None";
+    return task + "killed: its node failed" +
+           (named || why ? " (" + (named ? "node " + r.node_list : "") +
+                               (named && why ? ", " : "") + (why ? r.reason : "") + ")"
+                         : "");
+  }
   if (r.state == "OUT_OF_MEMORY") return task + "killed: out of memory (--slurm-mem)";
   if (r.state == "PREEMPTED") return task + "preempted";
   if (r.state == "BOOT_FAIL" || r.state == "DEADLINE") return task + "killed: " + r.state;
@@ -215,11 +223,14 @@ std::string Sbatch(const std::vector<std::string>& argv) {
               "sbatch refused the batch: " + (out.error.empty() ? "no job id" : out.error));
 }
 
+// `defaults` come before --slurm-args, which may override them.
 std::vector<std::string> CommonSbatchArgs(const SlurmOptions& slurm, const fs::path& out_dir,
-                                          const std::string& name) {
+                                          const std::string& name,
+                                          const std::vector<std::string>& defaults = {}) {
   std::vector<std::string> a = {"sbatch", "--parsable", "--job-name=" + name,
                                 "--chdir=" + Absolute(out_dir)};
   if (!slurm.partition.empty()) a.push_back("--partition=" + slurm.partition);
+  a.insert(a.end(), defaults.begin(), defaults.end());
   a.insert(a.end(), slurm.extra_args.begin(), slurm.extra_args.end());
   return a;
 }
@@ -272,7 +283,11 @@ SlurmSubmission SubmitSlurmBatch(const BatchOptions& options, const SlurmOptions
                   "#!/bin/sh\n# geoalign batch --engine slurm: runs its arguments\nexec \"$@\"\n");
   ::chmod(script.c_str(), 0755);
   const std::string out = Absolute(out_dir);
-  std::vector<std::string> array = CommonSbatchArgs(slurm, out_dir, "geoalign-batch");
+  // --no-requeue: a task whose node fails ends NODE_FAIL (failed, with the
+  // reason) instead of Slurm's default of running it again later under the
+  // same id; `--slurm-args=--requeue` restores that.
+  std::vector<std::string> array =
+      CommonSbatchArgs(slurm, out_dir, "geoalign-batch", {"--no-requeue"});
   array.push_back("--array=0-" + std::to_string(sub.flights_submitted - 1));
   array.push_back("--output=" + Absolute(BatchDir(out_dir)) + "/slurm-%A_%a.out");
   array.push_back("--cpus-per-task=" + std::to_string(slurm.cpus_per_task));

@@ -265,5 +265,81 @@ TEST_F(BatchSlurm, TaskOverItsTimeLimitIsFailed) {
   EXPECT_EQ(s["exit_code"], 1);
 }
 
+// Last: putting the node down kills whatever runs on it (the over-time
+// task above has ended by now). A two-flight array on the one node: the good
+// flight finishes, then the node goes down under the endless one. That task
+// is failed with the reason (the array is --no-requeue: Slurm does not run
+// it again), the good one keeps its result, and the summary job, pending on
+// the array, runs once the node is back.
+TEST_F(BatchSlurm, TaskWhoseNodeGoesDownIsFailedAndTheOthersKeepTheirResults) {
+  const fs::path survey = Root() / "nodefail-survey", out = Root() / "nodefail";
+  MakeFlight(survey, "a_good", nullptr);
+  MakeFlight(survey, "b_long", "endless");
+  SlurmOptions s = Slurm();
+  s.wait = false;
+  const SlurmSubmission sub = SubmitSlurmBatch(Options(), s, survey, out);
+  ASSERT_EQ(sub.flights_submitted, 2);
+  const std::string good = sub.array_job_id + "_0", doomed = sub.array_job_id + "_1";
+  struct Cancel {  // the endless task never outlives the test
+    std::string id;
+    ~Cancel() { RunQuiet({"scancel", id}); }
+  } cancel{doomed};
+  ASSERT_TRUE(WaitFor([&] { return fs::exists(out / "b_long" / "started") && JobEnded(good); }, 90))
+      << "the tasks did not run";
+  ASSERT_EQ(SlurmJobState(good), "COMPLETED");
+  // Only this test's task may be running on the node it takes down.
+  SubprocessOptions so;
+  so.argv = {"squeue", "-h", "-t", "RUNNING", "-o", "%i %N"};
+  std::vector<std::string> running;
+  so.on_line = [&](const std::string& line) { running.push_back(line); };
+  ASSERT_TRUE(RunSubprocess(so).Succeeded());
+  ASSERT_EQ(running.size(), 1u) << "other jobs run on the cluster; not taking a node down";
+  const std::string node = running[0].substr(running[0].find(' ') + 1);
+  ASSERT_EQ(running[0].substr(0, running[0].find(' ')), doomed);
+  struct Resume {  // the node comes back whatever the test's outcome
+    std::string node;
+    ~Resume() { RunQuiet({"scontrol", "update", "nodename=" + node, "state=resume"}); }
+  } resume{node};
+  if (!RunQuiet({"scontrol", "update", "nodename=" + node, "state=down",
+                 "reason=geoalign node-failure test"})) {
+    GTEST_SKIP() << "scontrol may not set node " << node << " down (not the Slurm admin)";
+  }
+  ASSERT_TRUE(WaitFor([&] { return SlurmJobState(doomed) == "NODE_FAIL"; }, 60))
+      << "state " << SlurmJobState(doomed);
+  RunQuiet({"scontrol", "update", "nodename=" + node, "state=resume"});  // may be back already
+  const auto node_state = [&] {
+    SubprocessOptions q;
+    q.argv = {"sinfo", "-h", "-N", "-n", node, "-o", "%T"};
+    std::string state;
+    q.on_line = [&](const std::string& line) { state = line; };
+    RunSubprocess(q);
+    return state;
+  };
+  const auto up = [&] {  // taking jobs again (others may be queued: mixed, allocated)
+    const std::string st = node_state();
+    for (const char* ok : {"idle", "mixed", "allocated", "completing"}) {
+      if (st.rfind(ok, 0) == 0) return true;
+    }
+    return false;
+  };
+  ASSERT_TRUE(WaitFor(up, 60)) << "node " << node << " did not come back: " << node_state();
+  ASSERT_TRUE(WaitFor([&] { return JobEnded(sub.summary_job_id); }, 120))
+      << "the summary job did not run after the node came back";
+  // It ran (its exit code is the batch's: 1, so Slurm says FAILED) and wrote the summary.
+  EXPECT_TRUE(fs::exists(out / ".batch" / ("slurm-" + sub.summary_job_id + ".out")));
+  EXPECT_EQ(SlurmJobState(doomed), "NODE_FAIL") << "the task was queued again";
+  const Json summary = ReadJsonFile(out / "summary.json");
+  ASSERT_EQ(summary["flights"].size(), 2u);
+  EXPECT_EQ(summary["flights"][0]["status"], "ok");
+  EXPECT_EQ(summary["flights"][0]["figures"]["photos_georeferenced"], 12);
+  const Json& f = summary["flights"][1];
+  EXPECT_EQ(f["status"], "failed");
+  EXPECT_EQ(f["exit_code"], 1);
+  EXPECT_EQ(f["job_id"], doomed);
+  const std::string reason = f["reason"].get<std::string>();
+  EXPECT_NE(reason.find("killed: its node failed (node " + node), std::string::npos) << reason;
+  EXPECT_EQ(summary["exit_code"], 1);
+}
+
 }  // namespace
 }  // namespace geoalign
