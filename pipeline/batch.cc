@@ -10,7 +10,6 @@
 #include "core/options.h"
 #include "core/subprocess.h"
 #include "core/timer.h"
-#include "pipeline/html.h"
 
 namespace geoalign {
 
@@ -47,7 +46,8 @@ bool HoldsPhotos(const fs::path& dir, std::string* problem) {
 
 // The batch's own outputs in OUT (a flight named like one cannot have its workspace there).
 bool IsBatchOutputName(const std::string& name) {
-  return name == "summary.json" || name == "summary.html";
+  return name == "summary.json" || name == "summary.html" || name == "summary-satellite.jpg" ||
+         name == "summary-satellite.json";
 }
 
 }  // namespace
@@ -264,11 +264,6 @@ void SetBatchExitCode(BatchReport* report) {
   }
 }
 
-void WriteBatchSummary(const fs::path& out_dir, const BatchReport& report) {
-  WriteJsonFileAtomic(out_dir / "summary.json", BatchSummaryJson(report));
-  WriteFileAtomic(out_dir / "summary.html", BatchSummaryHtml(report));
-}
-
 namespace {
 
 // What the batch's workers share; `mu` guards `report` and `finished`.
@@ -340,6 +335,7 @@ BatchReport RunBatch(const BatchOptions& options, const fs::path& survey_dir,
   BatchRun run{options, flights, out_dir, progress};
   run.exe = options.executable.empty() ? CurrentExecutablePath() : options.executable;
   fs::create_directories(out_dir);
+  run.report.satellite = options.satellite;
   run.report.flights.resize(flights.size());
   for (size_t i = 0; i < flights.size(); ++i) {
     FlightResult& f = run.report.flights[i];
@@ -408,43 +404,6 @@ Json BatchSummaryJson(const BatchReport& report) {
   j["exit_code"] = static_cast<int>(report.exit_code);
   j["time_s"] = report.time_s;
   return j;
-}
-
-std::string BatchSummaryHtml(const BatchReport& report) {
-  int ok = 0;
-  for (const auto& f : report.flights) ok += f.status == "ok";
-  std::string body =
-      "<h1>geoalign batch summary</h1>\n<p>" + std::to_string(ok) + " of " +
-      std::to_string(report.flights.size()) + " flights georeferenced" +
-      (report.engine == "slurm" ? " on Slurm (array job " + HtmlEscape(report.array_job_id) + ")"
-                                : std::string()) +
-      ".</p>\n";
-  body +=
-      "<table><tr><th>flight</th><th>status</th><th>exit code</th><th>figures</th>"
-      "<th>reason</th><th>overlay</th></tr>\n";
-  for (const auto& f : report.flights) {
-    std::string figures;
-    for (const auto& [k, v] : f.figures.items()) {
-      figures += HtmlEscape(k) + ": " +
-                 HtmlEscape(v.is_string() ? v.get<std::string>() : v.dump()) + "<br>";
-    }
-    const std::string thumb =  // none for a flight that was not runnable (no workspace)
-        f.workspace.empty()
-            ? std::string()
-            : ImageFileDataUri((f.workspace / "outputs" / "overlay.jpg").string(), 240);
-    body += "<tr><td><a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\">" +
-            HtmlEscape(f.flight.name) + "</a></td><td class=\"" + HtmlEscape(f.status) + "\">" +
-            HtmlEscape(f.status) + (f.skipped ? " (earlier batch)" : "") +
-            (f.job_id.empty() ? "" : "<br>job " + HtmlEscape(f.job_id)) + "</td><td>" +
-            std::to_string(f.exit_code) + "</td><td>" + figures + "</td><td>" +
-            HtmlEscape(f.reason) + "</td><td>" +
-            (thumb.empty() ? std::string("&mdash;")
-                           : "<img alt=\"overlay " + HtmlEscape(f.flight.name) + "\" src=\"" +
-                                 thumb + "\">") +
-            "</td></tr>\n";
-  }
-  body += "</table>\n";
-  return HtmlPage("geoalign batch summary", body);
 }
 
 }  // namespace geoalign

@@ -11,6 +11,8 @@
 #include <string>
 #include <vector>
 
+#include <Eigen/Core>
+
 #include "core/error.h"
 #include "core/json_io.h"
 #include "core/progress.h"
@@ -62,6 +64,19 @@ struct BatchReport {
   double time_s = 0;
   std::string array_job_id;    // Slurm engine
   std::string summary_job_id;  // Slurm engine
+  std::string satellite;       // the raster of every flight (summary.html's map); may be empty
+};
+
+// summary.html's map: an overview of the satellite (OUT/summary-satellite.jpg)
+// and each flight's footprint (outputs/footprint.geojson) in the raster's pixels.
+struct BatchSummaryMap {
+  std::string image;          // the overview, relative to summary.html; empty = no map
+  int width = 0, height = 0;  // the overview's pixels
+  double scale = 1;           // overview pixels per raster pixel
+  // Per flight (report.flights' order), the footprint ring in raster pixels
+  // (corner convention); empty for a flight without one (not ok).
+  std::vector<std::vector<Eigen::Vector2d>> footprints;
+  std::string error;  // why there is no map (the raster cannot be read)
 };
 
 // Subfolders (sorted by name) holding photos directly or in an `images/`
@@ -75,7 +90,16 @@ BatchReport RunBatch(const BatchOptions& options, const std::filesystem::path& s
                      const std::filesystem::path& out_dir, const ProgressCallback& progress);
 
 Json BatchSummaryJson(const BatchReport& report);
-std::string BatchSummaryHtml(const BatchReport& report);
+// Writes OUT/summary-satellite.jpg (report.satellite downsampled to at most
+// max_side pixels; made again only when the raster changes) and reads the
+// ok flights' footprints. No map when report.satellite is empty; `error`
+// says why when the raster cannot be read.
+BatchSummaryMap MakeBatchSummaryMap(const std::filesystem::path& out_dir, const BatchReport& report,
+                                    int max_side = 1600);
+// The page: the map (when `map` has one) and a table of the flights (status,
+// photos, error estimate, time, reason, overlay), each linked to its report.
+std::string BatchSummaryHtml(const BatchReport& report, const BatchSummaryMap& map = {});
+// summary.json and summary.html (with its map).
 void WriteBatchSummary(const std::filesystem::path& out_dir, const BatchReport& report);
 
 // --- What both engines share -------------------------------------------

@@ -378,6 +378,7 @@ BatchReport SummarizeSlurmBatch(const fs::path& out_dir, const std::string& arra
   report.engine = "slurm";
   report.array_job_id = array_job_id;
   report.summary_job_id = plan.value("summary_job_id", "");
+  report.satellite = plan.value("satellite", "");
   if (const char* me = std::getenv("SLURM_JOB_ID"); me && report.summary_job_id.empty()) {
     report.summary_job_id = me;
   }

@@ -13,6 +13,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <regex>
 #include <sstream>
 #include <thread>
 
@@ -22,7 +23,9 @@
 #include "core/nadir_view.h"
 #include "georef/export.h"
 #include "georef/geodesy.h"
+#include "georef/raster.h"
 #include "tests/cli_runner.h"
+#include "tests/pipeline/chromium.h"
 #include "tests/pipeline/pipeline_fixture.h"
 
 namespace geoalign {
@@ -140,6 +143,56 @@ TEST_F(Pipeline, BatchWithOneCorruptFlight) {
   EXPECT_EQ(s["flights"][1]["status"], "ok") << s.dump(2);
   EXPECT_TRUE(fs::exists(out / "good" / "outputs" / "cameras.csv"));
   EXPECT_TRUE(fs::exists(out / "summary.html"));
+
+  // summary.html in headless Chromium: every picture decoded (the satellite
+  // overview beside it and the overlay thumbnail), the good flight's
+  // footprint a polygon on the overview where the truth puts the flight,
+  // linked to its report; the corrupt one listed as not on the map.
+  ASSERT_TRUE(fs::exists(out / "summary-satellite.jpg"));
+  if (ChromiumPath().empty()) GTEST_SKIP() << "chromium is not installed";
+  std::ifstream in(out / "summary.html");
+  const std::string html((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  int imgs = 0;
+  for (size_t at = html.find("<img"); at != std::string::npos; at = html.find("<img", at + 1))
+    ++imgs;
+  EXPECT_EQ(imgs, 2);
+  const std::string dom = DumpDom(out / "summary.html");
+  ASSERT_FALSE(dom.empty()) << "chromium printed no DOM";
+  EXPECT_NE(dom.find("data-images-loaded=\"" + std::to_string(imgs) + "\""), std::string::npos)
+      << "not every picture decoded";
+  EXPECT_NE(dom.find("id=\"overview\""), std::string::npos);
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(
+      dom, m,
+      std::regex("<a href=\"good/outputs/report.html\"><polygon class=\"footprint ok\" "
+                 "data-flight=\"good\" points=\"([^\"]+)\"")))
+      << "no footprint polygon for the good flight";
+  EXPECT_EQ(dom.find("data-flight=\"corrupt\""), std::string::npos);
+  EXPECT_NE(dom.find("<li>corrupt: <span class=\"failed\">failed</span>"), std::string::npos);
+  std::istringstream points(m[1].str());
+  Eigen::Vector2d centroid = Eigen::Vector2d::Zero();
+  int corners = 0;
+  for (std::string xy; points >> xy; ++corners) {
+    centroid += Eigen::Vector2d(std::stod(xy.substr(0, xy.find(','))),
+                                std::stod(xy.substr(xy.find(',') + 1)));
+  }
+  ASSERT_GE(corners, 3);
+  centroid /= corners;
+  // The flight's centre from the truth (UTM), in the overview's pixels.
+  const Json truth = ReadJsonFile(Survey() / "truth.json");
+  const auto raster = GeoRaster::Open((Survey() / "satellite.tif").string());
+  const Json overview = ReadJsonFile(out / "summary-satellite.json");
+  const double scale = overview["width"].get<double>() / raster->Width();
+  const Eigen::Vector2d centre =
+      (raster->PixelFromCrs({truth["origin"]["easting"].get<double>() +
+                                 truth["flight"]["center_world"][0].get<double>(),
+                             truth["origin"]["northing"].get<double>() +
+                                 truth["flight"]["center_world"][1].get<double>()}) +
+       Eigen::Vector2d(0.5, 0.5)) *
+      scale;
+  // 10 m at the test preset's 0.5 m pixels.
+  EXPECT_LT((centroid - centre).norm(), 20 * scale)
+      << "footprint centre " << centroid.transpose() << ", flight centre " << centre.transpose();
 }
 
 TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {

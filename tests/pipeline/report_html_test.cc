@@ -1,13 +1,7 @@
 // report.html and summary.html as a person sees them: loaded in a real
 // headless Chromium, every picture decoded, the numbers on the page.
-#include <sys/wait.h>
-#include <unistd.h>
-
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <regex>
 
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
@@ -15,40 +9,12 @@
 
 #include "pipeline/batch.h"
 #include "pipeline/report.h"
+#include "tests/pipeline/chromium.h"
 
 namespace geoalign {
 namespace {
 
 namespace fs = std::filesystem;
-
-std::string ChromiumPath() {
-  for (const char* p : {"/usr/bin/chromium", "/usr/bin/chromium-browser"}) {
-    if (fs::exists(p)) return p;
-  }
-  return "";
-}
-
-// The DOM after scripts ran, as Chromium serialises it.
-std::string DumpDom(const fs::path& html) {
-  // A profile per process: parallel test processes must not share one.
-  const fs::path profile =
-      fs::path(GEOALIGN_TEST_TMP_DIR) / ("chromium-profile-" + std::to_string(::getpid()));
-  fs::create_directories(profile);
-  const std::string cmd =
-      ChromiumPath() +
-      " --headless --no-sandbox --disable-gpu --disable-quic --no-first-run"
-      " --disable-background-networking --disable-component-update --disable-sync"
-      " --user-data-dir=" +
-      profile.string() + " --virtual-time-budget=10000 --dump-dom 'file://" +
-      fs::absolute(html).string() + "' 2>/dev/null";
-  FILE* p = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 65536> buf;
-  size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), p)) > 0) out.append(buf.data(), n);
-  pclose(p);
-  return out;
-}
 
 cv::Mat Pattern(int w, int h, int seed) {
   cv::Mat img(h, w, CV_8UC3);
