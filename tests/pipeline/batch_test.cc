@@ -11,6 +11,10 @@
 #include <thread>
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include "georef/export.h"
+#include "georef/raster.h"
 
 namespace geoalign {
 namespace {
@@ -198,6 +202,67 @@ TEST_F(Batch, SurveyWithoutPhotosIsBadInput) {
   } catch (const Error& e) {
     EXPECT_EQ(e.code(), ExitCode::kBadInput);
   }
+}
+
+// summary.html's map: the overview is the raster downsampled and made once
+// (again when the raster changes), an ok flight's footprint.geojson comes
+// back in the raster's pixels, a failed flight has none, and a raster that
+// cannot be read is said instead of the map.
+TEST_F(Batch, SummaryMapOverviewOnceAndFootprintsInRasterPixels) {
+  const fs::path out = root_ / "map";
+  fs::create_directories(out);
+  const std::string sat = (root_ / "real.tif").string();
+  const GeoTransform gt = {500000, 0.5, 0, 4300000, 0, -0.5};
+  WriteGeoTiff(sat, ImageU8(400, 200, 3, 90), gt, "EPSG:32613");
+  BatchReport r;
+  r.satellite = sat;
+  r.flights.resize(2);
+  r.flights[0].flight.name = "a";
+  r.flights[0].status = "ok";
+  r.flights[0].workspace = root_ / "ws_a";
+  r.flights[1].flight.name = "b";
+  r.flights[1].workspace = root_ / "ws_b";  // failed: not drawn even with a footprint
+  const auto raster = GeoRaster::Open(sat);
+  const std::vector<Eigen::Vector2d> corners = {{100, 50}, {220, 40}, {210, 150}, {90, 140}};
+  std::vector<LatLon> ring;  // pixel corners -> the centre convention of Wgs84FromPixel
+  for (const auto& c : corners)
+    ring.push_back(raster->Wgs84FromPixel(c - Eigen::Vector2d(0.5, 0.5)));
+  for (const char* ws : {"ws_a", "ws_b"}) {
+    fs::create_directories(root_ / ws / "outputs");
+    WriteFootprintGeoJson((root_ / ws / "outputs" / "footprint.geojson").string(), ring);
+  }
+
+  const BatchSummaryMap map = MakeBatchSummaryMap(out, r, 100);
+  ASSERT_TRUE(map.error.empty()) << map.error;
+  EXPECT_EQ(map.image, "summary-satellite.jpg");
+  EXPECT_EQ(map.width, 100);
+  EXPECT_EQ(map.height, 50);
+  EXPECT_DOUBLE_EQ(map.scale, 0.25);
+  EXPECT_EQ(cv::imread((out / map.image).string()).size(), cv::Size(100, 50));
+  ASSERT_EQ(map.footprints.size(), 2u);
+  ASSERT_EQ(map.footprints[0].size(), corners.size());
+  for (size_t i = 0; i < corners.size(); ++i) {
+    EXPECT_LT((map.footprints[0][i] - corners[i]).norm(), 0.01) << i;
+  }
+  EXPECT_TRUE(map.footprints[1].empty());
+  const std::string html = BatchSummaryHtml(r, map);
+  EXPECT_NE(html.find("data-flight=\"a\""), std::string::npos);
+  EXPECT_EQ(html.find("data-flight=\"b\""), std::string::npos);
+  EXPECT_NE(html.find("<li>b: <span class=\"failed\">"), std::string::npos);
+
+  // Made once: a second summary keeps the file; a changed raster remakes it.
+  const auto written = fs::last_write_time(out / map.image);
+  EXPECT_EQ(MakeBatchSummaryMap(out, r, 100).height, 50);
+  EXPECT_EQ(fs::last_write_time(out / map.image), written);
+  WriteGeoTiff(sat, ImageU8(400, 300, 3, 90), gt, "EPSG:32613");
+  EXPECT_EQ(MakeBatchSummaryMap(out, r, 100).height, 75);
+  EXPECT_EQ(cv::imread((out / map.image).string()).rows, 75);
+
+  r.satellite = (root_ / "sat.tif").string();  // "x": not a raster
+  const BatchSummaryMap none = MakeBatchSummaryMap(out, r);
+  EXPECT_TRUE(none.image.empty());
+  EXPECT_NE(none.error.find("sat.tif"), std::string::npos) << none.error;
+  EXPECT_NE(BatchSummaryHtml(r, none).find("No map of the footprints: "), std::string::npos);
 }
 
 }  // namespace
