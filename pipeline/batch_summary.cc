@@ -116,6 +116,29 @@ std::string ReportLink(const FlightResult& f, const std::string& text) {
   return "<a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\">" + text + "</a>";
 }
 
+// One flight's footprint as an SVG polygon (overview pixels) linked to its
+// report, with its name at the centre.
+std::string FootprintSvg(const FlightResult& f, const std::vector<Eigen::Vector2d>& ring,
+                         double scale) {
+  std::string points;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  for (const auto& p : ring) {
+    const Eigen::Vector2d q = p * scale;
+    points += FormatFixed(q.x(), 1) + "," + FormatFixed(q.y(), 1) + " ";
+    mean += q / static_cast<double>(ring.size());
+  }
+  const std::string colour = StatusColour(f.status);
+  const std::string name = HtmlEscape(f.flight.name), status = HtmlEscape(f.status);
+  return "<a href=\"" + name + "/outputs/report.html\"><polygon class=\"footprint " + status +
+         "\" data-flight=\"" + name + "\" points=\"" + points + "\" fill=\"" + colour +
+         "\" fill-opacity=\"0.3\" stroke=\"" + colour + "\" stroke-width=\"2\"><title>" + name +
+         ": " + status + "</title></polygon><text x=\"" + FormatFixed(mean.x(), 1) + "\" y=\"" +
+         FormatFixed(mean.y(), 1) +
+         "\" text-anchor=\"middle\" font-size=\"14\" fill=\"#fff\" stroke=\"#000\" "
+         "stroke-width=\"0.5\">" +
+         name + "</text></a>\n";
+}
+
 // The overview with each footprint as a polygon linked to its report, and
 // the flights that have none listed under it.
 std::string MapHtml(const BatchReport& report, const BatchSummaryMap& map) {
@@ -135,23 +158,7 @@ std::string MapHtml(const BatchReport& report, const BatchSummaryMap& map) {
                  (f.reason.empty() ? "" : " (" + HtmlEscape(f.reason) + ")") + "</li>\n";
       continue;
     }
-    std::string points;
-    Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-    for (const auto& p : ring) {
-      const Eigen::Vector2d q = p * map.scale;
-      points += FormatFixed(q.x(), 1) + "," + FormatFixed(q.y(), 1) + " ";
-      mean += q / static_cast<double>(ring.size());
-    }
-    const std::string colour = StatusColour(f.status);
-    svg += "<a href=\"" + HtmlEscape(f.flight.name) + "/outputs/report.html\"><polygon class=\"" +
-           "footprint " + HtmlEscape(f.status) + "\" data-flight=\"" + HtmlEscape(f.flight.name) +
-           "\" points=\"" + points + "\" fill=\"" + colour + "\" fill-opacity=\"0.3\" stroke=\"" +
-           colour + "\" stroke-width=\"2\"><title>" + HtmlEscape(f.flight.name) + ": " +
-           HtmlEscape(f.status) + "</title></polygon><text x=\"" + FormatFixed(mean.x(), 1) +
-           "\" y=\"" + FormatFixed(mean.y(), 1) +
-           "\" text-anchor=\"middle\" font-size=\"14\" fill=\"#fff\" stroke=\"#000\" "
-           "stroke-width=\"0.5\">" +
-           HtmlEscape(f.flight.name) + "</text></a>\n";
+    svg += FootprintSvg(f, ring, map.scale);
     ++drawn;
   }
   const std::string w = std::to_string(map.width), h = std::to_string(map.height);
