@@ -272,6 +272,16 @@ TEST_F(BatchSlurm, TaskOverItsTimeLimitIsFailed) {
 // it again), the good one keeps its result, and the summary job, pending on
 // the array, runs once the node is back.
 TEST_F(BatchSlurm, TaskWhoseNodeGoesDownIsFailedAndTheOthersKeepTheirResults) {
+  // Never a real cluster's node: only scripts/slurm-local.sh's own cluster.
+  SubprocessOptions config;
+  config.argv = {"scontrol", "show", "config"};
+  bool local = false;
+  config.on_line = [&](const std::string& line) {
+    local |=
+        line.rfind("ClusterName", 0) == 0 && line.find("= geoalign-local") != std::string::npos;
+  };
+  RunSubprocess(config);
+  if (!local) GTEST_SKIP() << "not the one-node cluster of scripts/slurm-local.sh";
   const fs::path survey = Root() / "nodefail-survey", out = Root() / "nodefail";
   MakeFlight(survey, "a_good", nullptr);
   MakeFlight(survey, "b_long", "endless");
@@ -293,7 +303,7 @@ TEST_F(BatchSlurm, TaskWhoseNodeGoesDownIsFailedAndTheOthersKeepTheirResults) {
   std::vector<std::string> running;
   so.on_line = [&](const std::string& line) { running.push_back(line); };
   ASSERT_TRUE(RunSubprocess(so).Succeeded());
-  ASSERT_EQ(running.size(), 1u) << "other jobs run on the cluster; not taking a node down";
+  if (running.size() != 1) GTEST_SKIP() << "other jobs run on the cluster; not taking a node down";
   const std::string node = running[0].substr(running[0].find(' ') + 1);
   ASSERT_EQ(running[0].substr(0, running[0].find(' ')), doomed);
   struct Resume {  // the node comes back whatever the test's outcome
