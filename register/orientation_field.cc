@@ -58,26 +58,39 @@ cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double
 }
 
 // ---- FFT correlation --------------------------------------------------------
+//
+// The field's two channels are real images: Re(ref conj(tpl)) summed over a
+// placement is the sum of the channels' real correlations, so each channel
+// has a real (CCS-packed) spectrum, half a complex one, and the product's
+// inverse is real. A template's forward DFTs transform only its own rows
+// (nonzeroRows); the rest of the padded array is zero.
+
+namespace {
+
+// The real CCS spectrum of `m` (CV_32F) zero-padded to `size` at the origin.
+cv::Mat PaddedSpectrum(const cv::Mat& m, cv::Size size) {
+  cv::Mat padded = cv::Mat::zeros(size, CV_32F);
+  const cv::Rect r(0, 0, std::min(m.cols, size.width), std::min(m.rows, size.height));
+  m(r).copyTo(padded(r));
+  cv::Mat spectrum;
+  cv::dft(padded, spectrum, 0, r.height);
+  return spectrum;
+}
+
+}  // namespace
 
 FieldCorrelator::FieldCorrelator(const cv::Mat& reference_field, cv::Size max_template) {
   CV_Assert(reference_field.type() == CV_32FC2);
   ref_size_ = reference_field.size();
   dft_size_ = cv::Size(cv::getOptimalDFTSize(ref_size_.width + max_template.width),
                        cv::getOptimalDFTSize(ref_size_.height + max_template.height));
-  cv::Mat padded = cv::Mat::zeros(dft_size_, CV_32FC2);
-  reference_field.copyTo(padded(cv::Rect(cv::Point(0, 0), ref_size_)));
-  cv::dft(padded, ref_spectrum_, cv::DFT_COMPLEX_OUTPUT);
   std::vector<cv::Mat> p;
   cv::split(reference_field, p);
-  cv::Mat e = p[0].mul(p[0]) + p[1].mul(p[1]);
+  ref_spectrum_c_ = PaddedSpectrum(p[0], dft_size_);
+  ref_spectrum_s_ = PaddedSpectrum(p[1], dft_size_);
+  const cv::Mat e = p[0].mul(p[0]) + p[1].mul(p[1]);
   mean_energy_ = cv::mean(e)[0];
-  cv::Mat e_pad = cv::Mat::zeros(dft_size_, CV_32FC2);
-  cv::Mat e2;
-  cv::Mat zero = cv::Mat::zeros(e.size(), CV_32F);
-  cv::Mat ez[2] = {e, zero};
-  cv::merge(ez, 2, e2);
-  e2.copyTo(e_pad(cv::Rect(cv::Point(0, 0), ref_size_)));
-  cv::dft(e_pad, energy_spectrum_, cv::DFT_COMPLEX_OUTPUT);
+  energy_spectrum_ = PaddedSpectrum(e, dft_size_);
 }
 
 // Energy of the reference under a disc of `radius_px` centred on each pixel.
@@ -87,20 +100,20 @@ cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
   auto it = energy_maps_.find(key);
   if (it != energy_maps_.end()) return it->second;
   // A disc centred at the origin (wrapped), so that index x sums x + d.
-  cv::Mat disc = cv::Mat::zeros(dft_size_, CV_32FC2);
+  cv::Mat disc = cv::Mat::zeros(dft_size_, CV_32F);
   const int r = static_cast<int>(std::ceil(radius_px));
   for (int dy = -r; dy <= r; ++dy) {
     for (int dx = -r; dx <= r; ++dx) {
       if (dx * dx + dy * dy > radius_px * radius_px) continue;
       const int x = (dx + dft_size_.width) % dft_size_.width,
                 y = (dy + dft_size_.height) % dft_size_.height;
-      disc.at<cv::Vec2f>(y, x)[0] = 1.0f;
+      disc.at<float>(y, x) = 1.0f;
     }
   }
   cv::Mat ds, prod, out;
-  cv::dft(disc, ds, cv::DFT_COMPLEX_OUTPUT);
+  cv::dft(disc, ds);
   cv::mulSpectrums(energy_spectrum_, ds, prod, 0, true);
-  cv::idft(prod, out, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
+  cv::idft(prod, out, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT, ref_size_.height);
   cv::Mat e = out(cv::Rect(cv::Point(0, 0), ref_size_)).clone();
   energy_maps_[key] = e;
   return e;
@@ -109,20 +122,17 @@ cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
 cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& centre,
                                    double radius_px) const {
   CV_Assert(templ.type() == CV_32FC2);
-  cv::Mat tp = cv::Mat::zeros(dft_size_, CV_32FC2);
-  const cv::Rect tr(0, 0, std::min(templ.cols, dft_size_.width),
-                    std::min(templ.rows, dft_size_.height));
-  templ(tr).copyTo(tp(tr));
-  cv::Mat ts, prod, corr;
-  cv::dft(tp, ts, cv::DFT_COMPLEX_OUTPUT);
-  cv::mulSpectrums(ref_spectrum_, ts, prod, 0, true);
-  cv::idft(prod, corr, cv::DFT_SCALE);
   std::vector<cv::Mat> tpl_planes;
   cv::split(templ, tpl_planes);
   const double e_t =
       cv::sum(tpl_planes[0].mul(tpl_planes[0]) + tpl_planes[1].mul(tpl_planes[1]))[0];
   cv::Mat score = cv::Mat::zeros(ref_size_, CV_32F);
   if (e_t <= 0) return score;
+  cv::Mat prod, prod_s, corr;
+  cv::mulSpectrums(ref_spectrum_c_, PaddedSpectrum(tpl_planes[0], dft_size_), prod, 0, true);
+  cv::mulSpectrums(ref_spectrum_s_, PaddedSpectrum(tpl_planes[1], dft_size_), prod_s, 0, true);
+  prod += prod_s;
+  cv::idft(prod, corr, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
   const cv::Mat e_r = EnergyUnderDisc(radius_px);
   const double floor_e = 0.25 * M_PI * radius_px * radius_px * mean_energy_;
   const int cx = static_cast<int>(std::lround(centre.x)),
@@ -130,13 +140,14 @@ cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& cent
   const int nw = dft_size_.width, nh = dft_size_.height;
   for (int y = 0; y < ref_size_.height; ++y) {
     const int ty = ((y - cy) % nh + nh) % nh;
-    const cv::Vec2f* crow = corr.ptr<cv::Vec2f>(ty);
+    const float* crow = corr.ptr<float>(ty);
     const float* erow = e_r.ptr<float>(y);
     float* srow = score.ptr<float>(y);
     for (int x = 0; x < ref_size_.width; ++x) {
-      const int tx = ((x - cx) % nw + nw) % nw;
+      const int dx = x - cx;
+      const int tx = dx < 0 ? dx + nw : dx;  // |dx| < nw: the template lies inside the padding
       const double er = std::max<double>(erow[x], floor_e);
-      srow[x] = static_cast<float>(crow[tx][0] / std::sqrt(e_t * er));
+      srow[x] = static_cast<float>(crow[tx] / std::sqrt(e_t * er));
     }
   }
   return score;

@@ -34,8 +34,9 @@ cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double
 
 // Normalised correlation Re(sum ref(p + t) conj(tpl(p))) / sqrt(E_tpl E_ref(t))
 // of template fields against one reference field, for every placement of the
-// template's centre inside the reference. The reference's spectrum is
-// computed once; each template costs two complex DFTs of the padded size.
+// template's centre inside the reference. The reference's spectra are
+// computed once; each template costs the real DFTs of its two channels (over
+// its own rows) and one real inverse of the padded size.
 class FieldCorrelator {
  public:
   // Templates up to `max_template` pixels.
@@ -50,8 +51,9 @@ class FieldCorrelator {
  private:
   cv::Mat EnergyUnderDisc(double radius_px) const;
   cv::Size ref_size_, dft_size_;
-  cv::Mat ref_spectrum_;     // CV_32FC2
-  cv::Mat energy_spectrum_;  // of |ref|^2, CV_32FC2
+  // Real CCS-packed spectra (CV_32F) of the reference's two channels and of |ref|^2.
+  cv::Mat ref_spectrum_c_, ref_spectrum_s_;
+  cv::Mat energy_spectrum_;
   double mean_energy_ = 0;
   mutable std::mutex energy_mu_;
   mutable std::map<long, cv::Mat> energy_maps_;  // by 4 x radius
