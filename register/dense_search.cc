@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <set>
+#include <utility>
 
 #include <opencv2/imgproc.hpp>
 
@@ -104,6 +106,170 @@ std::vector<DenseCandidate> DistinctCandidates(const std::vector<DenseCandidate>
 
 }  // namespace
 
+namespace {
+
+// One scale hypothesis prepared for the search: its level, the query resampled
+// to it, and the template's disc.
+struct ScalePlan {
+  double scale = 0;
+  int level = 0;
+  const DenseLevelCache::Level* lv = nullptr;
+  cv::Mat work, work_mask, disc;
+  Eigen::Vector2d wc = Eigen::Vector2d::Zero();
+  double radius = 0;
+  int rc = 0, side = 0;
+  Sim2 full_from_level, work_from_query;
+};
+
+// The plan of scale `s`, or false when it cannot be searched at `o`'s
+// template size (the footprint too small or too large for the level).
+bool PlanScale(const cv::Mat& query_grey, const cv::Mat& query_mask, const cv::Rect& region,
+               double s, const DenseSearchOptions& o, DenseLevelCache* cache, ScalePlan* plan) {
+  const double qd = std::min(query_grey.cols, query_grey.rows);  // inscribed disc, query px
+  const int max_template = static_cast<int>(2 * o.template_px) + 8;
+  int min_level = 0;
+  while (double(region.width) * region.height / std::pow(4.0, min_level) > o.max_megapixels * 1e6)
+    ++min_level;
+  int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
+  level = std::max({level, min_level, 0});
+  const int f = 1 << level;
+  if (region.width / f < 16 || region.height / f < 16) return false;
+  const double qf = s / f;  // work (level-resolution query) px per query px
+  const double diameter = qd * qf;
+  if (diameter < 0.5 * o.template_px || diameter > max_template - 6) return false;
+  plan->scale = s;
+  plan->level = level;
+  plan->lv = &cache->Get(level, region, o.tensor_sigma_px, max_template);
+  plan->work = ResizeArea(query_grey, qf);  // area average, or linear when enlarging
+  plan->work_mask = ResizeArea(
+      query_mask.empty() ? cv::Mat(query_grey.size(), CV_8U, cv::Scalar(255)) : query_mask, qf,
+      cv::INTER_NEAREST);
+  plan->wc = Eigen::Vector2d((plan->work.cols - 1) / 2.0, (plan->work.rows - 1) / 2.0);
+  plan->radius = diameter / 2.0;
+  plan->rc = static_cast<int>(std::ceil(plan->radius)) + 1;
+  plan->side = 2 * plan->rc + 1;
+  plan->disc = cv::Mat::zeros(plan->side, plan->side, CV_8U);
+  cv::circle(plan->disc, cv::Point(plan->rc, plan->rc), static_cast<int>(std::floor(plan->radius)),
+             cv::Scalar(255), cv::FILLED);
+  plan->full_from_level =
+      FullFromLevel(f, Eigen::Vector2d(plan->lv->region_full.x, plan->lv->region_full.y));
+  plan->work_from_query = ResizedFromFull(qf);
+  return true;
+}
+
+// The peaks of one rotation hypothesis at a planned scale, appended to *found.
+void SearchRotation(const ScalePlan& pl, double rot, const DenseSearchOptions& o,
+                    std::vector<DenseCandidate>* found, std::mutex* mu) {
+  const double a = RadFromDeg(-rot);  // pixel-frame angle of satellite_from_query
+  const double ca = std::cos(a), sa = std::sin(a);
+  const Eigen::Vector2d& wc = pl.wc;
+  const int rc = pl.rc;
+  // template = R(a) (work - wc) + (rc, rc)
+  cv::Mat M = (cv::Mat_<double>(2, 3) << ca, -sa, rc - (ca * wc.x() - sa * wc.y()), sa, ca,
+               rc - (sa * wc.x() + ca * wc.y()));
+  cv::Mat tg, tm;
+  cv::warpAffine(pl.work, tg, M, cv::Size(pl.side, pl.side), cv::INTER_LINEAR,
+                 cv::BORDER_REPLICATE);
+  cv::warpAffine(pl.work_mask, tm, M, cv::Size(pl.side, pl.side), cv::INTER_NEAREST,
+                 cv::BORDER_CONSTANT, cv::Scalar(0));
+  cv::bitwise_and(tm, pl.disc, tm);
+  if (cv::countNonZero(tm) < 0.3 * M_PI * pl.radius * pl.radius) return;
+  cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
+  // Zero mean inside the disc: a dominant orientation (one sun's
+  // shadows, crop rows) then correlates with nothing in particular.
+  {
+    cv::Mat valid;  // where ComputeOrientationField left the field (the mask eroded by 3 px)
+    cv::erode(tm, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
+    const cv::Scalar mean = cv::mean(field, valid);
+    cv::subtract(field, cv::Scalar(mean[0], mean[1]), field, valid);
+  }
+  const cv::Mat score = pl.lv->correlator->Correlate(field, cv::Point2d(rc, rc), pl.radius);
+  const std::vector<FieldPeak> peaks =
+      FindFieldPeaks(score, o.peaks_per_hypothesis, 0.5 * pl.radius);
+  std::lock_guard<std::mutex> lock(*mu);
+  for (const FieldPeak& p : peaks) {
+    DenseCandidate c;
+    const Eigen::Vector2d at(p.location.x, p.location.y);
+    const Sim2 rotation(1.0, a, Eigen::Vector2d::Zero());
+    const Sim2 level_from_work(1.0, a, at - rotation * wc);
+    c.satellite_from_query = pl.full_from_level * level_from_work * pl.work_from_query;
+    c.score = p.score;
+    c.significance = p.score * pl.radius / (2.0 * std::max(0.5, o.tensor_sigma_px));
+    c.level = pl.level;
+    c.rotation_deg = rot;
+    c.scale = pl.scale;
+    found->push_back(c);
+  }
+}
+
+// The (scale index, rotation index) hypotheses of `wanted` searched at `o`,
+// every peak found, sorted by significance. Both cores share the hypotheses.
+std::vector<DenseCandidate> SearchHypotheses(const cv::Mat& query_grey, const cv::Mat& query_mask,
+                                             const cv::Rect& region,
+                                             const std::vector<double>& scales,
+                                             const std::vector<double>& rotations_deg,
+                                             const std::vector<std::pair<int, int>>& wanted,
+                                             const DenseSearchOptions& o, DenseLevelCache* cache) {
+  std::map<int, ScalePlan> plans;  // by scale index; absent: not searchable
+  std::vector<std::pair<const ScalePlan*, double>> jobs;
+  for (const auto& [si, ri] : wanted) {
+    auto it = plans.find(si);
+    if (it == plans.end()) {
+      ThrowIfInterrupted("the dense search's scales");
+      ScalePlan plan;
+      if (!PlanScale(query_grey, query_mask, region, scales[si], o, cache, &plan)) plan.lv = nullptr;
+      it = plans.emplace(si, std::move(plan)).first;
+    }
+    if (it->second.lv) jobs.emplace_back(&it->second, rotations_deg[ri]);
+  }
+  std::vector<DenseCandidate> found;
+  std::mutex mu;
+  cv::parallel_for_(cv::Range(0, static_cast<int>(jobs.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      if (InterruptRequested()) return;  // thrown after the loop (not through OpenCV's threads)
+      SearchRotation(*jobs[k].first, jobs[k].second, o, &found, &mu);
+    }
+  });
+  ThrowIfInterrupted("the dense search's rotations");
+  std::sort(found.begin(), found.end(), [](const DenseCandidate& a, const DenseCandidate& b) {
+    if (a.significance != b.significance) return a.significance > b.significance;
+    return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic
+  });
+  return found;
+}
+
+// The fine grid's hypotheses within one step (rotation, scale) of each coarse
+// candidate. The coarse grid is every other index of both lists; `wrap`: the
+// rotations are a full sweep.
+std::vector<std::pair<int, int>> AroundCandidates(const std::vector<DenseCandidate>& coarse,
+                                                  const std::vector<double>& scales,
+                                                  const std::vector<double>& rotations_deg,
+                                                  bool wrap) {
+  const int ns = static_cast<int>(scales.size()), nr = static_cast<int>(rotations_deg.size());
+  std::set<std::pair<int, int>> wanted;
+  for (const DenseCandidate& c : coarse) {
+    int si = 0, ri = 0;
+    for (int i = 0; i < ns; ++i)
+      if (std::abs(std::log(scales[i] / c.scale)) < std::abs(std::log(scales[si] / c.scale)))
+        si = i;
+    for (int i = 0; i < nr; ++i)
+      if (std::abs(WrapDegrees180(rotations_deg[i] - c.rotation_deg)) <
+          std::abs(WrapDegrees180(rotations_deg[ri] - c.rotation_deg)))
+        ri = i;
+    for (int ds = -1; ds <= 1; ++ds) {
+      for (int dr = -1; dr <= 1; ++dr) {
+        const int s = si + ds;
+        int r = ri + dr;
+        if (wrap) r = (r + nr) % nr;
+        if (s >= 0 && s < ns && r >= 0 && r < nr) wanted.emplace(s, r);
+      }
+    }
+  }
+  return {wanted.begin(), wanted.end()};
+}
+
+}  // namespace
+
 std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::Mat& query_mask,
                                         const RasterSource& sat, const cv::Rect& region_in,
                                         const std::vector<double>& scales,
@@ -112,90 +278,37 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
   const cv::Mat query_grey = GreyOf(query_grey_in);
   const cv::Rect all(0, 0, sat.Width(), sat.Height());
   const cv::Rect region = region_in.empty() ? all : (region_in & all);
-  std::vector<DenseCandidate> found;
-  if (region.empty()) return found;
-  const double qd = std::min(query_grey.cols, query_grey.rows);  // inscribed disc, query px
-  const int max_template = static_cast<int>(2 * o.template_px) + 8;
-  int min_level = 0;
-  while (double(region.width) * region.height / std::pow(4.0, min_level) > o.max_megapixels * 1e6)
-    ++min_level;
-  std::mutex mu;
-  for (double s : scales) {
-    ThrowIfInterrupted("the dense search's scales");
-    int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
-    level = std::max({level, min_level, 0});
-    const int f = 1 << level;
-    if (region.width / f < 16 || region.height / f < 16) continue;
-    const double qf = s / f;  // work (level-resolution query) px per query px
-    const double diameter = qd * qf;
-    if (diameter < 0.5 * o.template_px || diameter > max_template - 6) continue;
-    const DenseLevelCache::Level& lv = cache->Get(level, region, o.tensor_sigma_px, max_template);
-    const cv::Mat work = ResizeArea(query_grey, qf);  // area average, or linear when enlarging
-    const cv::Mat work_mask = ResizeArea(
-        query_mask.empty() ? cv::Mat(query_grey.size(), CV_8U, cv::Scalar(255)) : query_mask, qf,
-        cv::INTER_NEAREST);
-    const Eigen::Vector2d wc((work.cols - 1) / 2.0, (work.rows - 1) / 2.0);
-    const double radius = diameter / 2.0;
-    const int rc = static_cast<int>(std::ceil(radius)) + 1;
-    const int side = 2 * rc + 1;
-    cv::Mat disc = cv::Mat::zeros(side, side, CV_8U);
-    cv::circle(disc, cv::Point(rc, rc), static_cast<int>(std::floor(radius)), cv::Scalar(255),
-               cv::FILLED);
-    const Sim2 full_from_level =
-        FullFromLevel(f, Eigen::Vector2d(lv.region_full.x, lv.region_full.y));
-    const Sim2 work_from_query = ResizedFromFull(qf);
-    cv::parallel_for_(cv::Range(0, static_cast<int>(rotations_deg.size())), [&](const cv::Range&
-                                                                                    range) {
-      for (int k = range.start; k < range.end; ++k) {
-        if (InterruptRequested()) return;  // thrown after the loop (not through OpenCV's threads)
-        const double rot = rotations_deg[k];
-        const double a = RadFromDeg(-rot);  // pixel-frame angle of satellite_from_query
-        const double ca = std::cos(a), sa = std::sin(a);
-        // template = R(a) (work - wc) + (rc, rc)
-        cv::Mat M = (cv::Mat_<double>(2, 3) << ca, -sa, rc - (ca * wc.x() - sa * wc.y()), sa, ca,
-                     rc - (sa * wc.x() + ca * wc.y()));
-        cv::Mat tg, tm;
-        cv::warpAffine(work, tg, M, cv::Size(side, side), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
-        cv::warpAffine(work_mask, tm, M, cv::Size(side, side), cv::INTER_NEAREST,
-                       cv::BORDER_CONSTANT, cv::Scalar(0));
-        cv::bitwise_and(tm, disc, tm);
-        if (cv::countNonZero(tm) < 0.3 * M_PI * radius * radius) continue;
-        cv::Mat field = ComputeOrientationField(tg, tm, 1.0, o.tensor_sigma_px);
-        // Zero mean inside the disc: a dominant orientation (one sun's
-        // shadows, crop rows) then correlates with nothing in particular.
-        {
-          cv::Mat valid;  // where ComputeOrientationField left the field (the mask eroded by 3 px)
-          cv::erode(tm, valid, cv::getStructuringElement(cv::MORPH_RECT, cv::Size(7, 7)));
-          const cv::Scalar mean = cv::mean(field, valid);
-          cv::subtract(field, cv::Scalar(mean[0], mean[1]), field, valid);
-        }
-        const cv::Mat score = lv.correlator->Correlate(field, cv::Point2d(rc, rc), radius);
-        const std::vector<FieldPeak> peaks =
-            FindFieldPeaks(score, o.peaks_per_hypothesis, 0.5 * radius);
-        std::lock_guard<std::mutex> lock(mu);
-        for (const FieldPeak& p : peaks) {
-          DenseCandidate c;
-          const Eigen::Vector2d at(p.location.x, p.location.y);
-          const Sim2 rotation(1.0, a, Eigen::Vector2d::Zero());
-          const Sim2 level_from_work(1.0, a, at - rotation * wc);
-          c.satellite_from_query = full_from_level * level_from_work * work_from_query;
-          c.score = p.score;
-          c.significance = p.score * radius / (2.0 * std::max(0.5, o.tensor_sigma_px));
-          c.level = level;
-          c.rotation_deg = rot;
-          c.scale = s;
-          found.push_back(c);
-        }
-      }
-    });
-  }
-  ThrowIfInterrupted("the dense search's rotations");
-  std::sort(found.begin(), found.end(), [](const DenseCandidate& a, const DenseCandidate& b) {
-    if (a.significance != b.significance) return a.significance > b.significance;
-    return std::tie(a.scale, a.rotation_deg) < std::tie(b.scale, b.rotation_deg);  // deterministic
-  });
+  if (region.empty()) return {};
+  const double qd = std::min(query_grey.cols, query_grey.rows);
   const Eigen::Vector2d qc((query_grey.cols - 1) / 2.0, (query_grey.rows - 1) / 2.0);
-  return DistinctCandidates(found, qc, qd, o);
+  const int ns = static_cast<int>(scales.size()), nr = static_cast<int>(rotations_deg.size());
+  std::vector<std::pair<int, int>> wanted;
+  if (o.coarse_to_fine && nr >= 6 && ns >= 3) {
+    // The coarse grid (every other rotation and scale) at half the resolution.
+    DenseSearchOptions coarse = o;
+    coarse.template_px = o.template_px / 2;
+    coarse.max_megapixels = o.max_megapixels / 4;
+    coarse.rotation_step_deg = 2 * o.rotation_step_deg;
+    coarse.scale_step = o.scale_step * o.scale_step;
+    std::vector<std::pair<int, int>> coarse_grid;
+    for (int si = 0; si < ns; si += 2)
+      for (int ri = 0; ri < nr; ri += 2) coarse_grid.emplace_back(si, ri);
+    const std::vector<DenseCandidate> picked = DistinctCandidates(
+        SearchHypotheses(query_grey, query_mask, region, scales, rotations_deg, coarse_grid,
+                         coarse, cache),
+        qc, qd, coarse);
+    // A full sweep wraps around (its last rotation one step before its first).
+    const bool wrap =
+        std::abs(WrapDegrees180(rotations_deg[nr - 1] + o.rotation_step_deg - rotations_deg[0])) <
+        1e-6;
+    wanted = AroundCandidates(picked, scales, rotations_deg, wrap);
+  } else {
+    for (int si = 0; si < ns; ++si)
+      for (int ri = 0; ri < nr; ++ri) wanted.emplace_back(si, ri);
+  }
+  return DistinctCandidates(
+      SearchHypotheses(query_grey, query_mask, region, scales, rotations_deg, wanted, o, cache), qc,
+      qd, o);
 }
 
 DenseRefinement RefineDense(const cv::Mat& query_grey_in, const cv::Mat& query_mask,

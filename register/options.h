@@ -63,6 +63,13 @@ struct DenseSearchOptions {
   // Distinct poses kept for refinement, plus the best of each octave of scale
   // that has none among them.
   int candidates = 12;
+  // Coarse to fine: every other rotation and scale hypothesis searched first
+  // at half the resolution (the query's disc spanning template_px / 2 level
+  // pixels), its distinct candidates chosen as above; then the full grid's
+  // hypotheses within one step of each (rotation and scale) at full
+  // resolution. false: every hypothesis at full resolution (exhaustive).
+  // Sweeps of fewer than 6 rotations or 3 scales are searched exhaustively.
+  bool coarse_to_fine = true;
 
   bool IsValid(std::string* error) const;
 };

@@ -21,7 +21,8 @@ Json DenseSearchOptionsToJson(const DenseSearchOptions& d) {
           {"max_megapixels", d.max_megapixels},
           {"tensor_sigma_px", d.tensor_sigma_px},
           {"peaks_per_hypothesis", d.peaks_per_hypothesis},
-          {"candidates", d.candidates}};
+          {"candidates", d.candidates},
+          {"coarse_to_fine", d.coarse_to_fine}};
 }
 
 Json FieldAlignOptionsToJson(const FieldAlignOptions& f) {

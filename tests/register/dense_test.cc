@@ -150,6 +150,63 @@ TEST(DenseStage, AQueryFromElsewhereIsRejectedByBothStages) {
   EXPECT_NE(r.reason.find("dense stage"), std::string::npos) << r.reason;
 }
 
+// The coarse-to-fine search (every other rotation and scale at half the
+// resolution, then the full grid around its candidates) finds the pose the
+// exhaustive search finds, on a contrast-inverted query with known truth; and
+// a query from elsewhere is refused with either search.
+TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
+  const int q = 360;
+  const Sim2 truth = Truth(0.62, 137.0, Eigen::Vector2d(402.0, 371.0), q, q);
+  cv::Mat img, mask;
+  CutQuery(Texture(), truth, q, q, &img, &mask);
+  const cv::Mat grey = 255 - Grey(img);
+  const MemoryRaster raster(Texture());
+  std::vector<double> scales, rotations;
+  for (double s = 0.3; s <= 1.6; s *= DenseSearchOptions().scale_step) scales.push_back(s);
+  for (double r = 0; r < 360; r += DenseSearchOptions().rotation_step_deg) rotations.push_back(r);
+  DenseSearchOptions exhaustive, coarse_to_fine;
+  exhaustive.coarse_to_fine = false;
+  ASSERT_TRUE(coarse_to_fine.coarse_to_fine);
+  DenseLevelCache cache(raster);
+  const std::vector<DenseCandidate> e =
+      DenseSearch(grey, mask, raster, cv::Rect(), scales, rotations, exhaustive, &cache);
+  const std::vector<DenseCandidate> c =
+      DenseSearch(grey, mask, raster, cv::Rect(), scales, rotations, coarse_to_fine, &cache);
+  ASSERT_FALSE(e.empty());
+  ASSERT_FALSE(c.empty());
+  const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
+  EXPECT_LT((e[0].satellite_from_query * qc - truth * qc).norm(), 4.0)
+      << "the exhaustive search misses the truth: the test compares nothing";
+  // The same hypothesis, the same peak: the fine level computes it as the exhaustive search does.
+  EXPECT_EQ(c[0].rotation_deg, e[0].rotation_deg);
+  EXPECT_EQ(c[0].scale, e[0].scale);
+  EXPECT_LT(MaxCornerError(c[0].satellite_from_query, e[0].satellite_from_query, q, q), 1e-6);
+  EXPECT_NEAR(c[0].significance, e[0].significance, 1e-6);
+  const DenseRefinement re =
+      RefineDenseCoarseToFine(grey, mask, raster, e[0].satellite_from_query, FieldAlignOptions());
+  const DenseRefinement rc =
+      RefineDenseCoarseToFine(grey, mask, raster, c[0].satellite_from_query, FieldAlignOptions());
+  ASSERT_TRUE(re.success && rc.success);
+  EXPECT_LT(MaxCornerError(rc.satellite_from_query, truth, q, q), 0.5);
+  EXPECT_LT(MaxCornerError(rc.satellite_from_query, re.satellite_from_query, q, q), 0.05);
+
+  // An impostor (a texture the raster does not contain), the dense stage
+  // forced (no feature answer can pass): refused by both searches.
+  cv::Mat other, other_mask;
+  CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q,
+           q, &other, &other_mask);
+  for (const bool c2f : {false, true}) {
+    RegisterOptions o;
+    o.min_inliers = o.clear_verified_inliers = o.trusted_feature_inliers = 1000000;
+    o.dense.coarse_to_fine = c2f;
+    const RegistrationReport r =
+        Register(ImageU8FromMat(other), ImageU8FromMat(other_mask), raster, {}, o);
+    EXPECT_EQ(r.status, "rejected") << (c2f ? "coarse to fine" : "exhaustive") << ": accepted at "
+                                    << r.center_px.transpose();
+    EXPECT_NE(r.reason.find("dense stage"), std::string::npos) << r.reason;
+  }
+}
+
 // Real cross-source pairs: NAIP 2009 NIR and 2020 RGB against 2014 RGB.
 TEST(DenseStage, NaipAcrossYearsAndBands) {
   const std::string dir = std::string(GEOALIGN_SHARED_DATA_DIR) + "/naip_minnesota/";
