@@ -217,7 +217,8 @@ std::vector<DenseCandidate> SearchHypotheses(const cv::Mat& query_grey, const cv
     if (it == plans.end()) {
       ThrowIfInterrupted("the dense search's scales");
       ScalePlan plan;
-      if (!PlanScale(query_grey, query_mask, region, scales[si], o, cache, &plan)) plan.lv = nullptr;
+      if (!PlanScale(query_grey, query_mask, region, scales[si], o, cache, &plan))
+        plan.lv = nullptr;
       it = plans.emplace(si, std::move(plan)).first;
     }
     if (it->second.lv) jobs.emplace_back(&it->second, rotations_deg[ri]);
@@ -293,10 +294,10 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
     std::vector<std::pair<int, int>> coarse_grid;
     for (int si = 0; si < ns; si += 2)
       for (int ri = 0; ri < nr; ri += 2) coarse_grid.emplace_back(si, ri);
-    const std::vector<DenseCandidate> picked = DistinctCandidates(
-        SearchHypotheses(query_grey, query_mask, region, scales, rotations_deg, coarse_grid,
-                         coarse, cache),
-        qc, qd, coarse);
+    const std::vector<DenseCandidate> picked =
+        DistinctCandidates(SearchHypotheses(query_grey, query_mask, region, scales, rotations_deg,
+                                            coarse_grid, coarse, cache),
+                           qc, qd, coarse);
     // A full sweep wraps around (its last rotation one step before its first).
     const bool wrap =
         std::abs(WrapDegrees180(rotations_deg[nr - 1] + o.rotation_step_deg - rotations_deg[0])) <

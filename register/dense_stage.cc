@@ -237,6 +237,8 @@ void Registrar::DenseStage(RegistrationReport* report) {
     if (region.empty()) return;
   }
   dense_region_ = region;
+  // The hypotheses the answer could have come from: the whole grid, also when
+  // the search is coarse to fine (its coarse pass chooses among all of them).
   dense_tests_ = static_cast<double>(scales.size()) * static_cast<double>(rotations.size());
   // 2. The search.
   ReportProgress(progress_, "register", 1, 2, "dense search");

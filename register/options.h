@@ -67,9 +67,12 @@ struct DenseSearchOptions {
   // at half the resolution (the query's disc spanning template_px / 2 level
   // pixels), its distinct candidates chosen as above; then the full grid's
   // hypotheses within one step of each (rotation and scale) at full
-  // resolution. false: every hypothesis at full resolution (exhaustive).
-  // Sweeps of fewer than 6 rotations or 3 scales are searched exhaustively.
-  bool coarse_to_fine = true;
+  // resolution. Off by default: on the NAIP cross-year bench (bench_dense)
+  // the coarse pass misses a small footprint's truth that the exhaustive
+  // search ranks first (docs/benchmarks.md). false: every hypothesis at full
+  // resolution. Sweeps of fewer than 6 rotations or 3 scales are always
+  // searched exhaustively.
+  bool coarse_to_fine = false;
 
   bool IsValid(std::string* error) const;
 };

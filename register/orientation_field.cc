@@ -93,8 +93,9 @@ FieldCorrelator::FieldCorrelator(const cv::Mat& reference_field, cv::Size max_te
   energy_spectrum_ = PaddedSpectrum(e, dft_size_);
 }
 
-// Energy of the reference under a disc of `radius_px` centred on each pixel.
-cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
+// 1 / sqrt of the energy of the reference under a disc of `radius_px` centred
+// on each pixel (floored).
+cv::Mat FieldCorrelator::InverseRootEnergyUnderDisc(double radius_px) const {
   const long key = std::lround(radius_px * 4);
   std::lock_guard<std::mutex> lock(energy_mu_);
   auto it = energy_maps_.find(key);
@@ -114,7 +115,12 @@ cv::Mat FieldCorrelator::EnergyUnderDisc(double radius_px) const {
   cv::dft(disc, ds);
   cv::mulSpectrums(energy_spectrum_, ds, prod, 0, true);
   cv::idft(prod, out, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT, ref_size_.height);
-  cv::Mat e = out(cv::Rect(cv::Point(0, 0), ref_size_)).clone();
+  // 1 / sqrt(energy), floored where the reference under the disc is nearly
+  // empty: the score's denominator, once per radius.
+  const double floor_e = 0.25 * M_PI * radius_px * radius_px * mean_energy_;
+  cv::Mat e = cv::max(out(cv::Rect(cv::Point(0, 0), ref_size_)), floor_e);
+  cv::sqrt(e, e);
+  cv::divide(1.0, e, e);
   energy_maps_[key] = e;
   return e;
 }
@@ -126,29 +132,27 @@ cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& cent
   cv::split(templ, tpl_planes);
   const double e_t =
       cv::sum(tpl_planes[0].mul(tpl_planes[0]) + tpl_planes[1].mul(tpl_planes[1]))[0];
-  cv::Mat score = cv::Mat::zeros(ref_size_, CV_32F);
+  cv::Mat score(ref_size_, CV_32F, cv::Scalar(0));
   if (e_t <= 0) return score;
   cv::Mat prod, prod_s, corr;
   cv::mulSpectrums(ref_spectrum_c_, PaddedSpectrum(tpl_planes[0], dft_size_), prod, 0, true);
   cv::mulSpectrums(ref_spectrum_s_, PaddedSpectrum(tpl_planes[1], dft_size_), prod_s, 0, true);
   prod += prod_s;
   cv::idft(prod, corr, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
-  const cv::Mat e_r = EnergyUnderDisc(radius_px);
-  const double floor_e = 0.25 * M_PI * radius_px * radius_px * mean_energy_;
+  const cv::Mat inv_root_e_r = InverseRootEnergyUnderDisc(radius_px);
+  const float inv_root_e_t = static_cast<float>(1.0 / std::sqrt(e_t));
   const int cx = static_cast<int>(std::lround(centre.x)),
             cy = static_cast<int>(std::lround(centre.y));
   const int nw = dft_size_.width, nh = dft_size_.height;
+  const int split = std::min(cx, ref_size_.width);  // x < split: the placement wraps
   for (int y = 0; y < ref_size_.height; ++y) {
     const int ty = ((y - cy) % nh + nh) % nh;
     const float* crow = corr.ptr<float>(ty);
-    const float* erow = e_r.ptr<float>(y);
+    const float* erow = inv_root_e_r.ptr<float>(y);
     float* srow = score.ptr<float>(y);
-    for (int x = 0; x < ref_size_.width; ++x) {
-      const int dx = x - cx;
-      const int tx = dx < 0 ? dx + nw : dx;  // |dx| < nw: the template lies inside the padding
-      const double er = std::max<double>(erow[x], floor_e);
-      srow[x] = static_cast<float>(crow[tx] / std::sqrt(e_t * er));
-    }
+    // |x - cx| < nw: the template lies inside the padding.
+    for (int x = 0; x < split; ++x) srow[x] = crow[x - cx + nw] * erow[x] * inv_root_e_t;
+    for (int x = split; x < ref_size_.width; ++x) srow[x] = crow[x - cx] * erow[x] * inv_root_e_t;
   }
   return score;
 }

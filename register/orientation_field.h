@@ -49,7 +49,7 @@ class FieldCorrelator {
   cv::Size reference_size() const { return ref_size_; }
 
  private:
-  cv::Mat EnergyUnderDisc(double radius_px) const;
+  cv::Mat InverseRootEnergyUnderDisc(double radius_px) const;
   cv::Size ref_size_, dft_size_;
   // Real CCS-packed spectra (CV_32F) of the reference's two channels and of |ref|^2.
   cv::Mat ref_spectrum_c_, ref_spectrum_s_;

@@ -166,7 +166,7 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
   for (double r = 0; r < 360; r += DenseSearchOptions().rotation_step_deg) rotations.push_back(r);
   DenseSearchOptions exhaustive, coarse_to_fine;
   exhaustive.coarse_to_fine = false;
-  ASSERT_TRUE(coarse_to_fine.coarse_to_fine);
+  coarse_to_fine.coarse_to_fine = true;
   DenseLevelCache cache(raster);
   const std::vector<DenseCandidate> e =
       DenseSearch(grey, mask, raster, cv::Rect(), scales, rotations, exhaustive, &cache);
@@ -193,16 +193,16 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
   // An impostor (a texture the raster does not contain), the dense stage
   // forced (no feature answer can pass): refused by both searches.
   cv::Mat other, other_mask;
-  CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q,
-           q, &other, &other_mask);
+  CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q, q,
+           &other, &other_mask);
   for (const bool c2f : {false, true}) {
     RegisterOptions o;
     o.min_inliers = o.clear_verified_inliers = o.trusted_feature_inliers = 1000000;
     o.dense.coarse_to_fine = c2f;
     const RegistrationReport r =
         Register(ImageU8FromMat(other), ImageU8FromMat(other_mask), raster, {}, o);
-    EXPECT_EQ(r.status, "rejected") << (c2f ? "coarse to fine" : "exhaustive") << ": accepted at "
-                                    << r.center_px.transpose();
+    EXPECT_EQ(r.status, "rejected")
+        << (c2f ? "coarse to fine" : "exhaustive") << ": accepted at " << r.center_px.transpose();
     EXPECT_NE(r.reason.find("dense stage"), std::string::npos) << r.reason;
   }
 }
