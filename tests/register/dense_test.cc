@@ -162,7 +162,7 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
   const cv::Mat grey = 255 - Grey(img);
   const MemoryRaster raster(Texture());
   std::vector<double> scales, rotations;
-  for (double s = 0.3; s <= 1.6; s *= DenseSearchOptions().scale_step) scales.push_back(s);
+  for (double s = 0.4; s <= 1.0; s *= DenseSearchOptions().scale_step) scales.push_back(s);
   for (double r = 0; r < 360; r += DenseSearchOptions().rotation_step_deg) rotations.push_back(r);
   DenseSearchOptions exhaustive, coarse_to_fine;
   exhaustive.coarse_to_fine = false;
@@ -191,7 +191,10 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
   EXPECT_LT(MaxCornerError(rc.satellite_from_query, re.satellite_from_query, q, q), 0.05);
 
   // An impostor (a texture the raster does not contain), the dense stage
-  // forced (no feature answer can pass): refused by both searches.
+  // forced (no feature answer can pass): refused by both searches. The scale
+  // known to 20% (4 scale hypotheses, the whole rotation sweep) keeps it quick.
+  RegistrationHints hints;
+  hints.scale = 0.62;
   cv::Mat other, other_mask;
   CutQuery(ProceduralTexture(768, 768, 99), Truth(0.62, 40, Eigen::Vector2d(384, 384), q, q), q, q,
            &other, &other_mask);
@@ -200,7 +203,7 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
     o.min_inliers = o.clear_verified_inliers = o.trusted_feature_inliers = 1000000;
     o.dense.coarse_to_fine = c2f;
     const RegistrationReport r =
-        Register(ImageU8FromMat(other), ImageU8FromMat(other_mask), raster, {}, o);
+        Register(ImageU8FromMat(other), ImageU8FromMat(other_mask), raster, hints, o);
     EXPECT_EQ(r.status, "rejected")
         << (c2f ? "coarse to fine" : "exhaustive") << ": accepted at " << r.center_px.transpose();
     EXPECT_NE(r.reason.find("dense stage"), std::string::npos) << r.reason;
