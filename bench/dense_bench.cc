@@ -113,14 +113,19 @@ void BenchCorrelation(const cv::Mat& sat_grey, int calls) {
   cv::Mat padded = cv::Mat::zeros(dft_size, CV_32FC2), ref_spectrum;
   ref.copyTo(padded(cv::Rect(0, 0, ref.cols, ref.rows)));
   cv::dft(padded, ref_spectrum, cv::DFT_COMPLEX_OUTPUT);
-  corr.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);  // the energy map, once
+  // Warm-up (the energy map, the DFTs' buffers, the allocator's arenas): the
+  // first loop timed would otherwise pay for them.
+  cv::Mat c;
+  for (int k = 0; k < calls; ++k) {
+    corr.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
+    c = ComplexCorrelation(ref_spectrum, dft_size, templ);
+  }
   double t0 = CpuSeconds();
   cv::Mat score;
   for (int k = 0; k < calls; ++k)
     score = corr.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
   const double real_route = (CpuSeconds() - t0) / calls;
   t0 = CpuSeconds();
-  cv::Mat c;
   for (int k = 0; k < calls; ++k) c = ComplexCorrelation(ref_spectrum, dft_size, templ);
   const double complex_route = (CpuSeconds() - t0) / calls;
   std::vector<cv::Mat> rp;
@@ -137,8 +142,14 @@ void BenchCorrelation(const cv::Mat& sat_grey, int calls) {
     for (int k = 0; k < calls; ++k) c = RealCorrelation(ref_c, ref_s, dft_size, templ, nz == 1);
     real_dft[nz] = (CpuSeconds() - t0) / calls;
   }
-  std::printf("real route DFTs only: %.2f ms/call, with nonzeroRows %.2f ms/call\n",
-              1e3 * real_dft[0], 1e3 * real_dft[1]);
+  t0 = CpuSeconds();
+  for (int k = 0; k < calls; ++k)
+    score = corr.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
+  const double real_again = (CpuSeconds() - t0) / calls;
+  std::printf(
+      "real route DFTs only: %.2f ms/call, with nonzeroRows %.2f ms/call; Correlate timed again "
+      "after them: %.2f ms/call\n",
+      1e3 * real_dft[0], 1e3 * real_dft[1], 1e3 * real_again);
   // Both routes agree: the complex route's real part at the peak placement.
   cv::Point peak;
   cv::minMaxLoc(score, nullptr, nullptr, nullptr, &peak);
