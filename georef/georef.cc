@@ -103,6 +103,10 @@ bool GeorefOptions::IsValid(std::string* error) const {
     return fail("min_dem_coverage must be in (0, 1]");
   std::string why;
   if (!dem_tilt.IsValid(&why)) return fail("dem_tilt: " + why);
+  if (!(std::isfinite(registration_floor_px) && registration_floor_px >= 0 &&
+        registration_floor_px <= 10)) {
+    return fail("registration_floor_px must be in [0, 10]");
+  }
   return true;
 }
 
@@ -447,7 +451,8 @@ Json RegistrationSummaryJson(const RegistrationSummary& reg, const GeoRaster& sa
 // RMS r pin the centre to r / sqrt(n), and the scale and rotation to
 // r / (sqrt(n) R) with R the RMS distance of the matches from the centre
 // (taken as that of points spread evenly over the footprint).
-GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult& out) {
+GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult& out,
+                                     const GeorefOptions& options) {
   GeorefUncertainty u;
   const RegistrationSummary& reg = in.registration;
   const double n = std::max(1, reg.num_inliers);
@@ -460,7 +465,9 @@ GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult&
   // REG.json's center_sigma_px is per axis; the budget is radial (x sqrt 2).
   const double center_px =
       reg.center_sigma_px ? *reg.center_sigma_px * std::sqrt(2.0) : fallback_px;
-  u.registration_sigma_m = center_px * out.satellite_ground_gsd_m;
+  u.registration_floor_m = options.registration_floor_px * out.satellite_ground_gsd_m;
+  u.registration_sigma_m =
+      std::hypot(center_px * out.satellite_ground_gsd_m, u.registration_floor_m);
   u.scale_sigma_rel = reg.scale_sigma_rel.value_or(fallback_px / spread_px);
   u.rotation_sigma_deg = reg.rotation_sigma_deg.value_or(DegFromRad(fallback_px / spread_px));
   u.tilt_known = in.tilt_sigma_deg.has_value();
@@ -493,7 +500,7 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
                   &out);  // 5
   out.registration =
       RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
-  out.uncertainty = ComputeUncertainty(in, out);  // 7
+  out.uncertainty = ComputeUncertainty(in, out, options);  // 7
   if (!out.uncertainty.tilt_known) {
     out.warnings.push_back(
         "level.json does not say how far its up may be from gravity (written before error bars; "
@@ -537,6 +544,7 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
   j["registration"] = g.registration.is_null() ? Json::object() : g.registration;
   const GeorefUncertainty& u = g.uncertainty;
   j["uncertainty"] = {{"registration_sigma_m", u.registration_sigma_m},
+                      {"registration_floor_m", u.registration_floor_m},
                       {"registration_method", u.registration_method},
                       {"scale_sigma_rel", u.scale_sigma_rel},
                       {"rotation_sigma_deg", u.rotation_sigma_deg},
@@ -594,6 +602,7 @@ GeorefResult GeorefResultFromJson(const Json& j) {
     const Json& u = j["uncertainty"];
     GeorefUncertainty& gu = g.uncertainty;
     gu.registration_sigma_m = OptionalNumber(u, "registration_sigma_m", 0);
+    gu.registration_floor_m = OptionalNumber(u, "registration_floor_m", 0);
     gu.scale_sigma_rel = OptionalNumber(u, "scale_sigma_rel", 0);
     gu.rotation_sigma_deg = OptionalNumber(u, "rotation_sigma_deg", 0);
     gu.tilt_known = u.contains("tilt_sigma_deg") && u["tilt_sigma_deg"].is_number();

@@ -85,6 +85,12 @@ struct GeorefOptions {
   // With a DEM and the model's ground points: the DEM as a gravity cue (the
   // model's ground fitted to it; the levelling corrected by the weighed tilt).
   DemTiltOptions dem_tilt;
+  // The registration's error that no count of inliers averages away (the
+  // render is not the satellite: resampling, relief, season), in satellite
+  // pixels (radial RMS), added in quadrature to its covariance. The bench's
+  // 17 flights (docs/benchmarks.md) put the centre 0.06-0.64 px from the
+  // truth, RMS 0.30 px, where the covariance claimed 0.03-0.13 px.
+  double registration_floor_px = 0.3;
   bool IsValid(std::string* error) const;
 };
 
@@ -116,7 +122,8 @@ struct GeorefInputs {
 //   tilt          the levelling's angle from gravity: a camera h metres above
 //                 the ground it was registered on moves h x tilt.
 struct GeorefUncertainty {
-  double registration_sigma_m = 0;
+  double registration_sigma_m = 0;  // the floor included
+  double registration_floor_m = 0;  // GeorefOptions::registration_floor_px on the ground
   std::string registration_method;  // "covariance" (REG.json) or "inlier_residuals"
   double scale_sigma_rel = 0, rotation_sigma_deg = 0;
   double tilt_sigma_deg = 0;

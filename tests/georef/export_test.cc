@@ -185,8 +185,12 @@ TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
   in.tilt_sigma_deg = 1.0;
   in.tilt_source = "flight_plane";
   const GeorefResult g = ComputeGeoref(in, *raster, options);
-  const double reg_m = 0.5 * std::sqrt(2.0) * g.satellite_ground_gsd_m;
+  // The covariance's radial sigma and the floor no inlier count averages away.
+  const double reg_m =
+      std::hypot(0.5 * std::sqrt(2.0), options.registration_floor_px) * g.satellite_ground_gsd_m;
   EXPECT_NEAR(g.uncertainty.registration_sigma_m, reg_m, 1e-9);
+  EXPECT_NEAR(g.uncertainty.registration_floor_m,
+              options.registration_floor_px * g.satellite_ground_gsd_m, 1e-12);
   EXPECT_EQ(g.uncertainty.tilt_source, "flight_plane");
   const std::vector<GeolocatedCamera> cams = GeolocateCameras(s.images_in_model, g);
   ASSERT_EQ(cams.size(), s.camera_centers_enu.size());
@@ -215,6 +219,7 @@ TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
   EXPECT_TRUE(back.uncertainty.tilt_known);
   EXPECT_NEAR(back.uncertainty.tilt_sigma_deg, 1.0, 1e-12);
   EXPECT_NEAR(back.uncertainty.registration_sigma_m, reg_m, 1e-12);
+  EXPECT_NEAR(back.uncertainty.registration_floor_m, g.uncertainty.registration_floor_m, 1e-12);
   EXPECT_LT((back.uncertainty.center_leveled - g.uncertainty.center_leveled).norm(), 1e-12);
   const std::vector<GeolocatedCamera> again = GeolocateCameras(s.images_in_model, back);
   for (size_t i = 0; i < cams.size(); ++i) EXPECT_NEAR(again[i].sigma_m, cams[i].sigma_m, 1e-9);
