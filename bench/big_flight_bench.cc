@@ -22,6 +22,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_util.h"
 #include "core/json_io.h"
 #include "georef/export.h"
 #include "georef/geodesy.h"
@@ -29,6 +30,8 @@
 
 namespace fs = std::filesystem;
 using geoalign::Json;
+using geoalign::bench::Stats;
+using geoalign::bench::StatsOf;
 
 namespace {
 
@@ -84,22 +87,6 @@ TimeLog ReadTimeLog(const fs::path& p) {
     }
   }
   return t;
-}
-
-struct Stats {
-  size_t n = 0;
-  double median = NAN, p90 = NAN, max = NAN;
-};
-
-Stats StatsOf(std::vector<double> v) {
-  Stats s;
-  s.n = v.size();
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  s.median = v[v.size() / 2];
-  s.p90 = v[std::min(v.size() - 1, static_cast<size_t>(0.9 * v.size()))];
-  s.max = v.back();
-  return s;
 }
 
 void Measure(const std::string& name, const fs::path& dir) {

@@ -28,43 +28,21 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bench/bench_util.h"
 #include "register/dense_search.h"
 #include "register/gate.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
 #include "register/orientation_field.h"
 #include "register/register.h"
+#include "tests/register/known_truth.h"
 
 using namespace geoalign;
+using geoalign::bench::CpuSeconds;
+using geoalign::bench::WallSeconds;
 namespace fs = std::filesystem;
 
 namespace {
-
-double CpuSeconds() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-double WallSeconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
-
-// satellite_from_query with the query centre landing on `centre` (as the tests' Truth).
-Sim2 Truth(double scale, double rotation_deg_ccw, const Eigen::Vector2d& centre, int qw, int qh) {
-  Sim2 s(scale, RadFromDeg(-rotation_deg_ccw), Eigen::Vector2d::Zero());
-  s.translation = centre - s * Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0);
-  return s;
-}
-
-double MaxCornerError(const Sim2& a, const Sim2& b, int qw, int qh) {
-  double e = 0;
-  for (const Eigen::Vector2d& p :
-       {Eigen::Vector2d(0, 0), Eigen::Vector2d(qw - 1, 0), Eigen::Vector2d(0, qh - 1),
-        Eigen::Vector2d(qw - 1, qh - 1), Eigen::Vector2d((qw - 1) / 2.0, (qh - 1) / 2.0)}) {
-    e = std::max(e, (a * p - b * p).norm());
-  }
-  return e;
-}
 
 // The complex route: Re(IDFT(R conj(T))) with both fields as complex images.
 cv::Mat ComplexCorrelation(const cv::Mat& ref_spectrum, cv::Size dft_size, const cv::Mat& templ) {

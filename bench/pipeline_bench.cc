@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_util.h"
 #include "core/json_io.h"
 #include "core/umeyama.h"
 #include "georef/export.h"
@@ -35,6 +36,8 @@
 
 namespace fs = std::filesystem;
 using geoalign::Json;
+using geoalign::bench::Stats;
+using geoalign::bench::StatsOf;
 
 namespace {
 
@@ -49,22 +52,6 @@ int Run(const std::string& cmd, std::string* out = nullptr) {
   const geoalign::testing::ShellResult r = geoalign::testing::RunShell(cmd);
   if (out) *out = r.out;
   return r.code;
-}
-
-struct Stats {
-  size_t n = 0;
-  double median = NAN, p90 = NAN, max = NAN;
-};
-
-Stats StatsOf(std::vector<double> v) {
-  Stats s;
-  s.n = v.size();
-  if (v.empty()) return s;
-  std::sort(v.begin(), v.end());
-  s.median = v[v.size() / 2];
-  s.p90 = v[std::min(v.size() - 1, static_cast<size_t>(0.9 * v.size()))];
-  s.max = v.back();
-  return s;
 }
 
 // Where the error of the cameras comes from: the best similarity of the

@@ -43,6 +43,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bench/bench_util.h"
 #include "georef/raster.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
@@ -50,18 +51,11 @@
 #include "tests/moved_shadows.h"
 
 using namespace geoalign;
+using geoalign::bench::CpuSeconds;
+using geoalign::bench::WallSeconds;
 namespace fs = std::filesystem;
 
 namespace {
-
-double CpuSeconds() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
-double WallSeconds() {
-  return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
-}
 
 std::string Uptime() {
   FILE* p = popen("uptime", "r");

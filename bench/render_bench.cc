@@ -25,6 +25,7 @@
 #include <string>
 #include <vector>
 
+#include "bench/bench_util.h"
 #include "core/ply_io.h"
 #include "render/image_io.h"
 #include "render/splat_rasterizer.h"
@@ -37,11 +38,7 @@
 namespace geoalign {
 namespace {
 
-double CpuSeconds() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
+using bench::CpuSeconds;
 
 std::string LoadAverage() {
   std::ifstream in("/proc/loadavg");
