@@ -5,7 +5,9 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
+#include "core/cancel.h"
 #include "core/error.h"
+#include "core/log.h"
 #include "georef/dem.h"
 #include "georef/raster.h"
 #include "locate/locate.h"
@@ -87,12 +89,18 @@ int RunLocate(int argc, char** argv) {
   if (!flags.dem.empty()) RequireReadableFile(flags.dem, "--dem");
 
   CliSession session(common);
+  InstallInterruptHandlers();  // SIGINT/SIGTERM: stop between photos, nothing written (130/143)
   const std::vector<std::filesystem::path> photos = ListPhotos(flags.images);
   const std::unique_ptr<GeoRaster> satellite = GeoRaster::Open(flags.satellite);
+  // A raster of another place is bad input before any photo is registered.
+  const std::string coverage =
+      options.use_gps_prior ? CheckRasterCoversPhotos(photos, *satellite) : "";
+  if (!coverage.empty()) LogWarning(coverage);
   std::unique_ptr<DemRaster> dem;
   if (!flags.dem.empty()) dem = DemRaster::Open(flags.dem, DemOptions{flags.dem_vertical});
-  const LocateReport report =
-      LocatePhotos(photos, *satellite, dem.get(), options, session.progress());
+  LocateReport report = LocatePhotos(photos, *satellite, dem.get(), options, session.progress());
+  if (!coverage.empty()) report.warnings.push_back(coverage);
+  ThrowIfInterrupted("before writing the outputs");  // the four files are written as a set
   WriteLocateOutputs(flags.out, report, *satellite, dem.get(), options);
   if (report.num_ok == 0)
     throw NoAnswer("no photo localised (" + std::to_string(report.num_rejected) + " rejected, " +

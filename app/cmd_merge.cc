@@ -2,6 +2,7 @@
 
 #include "app/cli.h"
 #include "app/commands.h"
+#include "core/cancel.h"
 #include "core/error.h"
 #include "georef/crs.h"
 #include "merge/merge.h"
@@ -48,6 +49,7 @@ int RunMerge(int argc, char** argv) {
   }
   RequireOutputPath(out, "--out", {});
   CliSession session(common);
+  InstallInterruptHandlers();  // SIGINT/SIGTERM: stop before the outputs are written (130/143)
   const MergeReport r = MergeWorkspaces(paths, out, options, session.progress());
   int cams = 0;
   for (const auto& m : r.models) cams += m.num_cameras;

@@ -1,9 +1,13 @@
 #include "core/nadir_view.h"
 
 #include <cmath>
+#include <cstdint>
+#include <cstdio>
+#include <filesystem>
 #include <stdexcept>
 
 #include "core/error.h"
+#include "core/file_util.h"
 
 namespace geoalign {
 
@@ -113,6 +117,44 @@ void WriteNadirViewJson(const std::string& path, const NadirView& view, const st
 
 NadirView ReadNadirViewJson(const std::string& path, std::string* frame, std::string* source) {
   return NadirViewFromJson(ReadJsonFile(path), path, frame, source);
+}
+
+Json NadirImageJson(const std::string& png_path) {
+  const std::string bytes = ReadFileToString(png_path);
+  uint64_t h = 1469598103934665603ull;  // FNV-1a, 64 bit
+  for (unsigned char c : bytes) {
+    h ^= c;
+    h *= 1099511628211ull;
+  }
+  char hex[17];
+  std::snprintf(hex, sizeof(hex), "%016llx", static_cast<unsigned long long>(h));
+  return {{"bytes", bytes.size()}, {"fnv1a64", hex}};
+}
+
+bool NadirImageMatches(const Json& nadir_json, const std::string& png_path, std::string* why) {
+  if (!nadir_json.is_object() || !nadir_json.contains("image")) return true;
+  const Json& recorded = nadir_json["image"];
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(png_path, ec)) {
+    *why = "missing";
+    return false;
+  }
+  const Json actual = NadirImageJson(png_path);
+  const Json bytes = recorded.is_object() ? recorded.value("bytes", Json()) : Json();
+  const Json hash = recorded.is_object() ? recorded.value("fnv1a64", Json()) : Json();
+  if (bytes == actual["bytes"] && hash == actual["fnv1a64"]) return true;
+  *why = "its " + actual["bytes"].dump() + " bytes (FNV-1a " +
+         actual["fnv1a64"].get<std::string>() + ") are not the " + bytes.dump() + " bytes (" +
+         hash.dump() + ") the JSON describes";
+  return false;
+}
+
+void CheckNadirImageMatches(const std::string& json_path, const std::string& png_path) {
+  std::string why;
+  if (!NadirImageMatches(ReadJsonFile(json_path), png_path, &why)) {
+    throw BadInput(png_path, "not the image " + json_path + " describes (" + why +
+                                 "): a render interrupted between its two files; render again");
+  }
 }
 
 }  // namespace geoalign

@@ -56,4 +56,16 @@ void WriteNadirViewJson(const std::string& path, const NadirView& view, const st
 NadirView ReadNadirViewJson(const std::string& path, std::string* frame = nullptr,
                             std::string* source = nullptr);
 
+// The image a render's JSON describes, its `image` block: {"bytes",
+// "fnv1a64" (64-bit FNV-1a of the PNG's bytes, 16 hex digits)}. The PNG and the JSON are two files,
+// each written atomically; a process killed between the two leaves a PNG of one render beside the
+// JSON of another, which this block tells apart (docs/workspace.md).
+Json NadirImageJson(const std::string& png_path);
+// Whether `png_path` is the image `nadir_json` describes; true also when the
+// JSON has no `image` block (written before it was recorded). `why` says
+// what differs.
+bool NadirImageMatches(const Json& nadir_json, const std::string& png_path, std::string* why);
+// Throws BadInput naming the PNG when it is not the image of `json_path`.
+void CheckNadirImageMatches(const std::string& json_path, const std::string& png_path);
+
 }  // namespace geoalign

@@ -13,6 +13,7 @@
 #include <memory>
 #include <sstream>
 
+#include "core/cancel.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/huge_pages.h"
@@ -27,6 +28,8 @@ namespace {
 // Header model.
 
 constexpr bool kHostLittleEndian = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
+// Row-by-row elements (ASCII, lists) look at the cancel flag every 65536 rows.
+constexpr int64_t kInterruptCheckRowMask = (1 << 16) - 1;
 
 enum class PlyType { kInt8, kUint8, kInt16, kUint16, kInt32, kUint32, kFloat32, kFloat64 };
 enum class PlyFormat { kAscii, kBinaryLittleEndian, kBinaryBigEndian };
@@ -460,6 +463,7 @@ class PlyReader {
       std::vector<char> block;
       ResizeOnHugePages(&block, static_cast<size_t>(block_rows) * stride);
       for (int64_t row0 = 0; row0 < e.count; row0 += block_rows) {
+        ThrowIfInterrupted("reading " + path_);  // SIGINT/SIGTERM: between blocks (130/143)
         const int64_t n = std::min(block_rows, e.count - row0);
         const size_t bytes = static_cast<size_t>(n) * stride;
         if (!ReadBytes(block.data(), bytes)) Truncated(e, row0);
@@ -477,6 +481,7 @@ class PlyReader {
     }
     char tmp[8];
     for (int64_t row = 0; row < e.count; ++row) {
+      if ((row & kInterruptCheckRowMask) == 0) ThrowIfInterrupted("reading " + path_);
       for (size_t k = 0; k < np; ++k) {
         const PlyProperty& p = e.properties[k];
         if (!p.is_list) {

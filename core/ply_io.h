@@ -15,6 +15,11 @@
 //
 // Writers are atomic (core/file_util.h) and write binary little endian by
 // default.
+//
+// Reading is interruptible (core/cancel.h): between the blocks of a binary
+// element (about 8 MB each) and every 65536 rows of the others, a requested
+// interruption throws Interrupted (a long read of a large model stops within
+// a fraction of a second of SIGINT/SIGTERM).
 
 #include <string>
 #include <vector>

@@ -5,10 +5,12 @@
 #include <cmath>
 #include <exception>
 
+#include "core/cancel.h"
 #include "core/error.h"
 #include "core/options.h"
 #include "core/timer.h"
 #include "georef/geodesy.h"
+#include "georef/gps_coverage.h"
 #include "locate/anchors.h"
 #include "locate/capture_info.h"
 #include "locate/pose.h"
@@ -44,6 +46,7 @@ struct PhotoInput {
 std::vector<PhotoInput> ReadInputsInCaptureOrder(const std::vector<fs::path>& photos) {
   std::vector<PhotoInput> inputs;
   for (const fs::path& p : photos) {
+    ThrowIfInterrupted("reading the photos' metadata");
     PhotoInput in;
     in.path = p;
     in.capture = ReadCaptureInfo(p);
@@ -297,6 +300,19 @@ std::vector<fs::path> ListPhotos(const fs::path& dir) {
   return photos;
 }
 
+std::string CheckRasterCoversPhotos(const std::vector<fs::path>& photos,
+                                    const GeoRaster& satellite) {
+  std::vector<GpsPosition> gps;
+  for (const fs::path& p : photos) {
+    ThrowIfInterrupted("reading the photos' GPS");
+    std::string error;
+    const std::optional<ImageMetadata> m = ReadImageMetadata(p, &error);
+    if (!m || !m->gps) continue;
+    gps.push_back({p.filename().string(), LatLon{m->gps->latitude_deg, m->gps->longitude_deg}});
+  }
+  return CheckRasterCoversGps(satellite, gps);
+}
+
 LocateReport LocatePhotos(const std::vector<fs::path>& photos, const GeoRaster& satellite,
                           const DemRaster* dem, const LocateOptions& options,
                           const ProgressCallback& progress, const std::vector<AnchorFix>& anchors) {
@@ -309,6 +325,8 @@ LocateReport LocatePhotos(const std::vector<fs::path>& photos, const GeoRaster& 
   SequenceState seq;
   const int n = static_cast<int>(inputs.size());
   for (int i = 0; i < n; ++i) {
+    // A safe point: nothing is written before every photo is done.
+    ThrowIfInterrupted("before photo " + std::to_string(i + 1) + " of " + std::to_string(n));
     const PhotoInput& in = inputs[static_cast<size_t>(i)];
     Stopwatch watch;
     LocatedPhoto out;

@@ -97,6 +97,8 @@ struct LocateReport {
   std::vector<LocatedPhoto> photos;  // capture order
   int num_ok = 0, num_rejected = 0, num_failed = 0;
   int num_track_checked = 0, num_track_flagged = 0;  // the track smoothing's
+  // E.g. some photos' GPS outside the raster (georef/gps_coverage.h).
+  std::vector<std::string> warnings;
   double time_s = 0;
 };
 
@@ -114,9 +116,17 @@ struct AnchorFix {
 // Throws BadInput naming the folder when it is missing or has none.
 std::vector<std::filesystem::path> ListPhotos(const std::filesystem::path& dir);
 
+// The photos' EXIF GPS against the raster, before anything is located
+// (georef/gps_coverage.h): throws BadInput naming the raster when it does not
+// cover the photos' area; returns a warning (empty when none) when some lie
+// outside it. Photos without GPS are not counted.
+std::string CheckRasterCoversPhotos(const std::vector<std::filesystem::path>& photos,
+                                    const GeoRaster& satellite);
+
 // Locates `photos`. `dem` may be null. `anchors` (may be empty) are the
 // photos of the same sequence already fixed. Throws UsageError for invalid
-// options; never for one bad photo (its row is "failed").
+// options; never for one bad photo (its row is "failed"). Throws Interrupted
+// between photos after SIGINT/SIGTERM (core/cancel.h).
 LocateReport LocatePhotos(const std::vector<std::filesystem::path>& photos,
                           const GeoRaster& satellite, const DemRaster* dem,
                           const LocateOptions& options, const ProgressCallback& progress = {},

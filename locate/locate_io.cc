@@ -232,6 +232,7 @@ Json LocateReportToJson(const LocateReport& report, const GeoRaster& satellite,
                   {"num_track_checked", report.num_track_checked},
                   {"num_track_flagged", report.num_track_flagged},
                   {"time_s", report.time_s}};
+  j["warnings"] = report.warnings;
   j["options"] = LocateOptionsToJson(options);
   j["photos"] = photos;
   return j;

@@ -10,6 +10,7 @@
 #include <pcl/point_types.h>
 #include <pcl/registration/icp.h>
 
+#include "core/cancel.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/options.h"
@@ -123,6 +124,7 @@ std::vector<double> SurfaceDistances(const Cloud& a, const Cloud::Ptr& b,
       std::max(o.overlap_radius_m, 2.0 * KthNeighbourSpacing(*b, tree_b, o.plane_neighbors));
   const float r2 = static_cast<float>(r * r);
   for (int i = 0; i < static_cast<int>(a.size()); ++i) {
+    if ((i & 4095) == 0) ThrowIfInterrupted("the overlap residual");
     if (tree_b.nearestKSearch(a[i], o.plane_neighbors, idx, dist2) < o.plane_neighbors) continue;
     if (dist2.back() > r2) continue;  // b has no surface here
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
@@ -243,6 +245,7 @@ std::vector<LoadedModel> LoadModels(const std::vector<fs::path>& workspaces,
   const LocalEnu common = models[0].georef.Enu();
   ReportProgress(progress, "merge: load", 1, n);
   for (int i = 1; i < n; ++i) {
+    ThrowIfInterrupted("loading the workspaces");
     models.push_back(LoadModel(workspaces[i], &common));
     ReportProgress(progress, "merge: load", i + 1, n);
   }
@@ -257,6 +260,7 @@ void OverlapAndRefine(const MergeOptions& o, std::vector<LoadedModel>* models,
   if (!o.refine || n < 2) return;
   report->overlap_residual_before_m = report->overlap_residual_m;
   for (int i = 1; i < n; ++i) {
+    ThrowIfInterrupted("the ICP refinement");
     std::string note;
     if (RefineOnto((*models)[0], &(*models)[i], o, &note)) {
       report->warnings.push_back(note);
@@ -315,13 +319,14 @@ void GeolocateModels(const std::vector<LoadedModel>& models, const LocalEnu& com
 }
 
 // 4. Splats (model frame) through the output CRS's local similarity, when
-// any workspace has them: DIR/splats.ply.
-void WriteMergedSplats(const std::vector<LoadedModel>& models, const LocalEnu& common,
-                       const CrsTransform& crs, const Eigen::Vector3d& origin,
-                       const fs::path& out_dir, MergeReport* report) {
+// any workspace has them (empty when none has): DIR/splats.ply's content.
+GaussianSplats MergeSplats(const std::vector<LoadedModel>& models, const LocalEnu& common,
+                           const CrsTransform& crs, const Eigen::Vector3d& origin,
+                           MergeReport* report) {
+  GaussianSplats all;
   bool any_splats = false;
   for (const auto& m : models) any_splats |= m.has_splats;
-  if (!any_splats) return;
+  if (!any_splats) return all;
   std::vector<Eigen::Vector3d> src, dst;
   for (double x : {-300.0, 300.0}) {
     for (double y : {-300.0, 300.0}) {
@@ -334,7 +339,6 @@ void WriteMergedSplats(const std::vector<LoadedModel>& models, const LocalEnu& c
     }
   }
   const Sim3 crs_from_common = *EstimateSim3Umeyama(src, dst, true);
-  GaussianSplats all;
   for (const auto& m : models) {
     if (!m.has_splats) continue;
     GaussianSplats s = ReadSplatsPly(m.splats.string());
@@ -356,8 +360,7 @@ void WriteMergedSplats(const std::vector<LoadedModel>& models, const LocalEnu& c
     append(&all.log_scales, s.log_scales);
     append(&all.rotations, s.rotations);
   }
-  WriteSplatsPly((out_dir / "splats.ply").string(), all,
-                 {"geoalign merge: EPSG:" + std::to_string(report->epsg)});
+  return all;
 }
 
 }  // namespace
@@ -392,11 +395,17 @@ MergeReport MergeWorkspaces(const std::vector<fs::path>& workspaces, const fs::p
   std::vector<GeolocatedCamera> cameras;  // 3
   PointCloud merged;
   GeolocateModels(models, common, crs, &cameras, &merged, &report);
+  const GaussianSplats splats = MergeSplats(models, common, crs, merged.origin, &report);  // 4
+  // Every input read: an interruption before this point leaves DIR as it was;
+  // after it the outputs are written (each atomically) and the merge ends.
+  ThrowIfInterrupted("before writing the merged outputs");
   fs::create_directories(out_dir);
+  const std::string crs_comment = "geoalign merge: EPSG:" + std::to_string(report.epsg);
   WriteCamerasCsv((out_dir / "cameras.csv").string(), cameras);
-  WritePointsPly((out_dir / "points.ply").string(), merged,
-                 {"geoalign merge: EPSG:" + std::to_string(report.epsg)});
-  WriteMergedSplats(models, common, crs, merged.origin, out_dir, &report);  // 4
+  WritePointsPly((out_dir / "points.ply").string(), merged, {crs_comment});
+  const bool any_splats =
+      std::any_of(models.begin(), models.end(), [](const LoadedModel& m) { return m.has_splats; });
+  if (any_splats) WriteSplatsPly((out_dir / "splats.ply").string(), splats, {crs_comment});
   report.time_s = watch.Seconds();
   WriteJsonFileAtomic(out_dir / "merge.json", MergeReportToJson(report));
   return report;

@@ -179,7 +179,7 @@ class StageRunner {
         FingerprintOf(previous_ + "|" + stage + "|" + inputs + "|" + stage_options.dump());
     previous_ = fp;
     Json entry = {{"stage", stage}};
-    if (manifest_.IsUpToDate(stage, fp, StageOutputs(ws_, stage))) {
+    if (manifest_.IsUpToDate(stage, fp, StageOutputs(ws_, stage)) && OutputsConsistent(stage)) {
       const StageRecord* r = manifest_.Find(stage);
       entry["status"] = "skipped (up to date)";
       entry["time_s"] = r->time_s;
@@ -217,6 +217,25 @@ class StageRunner {
   }
 
  private:
+  // The render's two files are one render's (a process killed between their
+  // writes, or between the register stage's two renames, leaves a PNG of one
+  // render beside the JSON of another): else the stage is redone.
+  bool OutputsConsistent(const std::string& stage) {
+    if (stage != "render") return true;
+    std::string why;
+    try {
+      if (NadirImageMatches(ReadJsonFile(ws_ / "nadir.json"), (ws_ / "nadir.png").string(), &why))
+        return true;
+    } catch (const std::exception& e) {
+      why = e.what();
+    }
+    const std::string w = "nadir.png is not the render nadir.json describes (" + why +
+                          "): the render stage is redone";
+    LogWarning(w);
+    report_->warnings.push_back(w);
+    return false;
+  }
+
   fs::path ws_;
   Manifest manifest_;
   RunReport* report_;
@@ -357,8 +376,12 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
                                 const ProgressCallback& progress) {
   return Guarded(o, /*with_reconstruct=*/true, satellite, ws, [&](RunReport* report) {
     // The satellite raster checked before any COLMAP minutes are spent: a
-    // raster GDAL cannot read, or one without a geotransform or CRS, is exit 3 naming it.
-    GeoRaster::Open(satellite.string());
+    // raster GDAL cannot read, one without a geotransform or CRS, or one that
+    // does not cover the photos' GPS, is exit 3 naming it.
+    const std::unique_ptr<GeoRaster> raster = GeoRaster::Open(satellite.string());
+    if (o.use_gps_prior) {
+      CheckSatelliteCoversPhotos(*raster, GpsOfPhotos(PhotoFiles(images_dir)), &report->warnings);
+    }
     StageRunner runner(o, ws, report);
     // Canonical, so that the same photos reached through a link are the same input.
     const fs::path images = fs::weakly_canonical(images_dir);
@@ -390,7 +413,10 @@ PipelineResult RunWholePipeline(const PipelineOptions& o, const fs::path& images
 PipelineResult RunGeorefPipeline(const PipelineOptions& o, const fs::path& satellite,
                                  const fs::path& ws, const ProgressCallback& progress) {
   return Guarded(o, /*with_reconstruct=*/false, satellite, ws, [&](RunReport* report) {
-    GeoRaster::Open(satellite.string());  // checked before the render (exit 3 naming it)
+    // Checked before the render (exit 3 naming it), and against the GPS the
+    // reconstruction used.
+    const std::unique_ptr<GeoRaster> raster = GeoRaster::Open(satellite.string());
+    if (o.use_gps_prior) CheckSatelliteCoversPhotos(*raster, GpsOfWorkspace(ws), &report->warnings);
     StageRunner runner(o, ws, report);
     // The reconstruction is an input here: fingerprint what it left.
     runner.Run("inputs",

@@ -197,6 +197,7 @@ Json RunRegisterStage(const PipelineOptions& o, const fs::path& satellite, const
   const auto raster = GeoRaster::Open(satellite.string());
   std::string source;
   NadirView view = ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
+  CheckNadirImageMatches((ws / "nadir.json").string(), (ws / "nadir.png").string());
   Json notes = Json::object();
   RegistrationHints hints = HintsForRender(o, ws, view, *raster, &notes);
   IndexCacheOptions cache;

@@ -10,12 +10,25 @@
 #include "core/nadir_view.h"
 #include "georef/export.h"
 #include "georef/georef.h"
+#include "georef/gps_coverage.h"
 #include "pipeline/pipeline.h"
 #include "pipeline/report.h"
 
 namespace geoalign {
 
 Json ReconstructStageFigures(const ReconstructReport& report);
+
+// The satellite raster against the photos' GPS, before any stage
+// (pipeline/satellite_check.cc): the positions of the photos' EXIF GPS
+// (`run`), or of WS/reconstruct.json's images when its GPS prior was usable
+// (`georef`; none when it was not: the registration does not use that GPS).
+std::vector<GpsPosition> GpsOfPhotos(const std::vector<std::filesystem::path>& photos);
+std::vector<GpsPosition> GpsOfWorkspace(const std::filesystem::path& ws);
+// Throws BadInput naming the raster when it does not cover the positions'
+// area (georef/gps_coverage.h); logs and adds to `warnings` when only some
+// positions lie outside it.
+void CheckSatelliteCoversPhotos(const GeoRaster& raster, const std::vector<GpsPosition>& positions,
+                                std::vector<std::string>* warnings);
 
 Json RenderStageOptionsJson(const PipelineOptions& o);
 // Renders the workspace's levelled model straight down into `png` (and the

@@ -195,6 +195,7 @@ void WriteNadirRender(const std::string& png_path, const NadirRenderResult& resu
   const std::string json_path = fs::path(png_path).replace_extension(".json").string();
   Json j = JsonFromNadirView(result.view, result.frame, result.source);
   if (!result.options.is_null()) j["options"] = result.options;
+  j["image"] = NadirImageJson(png_path);  // which PNG this JSON is of (a kill between the two)
   WriteJsonFileAtomic(json_path, j);
 }
 

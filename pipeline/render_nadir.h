@@ -43,8 +43,9 @@ Json JsonFromNadirRenderRequest(const NadirRenderRequest& request);
 // Throws Error(kBadInput) for unreadable inputs, Error(kUsage) for a bad view.
 NadirRenderResult RenderNadir(const NadirRenderRequest& request, const ProgressCallback& progress);
 
-// IMG.png and IMG.json beside it (same stem): the view (core/nadir_view.h)
-// and the effective options.
+// IMG.png and IMG.json beside it (same stem): the view (core/nadir_view.h),
+// the effective options and the PNG's size and hash (NadirImageJson), the
+// PNG first, then the JSON (each atomically).
 void WriteNadirRender(const std::string& png_path, const NadirRenderResult& result);
 
 }  // namespace geoalign

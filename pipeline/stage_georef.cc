@@ -166,6 +166,7 @@ Json RunExportStage(const PipelineOptions& o, const fs::path&, const fs::path& w
 
   std::string source;
   const NadirView nadir = ReadNadirViewJson((ws / "nadir.json").string(), nullptr, &source);
+  CheckNadirImageMatches((ws / "nadir.json").string(), (ws / "nadir.png").string());
   WriteFootprintGeoJson((out / "footprint.geojson").string(), RenderFootprint(nadir, g),
                         {{"source", source}, {"epsg", g.epsg}});
   cv::Mat bgra = cv::imread((ws / "nadir.png").string(), cv::IMREAD_UNCHANGED);

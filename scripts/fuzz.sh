@@ -35,14 +35,14 @@ flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recov
 # The readers and what they need of core/ (no other library).
 json="core/json_io.cc core/transforms.cc core/file_util.cc core/error.cc core/log.cc"
 declare -A sources=(
-  [ply]="core/ply_io.cc core/huge_pages.cc core/file_util.cc core/error.cc"
+  [ply]="core/ply_io.cc core/huge_pages.cc core/cancel.cc core/file_util.cc core/error.cc"
   [nadir_json]="core/nadir_view.cc $json"
   [exif]="reconstruct/exif.cc core/log.cc core/error.cc"
   [colmap_model]="reconstruct/colmap_model.cc core/camera.cc core/transforms.cc core/file_util.cc core/error.cc"
   [workspace_json]="reconstruct/workspace.cc reconstruct/colmap_model.cc reconstruct/gps_prior.cc
     georef/georef.cc georef/crs.cc georef/gdal_util.cc georef/raster.cc georef/dem.cc
     georef/geodesy.cc georef/dem_tilt.cc core/camera.cc core/umeyama.cc
-    core/ply_io.cc core/huge_pages.cc core/nadir_view.cc $json"
+    core/ply_io.cc core/huge_pages.cc core/cancel.cc core/nadir_view.cc $json"
 )
 declare -A libs=(
   [exif]="-lexiv2"

@@ -124,3 +124,43 @@ TEST(Stopwatch, CountsUpFromZero) {
 
 }  // namespace
 }  // namespace geoalign
+
+namespace geoalign {
+namespace {
+
+// A render's PNG and JSON are two files: a JSON beside the PNG of another
+// render (a kill between the two writes) is told by the PNG's size and hash.
+TEST(NadirImage, TheJsonOfAnotherRendersPngIsTold) {
+  const std::filesystem::path dir = std::filesystem::path(GEOALIGN_TEST_TMP_DIR) / "nadir_image";
+  std::filesystem::create_directories(dir);
+  const std::string png = (dir / "n.png").string(), json_path = (dir / "n.json").string();
+  NadirView v;
+  v.width = 4;
+  v.height = 3;
+  WriteFileAtomic(png, "the first render's bytes");
+  Json json = JsonFromNadirView(v, "leveled", "points");
+  json["image"] = NadirImageJson(png);
+  WriteJsonFileAtomic(json_path, json);
+  std::string why;
+  EXPECT_TRUE(NadirImageMatches(json, png, &why)) << why;
+  EXPECT_NO_THROW(CheckNadirImageMatches(json_path, png));
+  // The next render's PNG (other size), then one of the same size.
+  WriteFileAtomic(png, "the second render's bytes, longer");
+  EXPECT_FALSE(NadirImageMatches(json, png, &why));
+  EXPECT_NE(why.find("bytes"), std::string::npos) << why;
+  geoalign::testing::ExpectBadInput([&] { CheckNadirImageMatches(json_path, png); }, png,
+                                    "interrupted between its two files");
+  WriteFileAtomic(png, "the first render's bytez");
+  EXPECT_FALSE(NadirImageMatches(json, png, &why));
+  // Back to the first: they match again.
+  WriteFileAtomic(png, "the first render's bytes");
+  EXPECT_TRUE(NadirImageMatches(json, png, &why)) << why;
+  // A JSON written before the block existed is taken as it is.
+  EXPECT_TRUE(NadirImageMatches(JsonFromNadirView(v), png, &why));
+  std::filesystem::remove(png);
+  EXPECT_FALSE(NadirImageMatches(json, png, &why));
+  EXPECT_EQ(why, "missing");
+}
+
+}  // namespace
+}  // namespace geoalign

@@ -6,11 +6,15 @@
 #include <unistd.h>
 
 #include <atomic>
+#include <chrono>
 #include <csignal>
 #include <cstdint>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <random>
 #include <string>
+#include <thread>
 
 #include <gtest/gtest.h>
 
@@ -20,8 +24,10 @@
 #include "core/json_io.h"
 #include "core/parallel.h"
 #include "core/ply_io.h"
+#include "core/timer.h"
 #include "core/workspace_lock.h"
 #include "tests/expect_bad_input.h"
+#include "tests/stale_lock.h"
 
 namespace geoalign {
 namespace {
@@ -162,15 +168,8 @@ TEST(WorkspaceLock, ASecondProcessIsRefusedNamingTheHolder) {
 
 TEST(WorkspaceLock, AStaleLockOfADeadProcessIsTakenOver) {
   const fs::path ws = TestDir("stale");
-  const pid_t child = fork();
-  if (child == 0) {
-    const WorkspaceLock lock(ws, "doomed");
-    kill(getpid(), SIGKILL);
-    _exit(0);
-  }
-  int status = 0;
-  waitpid(child, &status, 0);
-  ASSERT_TRUE(WIFSIGNALED(status));
+  const pid_t child = geoalign::testing::LeaveStaleLock(ws, "doomed");
+  ASSERT_GT(child, 0) << "the lock holder did not die by SIGKILL";
   ASSERT_TRUE(fs::exists(WorkspaceLock::LockPath(ws)));
   const WorkspaceLock lock(ws, "run");
   EXPECT_NE(lock.took_over().find("pid " + std::to_string(child)), std::string::npos)
@@ -218,6 +217,65 @@ TEST(Cancel, AParallelLoopStopsAtTheNextChunkAfterTheFlag) {
   ParallelFor(
       0, 1000, [&](int64_t, int) { ++calls; }, 2, 10);
   EXPECT_EQ(calls.load(), 1000);
+}
+
+// A binary PLY is read in blocks of about 8 MB: the flag is looked at before
+// each, so a read that was asked to stop does not go through the file.
+TEST(Cancel, APlyReadLooksAtTheFlagBetweenBlocks) {
+  const fs::path d = TestDir("ply_blocks");
+  PointCloud c;
+  c.positions.assign(1200000, Eigen::Vector3d(1, 2, 3));  // 14 MB: two blocks
+  WritePointsPly((d / "p.ply").string(), c);
+  ClearInterruptForTesting();
+  EXPECT_EQ(ReadPointsPly((d / "p.ply").string()).size(), c.size());
+  RequestInterruptForTesting(SIGINT);
+  try {
+    ReadPointsPly((d / "p.ply").string());
+    ADD_FAILURE() << "read through the flag";
+  } catch (const Interrupted& e) {
+    EXPECT_NE(std::string(e.what()).find("reading " + (d / "p.ply").string()), std::string::npos)
+        << e.what();
+  }
+  ClearInterruptForTesting();
+}
+
+// SIGINT (through the handler the CLI installs) during a long ASCII read:
+// the reader stops within 65536 rows, not at the end of the file.
+TEST(Cancel, SigintDuringALongPlyReadStopsItPromptly) {
+  const fs::path d = TestDir("ply_sigint");
+  PointCloud c;
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(-1000, 1000);
+  for (int i = 0; i < 600000; ++i) c.positions.emplace_back(u(rng), u(rng), u(rng));
+  PlyWriteOptions ascii;
+  ascii.binary = false;
+  const std::string path = (d / "ascii.ply").string();
+  WritePointsPly(path, c, {}, ascii);
+  ClearInterruptForTesting();
+  Stopwatch full;
+  ASSERT_EQ(ReadPointsPly(path).size(), c.size());
+  const double full_s = full.Seconds();
+  ASSERT_GT(full_s, 0.05) << "too quick a read to interrupt";
+  InstallInterruptHandlers();
+  Stopwatch watch;
+  std::thread sender([&] {
+    std::this_thread::sleep_for(std::chrono::duration<double>(full_s / 4));
+    kill(getpid(), SIGINT);
+  });
+  bool interrupted = false;
+  try {
+    ReadPointsPly(path);
+  } catch (const Interrupted&) {
+    interrupted = true;
+  }
+  const double stopped_s = watch.Seconds();
+  sender.join();
+  std::signal(SIGINT, SIG_DFL);
+  ClearInterruptForTesting();
+  EXPECT_TRUE(interrupted) << "the read ended without stopping";
+  std::printf("ASCII PLY of %zu points: read in %.2f s, stopped %.3f s after SIGINT\n", c.size(),
+              full_s, stopped_s - full_s / 4);
+  EXPECT_LT(stopped_s, full_s / 4 + full_s / 4) << "the read went on after SIGINT";
 }
 
 }  // namespace

@@ -346,22 +346,8 @@ TEST_F(Pipeline, CoarseRenderIsRenderedAgainAtTheSatellitesResolution) {
   }
 }
 
-TEST_F(Pipeline, SatelliteThatDoesNotCoverTheFlightIsRejectedWithTheReason) {
-  ASSERT_EQ(run_.code, 0) << run_.out;
-  const fs::path other =
-      fs::path(GEOALIGN_SHARED_DATA_DIR) / "naip_minnesota" / "naip_20200831.tif";
-  if (!fs::exists(other)) GTEST_SKIP() << "needs ../shared/data/naip_minnesota";
-  const fs::path ws = Root() / "ws_outside";
-  fs::remove_all(ws);
-  fs::copy(Ws(), ws, fs::copy_options::recursive);
-  const Result r = RunCli("run --images " + Q(Survey() / "images") + " --satellite " + Q(other) +
-                          " --out " + Q(ws));
-  EXPECT_EQ(r.code, 4) << r.out;
-  EXPECT_NE(r.out.find("outside the satellite raster"), std::string::npos) << r.out;
-  EXPECT_FALSE(fs::exists(ws / "georef.json"));
-  EXPECT_FALSE(fs::exists(ws / "outputs" / "cameras.csv"));
-  EXPECT_EQ(ReadJsonFile(ws / "outputs" / "report.json")["status"], "rejected");
-}
+// A satellite of another place: tests/pipeline/reliability_test.cc
+// (ASatelliteOfElsewhereIsBadInputBeforeAnyStage, exit 3 before any stage).
 
 }  // namespace
 }  // namespace geoalign

@@ -11,15 +11,19 @@
 #include <functional>
 #include <limits>
 #include <map>
+#include <random>
 #include <sstream>
 #include <string>
 
 #include <gtest/gtest.h>
 
 #include "core/json_io.h"
+#include "core/nadir_view.h"
+#include "core/ply_io.h"
 #include "core/workspace_lock.h"
 #include "pipeline/pipeline.h"
 #include "tests/pipeline/pipeline_fixture.h"
+#include "tests/stale_lock.h"
 
 namespace geoalign {
 namespace {
@@ -150,15 +154,8 @@ TEST_F(Pipeline, OneWriterPerWorkspace) {
     EXPECT_TRUE(Georeference(ws) == before) << "the refused run changed the workspace";
   }
   // A lock left by a process that died (a SIGKILLed run): taken over, and said so.
-  const pid_t child = fork();
-  if (child == 0) {
-    const WorkspaceLock held(ws, "doomed");
-    kill(getpid(), SIGKILL);
-    _exit(0);
-  }
-  int status = 0;
-  waitpid(child, &status, 0);
-  ASSERT_TRUE(WIFSIGNALED(status));
+  const pid_t child = geoalign::testing::LeaveStaleLock(ws, "doomed");
+  ASSERT_GT(child, 0) << "the lock holder did not die by SIGKILL";
   ASSERT_TRUE(fs::exists(WorkspaceLock::LockPath(ws)));
   const CliResult after = RunCli(RunArgs(Survey() / "images", ws));
   EXPECT_EQ(after.code, 0) << after.out;
@@ -223,6 +220,146 @@ TEST_F(Pipeline, SigtermStopsGeorefWith143) {
   EXPECT_FALSE(fs::exists(ws / "register.json"));
   EXPECT_FALSE(fs::exists(ws / "georef.json"));
   EXPECT_EQ(ReadJsonFile(ws / "outputs" / "report.json")["status"], "interrupted");
+}
+
+fs::path ElsewhereRaster() {
+  return fs::path(GEOALIGN_SHARED_DATA_DIR) / "naip_minnesota" / "naip_20200831.tif";
+}
+
+// A satellite raster of another place (Minnesota, for a flight in Colorado):
+// bad input naming it and saying how far the photos are, before any stage
+// (no COLMAP minute) and without touching a finished workspace.
+TEST_F(Pipeline, ASatelliteOfElsewhereIsBadInputBeforeAnyStage) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path other = ElsewhereRaster();
+  if (!fs::exists(other)) GTEST_SKIP() << "needs ../shared/data/naip_minnesota";
+  const fs::path fresh = Root() / "ws_elsewhere";
+  fs::remove_all(fresh);
+  const std::string images = Q(Survey() / "images");
+  const CliResult run =
+      RunCli("run --images " + images + " --satellite " + Q(other) + " --out " + Q(fresh));
+  EXPECT_EQ(run.code, 3) << run.out;
+  EXPECT_NE(run.out.find("error: " + other.string() + ": does not cover the photos"),
+            std::string::npos)
+      << run.out;
+  EXPECT_NE(run.out.find(" km from the raster"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("--no-gps-prior"), std::string::npos) << run.out;
+  EXPECT_FALSE(fs::exists(fresh / "colmap")) << "reconstruction started";
+  EXPECT_FALSE(fs::exists(fresh / "reconstruct.json"));
+
+  const fs::path ws = CopyOfWs("ws_elsewhere_georef");
+  const auto before = Georeference(ws);
+  const CliResult georef = RunCli("georef --workspace " + Q(ws) + " --satellite " + Q(other));
+  EXPECT_EQ(georef.code, 3) << georef.out;
+  EXPECT_NE(georef.out.find(other.string() + ": does not cover the photos"), std::string::npos)
+      << georef.out;
+  EXPECT_TRUE(Georeference(ws) == before) << "the refused georef changed the workspace";
+  EXPECT_TRUE(fs::exists(ws / "nadir.png"));
+
+  const fs::path located = Root() / "locate_elsewhere";
+  fs::remove_all(located);
+  const CliResult locate =
+      RunCli("locate --images " + images + " --satellite " + Q(other) + " --out " + Q(located));
+  EXPECT_EQ(locate.code, 3) << locate.out;
+  EXPECT_NE(locate.out.find(other.string() + ": does not cover the photos"), std::string::npos)
+      << locate.out;
+  EXPECT_FALSE(fs::exists(located / "locations.csv"));
+}
+
+// The user says the GPS is wrong (--no-gps-prior): the raster is not held
+// against it, and the run goes on to the reconstruction (stopped there).
+TEST_F(Pipeline, WithoutTheGpsPriorTheRasterIsNotCheckedAgainstTheGps) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path other = ElsewhereRaster();
+  if (!fs::exists(other)) GTEST_SKIP() << "needs ../shared/data/naip_minnesota";
+  const fs::path ws = Root() / "ws_elsewhere_nogps";
+  fs::remove_all(ws);
+  const SignalledRun r =
+      RunAndSignal("run --json-progress --no-gps-prior --images " + Q(Survey() / "images") +
+                       " --satellite " + Q(other) + " --out " + Q(ws),
+                   {"\"stage\":\"reconstruct"}, SIGINT);
+  ASSERT_TRUE(r.sent) << "the run never reached the reconstruction";
+  ASSERT_TRUE(WIFEXITED(r.status));
+  EXPECT_EQ(WEXITSTATUS(r.status), 130);
+}
+
+// SIGINT while locate registers the photos: it stops between photos, with
+// nothing of its four outputs written.
+TEST_F(Pipeline, SigintDuringLocateStopsBetweenPhotosWith130) {
+  ASSERT_EQ(synth_.code, 0) << synth_.out;
+  const fs::path out = Root() / "locate_sigint";
+  fs::remove_all(out);
+  const SignalledRun r =
+      RunAndSignal("locate --json-progress --images " + Q(Survey() / "images") + " --satellite " +
+                       Q(Survey() / "satellite.tif") + " --out " + Q(out),
+                   {"\"stage\":\"locate\""}, SIGINT, 0.5);
+  ASSERT_TRUE(r.sent) << "locate ended before the signal";
+  ASSERT_TRUE(WIFEXITED(r.status)) << "killed by the signal instead of stopping";
+  EXPECT_EQ(WEXITSTATUS(r.status), 130);
+  EXPECT_LT(r.after_signal_s, 10.0);
+  for (const char* f : {"locations.csv", "locations.geojson", "locate.json", "report.html"}) {
+    EXPECT_FALSE(fs::exists(out / f)) << f;
+  }
+}
+
+// SIGINT while merge reads a large splat model (ASCII, seconds to parse):
+// exit 130 and nothing in the output folder.
+TEST_F(Pipeline, SigintDuringMergeWritesNothingAndExits130) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path a = CopyOfWs("ws_merge_a"), b = CopyOfWs("ws_merge_b");
+  GaussianSplats s;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-50.0f, 50.0f);
+  for (int i = 0; i < 300000; ++i) {
+    s.positions.insert(s.positions.end(), {u(rng), u(rng), 0.01f * u(rng)});
+    s.sh.insert(s.sh.end(), {0.1f, 0.2f, 0.3f});
+    s.opacity_logit.push_back(1.0f);
+    s.log_scales.insert(s.log_scales.end(), {-2.0f, -2.0f, -3.0f});
+    s.rotations.insert(s.rotations.end(), {1, 0, 0, 0});
+  }
+  PlyWriteOptions ascii;
+  ascii.binary = false;
+  WriteSplatsPly((b / "splats.ply").string(), s, {}, ascii);
+  const fs::path out = Root() / "merged_sigint";
+  fs::remove_all(out);
+  const SignalledRun r =
+      RunAndSignal("merge --json-progress --workspaces " + Q(a) + " " + Q(b) + " --out " + Q(out),
+                   {"merge: residual"}, SIGINT, 0.1);
+  ASSERT_TRUE(r.sent) << "merge ended before the signal";
+  ASSERT_TRUE(WIFEXITED(r.status)) << "killed by the signal instead of stopping";
+  EXPECT_EQ(WEXITSTATUS(r.status), 130);
+  std::error_code ec;
+  EXPECT_TRUE(!fs::exists(out) || fs::is_empty(out, ec)) << "merge wrote part of its outputs";
+}
+
+// The PNG of another render beside nadir.json (what a kill between the
+// render's two files, or the register stage's two renames, leaves): the
+// render stage is redone, never registered through the wrong view.
+TEST_F(Pipeline, ARenderPngOfAnotherRenderIsRenderedAgain) {
+  ASSERT_EQ(run_.code, 0) << run_.out;
+  const fs::path ws = CopyOfWs("ws_pair");
+  const fs::path other = Root() / "pair_other.png";
+  const CliResult render =
+      RunCli("render --workspace " + Q(ws) + " --width 240 --height 180 --out " + Q(other));
+  ASSERT_EQ(render.code, 0) << render.out;
+  fs::copy_file(other, ws / "nadir.png", fs::copy_options::overwrite_existing);
+  std::string why;
+  ASSERT_FALSE(
+      NadirImageMatches(ReadJsonFile(ws / "nadir.json"), (ws / "nadir.png").string(), &why));
+  const CliResult r =
+      RunCli("georef --workspace " + Q(ws) + " --satellite " + Q(Survey() / "satellite.tif"));
+  ASSERT_EQ(r.code, 0) << r.out;
+  const Json report = ReadJsonFile(ws / "outputs" / "report.json");
+  bool rendered = false;
+  for (const auto& st : report["stages"])
+    rendered |= st["stage"] == "render" && st["status"] == "done";
+  EXPECT_TRUE(rendered) << report["stages"].dump();
+  EXPECT_NE(report["warnings"].dump().find("nadir.png is not the render nadir.json describes"),
+            std::string::npos)
+      << report["warnings"].dump();
+  EXPECT_TRUE(NadirImageMatches(ReadJsonFile(ws / "nadir.json"), (ws / "nadir.png").string(), &why))
+      << why;
+  EXPECT_NE(ReadNadirViewJson((ws / "nadir.json").string()).width, 240);
 }
 
 }  // namespace
