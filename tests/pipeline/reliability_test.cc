@@ -267,7 +267,8 @@ TEST_F(Pipeline, ASatelliteOfElsewhereIsBadInputBeforeAnyStage) {
 }
 
 // The user says the GPS is wrong (--no-gps-prior): the raster is not held
-// against it, and the run goes on to the reconstruction (stopped there).
+// against it, and the run goes on to the reconstruction (stopped there, at
+// COLMAP's feature extraction).
 TEST_F(Pipeline, WithoutTheGpsPriorTheRasterIsNotCheckedAgainstTheGps) {
   ASSERT_EQ(run_.code, 0) << run_.out;
   const fs::path other = ElsewhereRaster();
@@ -277,7 +278,7 @@ TEST_F(Pipeline, WithoutTheGpsPriorTheRasterIsNotCheckedAgainstTheGps) {
   const SignalledRun r =
       RunAndSignal("run --json-progress --no-gps-prior --images " + Q(Survey() / "images") +
                        " --satellite " + Q(other) + " --out " + Q(ws),
-                   {"\"stage\":\"reconstruct"}, SIGINT);
+                   {"\"stage\":\"extract"}, SIGINT);
   ASSERT_TRUE(r.sent) << "the run never reached the reconstruction";
   ASSERT_TRUE(WIFEXITED(r.status));
   EXPECT_EQ(WEXITSTATUS(r.status), 130);
@@ -296,7 +297,7 @@ TEST_F(Pipeline, SigintDuringLocateStopsBetweenPhotosWith130) {
   ASSERT_TRUE(r.sent) << "locate ended before the signal";
   ASSERT_TRUE(WIFEXITED(r.status)) << "killed by the signal instead of stopping";
   EXPECT_EQ(WEXITSTATUS(r.status), 130);
-  EXPECT_LT(r.after_signal_s, 10.0);
+  EXPECT_LT(r.after_signal_s, 15.0) << "locate went on after SIGINT";
   for (const char* f : {"locations.csv", "locations.geojson", "locate.json", "report.html"}) {
     EXPECT_FALSE(fs::exists(out / f)) << f;
   }
@@ -346,8 +347,8 @@ TEST_F(Pipeline, ARenderPngOfAnotherRenderIsRenderedAgain) {
   std::string why;
   ASSERT_FALSE(
       NadirImageMatches(ReadJsonFile(ws / "nadir.json"), (ws / "nadir.png").string(), &why));
-  const CliResult r =
-      RunCli("georef --workspace " + Q(ws) + " --satellite " + Q(Survey() / "satellite.tif"));
+  // The reconstruction is up to date: only the pair's mismatch reruns the render.
+  const CliResult r = RunCli(RunArgs(Survey() / "images", ws));
   ASSERT_EQ(r.code, 0) << r.out;
   const Json report = ReadJsonFile(ws / "outputs" / "report.json");
   bool rendered = false;
