@@ -10,9 +10,20 @@
 // fixes within 2 sigma_m of the truth (the error bars' calibration), time
 // per photo.
 //
+// Beside each tier, timed in the same run, the field's plain baseline (the
+// quadcopter report's method, OpenCV only, every photo on its own): CLAHE on
+// the photo and on the satellite window of the same prior (gps: the photo's
+// EXIF GPS with --gps-radius-m; denied: the area prior, for every photo), both
+// brought to one ground resolution from the flight's nominal altitude and the
+// EXIF focal, ORB (4000 photo / 5000 window features), Hamming kNN 2 with
+// ratio 0.8, a RANSAC homography (5 px), located with >= 15 inliers and the
+// photo centre inside the window; the photo centre through the homography and
+// the raster's geotransform is the fix (its error against the camera
+// position, as for geoalign).
+//
 //   bench_locate [--images N] [--gps-noise-m S] [--gps-radius-m R] [--seed S]
 //                [--tiers gps,denied] [--survey DIR (reuse)] [--out DIR] [--threads T]
-//                [--resection] [--xmp none|dji]
+//                [--resection] [--xmp none|dji] [--no-baseline]
 // A bad-GNSS tier: --gps-noise-m 25 --gps-radius-m 90 (the window about 3
 // sigma of the noise); an attitude tier: --xmp dji (gimbal angles and
 // RelativeAltitude in the photos, with their noise and bias).
@@ -28,11 +39,17 @@
 #include <string>
 #include <vector>
 
+#include <opencv2/calib3d.hpp>
+#include <opencv2/features2d.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
 #include "core/json_io.h"
 #include "georef/dem.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
 #include "locate/locate.h"
+#include "register/image_util.h"
 #include "synth/survey.h"
 
 using namespace geoalign;
@@ -50,6 +67,7 @@ struct BenchArgs {
   std::string out = "/tmp/bench_locate";
   int threads = 0;
   bool resection = false;
+  bool baseline = true;      // --no-baseline: geoalign only
   std::string xmp = "none";  // synth --xmp: "dji" writes gimbal attitude and RelativeAltitude
 };
 
@@ -65,6 +83,11 @@ BenchArgs ParseArgs(int argc, char** argv) {
     const std::string k = argv[i];
     if (k == "--resection") {
       a.resection = true;
+      --i;
+      continue;
+    }
+    if (k == "--no-baseline") {
+      a.baseline = false;
       --i;
       continue;
     }
@@ -132,6 +155,132 @@ const Json& TruthOf(const Json& truth, const std::string& name) {
   std::exit(1);
 }
 
+// The field's plain baseline (see the top): ORB + homography per photo.
+struct OrbBaseline {
+  cv::Ptr<cv::ORB> photo_orb = cv::ORB::create(4000);
+  cv::Ptr<cv::ORB> window_orb = cv::ORB::create(5000);
+  cv::Ptr<cv::CLAHE> clahe = cv::createCLAHE(2.0, cv::Size(8, 8));
+  cv::BFMatcher matcher{cv::NORM_HAMMING};
+
+  cv::Mat Equalised(const cv::Mat& bgr) const {
+    cv::Mat grey = bgr.channels() == 3 ? GreyOf(bgr) : bgr, out;
+    clahe->apply(grey, out);
+    return out;
+  }
+
+  // The satellite window (full-resolution pixels, clamped to the raster)
+  // reaching `reach_px` around `prior_px`; empty when too small.
+  static cv::Rect WindowAround(const GeoRaster& sat, const Eigen::Vector2d& prior_px,
+                               double reach_px) {
+    const int x0 = std::max(0, static_cast<int>(std::floor(prior_px.x() - reach_px)));
+    const int y0 = std::max(0, static_cast<int>(std::floor(prior_px.y() - reach_px)));
+    const int x1 = std::min(sat.Width(), static_cast<int>(std::ceil(prior_px.x() + reach_px)));
+    const int y1 = std::min(sat.Height(), static_cast<int>(std::ceil(prior_px.y() + reach_px)));
+    if (x1 - x0 < 32 || y1 - y0 < 32) return {};
+    return {x0, y0, x1 - x0, y1 - y0};
+  }
+
+  // The satellite pixel the photo's centre lands on; false when a gate fails.
+  // Both images are brought to work_gsd = max(photo GSD, half the satellite's).
+  bool Locate(const cv::Mat& photo, double photo_gsd_m, const GeoRaster& sat,
+              const Eigen::Vector2d& prior_px, double radius_m, Eigen::Vector2d* sat_px) const {
+    const double sat_gsd = sat.GroundGsdAt(prior_px);
+    const double work_gsd = std::max(photo_gsd_m, sat_gsd / 2);
+    const double reach_m = radius_m + 0.5 * std::hypot(photo.cols, photo.rows) * photo_gsd_m;
+    const cv::Rect r = WindowAround(sat, prior_px, reach_m / sat_gsd);
+    if (r.empty()) return false;
+    const double up = sat_gsd / work_gsd, down = photo_gsd_m / work_gsd;
+    cv::Mat window = MatFromImageU8(sat.Read(r.x, r.y, r.width, r.height, r.width, r.height).image);
+    cv::resize(window, window, cv::Size(), up, up, cv::INTER_LINEAR);
+    cv::Mat query;
+    cv::resize(photo, query, cv::Size(), down, down, cv::INTER_AREA);
+    std::vector<cv::KeyPoint> query_kp, window_kp;
+    cv::Mat query_desc, window_desc;
+    photo_orb->detectAndCompute(Equalised(query), cv::noArray(), query_kp, query_desc);
+    window_orb->detectAndCompute(Equalised(window), cv::noArray(), window_kp, window_desc);
+    if (query_kp.size() < 15 || window_kp.size() < 15) return false;
+    std::vector<std::vector<cv::DMatch>> knn;
+    matcher.knnMatch(query_desc, window_desc, knn, 2);
+    std::vector<cv::Point2f> from_query, from_window;
+    from_query.reserve(knn.size());
+    from_window.reserve(knn.size());
+    for (const auto& m : knn) {
+      if (m.size() == 2 && m[0].distance < 0.8f * m[1].distance) {
+        from_query.push_back(query_kp[m[0].queryIdx].pt);
+        from_window.push_back(window_kp[m[0].trainIdx].pt);
+      }
+    }
+    if (from_query.size() < 15) return false;
+    cv::Mat inliers;
+    cv::theRNG().state = 1;  // reproducible, whatever ran before
+    const cv::Mat window_from_query =
+        cv::findHomography(from_query, from_window, cv::RANSAC, 5.0, inliers);
+    if (window_from_query.empty() || cv::countNonZero(inliers) < 15) return false;
+    // Pixel centres: OpenCV's resize keeps corner coordinates (index + 0.5) in proportion.
+    const std::vector<cv::Point2f> centre{
+        cv::Point2f(static_cast<float>(0.5 * photo.cols * down - 0.5),
+                    static_cast<float>(0.5 * photo.rows * down - 0.5))};
+    std::vector<cv::Point2f> mapped;
+    cv::perspectiveTransform(centre, mapped, window_from_query);
+    const cv::Point2f c = mapped[0];
+    if (!(c.x >= 0 && c.y >= 0 && c.x < window.cols && c.y < window.rows)) return false;
+    *sat_px = Eigen::Vector2d(r.x + (c.x + 0.5) / up - 0.5, r.y + (c.y + 0.5) / up - 0.5);
+    return true;
+  }
+};
+
+struct BaselineFigures {
+  std::vector<double> errors;  // of the located photos, horizontal m
+  int photos = 0, located = 0, wrong = 0;
+  double cpu_s = 0;
+};
+
+// The baseline on every photo of the survey with the tier's prior.
+BaselineFigures RunBaseline(const std::string& tier, const fs::path& survey, const Json& truth,
+                            const GeoRaster& satellite, const BenchArgs& a) {
+  OrbBaseline orb;
+  // The flight's nominal height over the EXIF focal (what a pilot knows).
+  const double photo_gsd_m =
+      truth["flight"]["altitude_m"].get<double>() / truth["camera"]["params"][0].get<double>();
+  const std::vector<fs::path> photos = ListPhotos(survey / "images");
+  BaselineFigures f;
+  f.errors.reserve(photos.size());
+  for (const fs::path& path : photos) {
+    const Json& t = TruthOf(truth, path.filename().string());
+    ++f.photos;
+    LatLon prior{truth["origin"]["lat"].get<double>(), truth["origin"]["lon"].get<double>()};
+    double radius_m = 300;
+    if (tier == "gps") {
+      if (!t["exif_gps"].is_object()) continue;
+      prior = {t["exif_gps"]["lat"].get<double>(), t["exif_gps"]["lon"].get<double>()};
+      radius_m = a.gps_radius_m;
+    }
+    const double cpu0 = CpuSeconds();
+    const cv::Mat photo = cv::imread(path.string(), cv::IMREAD_COLOR);
+    Eigen::Vector2d sat_px;
+    const bool ok =
+        !photo.empty() &&
+        orb.Locate(photo, photo_gsd_m, satellite,
+                   satellite.PixelFromCrs(satellite.CrsFromWgs84(prior)), radius_m, &sat_px);
+    f.cpu_s += CpuSeconds() - cpu0;
+    if (!ok) continue;
+    const LatLon fix = satellite.Wgs84FromPixel(sat_px);
+    const double e = HorizontalM(t["lat"].get<double>(), t["lon"].get<double>(), fix.lat, fix.lon);
+    f.errors.push_back(e);
+    ++f.located;
+    f.wrong += e > 10.0;
+  }
+  return f;
+}
+
+void PrintBaseline(const BaselineFigures& f) {
+  std::printf(
+      "  ORB+H located %3d/%d (%5.1f%%)  error median %5.2f m  p90 %5.2f m  wrong(>10 m) %d  "
+      "cpu %.2f s/photo\n",
+      f.located, f.photos, f.photos ? 100.0 * f.located / f.photos : 0.0, Percentile(f.errors, 0.5),
+      Percentile(f.errors, 0.9), f.wrong, f.photos ? f.cpu_s / f.photos : 0.0);
+}
+
 void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
              const BenchArgs& a) {
   LocateOptions options;
@@ -180,6 +329,7 @@ void RunTier(const std::string& tier, const fs::path& survey, const Json& truth,
     std::printf("  | GNSS alone: median %5.2f m  p90 %5.2f m", Percentile(gnss, 0.5),
                 Percentile(gnss, 0.9));
   std::printf("\n");
+  if (a.baseline) PrintBaseline(RunBaseline(tier, survey, truth, *satellite, a));
 }
 
 }  // namespace
@@ -189,7 +339,7 @@ int main(int argc, char** argv) {
     std::printf(
         "bench_locate [--images N=30] [--gps-noise-m S=4] [--gps-radius-m R=30] [--seed S=11]\n"
         "             [--tiers gps,denied] [--survey DIR] [--out DIR=/tmp/bench_locate] "
-        "[--threads T] [--resection] [--xmp none|dji]\n");
+        "[--threads T] [--resection] [--xmp none|dji] [--no-baseline]\n");
     return 0;
   }
   const BenchArgs a = ParseArgs(argc, argv);
