@@ -140,7 +140,7 @@ fs::path MakeSurvey(const BenchArgs& a) {
 double Percentile(std::vector<double> v, double q) {
   if (v.empty()) return NAN;
   std::sort(v.begin(), v.end());
-  return v[std::min(v.size() - 1, static_cast<size_t>(q * (v.size() - 1) + 0.5))];
+  return v[std::min(v.size() - 1, static_cast<size_t>(std::lround(q * (v.size() - 1))))];
 }
 
 double HorizontalM(double lat0, double lon0, double lat, double lon) {
