@@ -44,6 +44,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "bench/bench_util.h"
 #include "core/json_io.h"
 #include "georef/dem.h"
 #include "georef/geodesy.h"
@@ -53,6 +54,7 @@
 #include "synth/survey.h"
 
 using namespace geoalign;
+using geoalign::bench::CpuSeconds;
 namespace fs = std::filesystem;
 
 namespace {
@@ -70,12 +72,6 @@ struct BenchArgs {
   bool baseline = true;      // --no-baseline: geoalign only
   std::string xmp = "none";  // synth --xmp: "dji" writes gimbal attitude and RelativeAltitude
 };
-
-double CpuSeconds() {
-  timespec ts;
-  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
-  return ts.tv_sec + 1e-9 * ts.tv_nsec;
-}
 
 BenchArgs ParseArgs(int argc, char** argv) {
   BenchArgs a;
