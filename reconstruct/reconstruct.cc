@@ -7,6 +7,7 @@
 #include <stdexcept>
 
 #include "core/camera.h"
+#include "core/cancel.h"
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/format.h"
@@ -572,8 +573,17 @@ void WeighFocal(ReconstructRun* run) {
     focal.reason = "the photos give no single EXIF focal";
   } else {
     const size_t before = report.stages.size();
-    focal = WeighModelFocal(run->options.colmap_executable, *priors.front(), options,
-                            run->colmap_dir / "focal", run->logs, &model, &report.stages);
+    try {
+      focal = WeighModelFocal(run->options.colmap_executable, *priors.front(), options,
+                              run->colmap_dir / "focal", run->logs, &model, &report.stages);
+    } catch (const Error& e) {
+      // COLMAP's model stands (it is untouched until the weighing succeeds);
+      // an interrupt is not a failure of the weighing.
+      ThrowIfInterrupted("reconstruct");
+      if (e.code() != ExitCode::kNoAnswer) throw;
+      focal.reason = std::string("not weighed: ") + e.what();
+      Warn(&report, "the focal was not weighed against the EXIF's: " + std::string(e.what()));
+    }
     for (size_t i = before; i < report.stages.size(); ++i) {
       report.colmap_time_s += report.stages[i].time_s;
       report.colmap_cpu_time_s += report.stages[i].cpu_time_s;

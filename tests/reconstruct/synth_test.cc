@@ -6,12 +6,15 @@
 #include <sys/wait.h>
 
 #include <chrono>
+#include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <map>
 
 #include <gtest/gtest.h>
 
 #include "core/umeyama.h"
+#include "reconstruct/colmap_model.h"
 #include "reconstruct/reconstruct.h"
 #include "reconstruct/workspace.h"
 #include "test_support.h"
@@ -163,6 +166,49 @@ TEST(ReconstructSynth, OrbitAt270mOverSlopingGroundWithoutGpsIsLevelledWithinPoi
   EXPECT_GT(true_slope, 2.0);
   EXPECT_NEAR(leveling["ground_slope_deg"].get<double>(), true_slope, 0.5);
   EXPECT_LT(tilt, 3.0 * leveling["tilt_sigma_deg"].get<double>());
+}
+
+// The focal (reconstruct/focal.h) on the generated photos, whose EXIF has the
+// focal-plane resolution: the grid's focal ends within 0.5% of the truth
+// whatever COLMAP made of it; the oblique orbit's within 1%.
+TEST(ReconstructSynth, TheFocalEndsNearTheTruthOnAGridAndAnOrbit) {
+  REQUIRE_SYNTH();
+  ASSERT_TRUE(Orbit270().ok) << Orbit270().error;
+  for (const SynthRun* run : {&Synth(), &Orbit270()}) {
+    const double truth = run->truth["camera"]["params"][0].get<double>();
+    const Json& f = run->report["focal"];
+    ASSERT_TRUE(f.is_object());
+    ASSERT_TRUE(f["final_px"].is_number()) << f.dump();
+    EXPECT_EQ(f["prior"]["source"], "exif_focal_plane");
+    const double tolerance = run == &Synth() ? 0.005 : 0.01;
+    EXPECT_LT(std::abs(f["final_px"].get<double>() / truth - 1.0), tolerance) << f.dump();
+    std::cout << "synth focal: COLMAP " << f["colmap_px"] << " -> " << f["final_px"]
+              << " px (truth " << truth << "), " << f["status"] << "\n";
+  }
+}
+
+// A bundle_adjuster that fails leaves COLMAP's own model, with a warning.
+TEST(ReconstructSynth, AFailedFocalWeighingKeepsColmapsModel) {
+  REQUIRE_SYNTH();
+  const fs::path root = testing::FreshTmp("focal_ba_fails");
+  const fs::path colmap = testing::FindOnPath("colmap");
+  const fs::path fake = root / "colmap";
+  std::ofstream(fake) << "#!/bin/sh\nif [ \"$1\" = bundle_adjuster ]; then echo broken >&2; "
+                         "exit 1; fi\nexec '"
+                      << colmap.string() << "' \"$@\"\n";
+  fs::permissions(fake, fs::perms::owner_all);
+  ReconstructOptions o;
+  o.colmap_executable = fake.string();
+  const ReconstructReport r = RunReconstruction(o, Synth().survey / "images", root / "ws");
+  ASSERT_TRUE(r.ok()) << r.reason;
+  EXPECT_EQ(r.focal.status, "not_checked");
+  EXPECT_NE(r.focal.reason.find("not weighed"), std::string::npos) << r.focal.reason;
+  bool warned = false;
+  for (const auto& w : r.warnings) warned = warned || w.find("not weighed") != std::string::npos;
+  EXPECT_TRUE(warned);
+  const ColmapModel model = ReadColmapModel(root / "ws" / "model");
+  ASSERT_EQ(model.cameras.size(), 1u);
+  EXPECT_NEAR(model.cameras[0].params[0], r.focal.colmap_px, 1e-9);
 }
 
 }  // namespace
