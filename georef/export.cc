@@ -56,7 +56,18 @@ std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& im
   out.reserve(images.size());
   std::vector<Eigen::Vector3d> centers;
   centers.reserve(images.size());
-  for (const PosedImage& im : images) centers.push_back(CameraCenter(im));
+  // The cameras' spread error the GPS measured (georef.h's
+  // camera_spread_correction_rel), taken out about its centre in the
+  // levelled frame.
+  const GeorefUncertainty& u = georef.uncertainty;
+  const double pull = 1.0 / (1.0 + u.camera_spread_correction_rel);
+  const Sim3 model_from_leveled = georef.leveled_from_model.Inverse();
+  for (const PosedImage& im : images) {
+    Eigen::Vector3d leveled = georef.leveled_from_model * CameraCenter(im);
+    leveled.head<2>() = u.camera_spread_center_leveled +
+                        pull * (leveled.head<2>() - u.camera_spread_center_leveled);
+    centers.push_back(model_from_leveled * leveled);
+  }
   const std::vector<Eigen::Vector3d> crs = ExactCrsFromModel(georef, centers);
   for (size_t i = 0; i < images.size(); ++i) {
     const PosedImage& im = images[i];
@@ -71,8 +82,8 @@ std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& im
     PosedImage in_enu = im;
     TransformPosedImage(georef.enu_from_model, &in_enu);
     c.yaw_deg = CameraYawDeg(in_enu.cam_from_world);
-    c.sigma_m = georef.uncertainty.HorizontalSigmaM(georef.leveled_from_model * centers[i],
-                                                    georef.scale_m_per_unit);
+    c.sigma_m = georef.uncertainty.CameraSigmaM(georef.leveled_from_model * centers[i],
+                                                georef.scale_m_per_unit);
     out.push_back(std::move(c));
   }
   return out;

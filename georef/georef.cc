@@ -110,14 +110,15 @@ bool GeorefOptions::IsValid(std::string* error) const {
   return true;
 }
 
-double GeorefUncertainty::HorizontalSigmaM(const Eigen::Vector3d& leveled,
-                                           double m_per_unit) const {
+double GeorefUncertainty::CameraSigmaM(const Eigen::Vector3d& leveled, double m_per_unit) const {
   const double height_m = std::max(0.0, leveled.z()) * m_per_unit;
   const double reach_m = (leveled.head<2>() - center_leveled).norm() * m_per_unit;
   const double tilt_m = RadFromDeg(tilt_sigma_deg) * height_m;
   const double similarity_m = reach_m * std::hypot(scale_sigma_rel, RadFromDeg(rotation_sigma_deg));
+  const double spread_m = (leveled.head<2>() - camera_spread_center_leveled).norm() * m_per_unit *
+                          camera_spread_sigma_rel;
   return std::sqrt(registration_sigma_m * registration_sigma_m + tilt_m * tilt_m +
-                   similarity_m * similarity_m);
+                   similarity_m * similarity_m + spread_m * spread_m);
 }
 
 Eigen::Vector3d GeorefResult::Wgs84FromModel(const Eigen::Vector3d& model) const {
@@ -451,6 +452,34 @@ Json RegistrationSummaryJson(const RegistrationSummary& reg, const GeoRaster& sa
 // RMS r pin the centre to r / sqrt(n), and the scale and rotation to
 // r / (sqrt(n) R) with R the RMS distance of the matches from the centre
 // (taken as that of points spread evenly over the footprint).
+// 7b. The cameras' spread over the ground (reconstruct/distortion.h): the
+// lens profile's sigma as the prior of the spread's error and, with GPS, the
+// GPS fit's scale against the registration's as its measurement (the GPS
+// fits the cameras, the registration the ground); the weighed error is taken
+// out of the cameras (GeolocateCameras) about the GPS cameras' centre.
+void CameraSpread(const GeorefInputs& in, const GeorefResult& out, GeorefUncertainty* u) {
+  u->camera_spread_center_leveled = u->center_leveled;
+  if (!in.camera_spread_sigma_rel) return;
+  const double prior = *in.camera_spread_sigma_rel;
+  u->camera_spread_prior_sigma_rel = prior;
+  u->camera_spread_sigma_rel = prior;
+  const GpsPrior* gps = in.gps_prior ? &*in.gps_prior : nullptr;
+  if (!gps || !(gps->scale_sigma_rel > 0) || !(gps->enu_from_leveled.scale > 0) ||
+      !(out.scale_m_per_unit > 0) || !(prior > 0)) {
+    return;
+  }
+  // The model's cameras spread by (1 + d) over its ground: the GPS fit's
+  // scale is the ground's over (1 + d).
+  const double measured = out.scale_m_per_unit / gps->enu_from_leveled.scale - 1.0;
+  const double w_prior = 1.0 / (prior * prior);
+  const double w_gps = 1.0 / (gps->scale_sigma_rel * gps->scale_sigma_rel);
+  u->camera_spread_gps_rel = measured;
+  u->camera_spread_correction_rel = w_gps * measured / (w_prior + w_gps);
+  u->camera_spread_sigma_rel = 1.0 / std::sqrt(w_prior + w_gps);
+  if (gps->camera_mean_leveled)
+    u->camera_spread_center_leveled = gps->camera_mean_leveled->head<2>();
+}
+
 GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult& out,
                                      const GeorefOptions& options) {
   GeorefUncertainty u;
@@ -479,6 +508,7 @@ GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult&
     u.tilt_source = (in.tilt_source.empty() ? "" : in.tilt_source + "+") + "dem";
   }
   u.center_leveled = in.nadir.center;
+  CameraSpread(in, out, &u);
   return u;
 }
 
@@ -501,6 +531,17 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   out.registration =
       RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
   out.uncertainty = ComputeUncertainty(in, out, options);  // 7
+  const GeorefUncertainty& u = out.uncertainty;
+  if (u.camera_spread_gps_rel && in.gps_prior &&
+      std::abs(*u.camera_spread_gps_rel) >
+          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, in.gps_prior->scale_sigma_rel)) {
+    out.warnings.push_back(
+        "the GPS puts the cameras' spread " + FormatFixed(100.0 * *u.camera_spread_gps_rel, 2) +
+        "% off the ground's, beyond the lens profile's " +
+        FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) + "% and its own " +
+        FormatFixed(100.0 * in.gps_prior->scale_sigma_rel, 2) +
+        "% (1 sigma): bad GPS, or a model bent by its lens");
+  }
   if (!out.uncertainty.tilt_known) {
     out.warnings.push_back(
         "level.json does not say how far its up may be from gravity (written before error bars; "
@@ -543,14 +584,21 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
   j["crs_fit_residual_m"] = g.crs_fit_residual_m;
   j["registration"] = g.registration.is_null() ? Json::object() : g.registration;
   const GeorefUncertainty& u = g.uncertainty;
-  j["uncertainty"] = {{"registration_sigma_m", u.registration_sigma_m},
-                      {"registration_floor_m", u.registration_floor_m},
-                      {"registration_method", u.registration_method},
-                      {"scale_sigma_rel", u.scale_sigma_rel},
-                      {"rotation_sigma_deg", u.rotation_sigma_deg},
-                      {"tilt_sigma_deg", u.tilt_known ? Json(u.tilt_sigma_deg) : Json()},
-                      {"tilt_source", u.tilt_source},
-                      {"center_leveled", {u.center_leveled.x(), u.center_leveled.y()}}};
+  j["uncertainty"] = {
+      {"registration_sigma_m", u.registration_sigma_m},
+      {"registration_floor_m", u.registration_floor_m},
+      {"registration_method", u.registration_method},
+      {"scale_sigma_rel", u.scale_sigma_rel},
+      {"rotation_sigma_deg", u.rotation_sigma_deg},
+      {"tilt_sigma_deg", u.tilt_known ? Json(u.tilt_sigma_deg) : Json()},
+      {"tilt_source", u.tilt_source},
+      {"camera_spread_sigma_rel", u.camera_spread_sigma_rel},
+      {"camera_spread_prior_sigma_rel", u.camera_spread_prior_sigma_rel},
+      {"camera_spread_gps_rel", u.camera_spread_gps_rel ? Json(*u.camera_spread_gps_rel) : Json()},
+      {"camera_spread_correction_rel", u.camera_spread_correction_rel},
+      {"camera_spread_center_leveled",
+       {u.camera_spread_center_leveled.x(), u.camera_spread_center_leveled.y()}},
+      {"center_leveled", {u.center_leveled.x(), u.center_leveled.y()}}};
   j["warnings"] = g.warnings;
   return j;
 }
@@ -605,17 +653,26 @@ GeorefResult GeorefResultFromJson(const Json& j) {
     gu.registration_floor_m = OptionalNumber(u, "registration_floor_m", 0);
     gu.scale_sigma_rel = OptionalNumber(u, "scale_sigma_rel", 0);
     gu.rotation_sigma_deg = OptionalNumber(u, "rotation_sigma_deg", 0);
+    gu.camera_spread_sigma_rel = OptionalNumber(u, "camera_spread_sigma_rel", 0);
+    gu.camera_spread_prior_sigma_rel = OptionalNumber(u, "camera_spread_prior_sigma_rel", 0);
+    gu.camera_spread_correction_rel = OptionalNumber(u, "camera_spread_correction_rel", 0);
+    if (u.contains("camera_spread_gps_rel") && u["camera_spread_gps_rel"].is_number()) {
+      gu.camera_spread_gps_rel = u["camera_spread_gps_rel"].get<double>();
+    }
     gu.tilt_known = u.contains("tilt_sigma_deg") && u["tilt_sigma_deg"].is_number();
     gu.tilt_sigma_deg = OptionalNumber(u, "tilt_sigma_deg", 0);
     if (u.contains("tilt_source") && u["tilt_source"].is_string())
       gu.tilt_source = u["tilt_source"].get<std::string>();
     if (u.contains("registration_method") && u["registration_method"].is_string())
       gu.registration_method = u["registration_method"].get<std::string>();
-    if (u.contains("center_leveled") && u["center_leveled"].is_array() &&
-        u["center_leveled"].size() == 2) {
-      gu.center_leveled = Eigen::Vector2d(u["center_leveled"][0].get<double>(),
-                                          u["center_leveled"][1].get<double>());
-    }
+    auto xy = [&](const char* key, Eigen::Vector2d* v) {
+      if (u.contains(key) && u[key].is_array() && u[key].size() == 2) {
+        *v = Eigen::Vector2d(u[key][0].get<double>(), u[key][1].get<double>());
+      }
+    };
+    xy("center_leveled", &gu.center_leveled);
+    gu.camera_spread_center_leveled = gu.center_leveled;
+    xy("camera_spread_center_leveled", &gu.camera_spread_center_leveled);
   }
   if (j.contains("warnings") && j["warnings"].is_array()) {
     for (const Json& w : j["warnings"]) {

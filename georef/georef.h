@@ -64,6 +64,7 @@ struct GpsPrior {
   std::string height_datum;
   // Inlier cameras' mean levelled centre and mean ENU position (when recorded).
   std::optional<Eigen::Vector3d> camera_mean_leveled, camera_mean_enu;
+  double scale_sigma_rel = 0;  // of the GPS fit's scale (0: unknown)
 };
 
 // REG.json: throws BadInput (exit 3) naming the file for an unreadable,
@@ -112,6 +113,10 @@ struct GeorefInputs {
   // The model's points in the leveled frame (model_leveled/points3D): with a
   // DEM, its gravity cue fits their ground to it (empty: no cue).
   std::vector<Eigen::Vector3d> points_leveled;
+  // reconstruct.json `distortion.camera_spread_sigma_rel`: how well the
+  // flight fixes the cameras' spread over the ground (the radial distortion
+  // trades off against it on near-nadir flights); unknown for older models.
+  std::optional<double> camera_spread_sigma_rel;
 };
 
 // The georeference's error budget, combined per point into a 1-sigma
@@ -121,6 +126,8 @@ struct GeorefInputs {
 //   scale, rotation  the registration's, growing with the distance from the centre
 //   tilt          the levelling's angle from gravity: a camera h metres above
 //                 the ground it was registered on moves h x tilt.
+//   spread        the cameras' spread over the ground (reconstruct/distortion.h):
+//                 a camera moves by that fraction of its distance from the centre.
 struct GeorefUncertainty {
   double registration_sigma_m = 0;  // the floor included
   double registration_floor_m = 0;  // GeorefOptions::registration_floor_px on the ground
@@ -129,11 +136,20 @@ struct GeorefUncertainty {
   double tilt_sigma_deg = 0;
   std::string tilt_source;  // level.json up_source; "unknown" when not recorded
   bool tilt_known = false;
+  // The cameras' spread over the ground (reconstruct/distortion.h): the lens
+  // profile's sigma (prior), the GPS fit's measurement of the error, the
+  // weighed error taken out of the cameras (their levelled XY pulled by
+  // 1 / (1 + correction) about the centre) and what sigma is left.
+  double camera_spread_sigma_rel = 0;
+  double camera_spread_prior_sigma_rel = 0;
+  std::optional<double> camera_spread_gps_rel;
+  double camera_spread_correction_rel = 0;
+  Eigen::Vector2d camera_spread_center_leveled = Eigen::Vector2d::Zero();
   // Levelled XY of the render's centre (where the registration is pinned).
   Eigen::Vector2d center_leveled = Eigen::Vector2d::Zero();
 
-  // A point of the levelled frame, `m_per_unit` metres per levelled unit.
-  double HorizontalSigmaM(const Eigen::Vector3d& leveled, double m_per_unit) const;
+  // A camera centre of the levelled frame, `m_per_unit` metres per levelled unit.
+  double CameraSigmaM(const Eigen::Vector3d& leveled, double m_per_unit) const;
 };
 
 struct GeorefResult {

@@ -31,6 +31,8 @@ Json GeorefStageOptionsJson(const PipelineOptions& o) {
           {"dem_tilt", o.dem_tilt}};
 }
 
+namespace {
+
 std::optional<GpsPrior> GpsPriorForGeoref(const std::string& reconstruct_json) {
   const std::optional<GpsPriorReport> r = ReadGpsPriorJson(reconstruct_json);
   if (!r) return std::nullopt;
@@ -40,12 +42,31 @@ std::optional<GpsPrior> GpsPriorForGeoref(const std::string& reconstruct_json) {
   p.origin_lon = r->origin_lon_deg;
   p.origin_h = r->origin_h_m;
   p.height_datum = r->height_datum;
+  p.scale_sigma_rel = r->scale_sigma_rel;
   if (r->has_camera_means) {
     p.camera_mean_leveled = r->camera_mean_leveled;
     p.camera_mean_enu = r->camera_mean_enu;
   }
   return p;
 }
+
+// reconstruct.json `distortion.camera_spread_sigma_rel` (nullopt for a model
+// profiled before it existed or not profiled).
+std::optional<double> CameraSpreadSigmaRel(const std::string& reconstruct_json) {
+  const Json j = ReadJsonFile(reconstruct_json);
+  if (!j.contains("distortion") || !j["distortion"].is_object()) return std::nullopt;
+  const Json& d = j["distortion"];
+  if (!d.contains("camera_spread_sigma_rel") || d["camera_spread_sigma_rel"].is_null()) {
+    return std::nullopt;
+  }
+  const Json& v = d["camera_spread_sigma_rel"];
+  if (!v.is_number() || !(v.get<double>() >= 0.0 && v.get<double>() <= 1.0)) {
+    throw BadInput(reconstruct_json, "distortion.camera_spread_sigma_rel must be in [0, 1]");
+  }
+  return v.get<double>();
+}
+
+}  // namespace
 
 GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
                               const std::string& register_json,
@@ -65,6 +86,7 @@ GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& 
   std::error_code ec;
   if (!reconstruct_json.empty() && fs::exists(reconstruct_json, ec)) {
     in.gps_prior = GpsPriorForGeoref(reconstruct_json);
+    in.camera_spread_sigma_rel = CameraSpreadSigmaRel(reconstruct_json);
   }
   return in;
 }

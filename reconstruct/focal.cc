@@ -152,16 +152,12 @@ void SetFocal(Camera* camera, double focal_px) {
   }
 }
 
-struct Adjusted {
-  ColmapModel model;
-  BundleAdjusterSummary summary;
-};
+}  // namespace
 
-// One bundle_adjuster run on `model` (its focal held or refined), the
-// principal point held, the distortion refined.
-Adjusted BundleAdjust(const std::string& colmap, const ColmapModel& model, bool refine_focal,
-                      const fs::path& dir, const std::string& stage, const fs::path& log_dir,
-                      std::vector<ColmapStageReport>* stages) {
+BundleAdjusted RunBundleAdjuster(const std::string& colmap, const ColmapModel& model,
+                                 bool refine_focal, bool refine_extra_params, const fs::path& dir,
+                                 const std::string& stage, const fs::path& log_dir,
+                                 std::vector<ColmapStageReport>* stages) {
   const fs::path in = dir / (stage + "_in"), out = dir / stage;
   std::error_code ec;
   fs::remove_all(in, ec);
@@ -180,17 +176,15 @@ Adjusted BundleAdjust(const std::string& colmap, const ColmapModel& model, bool 
                                          "--BundleAdjustment.refine_principal_point",
                                          "0",
                                          "--BundleAdjustment.refine_extra_params",
-                                         "1"};
+                                         refine_extra_params ? "1" : "0"};
   const std::string log = (log_dir / (stage + ".log")).string();
   stages->push_back(RunColmapStage(stage, argv, log, 0, ProgressCallback()));
   const auto summary = ParseBundleAdjusterSummary(ReadFileToString(log));
   if (!summary) throw NoAnswer("COLMAP's bundle_adjuster printed no report; see " + log);
-  Adjusted a{ReadColmapModelBinary(out), *summary};
+  BundleAdjusted a{ReadColmapModelBinary(out), *summary};
   fs::remove_all(in, ec);
   return a;
 }
-
-}  // namespace
 
 FocalReport WeighModelFocal(const std::string& colmap, const FocalPrior& prior,
                             const FocalOptions& options, const fs::path& work_dir,
@@ -205,11 +199,12 @@ FocalReport WeighModelFocal(const std::string& colmap, const FocalPrior& prior,
   }
   report.colmap_px = FocalOf(model->cameras[0]);
   fs::create_directories(work_dir);
-  const Adjusted free = BundleAdjust(colmap, *model, true, work_dir, "focal_free", log_dir, stages);
+  const BundleAdjusted free =
+      RunBundleAdjuster(colmap, *model, true, true, work_dir, "focal_free", log_dir, stages);
   ColmapModel at_prior = free.model;
   SetFocal(&at_prior.cameras[0], prior.focal_px);
-  const Adjusted held =
-      BundleAdjust(colmap, at_prior, false, work_dir, "focal_at_prior", log_dir, stages);
+  const BundleAdjusted held =
+      RunBundleAdjuster(colmap, at_prior, false, true, work_dir, "focal_at_prior", log_dir, stages);
   FocalProfile profile;
   profile.free_px = FocalOf(free.model.cameras[0]);
   profile.free_cost_px = free.summary.final_cost_px;
@@ -232,8 +227,8 @@ FocalReport WeighModelFocal(const std::string& colmap, const FocalPrior& prior,
   } else {
     ColmapModel at_weighed = free.model;
     SetFocal(&at_weighed.cameras[0], weighed);
-    Adjusted last =
-        BundleAdjust(colmap, at_weighed, false, work_dir, "focal_weighed", log_dir, stages);
+    BundleAdjusted last = RunBundleAdjuster(colmap, at_weighed, false, true, work_dir,
+                                            "focal_weighed", log_dir, stages);
     report.status = "adjusted";
     *model = std::move(last.model);
     report.final_px = weighed;

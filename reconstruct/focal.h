@@ -64,6 +64,20 @@ struct BundleAdjusterSummary {
 };
 std::optional<BundleAdjusterSummary> ParseBundleAdjusterSummary(const std::string& log_text);
 
+// One run of COLMAP's bundle_adjuster on `model` (the principal point held;
+// the focal and the distortion terms refined or held) in `dir`/`stage`, its
+// log `log_dir`/`stage`.log, appended to `stages`. Throws like RunColmapStage
+// when COLMAP fails, NoAnswer when it prints no report.
+struct BundleAdjusted {
+  ColmapModel model;
+  BundleAdjusterSummary summary;
+};
+BundleAdjusted RunBundleAdjuster(const std::string& colmap_executable, const ColmapModel& model,
+                                 bool refine_focal, bool refine_extra_params,
+                                 const std::filesystem::path& dir, const std::string& stage,
+                                 const std::filesystem::path& log_dir,
+                                 std::vector<ColmapStageReport>* stages);
+
 // The two bundle adjustments' outcome: free (COLMAP's focal) and held at the prior.
 struct FocalProfile {
   double free_px = 0.0;

@@ -84,6 +84,33 @@ bool GpsPriorOptions::IsValid(std::string* error) const {
   return true;
 }
 
+namespace {
+
+// The least-squares sigma of the fit's scale: independent horizontal errors
+// of sigma per axis (from the inliers' residuals over 2n - 4 degrees of
+// freedom: the levelled similarity's scale, heading and shift) over the
+// inliers' spread in metres.
+double ScaleSigmaRel(const std::vector<Eigen::Vector3d>& leveled, const std::vector<char>& inlier,
+                     double scale, double residual_ss_m2) {
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  int n = 0;
+  for (size_t i = 0; i < leveled.size(); ++i) {
+    if (!inlier[i]) continue;
+    mean += leveled[i].head<2>();
+    ++n;
+  }
+  if (n < 3) return 0.0;
+  mean /= n;
+  double spread_m2 = 0.0;
+  for (size_t i = 0; i < leveled.size(); ++i) {
+    if (inlier[i]) spread_m2 += (scale * (leveled[i].head<2>() - mean)).squaredNorm();
+  }
+  const double sigma_axis_m = std::sqrt(residual_ss_m2 / (2.0 * n - 4.0));
+  return spread_m2 > 0 ? sigma_axis_m / std::sqrt(spread_m2) : 0.0;
+}
+
+}  // namespace
+
 GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
                            const std::vector<Eigen::Vector3d>& lat_lon_alt,
                            const GpsPriorOptions& options) {
@@ -168,6 +195,7 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
     }
   }
   report.rms_residual_m = std::sqrt(ss / inlier_res.size());
+  report.scale_sigma_rel = ScaleSigmaRel(src, result.inlier_mask, result.model.scale, ss);
   report.max_residual_m = *std::max_element(inlier_res.begin(), inlier_res.end());
   std::nth_element(inlier_res.begin(), inlier_res.begin() + inlier_res.size() / 2,
                    inlier_res.end());
@@ -198,6 +226,7 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
   j["scale_m_per_unit"] = r.scale;
   j["heading_deg"] = r.heading_deg;
   j["tilt_deg"] = r.tilt_deg;
+  j["scale_sigma_rel"] = r.scale_sigma_rel;
   j["num_cameras"] = r.num_cameras;
   j["num_inliers"] = r.num_inliers;
   j["extent_m"] = r.extent_m;
@@ -242,6 +271,7 @@ std::optional<GpsPriorReport> GpsPriorReportFromJson(const Json& g) {
   r.heading_deg = NumberField(g, "heading_deg");
   r.scale = OptionalNumber(g, "scale_m_per_unit", r.enu_from_leveled.scale);
   r.tilt_deg = OptionalNumber(g, "tilt_deg", 0);
+  r.scale_sigma_rel = OptionalNumber(g, "scale_sigma_rel", 0);
   r.num_cameras = static_cast<int>(OptionalNumber(g, "num_cameras", 0));
   r.num_inliers = static_cast<int>(OptionalNumber(g, "num_inliers", 0));
   r.extent_m = OptionalNumber(g, "extent_m", 0);

@@ -46,7 +46,10 @@ struct GpsPriorReport {
   int num_inliers = 0;
   // Horizontal residuals of the inliers (the heights are fitted by their median).
   double rms_residual_m = 0.0, median_residual_m = 0.0, max_residual_m = 0.0;
-  double scale = 0.0;        // metres per levelled-model unit
+  double scale = 0.0;  // metres per levelled-model unit
+  // The scale's least-squares sigma (relative) for independent horizontal
+  // errors; 0 when unknown (older files, fewer than three inliers).
+  double scale_sigma_rel = 0.0;
   double heading_deg = 0.0;  // compass bearing (clockwise from north) of levelled +Y
   double tilt_deg = 0.0;     // diagnostic: levelled +Z vs ENU up in an unconstrained Sim3 fit
                              // (the prior itself rotates about the vertical only)

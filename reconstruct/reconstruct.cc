@@ -62,8 +62,8 @@ bool ReconstructOptions::IsValid(std::string* error) const {
   if (!(min_registered_fraction >= 0 && min_registered_fraction <= 1)) {
     return *error = "min_registered_fraction must be in [0, 1]", false;
   }
-  return focal.IsValid(error) && ground.IsValid(error) && gravity.IsValid(error) &&
-         gps.IsValid(error);
+  return focal.IsValid(error) && distortion.IsValid(error) && ground.IsValid(error) &&
+         gravity.IsValid(error) && gps.IsValid(error);
 }
 
 MatcherType ReconstructOptions::ResolveMatcher(int num_images, int num_with_gps) const {
@@ -104,6 +104,9 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
                 {"focal_plane_sigma_fraction", o.focal.focal_plane_sigma_fraction},
                 {"rms_tolerance_fraction", o.focal.rms_tolerance_fraction},
                 {"min_change_fraction", o.focal.min_change_fraction}};
+  j["distortion"] = {{"enabled", o.distortion.enabled},
+                     {"k1_step", o.distortion.k1_step},
+                     {"max_spread_sigma_rel", o.distortion.max_spread_sigma_rel}};
   j["level_up"] = LevelUpName(o.level_up);
   j["gravity"] = JsonFromGravityOptions(o.gravity);
   j["fit_gps_prior"] = o.fit_gps_prior;
@@ -183,6 +186,7 @@ Json JsonFromReconstructReport(const ReconstructReport& r, const ReconstructOpti
   }
   j["models"] = models;
   j["focal"] = JsonFromFocalReport(r.focal);
+  j["distortion"] = JsonFromDistortionReport(r.distortion);
   j["level"] = {{"num_inliers", r.ground.num_inliers},
                 {"num_points", r.ground.num_points},
                 {"threshold", r.ground.threshold},
@@ -601,6 +605,43 @@ void WeighFocal(ReconstructRun* run) {
   report.model_io_time_s += watch.Seconds();
 }
 
+// 3d. How well the flight fixes k1, and so the cameras' spread over the
+// ground (reconstruct/distortion.h); the model is left as it is. A failed
+// profile leaves the spread unmeasured, with a warning.
+void ProfileDistortion(ReconstructRun* run) {
+  ReconstructReport& report = *run->report;
+  const DistortionOptions& options = run->options.distortion;
+  DistortionReport& d = report.distortion;
+  if (!options.enabled) {
+    d.reason = "switched off";
+    return;
+  }
+  const size_t before = report.stages.size();
+  try {
+    d = ProfileModelDistortion(run->options.colmap_executable, options,
+                               report.focal.status == "adjusted", run->colmap_dir / "distortion",
+                               run->logs, run->model, &report.stages);
+  } catch (const Error& e) {
+    ThrowIfInterrupted("reconstruct");
+    if (e.code() != ExitCode::kNoAnswer) throw;
+    d.reason = std::string("not measured: ") + e.what();
+    Warn(&report, "the lens distortion's hold on the cameras' spread was not measured: " +
+                      std::string(e.what()));
+  }
+  for (size_t i = before; i < report.stages.size(); ++i) {
+    report.colmap_time_s += report.stages[i].time_s;
+    report.colmap_cpu_time_s += report.stages[i].cpu_time_s;
+  }
+  if (d.status == "measured" && d.weighing.camera_spread_sigma_rel > 0.01) {
+    Warn(&report,
+         "the flight fixes the lens distortion loosely: the cameras' spread over the "
+         "ground is known to " +
+             FormatFixed(100.0 * d.weighing.camera_spread_sigma_rel, 1) +
+             "% (1 sigma), so cameras far from the centre carry that share of their "
+             "distance in sigma_m");
+  }
+}
+
 // 4a. The heights of the GPS fixes: DJI's barometric relative altitude
 // (steadier than GPS height) when every registered photo with GPS has it.
 // Fills run->gps_lla / gps_image_index and returns the model centres of
@@ -740,6 +781,7 @@ void ReconstructSteps(ReconstructRun* run) {
   ChooseModel(run);
   run->report->model_io_time_s += watch.Seconds();
   WeighFocal(run);
+  ProfileDistortion(run);
   LevelModel(run);           // 4
   FitPrior(run);             // 5
   WriteLeveledOutputs(run);  // 6

@@ -21,6 +21,7 @@
 #include "core/json_io.h"
 #include "core/progress.h"
 #include "reconstruct/colmap_driver.h"
+#include "reconstruct/distortion.h"
 #include "reconstruct/focal.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/gravity.h"
@@ -72,6 +73,9 @@ struct ReconstructOptions {
   double min_registered_fraction = 0.5;
   // The focal weighed between COLMAP's and the EXIF's (reconstruct/focal.h).
   FocalOptions focal;
+  // How well the flight fixes the radial distortion, and so the cameras'
+  // spread over the ground (reconstruct/distortion.h).
+  DistortionOptions distortion;
   GroundPlaneOptions ground;
   // The levelled +Z: gravity (GPS vertical, then the DJI gimbal) when the
   // photos give it precisely enough, else the ground plane's normal
@@ -119,7 +123,8 @@ struct ReconstructReport {
   std::vector<std::string> registered;    // names
   std::vector<std::string> unregistered;  // usable but not in the chosen model
   int num_points = 0;
-  FocalReport focal;  // COLMAP's focal against the EXIF's
+  FocalReport focal;            // COLMAP's focal against the EXIF's
+  DistortionReport distortion;  // k1's profile and the cameras' spread sigma
   GroundPlaneReport ground;
   LevelingReport leveling;                  // the up direction chosen, leveled_from_model
   std::optional<GpsPriorReport> gps_prior;  // when photos carry GPS

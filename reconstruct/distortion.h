@@ -1,0 +1,95 @@
+#pragma once
+// The radial distortion and the cameras' spread over the ground trade off on
+// near-nadir flights: a bundle adjustment can pull every camera towards the
+// block's centre (or push it out), tilt it so that it still sees the same
+// ground, and absorb the rest in the radial term k1, at almost no cost in
+// reprojection error. The ground stays right (the registration measures it);
+// the cameras away from the centre move by a fraction of their distance from
+// it. Measured on a generated 300 m grid: COLMAP's k1 -0.028 against the true
+// -0.02, the cameras' spread 1.6% short of the ground's (2.4 m at the block's
+// edge), the RMS reprojection error 0.01% lower than at the true k1.
+//
+// No metadata knows k1, so this measures how well the flight fixes it instead:
+// one more bundle adjustment with k1 held a step away, the rise of the
+// reprojection error turned into k1's sigma (the change that raises the
+// chi-square of COLMAP's residuals by one, their noise taken from the free
+// fit), and
+// the change of the cameras' spread against the points' per unit of k1. Their
+// product is the relative sigma of the cameras' spread, which georef adds to
+// each camera's error budget in proportion to its distance from the centre.
+// The model is left as it was.
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "core/json_io.h"
+#include "reconstruct/colmap_driver.h"
+#include "reconstruct/colmap_model.h"
+
+namespace geoalign {
+
+struct DistortionOptions {
+  bool enabled = true;
+  // The step of k1 (in normalized image coordinates) of the profile.
+  double k1_step = 0.01;
+  // A flight that leaves the spread less determined than this reports this
+  // (the relative sigma of the cameras' spread is capped).
+  double max_spread_sigma_rel = 0.2;
+
+  bool IsValid(std::string* error) const;
+};
+
+// The two bundle adjustments' outcome and what they imply.
+struct DistortionProfile {
+  double k1 = 0.0;       // the model's (free)
+  double k1_step = 0.0;  // held at k1 + k1_step
+  double free_cost_px = 0.0;
+  double held_cost_px = 0.0;
+  int64_t num_residuals = 0;
+  int64_t num_parameters = 0;  // of the free adjustment (points, poses, intrinsics)
+  // The cameras' spread over the points' between the two models, minus one.
+  double spread_change_rel = 0.0;
+};
+
+struct DistortionWeighing {
+  double k1_sigma = 0.0;                 // capped where the profile is flat
+  double spread_per_k1 = 0.0;            // spread_change_rel / k1_step
+  double camera_spread_sigma_rel = 0.0;  // |spread_per_k1| x k1_sigma, capped
+  bool capped = false;
+};
+
+// sigma(k1) = step / sqrt(dof q) with q = (held / free)^2 - 1 (the profile
+// taken as quadratic about COLMAP's minimum) and dof the residuals less the
+// parameters (the noise being the free fit's sum of squares over dof); capped
+// where the profile is flat.
+DistortionWeighing WeighDistortionProfile(const DistortionProfile& profile,
+                                          const DistortionOptions& options);
+
+// The relative scale of `b`'s camera centres about `a`'s, over that of the
+// points (matched by id), minus one; 0 when fewer than three of either match.
+double SpreadChangeRel(const ColmapModel& a, const ColmapModel& b);
+
+// reconstruct.json's `distortion` block.
+struct DistortionReport {
+  // "not_checked" (disabled, several cameras, no radial term) or "measured".
+  std::string status = "not_checked";
+  std::string reason;
+  DistortionProfile profile;
+  DistortionWeighing weighing;
+  double time_s = 0.0;
+};
+Json JsonFromDistortionReport(const DistortionReport& report);
+
+// The profile of `model`'s single camera's k1 (the focal held when
+// `focal_held`); logs in `log_dir`, models in `work_dir`. The COLMAP runs are
+// appended to `stages`. Throws like RunColmapStage when COLMAP fails.
+DistortionReport ProfileModelDistortion(const std::string& colmap_executable,
+                                        const DistortionOptions& options, bool focal_held,
+                                        const std::filesystem::path& work_dir,
+                                        const std::filesystem::path& log_dir,
+                                        const ColmapModel& model,
+                                        std::vector<ColmapStageReport>* stages);
+
+}  // namespace geoalign
