@@ -225,6 +225,97 @@ TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
   for (size_t i = 0; i < cams.size(); ++i) EXPECT_NEAR(again[i].sigma_m, cams[i].sigma_m, 1e-9);
 }
 
+// The cameras' spread over the ground (reconstruct/distortion.h): a model
+// whose cameras spread 2% wider than its ground about their centre, the GPS
+// fit's scale (which follows the cameras) 2% under the registration's with a
+// 0.2% sigma, the lens profile's prior 1%: the weighed error (2% x 25/26) is
+// taken out, the cameras land within a few centimetres of the truth instead
+// of 2% of their distance from the centre, and their sigma carries what is
+// left (0.196%) times that distance. Without GPS only the sigma grows.
+TEST(GeolocateCameras, TheGpsTakesTheCamerasSpreadErrorOut) {
+  const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / "export_spread";
+  fs::remove_all(dir);
+  SyntheticGeoref s = MakeSyntheticGeoref(dir);
+  GeorefOptions options;
+  options.ground_height_m = s.h0;
+  const auto raster = GeoRaster::Open(s.satellite_tif);
+  const double spread = 0.02;
+  Eigen::Vector2d pivot = Eigen::Vector2d::Zero();
+  for (const PosedImage& im : s.images_in_model) {
+    pivot += (s.leveled_from_model * CameraCenter(im)).head<2>();
+  }
+  pivot /= static_cast<double>(s.images_in_model.size());
+  const Sim3 model_from_leveled = s.leveled_from_model.Inverse();
+  double max_reach_m = 0;
+  for (PosedImage& im : s.images_in_model) {
+    Eigen::Vector3d l = s.leveled_from_model * CameraCenter(im);
+    max_reach_m = std::max(max_reach_m, (l.head<2>() - pivot).norm() * s.enu_from_leveled.scale);
+    l.head<2>() = pivot + (1.0 + spread) * (l.head<2>() - pivot);
+    im.cam_from_world.translation = -(im.cam_from_world.rotation * (model_from_leveled * l));
+  }
+  ASSERT_GT(max_reach_m, 5.0);
+  GeorefInputs in = InputsOf(s);
+  in.registration.center_sigma_px = 0.1;
+  in.registration.scale_sigma_rel = in.registration.rotation_sigma_deg = 0.0;
+  in.tilt_sigma_deg = 0.0;
+  in.camera_spread_sigma_rel = 0.01;
+  GpsPrior gps;
+  gps.enu_from_leveled = s.enu_from_leveled;
+  gps.enu_from_leveled.scale /= 1.0 + spread;
+  gps.origin_lat = s.lat0;
+  gps.origin_lon = s.lon0;
+  gps.origin_h = s.h0;
+  gps.camera_mean_leveled = Eigen::Vector3d(pivot.x(), pivot.y(), 0.0);
+  gps.scale_sigma_rel = 0.002;
+  in.gps_prior = gps;
+  const GeorefResult g = ComputeGeoref(in, *raster, options);
+  const GeorefUncertainty& u = g.uncertainty;
+  ASSERT_TRUE(u.camera_spread_gps_rel.has_value());
+  EXPECT_NEAR(*u.camera_spread_gps_rel, spread, 1e-3);
+  EXPECT_NEAR(u.camera_spread_correction_rel, *u.camera_spread_gps_rel * 25.0 / 26.0, 1e-9);
+  EXPECT_NEAR(u.camera_spread_sigma_rel, 1.0 / std::sqrt(1e4 + 2.5e5), 1e-9);
+  const std::vector<GeolocatedCamera> cams = GeolocateCameras(s.images_in_model, g);
+  ASSERT_EQ(cams.size(), s.camera_centers_enu.size());
+  // Horizontal error against the truth, in the truth's ENU.
+  auto error_m = [&](const GeolocatedCamera& c, size_t i) {
+    const Eigen::Vector3d got = s.TrueEnu().EnuFromWgs84(c.lat, c.lon, c.alt_m);
+    return (got - s.camera_centers_enu[i]).head<2>().norm();
+  };
+  double worst = 0;
+  for (size_t i = 0; i < cams.size(); ++i) worst = std::max(worst, error_m(cams[i], i));
+  // Left: 2% / 26 of the reach, and the registration's own error.
+  EXPECT_LT(worst, 0.001 * max_reach_m + 0.05) << "reach " << max_reach_m;
+  // The same model without GPS: the cameras stay where the model has them,
+  // and their sigma gains the lens profile's 1% of their distance from the
+  // render's centre.
+  in.gps_prior.reset();
+  const GeorefResult no_gps = ComputeGeoref(in, *raster, options);
+  EXPECT_DOUBLE_EQ(no_gps.uncertainty.camera_spread_correction_rel, 0.0);
+  in.camera_spread_sigma_rel.reset();
+  const GeorefResult unprofiled = ComputeGeoref(in, *raster, options);
+  const std::vector<GeolocatedCamera> raw = GeolocateCameras(s.images_in_model, no_gps);
+  const std::vector<GeolocatedCamera> base = GeolocateCameras(s.images_in_model, unprofiled);
+  for (size_t i = 0; i < raw.size(); ++i) {
+    EXPECT_LT((raw[i].enu - base[i].enu).norm(), 1e-9);
+    const Eigen::Vector3d l = s.leveled_from_model * CameraCenter(s.images_in_model[i]);
+    const double reach_m =
+        (l.head<2>() - no_gps.uncertainty.center_leveled).norm() * no_gps.scale_m_per_unit;
+    EXPECT_NEAR(raw[i].sigma_m, std::hypot(base[i].sigma_m, 0.01 * reach_m), 1e-9);
+  }
+  // The correction survives georef.json.
+  const std::string path = (dir / "georef.json").string();
+  WriteGeorefJson(path, g);
+  const GeorefResult back = ReadGeorefJson(path);
+  EXPECT_NEAR(back.uncertainty.camera_spread_correction_rel, u.camera_spread_correction_rel, 1e-12);
+  EXPECT_LT((back.uncertainty.camera_spread_center_leveled - u.camera_spread_center_leveled).norm(),
+            1e-12);
+  const std::vector<GeolocatedCamera> again = GeolocateCameras(s.images_in_model, back);
+  for (size_t i = 0; i < cams.size(); ++i) {
+    EXPECT_LT((again[i].enu - cams[i].enu).norm(), 1e-6);
+    EXPECT_NEAR(again[i].sigma_m, cams[i].sigma_m, 1e-9);
+  }
+}
+
 TEST(WriteOrthoTif, GdalReadableWithCrsCornersAndAlpha) {
   const Fixture f = Make("ortho");
   const NadirView& v = f.s.nadir;

@@ -2,9 +2,8 @@
 // from the rise of the reprojection error, the cameras' spread against the
 // points' between two models, and the cap where the flight does not fix k1.
 // The figures of the first test are bundle_adjuster's own on a generated
-// 300 m grid (COLMAP's k1 -0.0283, held at the true -0.02: 0.28847 ->
-// 0.288503 px over about 20000 residuals, 5000 parameters, the cameras'
-// spread 1.7% wider).
+// 300 m grid with drifting GPS (COLMAP's k1 -0.0291, held at -0.0391:
+// 0.28425 -> 0.284314 px, the cameras' spread 2.16% narrower).
 #include "reconstruct/distortion.h"
 
 #include <cmath>
@@ -14,35 +13,35 @@
 namespace geoalign {
 namespace {
 
-TEST(DistortionProfile, SigmaFromTheChiSquareRiseTimesTheSpreadPerK1) {
+TEST(DistortionProfile, SigmaFromTheRmsToleranceTimesTheSpreadPerK1) {
   DistortionProfile p;
-  p.k1 = -0.0283;
-  p.k1_step = 0.0083;
-  p.free_cost_px = 0.28847;
-  p.held_cost_px = 0.288503;
-  p.num_residuals = 20000;
-  p.num_parameters = 5000;
-  p.spread_change_rel = 0.0165;
-  const DistortionWeighing w = WeighDistortionProfile(p, DistortionOptions());
-  const double q = std::pow(0.288503 / 0.28847, 2) - 1.0;
-  const double k1_sigma = 0.0083 / std::sqrt(q * 15000);
+  p.k1 = -0.0291;
+  p.k1_step = -0.01;
+  p.free_cost_px = 0.28425;
+  p.held_cost_px = 0.284314;
+  p.num_residuals = 17260;
+  p.spread_change_rel = -0.0216;
+  const DistortionOptions o;
+  const DistortionWeighing w = WeighDistortionProfile(p, o);
+  const double rise = 0.284314 / 0.28425 - 1.0;
+  const double k1_sigma = 0.01 * std::sqrt(o.rms_tolerance_fraction / rise);
   EXPECT_NEAR(w.k1_sigma, k1_sigma, 1e-12);
-  EXPECT_NEAR(w.spread_per_k1, 0.0165 / 0.0083, 1e-12);
-  EXPECT_NEAR(w.camera_spread_sigma_rel, k1_sigma * 0.0165 / 0.0083, 1e-12);
-  // About 0.8%: the 1.6% gap of that flight is two of these.
-  EXPECT_GT(w.camera_spread_sigma_rel, 0.008);
-  EXPECT_LT(w.camera_spread_sigma_rel, 0.012);
+  EXPECT_NEAR(w.spread_per_k1, 2.16, 1e-12);
+  EXPECT_NEAR(w.camera_spread_sigma_rel, k1_sigma * 2.16, 1e-12);
+  // About 4.6%: that flight's true k1 (-0.02) is 0.4 of its sigma away.
+  EXPECT_GT(w.camera_spread_sigma_rel, 0.04);
+  EXPECT_LT(w.camera_spread_sigma_rel, 0.05);
   EXPECT_FALSE(w.capped);
   // The step's sign is k1's: the same sigma stepping towards zero.
   DistortionProfile towards = p;
   towards.k1_step = -p.k1_step;
   towards.spread_change_rel = -p.spread_change_rel;
-  EXPECT_NEAR(WeighDistortionProfile(towards, DistortionOptions()).camera_spread_sigma_rel,
-              w.camera_spread_sigma_rel, 1e-12);
-  // Four times the degrees of freedom: half the sigma.
-  p.num_residuals = 65000;
-  EXPECT_NEAR(WeighDistortionProfile(p, DistortionOptions()).camera_spread_sigma_rel,
-              w.camera_spread_sigma_rel / 2, 1e-12);
+  EXPECT_NEAR(WeighDistortionProfile(towards, o).camera_spread_sigma_rel, w.camera_spread_sigma_rel,
+              1e-12);
+  // Four times the rise: half the sigma.
+  p.held_cost_px = p.free_cost_px * (1.0 + 4 * rise);
+  EXPECT_NEAR(WeighDistortionProfile(p, o).camera_spread_sigma_rel, w.camera_spread_sigma_rel / 2,
+              1e-9);
 }
 
 TEST(DistortionProfile, AFlatProfileIsCappedNotInfinite) {

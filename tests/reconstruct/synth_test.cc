@@ -191,7 +191,8 @@ TEST(ReconstructSynth, TheFocalEndsNearTheTruthOnAGridAndAnOrbit) {
 // against the truth: the model's cameras fitted to the true centres, its points
 // to the same points triangulated with the true cameras; the two scales'
 // ratio is the cameras' spread error, which must lie within three of the
-// claimed sigmas (and the claim must be finite and below 5%).
+// claimed sigmas; the grid's claim must be a measurement (not the cap), the
+// oblique orbit's (whose obliques fix k1) under 1%.
 TEST(ReconstructSynth, TheCamerasSpreadOverTheGroundIsWithinItsSigma) {
   REQUIRE_SYNTH();
   ASSERT_TRUE(Orbit270().ok) << Orbit270().error;
@@ -201,7 +202,8 @@ TEST(ReconstructSynth, TheCamerasSpreadOverTheGroundIsWithinItsSigma) {
     ASSERT_EQ(d["status"], "measured") << d.dump();
     const double sigma = d["camera_spread_sigma_rel"].get<double>();
     EXPECT_GT(sigma, 0.0);
-    EXPECT_LT(sigma, 0.05) << d.dump();
+    EXPECT_FALSE(d["capped"].get<bool>()) << d.dump();
+    if (run == &Orbit270()) EXPECT_LT(sigma, 0.01) << d.dump();
     const ColmapModel model = ReadColmapModel(run->workspace / "model");
     Camera truth_camera;
     truth_camera.model = CameraModelFromName(run->truth["camera"]["model"].get<std::string>());
