@@ -43,6 +43,7 @@ find_package(GDAL 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(GEOGRAPHICLIB REQUIRED IMPORTED_TARGET geographiclib)
 pkg_check_modules(EXIV2 REQUIRED IMPORTED_TARGET exiv2)
+pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)  # register: the dense search's FFTs
 find_package(nanoflann REQUIRED)
 find_package(TinyGLTF REQUIRED)  # georef: the splats as glTF (Debian ships it as a shared library)
 set(PCL_FIND_QUIETLY ON)

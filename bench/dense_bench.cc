@@ -85,7 +85,19 @@ void BenchCorrelation(const cv::Mat& sat_grey, int calls) {
   cv::circle(disc, cv::Point(side / 2, side / 2), radius, cv::Scalar(255), cv::FILLED);
   const cv::Mat patch = level(cv::Rect(centre.x - side / 2, centre.y - side / 2, side, side));
   const cv::Mat templ = ComputeOrientationField(patch, disc, 1.0, 1.5);
-  const FieldCorrelator corr(ref, cv::Size(max_template, max_template));
+  double t_plan = CpuSeconds();
+  const FieldCorrelator corr(ref, cv::Size(max_template, max_template), FftRoute::kOpenCv);
+  const double plan_cv = CpuSeconds() - t_plan;
+  t_plan = CpuSeconds();
+  const FieldCorrelator fftw_measure(ref, cv::Size(max_template, max_template),
+                                     FftRoute::kFftwMeasure);
+  fftw_measure.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);  // the rows' plan
+  const double plan_measure = CpuSeconds() - t_plan;
+  t_plan = CpuSeconds();
+  const FieldCorrelator fftw_estimate(ref, cv::Size(max_template, max_template),
+                                      FftRoute::kFftwEstimate);
+  fftw_estimate.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
+  const double plan_estimate = CpuSeconds() - t_plan;
   const cv::Size dft_size(cv::getOptimalDFTSize(ref.cols + max_template),
                           cv::getOptimalDFTSize(ref.rows + max_template));
   cv::Mat padded = cv::Mat::zeros(dft_size, CV_32FC2), ref_spectrum;
@@ -128,6 +140,34 @@ void BenchCorrelation(const cv::Mat& sat_grey, int calls) {
       "real route DFTs only: %.2f ms/call, with nonzeroRows %.2f ms/call; Correlate timed again "
       "after them: %.2f ms/call\n",
       1e3 * real_dft[0], 1e3 * real_dft[1], 1e3 * real_again);
+  // FFTW3, alternately with OpenCV's route (rounds of `calls`), score maps compared.
+  double t_cv = 0, t_measure = 0, t_estimate = 0;
+  cv::Mat s_cv, s_measure, s_estimate;
+  for (int round = 0; round < 3; ++round) {
+    t0 = CpuSeconds();
+    for (int k = 0; k < calls; ++k)
+      s_cv = corr.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
+    t_cv += CpuSeconds() - t0;
+    t0 = CpuSeconds();
+    for (int k = 0; k < calls; ++k)
+      s_measure = fftw_measure.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
+    t_measure += CpuSeconds() - t0;
+    t0 = CpuSeconds();
+    for (int k = 0; k < calls; ++k)
+      s_estimate = fftw_estimate.Correlate(templ, cv::Point2d(side / 2, side / 2), radius);
+    t_estimate += CpuSeconds() - t0;
+  }
+  double diff_m = 0, diff_e = 0;
+  cv::minMaxLoc(cv::abs(s_measure - s_cv), nullptr, &diff_m);
+  cv::minMaxLoc(cv::abs(s_estimate - s_cv), nullptr, &diff_e);
+  std::printf(
+      "Correlate, 3 x %d calls alternately: OpenCV dft %.2f ms/call, FFTW measured plans %.2f "
+      "ms/call (%.2fx), FFTW estimated plans %.2f ms/call (%.2fx); set-up (spectra + plans, CPU "
+      "s): OpenCV %.3f, FFTW_MEASURE %.3f, FFTW_ESTIMATE %.3f; max |score difference| from "
+      "OpenCV's: %.2g / %.2g\n",
+      calls, 1e3 * t_cv / (3 * calls), 1e3 * t_measure / (3 * calls), t_cv / t_measure,
+      1e3 * t_estimate / (3 * calls), t_cv / t_estimate, plan_cv, plan_measure, plan_estimate,
+      diff_m, diff_e);
   // Both routes agree: the complex route's real part at the peak placement.
   cv::Point peak;
   cv::minMaxLoc(score, nullptr, nullptr, nullptr, &peak);
@@ -146,9 +186,10 @@ struct SearchRun {
 
 SearchRun RunSearch(const cv::Mat& query, const cv::Mat& mask, const RasterSource& sat,
                     const std::vector<double>& scales, const std::vector<double>& rotations,
-                    bool coarse_to_fine) {
+                    bool coarse_to_fine, bool fftw) {
   DenseSearchOptions o;
   o.coarse_to_fine = coarse_to_fine;
+  o.fftw = fftw;
   DenseLevelCache cache(sat);  // fresh: the fields' cost is in both
   SearchRun r;
   const double c0 = CpuSeconds(), w0 = WallSeconds();
@@ -226,7 +267,7 @@ int main(int argc, char** argv) {
               rotations.size(), q, cv::getNumThreads());
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  double cpu_e = 0, cpu_c = 0;
+  double cpu_e = 0, cpu_c = 0, cpu_cv = 0;
   for (int k = 0; k < cases; ++k) {
     const double rot = 360 * u(rng), s = 0.25 + 0.75 * u(rng);
     const int margin = static_cast<int>(0.5 * q) + 8;
@@ -238,8 +279,21 @@ int main(int argc, char** argv) {
     cv::Mat img, mask;
     CutQuery(y2014, truth, q, q, &img, &mask);
     const cv::Mat grey = GreyOf(img);
-    const SearchRun e = RunSearch(grey, mask, sat, scales, rotations, false);
-    const SearchRun c = RunSearch(grey, mask, sat, scales, rotations, true);
+    // Exhaustive by each FFT route (the same answers expected), then coarse to
+    // fine by the default route.
+    const SearchRun ecv = RunSearch(grey, mask, sat, scales, rotations, false, false);
+    const SearchRun e = RunSearch(grey, mask, sat, scales, rotations, false, true);
+    const SearchRun c = RunSearch(grey, mask, sat, scales, rotations, true, true);
+    cpu_cv += ecv.cpu;
+    const bool same_routes = !e.found.empty() && !ecv.found.empty() &&
+                             e.found.size() == ecv.found.size() &&
+                             MaxCornerError(e.found[0].satellite_from_query,
+                                            ecv.found[0].satellite_from_query, q, q) < 1e-6;
+    std::printf(
+        "  case %d: exhaustive, OpenCV dft %.2f s CPU (%.2f s wall), FFTW %.2f s CPU (%.2f s "
+        "wall): %.2fx; the same top candidate and count: %s (scores %.5f / %.5f)\n",
+        k, ecv.cpu, ecv.wall, e.cpu, e.wall, ecv.cpu / e.cpu, same_routes ? "yes" : "no",
+        ecv.found.empty() ? 0.0 : ecv.found[0].score, e.found.empty() ? 0.0 : e.found[0].score);
     // The coarse pass alone (as DenseSearch runs it), all its distinct poses
     // ranked: where the truth ranks among them.
     int coarse_rank = -1;
@@ -274,8 +328,10 @@ int main(int argc, char** argv) {
     std::fflush(stdout);
   }
   if (cases > 0) {
-    std::printf("mean CPU: exhaustive %.2f s, coarse to fine %.2f s (%.2fx)\n", cpu_e / cases,
-                cpu_c / cases, cpu_c / cpu_e);
+    std::printf(
+        "mean CPU: exhaustive %.2f s (OpenCV dft %.2f s: FFTW %.2fx), coarse to fine %.2f s "
+        "(%.2fx the exhaustive)\n",
+        cpu_e / cases, cpu_cv / cases, cpu_cv / cpu_e, cpu_c / cases, cpu_c / cpu_e);
   }
   return 0;
 }

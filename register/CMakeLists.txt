@@ -7,4 +7,4 @@ geoalign_library(register
   # OpenCV type; the other headers are internal (tests and benches link OpenCV
   # themselves).
   PRIVATE_LIBS opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d opencv_calib3d
-               Ceres::ceres)
+               Ceres::ceres PkgConfig::FFTW3F)

@@ -30,12 +30,13 @@ void ReadLevel(const RasterSource& sat, const cv::Rect& crop_full, int f, cv::Ma
 }  // namespace
 
 const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& region_in,
-                                                   double tensor_sigma_px, int max_template_px) {
+                                                   double tensor_sigma_px, int max_template_px,
+                                                   FftRoute route) {
   const cv::Rect all(0, 0, satellite_.Width(), satellite_.Height());
   const cv::Rect region = region_in.empty() ? all : (region_in & all);
-  const auto key =
-      std::make_tuple(level, region.x, region.y, region.width, region.height,
-                      static_cast<int>(std::lround(tensor_sigma_px * 100)), max_template_px);
+  const auto key = std::make_tuple(level, region.x, region.y, region.width, region.height,
+                                   static_cast<int>(std::lround(tensor_sigma_px * 100)),
+                                   max_template_px, static_cast<int>(route));
   std::lock_guard<std::mutex> lock(mu_);
   auto it = levels_.find(key);
   if (it != levels_.end()) return *it->second;
@@ -54,8 +55,8 @@ const DenseLevelCache::Level& DenseLevelCache::Get(int level, const cv::Rect& re
     lv->field = ComputeOrientationField(grey, mask, 1.0, tensor_sigma_px);
     if (disk_) disk_->SaveMat(name, lv->field, built.Seconds());
   }
-  lv->correlator =
-      std::make_unique<FieldCorrelator>(lv->field, cv::Size(max_template_px, max_template_px));
+  lv->correlator = std::make_unique<FieldCorrelator>(
+      lv->field, cv::Size(max_template_px, max_template_px), route);
   return *levels_.emplace(key, std::move(lv)).first->second;
 }
 
@@ -139,7 +140,8 @@ bool PlanScale(const cv::Mat& query_grey, const cv::Mat& query_mask, const cv::R
   if (diameter < 0.5 * o.template_px || diameter > max_template - 6) return false;
   plan->scale = s;
   plan->level = level;
-  plan->lv = &cache->Get(level, region, o.tensor_sigma_px, max_template);
+  plan->lv = &cache->Get(level, region, o.tensor_sigma_px, max_template,
+                         o.fftw ? FftRoute::kFftwEstimate : FftRoute::kOpenCv);
   plan->work = ResizeArea(query_grey, qf);  // area average, or linear when enlarging
   plan->work_mask = ResizeArea(
       query_mask.empty() ? cv::Mat(query_grey.size(), CV_8U, cv::Scalar(255)) : query_mask, qf,
@@ -283,8 +285,18 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
   const double qd = std::min(query_grey.cols, query_grey.rows);
   const Eigen::Vector2d qc((query_grey.cols - 1) / 2.0, (query_grey.rows - 1) / 2.0);
   const int ns = static_cast<int>(scales.size()), nr = static_cast<int>(rotations_deg.size());
-  std::vector<std::pair<int, int>> wanted;
-  if (o.coarse_to_fine && nr >= 6 && ns >= 3) {
+  // Coarse to fine covers the scales whose footprint spans at least
+  // coarse_min_footprint x template_px satellite pixels (a contiguous range at
+  // the top: the scales ascend); the smaller ones are searched exhaustively.
+  int first_coarse = ns;
+  if (o.coarse_to_fine) {
+    while (first_coarse > 0 &&
+           scales[first_coarse - 1] * qd >= o.coarse_min_footprint * o.template_px)
+      --first_coarse;
+  }
+  const bool ascending = std::is_sorted(scales.begin(), scales.end());
+  std::set<std::pair<int, int>> wanted_set;
+  if (o.coarse_to_fine && ascending && nr >= 6 && ns - first_coarse >= 3) {
     // The coarse grid (every other rotation and scale) at half the resolution.
     DenseSearchOptions coarse = o;
     coarse.template_px = o.template_px / 2;
@@ -292,7 +304,7 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
     coarse.rotation_step_deg = 2 * o.rotation_step_deg;
     coarse.scale_step = o.scale_step * o.scale_step;
     std::vector<std::pair<int, int>> coarse_grid;
-    for (int si = 0; si < ns; si += 2)
+    for (int si = first_coarse; si < ns; si += 2)
       for (int ri = 0; ri < nr; ri += 2) coarse_grid.emplace_back(si, ri);
     const std::vector<DenseCandidate> picked =
         DistinctCandidates(SearchHypotheses(query_grey, query_mask, region, scales, rotations_deg,
@@ -302,11 +314,14 @@ std::vector<DenseCandidate> DenseSearch(const cv::Mat& query_grey_in, const cv::
     const bool wrap =
         std::abs(WrapDegrees180(rotations_deg[nr - 1] + o.rotation_step_deg - rotations_deg[0])) <
         1e-6;
-    wanted = AroundCandidates(picked, scales, rotations_deg, wrap);
+    for (const auto& h : AroundCandidates(picked, scales, rotations_deg, wrap))
+      wanted_set.insert(h);
   } else {
-    for (int si = 0; si < ns; ++si)
-      for (int ri = 0; ri < nr; ++ri) wanted.emplace_back(si, ri);
+    first_coarse = ns;
   }
+  for (int si = 0; si < first_coarse; ++si)
+    for (int ri = 0; ri < nr; ++ri) wanted_set.emplace(si, ri);
+  const std::vector<std::pair<int, int>> wanted(wanted_set.begin(), wanted_set.end());
   return DistinctCandidates(
       SearchHypotheses(query_grey, query_mask, region, scales, rotations_deg, wanted, o, cache), qc,
       qd, o);

@@ -55,13 +55,13 @@ class DenseLevelCache {
     std::unique_ptr<FieldCorrelator> correlator;
   };
   const Level& Get(int level, const cv::Rect& region_in, double tensor_sigma_px,
-                   int max_template_px);
+                   int max_template_px, FftRoute route = FftRoute::kFftwEstimate);
 
  private:
   const RasterSource& satellite_;
   IndexDiskCache* disk_;
   std::mutex mu_;
-  std::map<std::tuple<int, int, int, int, int, int, int>, std::unique_ptr<Level>> levels_;
+  std::map<std::tuple<int, int, int, int, int, int, int, int>, std::unique_ptr<Level>> levels_;
 };
 
 // The search. `query_grey` CV_8U at full resolution, `query_mask` (empty = all

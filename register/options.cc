@@ -41,6 +41,7 @@ bool DenseSearchOptions::IsValid(std::string* error) const {
     return Fail(error, p, "template_px must be in [16, 512]");
   if (!(max_megapixels > 0)) return Fail(error, p, "max_megapixels must be > 0");
   if (!(tensor_sigma_px >= 0)) return Fail(error, p, "tensor_sigma_px must be >= 0");
+  if (!(coarse_min_footprint >= 0)) return Fail(error, p, "coarse_min_footprint must be >= 0");
   if (peaks_per_hypothesis < 1 || candidates < 1) {
     return Fail(error, p, "peaks_per_hypothesis and candidates must be >= 1");
   }

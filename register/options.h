@@ -67,12 +67,22 @@ struct DenseSearchOptions {
   // at half the resolution (the query's disc spanning template_px / 2 level
   // pixels), its distinct candidates chosen as above; then the full grid's
   // hypotheses within one step of each (rotation and scale) at full
-  // resolution. Off by default: on the NAIP cross-year bench (bench_dense)
-  // the coarse pass misses a small footprint's truth that the exhaustive
-  // search ranks first (docs/benchmarks.md). false: every hypothesis at full
-  // resolution. Sweeps of fewer than 6 rotations or 3 scales are always
-  // searched exhaustively.
-  bool coarse_to_fine = false;
+  // resolution; only for the scales of coarse_min_footprint below, the others
+  // searched exhaustively (docs/benchmarks.md). false: every hypothesis at
+  // full resolution. Sweeps of fewer than 6 rotations or 3 coarse scales are
+  // always searched exhaustively.
+  bool coarse_to_fine = true;
+  // Coarse to fine covers only the scales whose footprint (the query's
+  // inscribed disc) spans at least this many x template_px satellite pixels;
+  // smaller footprints are searched exhaustively: at half the resolution their
+  // few satellite pixels lose the truth (on NAIP cross-year queries the coarse
+  // pass missed footprints of 2.7-2.8 x template_px and kept every one of 3.3
+  // and more; docs/benchmarks.md).
+  double coarse_min_footprint = 4.0;
+  // The correlations' FFTs by FFTW3 (estimated plans, once per size: measured
+  // ones run no faster at these sizes and take 0.3 s to make); false:
+  // OpenCV's dft. The same scores to rounding either way (docs/benchmarks.md).
+  bool fftw = true;
 
   bool IsValid(std::string* error) const;
 };

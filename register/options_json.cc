@@ -22,7 +22,9 @@ Json DenseSearchOptionsToJson(const DenseSearchOptions& d) {
           {"tensor_sigma_px", d.tensor_sigma_px},
           {"peaks_per_hypothesis", d.peaks_per_hypothesis},
           {"candidates", d.candidates},
-          {"coarse_to_fine", d.coarse_to_fine}};
+          {"coarse_to_fine", d.coarse_to_fine},
+          {"coarse_min_footprint", d.coarse_min_footprint},
+          {"fftw", d.fftw}};
 }
 
 Json FieldAlignOptionsToJson(const FieldAlignOptions& f) {

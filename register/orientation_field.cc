@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <map>
 #include <memory>
@@ -9,6 +10,7 @@
 
 #include <ceres/ceres.h>
 #include <ceres/cubic_interpolation.h>
+#include <fftw3.h>
 #include <opencv2/imgproc.hpp>
 
 namespace geoalign {
@@ -61,9 +63,10 @@ cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double
 //
 // The field's two channels are real images: Re(ref conj(tpl)) summed over a
 // placement is the sum of the channels' real correlations, so each channel
-// has a real (CCS-packed) spectrum, half a complex one, and the product's
-// inverse is real. A template's forward DFTs transform only its own rows
-// (nonzeroRows); the rest of the padded array is zero.
+// has a real spectrum, half a complex one, and the product's inverse is real.
+// A template's forward DFTs transform only its own rows (OpenCV's nonzeroRows;
+// with FFTW, the rows' real DFTs then the columns' complex ones); the rest of
+// the padded array is zero.
 
 namespace {
 
@@ -77,21 +80,146 @@ cv::Mat PaddedSpectrum(const cv::Mat& m, cv::Size size) {
   return spectrum;
 }
 
+// FFTW's planner (plan creation and destruction) is not thread-safe; its
+// execution on new arrays (fftwf_execute_dft*) is.
+std::mutex& FftwPlannerMutex() {
+  static std::mutex mu;
+  return mu;
+}
+
+struct FftwFree {
+  void operator()(void* p) const { fftwf_free(p); }
+};
+using FftwReals = std::unique_ptr<float[], FftwFree>;
+using FftwComplexes = std::unique_ptr<fftwf_complex[], FftwFree>;
+FftwReals AllocReals(size_t n) { return FftwReals(fftwf_alloc_real(n)); }
+FftwComplexes AllocComplexes(size_t n) { return FftwComplexes(fftwf_alloc_complex(n)); }
+
 }  // namespace
 
-FieldCorrelator::FieldCorrelator(const cv::Mat& reference_field, cv::Size max_template) {
+// Spectra nh x nwc (nwc = nw / 2 + 1 columns of the real DFT). A template's
+// two channels: their rows' real DFTs interleaved (row y of the buffer is
+// channel 0's spectrum row y, then channel 1's), then one in-place plan over
+// the buffer's 2 nwc columns; the product; one real inverse.
+struct FieldCorrelator::Fftw {
+  int nw = 0, nh = 0, nwc = 0;
+  unsigned flags = FFTW_MEASURE;
+  FftwComplexes ref_c, ref_s;
+  fftwf_plan columns = nullptr;
+  fftwf_plan inverse = nullptr;
+  std::mutex mu;
+  std::map<int, fftwf_plan> rows;  // by template rows: 2 x rows real rows of nw
+
+  Fftw(const std::vector<cv::Mat>& ref_planes, cv::Size dft, unsigned plan_flags)
+      : nw(dft.width), nh(dft.height), nwc(dft.width / 2 + 1), flags(plan_flags) {
+    const size_t n_real = static_cast<size_t>(nw) * nh, n_spec = static_cast<size_t>(nwc) * nh;
+    FftwReals padded = AllocReals(n_real);
+    FftwComplexes scratch = AllocComplexes(2 * n_spec), spec_out = AllocComplexes(n_spec);
+    FftwReals real_out = AllocReals(n_real);
+    ref_c = AllocComplexes(n_spec);
+    ref_s = AllocComplexes(n_spec);
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
+    // The reference's spectra, once: an estimated plan (it does not touch the
+    // arrays while planning).
+    fftwf_plan forward = fftwf_plan_dft_r2c_2d(nh, nw, padded.get(), spec_out.get(), FFTW_ESTIMATE);
+    for (int c = 0; c < 2; ++c) {
+      std::memset(padded.get(), 0, n_real * sizeof(float));
+      const cv::Mat& m = ref_planes[c];
+      for (int y = 0; y < std::min(m.rows, nh); ++y)
+        std::memcpy(padded.get() + static_cast<size_t>(y) * nw, m.ptr<float>(y),
+                    sizeof(float) * std::min(m.cols, nw));
+      fftwf_execute_dft_r2c(forward, padded.get(), c == 0 ? ref_c.get() : ref_s.get());
+    }
+    fftwf_destroy_plan(forward);
+    columns = fftwf_plan_many_dft(1, &nh, 2 * nwc, scratch.get(), nullptr, 2 * nwc, 1,
+                                  scratch.get(), nullptr, 2 * nwc, 1, FFTW_FORWARD, flags);
+    inverse = fftwf_plan_dft_c2r_2d(nh, nw, spec_out.get(), real_out.get(), flags);
+    CV_Assert(columns && inverse);
+  }
+  ~Fftw() {
+    std::lock_guard<std::mutex> lock(FftwPlannerMutex());
+    fftwf_destroy_plan(columns);
+    fftwf_destroy_plan(inverse);
+    for (auto& [r, plan] : rows) fftwf_destroy_plan(plan);
+  }
+  Fftw(const Fftw&) = delete;
+  Fftw& operator=(const Fftw&) = delete;
+
+  fftwf_plan RowsPlan(int n) {
+    std::lock_guard<std::mutex> lock(mu);
+    auto it = rows.find(n);
+    if (it != rows.end()) return it->second;
+    FftwReals in = AllocReals(static_cast<size_t>(2 * n) * nw);
+    FftwComplexes out = AllocComplexes(static_cast<size_t>(2 * n) * nwc);
+    std::lock_guard<std::mutex> planner(FftwPlannerMutex());
+    fftwf_plan plan = fftwf_plan_many_dft_r2c(1, &nw, 2 * n, in.get(), nullptr, 1, nw, out.get(),
+                                              nullptr, 1, nwc, flags);
+    CV_Assert(plan);
+    rows.emplace(n, plan);
+    return plan;
+  }
+
+  // The circular correlation of the template's channels against the
+  // reference's, unnormalised (x nw nh), into `corr` (nh x nw).
+  void Correlate(const cv::Mat& templ, float* corr) {
+    const int n = std::min(templ.rows, nh), cols = std::min(templ.cols, nw);
+    const fftwf_plan row_plan = RowsPlan(n);
+    FftwReals in = AllocReals(static_cast<size_t>(2 * n) * nw);
+    std::memset(in.get(), 0, sizeof(float) * 2 * n * nw);
+    for (int y = 0; y < n; ++y) {
+      const cv::Vec2f* t = templ.ptr<cv::Vec2f>(y);
+      float* c0 = in.get() + static_cast<size_t>(2 * y) * nw;
+      float* c1 = c0 + nw;
+      for (int x = 0; x < cols; ++x) {
+        c0[x] = t[x][0];
+        c1[x] = t[x][1];
+      }
+    }
+    const size_t stride = 2 * static_cast<size_t>(nwc);
+    FftwComplexes spec = AllocComplexes(stride * nh);
+    std::memset(spec.get() + stride * n, 0, sizeof(fftwf_complex) * stride * (nh - n));
+    fftwf_execute_dft_r2c(row_plan, in.get(), spec.get());
+    fftwf_execute_dft(columns, spec.get(), spec.get());
+    FftwComplexes prod = AllocComplexes(static_cast<size_t>(nwc) * nh);
+    for (int y = 0; y < nh; ++y) {
+      const fftwf_complex* tc = spec.get() + stride * y;
+      const fftwf_complex* ts = tc + nwc;
+      const fftwf_complex* rc = ref_c.get() + static_cast<size_t>(nwc) * y;
+      const fftwf_complex* rs = ref_s.get() + static_cast<size_t>(nwc) * y;
+      fftwf_complex* p = prod.get() + static_cast<size_t>(nwc) * y;
+      for (int x = 0; x < nwc; ++x) {  // r conj(t), both channels
+        p[x][0] =
+            rc[x][0] * tc[x][0] + rc[x][1] * tc[x][1] + rs[x][0] * ts[x][0] + rs[x][1] * ts[x][1];
+        p[x][1] =
+            rc[x][1] * tc[x][0] - rc[x][0] * tc[x][1] + rs[x][1] * ts[x][0] - rs[x][0] * ts[x][1];
+      }
+    }
+    fftwf_execute_dft_c2r(inverse, prod.get(), corr);
+  }
+};
+
+FieldCorrelator::FieldCorrelator(const cv::Mat& reference_field, cv::Size max_template,
+                                 FftRoute route)
+    : route_(route) {
   CV_Assert(reference_field.type() == CV_32FC2);
   ref_size_ = reference_field.size();
   dft_size_ = cv::Size(cv::getOptimalDFTSize(ref_size_.width + max_template.width),
                        cv::getOptimalDFTSize(ref_size_.height + max_template.height));
   std::vector<cv::Mat> p;
   cv::split(reference_field, p);
-  ref_spectrum_c_ = PaddedSpectrum(p[0], dft_size_);
-  ref_spectrum_s_ = PaddedSpectrum(p[1], dft_size_);
+  if (route_ == FftRoute::kOpenCv) {
+    ref_spectrum_c_ = PaddedSpectrum(p[0], dft_size_);
+    ref_spectrum_s_ = PaddedSpectrum(p[1], dft_size_);
+  } else {
+    fftw_ = std::make_unique<Fftw>(p, dft_size_,
+                                   route_ == FftRoute::kFftwMeasure ? FFTW_MEASURE : FFTW_ESTIMATE);
+  }
   const cv::Mat e = p[0].mul(p[0]) + p[1].mul(p[1]);
   mean_energy_ = cv::mean(e)[0];
   energy_spectrum_ = PaddedSpectrum(e, dft_size_);
 }
+
+FieldCorrelator::~FieldCorrelator() = default;
 
 // 1 / sqrt of the energy of the reference under a disc of `radius_px` centred
 // on each pixel (floored).
@@ -125,6 +253,15 @@ cv::Mat FieldCorrelator::InverseRootEnergyUnderDisc(double radius_px) const {
   return e;
 }
 
+cv::Mat FieldCorrelator::CorrelationOpenCv(const std::vector<cv::Mat>& tpl_planes) const {
+  cv::Mat prod, prod_s, corr;
+  cv::mulSpectrums(ref_spectrum_c_, PaddedSpectrum(tpl_planes[0], dft_size_), prod, 0, true);
+  cv::mulSpectrums(ref_spectrum_s_, PaddedSpectrum(tpl_planes[1], dft_size_), prod_s, 0, true);
+  prod += prod_s;
+  cv::idft(prod, corr, cv::DFT_REAL_OUTPUT);
+  return corr;
+}
+
 cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& centre,
                                    double radius_px) const {
   CV_Assert(templ.type() == CV_32FC2);
@@ -134,13 +271,17 @@ cv::Mat FieldCorrelator::Correlate(const cv::Mat& templ, const cv::Point2d& cent
       cv::sum(tpl_planes[0].mul(tpl_planes[0]) + tpl_planes[1].mul(tpl_planes[1]))[0];
   cv::Mat score(ref_size_, CV_32F, cv::Scalar(0));
   if (e_t <= 0) return score;
-  cv::Mat prod, prod_s, corr;
-  cv::mulSpectrums(ref_spectrum_c_, PaddedSpectrum(tpl_planes[0], dft_size_), prod, 0, true);
-  cv::mulSpectrums(ref_spectrum_s_, PaddedSpectrum(tpl_planes[1], dft_size_), prod_s, 0, true);
-  prod += prod_s;
-  cv::idft(prod, corr, cv::DFT_SCALE | cv::DFT_REAL_OUTPUT);
+  cv::Mat corr;
+  if (fftw_) {
+    corr.create(dft_size_, CV_32F);
+    fftw_->Correlate(templ, corr.ptr<float>(0));
+  } else {
+    corr = CorrelationOpenCv(tpl_planes);
+  }
   const cv::Mat inv_root_e_r = InverseRootEnergyUnderDisc(radius_px);
-  const float inv_root_e_t = static_cast<float>(1.0 / std::sqrt(e_t));
+  // Both routes' inverses are unscaled: 1 / (nw nh) here.
+  const float inv_root_e_t =
+      static_cast<float>(1.0 / (std::sqrt(e_t) * static_cast<double>(dft_size_.area())));
   const int cx = static_cast<int>(std::lround(centre.x)),
             cy = static_cast<int>(std::lround(centre.y));
   const int nw = dft_size_.width, nh = dft_size_.height;

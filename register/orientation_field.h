@@ -14,6 +14,7 @@
 // (x right, y down, pixel centres at integers).
 
 #include <map>
+#include <memory>
 #include <mutex>
 #include <vector>
 
@@ -32,6 +33,11 @@ namespace geoalign {
 cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double gradient_sigma_px,
                                 double tensor_sigma_px);
 
+// The FFTs of the correlation: FFTW3 (single precision; plans made once per
+// size, FFTW_MEASURE or FFTW_ESTIMATE) or OpenCV's dft. The same math either
+// way; the score maps agree to floating-point rounding.
+enum class FftRoute { kFftwMeasure, kFftwEstimate, kOpenCv };
+
 // Normalised correlation Re(sum ref(p + t) conj(tpl(p))) / sqrt(E_tpl E_ref(t))
 // of template fields against one reference field, for every placement of the
 // template's centre inside the reference. The reference's spectra are
@@ -39,17 +45,30 @@ cv::Mat ComputeOrientationField(const cv::Mat& grey, const cv::Mat& mask, double
 // its own rows) and one real inverse of the padded size.
 class FieldCorrelator {
  public:
-  // Templates up to `max_template` pixels.
-  FieldCorrelator(const cv::Mat& reference_field, cv::Size max_template);
+  // Templates up to `max_template` pixels. FFTW's plans are made here (and
+  // per template height on first use), under a process-wide lock: FFTW's
+  // planner is not thread-safe, its execution is.
+  FieldCorrelator(const cv::Mat& reference_field, cv::Size max_template,
+                  FftRoute route = FftRoute::kFftwEstimate);
+  ~FieldCorrelator();
+  FieldCorrelator(const FieldCorrelator&) = delete;
+  FieldCorrelator& operator=(const FieldCorrelator&) = delete;
   // `templ` CV_32FC2, zero outside its valid disc of `radius_px` about
   // `centre`. Returns CV_32F of the reference's size: the score with the
   // template's centre at that reference pixel (0 where the reference under the
   // disc is nearly empty). Thread-safe.
   cv::Mat Correlate(const cv::Mat& templ, const cv::Point2d& centre, double radius_px) const;
   cv::Size reference_size() const { return ref_size_; }
+  cv::Size dft_size() const { return dft_size_; }
+  FftRoute route() const { return route_; }
 
  private:
+  struct Fftw;  // plans and spectra (orientation_field.cc)
   cv::Mat InverseRootEnergyUnderDisc(double radius_px) const;
+  // The unnormalised circular correlation (dft_size_, CV_32F) by each route.
+  cv::Mat CorrelationOpenCv(const std::vector<cv::Mat>& tpl_planes) const;
+  FftRoute route_;
+  std::unique_ptr<Fftw> fftw_;
   cv::Size ref_size_, dft_size_;
   // Real CCS-packed spectra (CV_32F) of the reference's two channels and of |ref|^2.
   cv::Mat ref_spectrum_c_, ref_spectrum_s_;

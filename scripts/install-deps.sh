@@ -16,6 +16,7 @@ PACKAGES=(
   libnanoflann-dev                               # render: kd-tree for point spacing
   libopencv-dev                                  # render/register: images, features, RANSAC
   libceres-dev                                   # register: robust refinement
+  libfftw3-dev                                   # register: the dense search's FFTs (single precision)
   libgdal-dev gdal-bin                           # georef: rasters, CRS; gdalinfo for tests
   libgeographiclib-dev                           # georef: UTM, ENU, geodesy
   libtinygltf-dev                                # georef: the splats as glTF (KHR_gaussian_splatting)

@@ -10,6 +10,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "register/dense_search.h"
+#include "register/gate.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
 #include "register/orientation_field.h"
@@ -75,6 +76,61 @@ TEST(FieldCorrelator, FindsAnInvertedTemplateAtItsPlace) {
   EXPECT_EQ(peaks[0].location, cv::Point(500, 260));
   EXPECT_GT(peaks[0].score, 0.7);
   EXPECT_LT(peaks[1].score, 0.6 * peaks[0].score);
+}
+
+// FFTW3 and OpenCV's dft compute the same correlation: the score maps agree
+// to rounding (templates of several heights, with the placement wrapping at
+// the edges), and a whole search finds the same candidates.
+TEST(FieldCorrelator, FftwAndOpenCvGiveTheSameScores) {
+  const cv::Mat g = Grey(Texture());
+  const cv::Mat ref = ComputeOrientationField(g(cv::Rect(0, 0, 517, 433)), cv::Mat(), 1.0, 1.5);
+  const cv::Size max_template(101, 101);
+  const FieldCorrelator ocv(ref, max_template, FftRoute::kOpenCv);
+  const FieldCorrelator estimate(ref, max_template, FftRoute::kFftwEstimate);
+  const FieldCorrelator measure(ref, max_template, FftRoute::kFftwMeasure);
+  for (const int r : {20, 33, 49}) {
+    const int side = 2 * r + 3, c = r + 1;
+    cv::Mat patch = 255 - g(cv::Rect(300 - c, 200 - c, side, side));
+    cv::Mat disc = cv::Mat::zeros(side, side, CV_8U);
+    cv::circle(disc, cv::Point(c, c), r, cv::Scalar(255), cv::FILLED);
+    const cv::Mat templ = ComputeOrientationField(patch, disc, 1.0, 1.5);
+    const cv::Mat s0 = ocv.Correlate(templ, cv::Point2d(c, c), r);
+    double peak = 0;
+    cv::Point at;
+    cv::minMaxLoc(s0, nullptr, &peak, nullptr, &at);
+    EXPECT_EQ(at, cv::Point(300, 200)) << "radius " << r;
+    EXPECT_GT(peak, 0.7);
+    for (const FieldCorrelator* f : {&estimate, &measure}) {
+      const cv::Mat s = f->Correlate(templ, cv::Point2d(c, c), r);
+      ASSERT_EQ(s.size(), s0.size());
+      EXPECT_LT(cv::norm(s, s0, cv::NORM_INF), 1e-5) << "radius " << r;
+    }
+  }
+  const int q = 300;
+  const Sim2 truth = Truth(0.7, 63.0, Eigen::Vector2d(380.0, 300.0), q, q);
+  cv::Mat img, mask;
+  CutQuery(Texture(), truth, q, q, &img, &mask);
+  const MemoryRaster raster(Texture());
+  const std::vector<double> scales = {0.56, 0.63, 0.7, 0.78};
+  std::vector<double> rotations;
+  for (double d = 0; d < 360; d += 10) rotations.push_back(d);
+  DenseSearchOptions with_fftw, with_opencv;
+  with_fftw.fftw = true;
+  with_opencv.fftw = false;
+  DenseLevelCache cache(raster);
+  const std::vector<DenseCandidate> a =
+      DenseSearch(Grey(img), mask, raster, cv::Rect(), scales, rotations, with_fftw, &cache);
+  const std::vector<DenseCandidate> b =
+      DenseSearch(Grey(img), mask, raster, cv::Rect(), scales, rotations, with_opencv, &cache);
+  ASSERT_EQ(a.size(), b.size());
+  ASSERT_FALSE(a.empty());
+  const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
+  EXPECT_LT((a[0].satellite_from_query * qc - truth * qc).norm(), 4.0);
+  for (size_t i = 0; i < a.size(); ++i) {
+    EXPECT_LT(MaxCornerError(a[i].satellite_from_query, b[i].satellite_from_query, q, q), 1e-6)
+        << "candidate " << i;
+    EXPECT_NEAR(a[i].score, b[i].score, 1e-5) << "candidate " << i;
+  }
 }
 
 TEST(AlignFields, RecoversAKnownSimilarityToATenthOfAPixel) {
@@ -167,6 +223,7 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
   DenseSearchOptions exhaustive, coarse_to_fine;
   exhaustive.coarse_to_fine = false;
   coarse_to_fine.coarse_to_fine = true;
+  coarse_to_fine.coarse_min_footprint = 0;  // every scale through the coarse pass
   DenseLevelCache cache(raster);
   const std::vector<DenseCandidate> e =
       DenseSearch(grey, mask, raster, cv::Rect(), scales, rotations, exhaustive, &cache);
@@ -202,11 +259,77 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
     RegisterOptions o;
     o.min_inliers = o.clear_verified_inliers = o.trusted_feature_inliers = 1000000;
     o.dense.coarse_to_fine = c2f;
+    o.dense.coarse_min_footprint = 0;
     const RegistrationReport r =
         Register(ImageU8FromMat(other), ImageU8FromMat(other_mask), raster, hints, o);
     EXPECT_EQ(r.status, "rejected")
         << (c2f ? "coarse to fine" : "exhaustive") << ": accepted at " << r.center_px.transpose();
     EXPECT_NE(r.reason.find("dense stage"), std::string::npos) << r.reason;
+  }
+}
+
+// Small footprints are searched exhaustively under coarse to fine (by
+// default): NAIP 2014 queries of 512 px at 0.35 and 0.33 satellite px per query
+// px (footprints of 180 and 171 satellite px, 2.8 and 2.7 x template_px; the
+// cases 0 and 6 of bench_dense --seed 1) against the 2020 raster, over the
+// registration's whole grid: the truth among the candidates (first for the
+// first query), where the coarse pass alone, applied to every scale, loses it.
+TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
+  const std::string dir = std::string(GEOALIGN_SHARED_DATA_DIR) + "/naip_minnesota/";
+  if (!std::filesystem::exists(dir + "naip_20140720.tif"))
+    GTEST_SKIP() << "no shared data at " << dir;
+  const cv::Mat y2014 = cv::imread(dir + "naip_20140720.tif", cv::IMREAD_COLOR);
+  const cv::Mat y2020 = cv::imread(dir + "naip_20200831.tif", cv::IMREAD_COLOR);
+  ASSERT_FALSE(y2014.empty() || y2020.empty());
+  const MemoryRaster sat(y2020);
+  const int q = 512;
+  const RegisterOptions ro;
+  std::vector<double> scales, rotations;
+  for (double v = SearchMinScale(ro, q); v <= ro.max_scale * 1.0001; v *= ro.dense.scale_step)
+    if (v * q <= ro.max_footprint_over_raster * std::max(y2020.cols, y2020.rows))
+      scales.push_back(v);
+  for (double d = 0; d < 360 - 1e-9; d += ro.dense.rotation_step_deg) rotations.push_back(d);
+  ASSERT_TRUE(ro.dense.coarse_to_fine) << "coarse to fine is the default";
+  const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
+  // The first candidate near the truth (centre within 12 level px, rotation
+  // and scale within one step), or -1.
+  auto rank = [&](const std::vector<DenseCandidate>& found, const Sim2& truth) {
+    for (size_t i = 0; i < found.size(); ++i) {
+      const DenseCandidate& c = found[i];
+      const double dr =
+          std::abs(WrapDegrees180(DegFromRad(c.satellite_from_query.angle_rad - truth.angle_rad)));
+      if ((c.satellite_from_query * qc - truth * qc).norm() <= 12.0 * (1 << c.level) &&
+          dr <= ro.dense.rotation_step_deg &&
+          std::abs(std::log(c.scale / truth.scale)) <= std::log(ro.dense.scale_step))
+        return static_cast<int>(i);
+    }
+    return -1;
+  };
+  struct Case {
+    double scale, rotation_deg;
+    Eigen::Vector2d centre;
+  };
+  const Case cases[] = {{0.35231, 48.1956, {447.19, 268.10}},
+                        {0.33488, 115.8333, {312.46, 277.48}}};
+  for (const Case& k : cases) {
+    const Sim2 truth = Truth(k.scale, k.rotation_deg, k.centre, q, q);
+    cv::Mat img, mask;
+    CutQuery(y2014, truth, q, q, &img, &mask);
+    DenseLevelCache cache(sat);
+    const std::vector<DenseCandidate> found =
+        DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, ro.dense, &cache);
+    const int r = rank(found, truth);
+    EXPECT_GE(r, 0) << "scale " << k.scale << ": the truth is not among the candidates";
+    if (&k == &cases[0]) {
+      EXPECT_EQ(r, 0);
+      DenseSearchOptions all_coarse = ro.dense;
+      all_coarse.coarse_min_footprint = 0;
+      EXPECT_EQ(
+          rank(DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, all_coarse, &cache),
+               truth),
+          -1)
+          << "the coarse pass finds this footprint: the test no longer tests the guard";
+    }
   }
 }
 
@@ -327,6 +450,10 @@ TEST(DenseStage, OptionsAreValidated) {
   o.scale_step = 1.0;
   EXPECT_FALSE(o.IsValid(&e));
   EXPECT_NE(e.find("scale_step"), std::string::npos);
+  o = DenseSearchOptions();
+  o.coarse_min_footprint = -1;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("coarse_min_footprint"), std::string::npos);
   RegisterOptions ro;
   ro.dense.rotation_step_deg = 0;
   EXPECT_FALSE(ro.IsValid(&e));
