@@ -4,13 +4,14 @@
 //    NAIP search (the 2020 raster at level 1, a template disc of 64 level px
 //    radius), against the complex route it replaced (the field as one complex
 //    image: a complex DFT of the whole padded template and a complex inverse),
-//    CPU seconds per call, one thread.
+//    CPU seconds per call, one thread; and by FFTW3 (measured and estimated
+//    plans) against OpenCV's dft, alternately, the score maps compared.
 // 2. DenseSearch of NAIP 2014 queries against the 2020 raster over the whole
-//    rotation sweep and the scales the registration searches, exhaustive and
-//    coarse to fine: CPU and wall seconds, the hypotheses correlated, and where
-//    the first candidate near the truth ranks (the refinement starts from the
-//    candidates; near: centre within 3 level px x 4, rotation within one
-//    step, scale within one step).
+//    rotation sweep and the scales the registration searches, exhaustive (by
+//    each FFT route) and coarse to fine (as by default, with small footprints
+//    searched exhaustively, and over every scale): CPU and wall seconds, the hypotheses correlated,
+//    and where the first candidate near the truth ranks (the refinement starts from the candidates;
+//    near: centre within 3 level px x 4, rotation within one step, scale within one step).
 //
 //   bench_dense [--cases N] [--seed S] [--query-px P] [--calls C] [--threads T]
 #include <time.h>
@@ -186,10 +187,11 @@ struct SearchRun {
 
 SearchRun RunSearch(const cv::Mat& query, const cv::Mat& mask, const RasterSource& sat,
                     const std::vector<double>& scales, const std::vector<double>& rotations,
-                    bool coarse_to_fine, bool fftw) {
+                    bool coarse_to_fine, bool fftw, double coarse_min_footprint = -1) {
   DenseSearchOptions o;
   o.coarse_to_fine = coarse_to_fine;
   o.fftw = fftw;
+  if (coarse_min_footprint >= 0) o.coarse_min_footprint = coarse_min_footprint;
   DenseLevelCache cache(sat);  // fresh: the fields' cost is in both
   SearchRun r;
   const double c0 = CpuSeconds(), w0 = WallSeconds();
@@ -267,7 +269,7 @@ int main(int argc, char** argv) {
               rotations.size(), q, cv::getNumThreads());
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(0, 1);
-  double cpu_e = 0, cpu_c = 0, cpu_cv = 0;
+  double cpu_e = 0, cpu_c = 0, cpu_cv = 0, cpu_a = 0;
   for (int k = 0; k < cases; ++k) {
     const double rot = 360 * u(rng), s = 0.25 + 0.75 * u(rng);
     const int margin = static_cast<int>(0.5 * q) + 8;
@@ -284,6 +286,13 @@ int main(int argc, char** argv) {
     const SearchRun ecv = RunSearch(grey, mask, sat, scales, rotations, false, false);
     const SearchRun e = RunSearch(grey, mask, sat, scales, rotations, false, true);
     const SearchRun c = RunSearch(grey, mask, sat, scales, rotations, true, true);
+    // Coarse to fine over every scale (as before dense.coarse_min_footprint).
+    const SearchRun a = RunSearch(grey, mask, sat, scales, rotations, true, true, 0);
+    cpu_a += a.cpu;
+    std::printf(
+        "  case %d: coarse to fine over every scale: %.2f s CPU (%.2f s wall), truth at rank %d "
+        "of %zu\n",
+        k, a.cpu, a.wall, RankNearTruth(a.found, truth, q), a.found.size());
     cpu_cv += ecv.cpu;
     const bool same_routes = !e.found.empty() && !ecv.found.empty() &&
                              e.found.size() == ecv.found.size() &&
@@ -330,8 +339,9 @@ int main(int argc, char** argv) {
   if (cases > 0) {
     std::printf(
         "mean CPU: exhaustive %.2f s (OpenCV dft %.2f s: FFTW %.2fx), coarse to fine %.2f s "
-        "(%.2fx the exhaustive)\n",
-        cpu_e / cases, cpu_cv / cases, cpu_cv / cpu_e, cpu_c / cases, cpu_c / cpu_e);
+        "(%.2fx the exhaustive; over every scale %.2f s, %.2fx)\n",
+        cpu_e / cases, cpu_cv / cases, cpu_cv / cpu_e, cpu_c / cases, cpu_c / cpu_e, cpu_a / cases,
+        cpu_a / cpu_e);
   }
   return 0;
 }

@@ -13,7 +13,7 @@
 //   bench_register [--cases N] [--query-px P] [--seed S] [--tiers a,b,...]
 //                  [--no-heading] [--no-baseline] [--timing N] [--threads T]
 //                  [--no-dense-search] [--no-dense-refine] [--fields-dark F] [--verbose]
-//                  [--dense-exhaustive] [--opencv-dft]
+//                  [--dense-c2f 0|1] [--opencv-dft]
 //                  [--no-nfa-gate]
 //
 // Impostor tiers (6 per seed x --cases): impostor-forest (Colorado forest
@@ -259,7 +259,7 @@ struct Config {
   double fields_dark =
       -1;  // --fields-dark F: RegisterOptions::fields_dark_fraction (default: the tool's)
   bool dense_search = true;  // --no-dense-search: features only
-  bool dense_c2f = true;     // --dense-exhaustive: dense.coarse_to_fine off
+  int dense_c2f = -1;        // --dense-c2f 0|1: dense.coarse_to_fine (default: the tool's)
   bool dense_fftw = true;    // --opencv-dft: dense.fftw off (OpenCV's dft)
   bool nfa_gate = true;      // --no-nfa-gate: the a-contrario gate off (the NFA still reported)
   // --compare-nfa: the gate off, and each case's verdict with it on derived
@@ -407,8 +407,8 @@ int main(int argc, char** argv) {
       cfg.fields_dark = std::stod(next());
     else if (a == "--no-dense-search")
       cfg.dense_search = false;
-    else if (a == "--dense-exhaustive")
-      cfg.dense_c2f = false;
+    else if (a == "--dense-c2f")
+      cfg.dense_c2f = std::stoi(next());
     else if (a == "--opencv-dft")
       cfg.dense_fftw = false;
     else if (a == "--no-nfa-gate")
@@ -472,7 +472,7 @@ int main(int argc, char** argv) {
   options.dense_refine = cfg.dense_refine;
   if (cfg.fields_dark >= 0) options.fields_dark_fraction = cfg.fields_dark;
   options.dense_search = cfg.dense_search;
-  options.dense.coarse_to_fine = cfg.dense_c2f;
+  if (cfg.dense_c2f >= 0) options.dense.coarse_to_fine = cfg.dense_c2f != 0;
   options.dense.fftw = cfg.dense_fftw;
   options.nfa_gate = cfg.nfa_gate && !cfg.compare_nfa;
   std::map<std::string, TierStats> stats;

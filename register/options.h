@@ -68,10 +68,14 @@ struct DenseSearchOptions {
   // pixels), its distinct candidates chosen as above; then the full grid's
   // hypotheses within one step of each (rotation and scale) at full
   // resolution; only for the scales of coarse_min_footprint below, the others
-  // searched exhaustively (docs/benchmarks.md). false: every hypothesis at
-  // full resolution. Sweeps of fewer than 6 rotations or 3 coarse scales are
-  // always searched exhaustively.
-  bool coarse_to_fine = true;
+  // searched exhaustively. Off by default: with the small footprints
+  // searched exhaustively (where the search's time goes: their level is the
+  // finest) it saves nothing measurable on whole NAIP cross-year
+  // registrations, and it changes one answer's refinement optimum
+  // (docs/benchmarks.md). false: every hypothesis at full resolution. Sweeps
+  // of fewer than 6 rotations or 3 coarse scales are always searched
+  // exhaustively.
+  bool coarse_to_fine = false;
   // Coarse to fine covers only the scales whose footprint (the query's
   // inscribed disc) spans at least this many x template_px satellite pixels;
   // smaller footprints are searched exhaustively: at half the resolution their

@@ -268,10 +268,9 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
   }
 }
 
-// Small footprints are searched exhaustively under coarse to fine (by
-// default): NAIP 2014 queries of 512 px at 0.35 and 0.33 satellite px per query
-// px (footprints of 180 and 171 satellite px, 2.8 and 2.7 x template_px; the
-// cases 0 and 6 of bench_dense --seed 1) against the 2020 raster, over the
+// Small footprints are searched exhaustively under coarse to fine: NAIP 2014 queries of 512 px at
+// 0.35 and 0.33 satellite px per query px (footprints of 180 and 171 satellite px, 2.8 and 2.7 x
+// template_px; the cases 0 and 6 of bench_dense --seed 1) against the 2020 raster, over the
 // registration's whole grid: the truth among the candidates (first for the
 // first query), where the coarse pass alone, applied to every scale, loses it.
 TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
@@ -289,7 +288,8 @@ TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
     if (v * q <= ro.max_footprint_over_raster * std::max(y2020.cols, y2020.rows))
       scales.push_back(v);
   for (double d = 0; d < 360 - 1e-9; d += ro.dense.rotation_step_deg) rotations.push_back(d);
-  ASSERT_TRUE(ro.dense.coarse_to_fine) << "coarse to fine is the default";
+  DenseSearchOptions c2f = ro.dense;
+  c2f.coarse_to_fine = true;
   const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
   // The first candidate near the truth (centre within 12 level px, rotation
   // and scale within one step), or -1.
@@ -317,12 +317,12 @@ TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
     CutQuery(y2014, truth, q, q, &img, &mask);
     DenseLevelCache cache(sat);
     const std::vector<DenseCandidate> found =
-        DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, ro.dense, &cache);
+        DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, c2f, &cache);
     const int r = rank(found, truth);
     EXPECT_GE(r, 0) << "scale " << k.scale << ": the truth is not among the candidates";
     if (&k == &cases[0]) {
       EXPECT_EQ(r, 0);
-      DenseSearchOptions all_coarse = ro.dense;
+      DenseSearchOptions all_coarse = c2f;
       all_coarse.coarse_min_footprint = 0;
       EXPECT_EQ(
           rank(DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, all_coarse, &cache),
