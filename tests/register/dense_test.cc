@@ -272,7 +272,7 @@ TEST(DenseSearch, CoarseToFineFindsWhatTheExhaustiveSearchFinds) {
 // 0.35 and 0.33 satellite px per query px (footprints of 180 and 171 satellite px, 2.8 and 2.7 x
 // template_px; the cases 0 and 6 of bench_dense --seed 1) against the 2020 raster, over the
 // registration's whole grid: the truth among the candidates (first for the
-// first query), where the coarse pass alone, applied to every scale, loses it.
+// first query), where the coarse pass applied to every scale loses it.
 TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
   const std::string dir = std::string(GEOALIGN_SHARED_DATA_DIR) + "/naip_minnesota/";
   if (!std::filesystem::exists(dir + "naip_20140720.tif"))
@@ -309,8 +309,8 @@ TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
     double scale, rotation_deg;
     Eigen::Vector2d centre;
   };
-  const Case cases[] = {{0.35231, 48.1956, {447.19, 268.10}},
-                        {0.33488, 115.8333, {312.46, 277.48}}};
+  const Case cases[] = {{0.35231, 48.1956, {272.54, 351.99}},
+                        {0.33488, 115.8333, {292.06, 287.27}}};
   for (const Case& k : cases) {
     const Sim2 truth = Truth(k.scale, k.rotation_deg, k.centre, q, q);
     cv::Mat img, mask;
@@ -320,16 +320,15 @@ TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
         DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, c2f, &cache);
     const int r = rank(found, truth);
     EXPECT_GE(r, 0) << "scale " << k.scale << ": the truth is not among the candidates";
-    if (&k == &cases[0]) {
-      EXPECT_EQ(r, 0);
-      DenseSearchOptions all_coarse = c2f;
-      all_coarse.coarse_min_footprint = 0;
-      EXPECT_EQ(
-          rank(DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, all_coarse, &cache),
-               truth),
-          -1)
-          << "the coarse pass finds this footprint: the test no longer tests the guard";
-    }
+    if (&k != &cases[0]) continue;
+    EXPECT_EQ(r, 0);
+    DenseSearchOptions all_coarse = c2f;
+    all_coarse.coarse_min_footprint = 0;
+    EXPECT_EQ(
+        rank(DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, all_coarse, &cache),
+             truth),
+        -1)
+        << "the coarse pass finds this footprint: the test no longer tests the guard";
   }
 }
 
