@@ -22,6 +22,10 @@ bool DistortionOptions::IsValid(std::string* error) const {
   if (!(std::isfinite(k1_step) && k1_step > 0.0 && k1_step <= 0.2)) {
     return fail("distortion.k1_step must be in (0, 0.2]");
   }
+  if (!(std::isfinite(rms_tolerance_fraction) && rms_tolerance_fraction > 0.0 &&
+        rms_tolerance_fraction < 1.0)) {
+    return fail("distortion.rms_tolerance_fraction must be in (0, 1)");
+  }
   if (!(std::isfinite(max_spread_sigma_rel) && max_spread_sigma_rel > 0.0 &&
         max_spread_sigma_rel <= 1.0)) {
     return fail("distortion.max_spread_sigma_rel must be in (0, 1]");
@@ -34,15 +38,12 @@ DistortionWeighing WeighDistortionProfile(const DistortionProfile& p,
   DistortionWeighing w;
   const double step = std::abs(p.k1_step);
   w.spread_per_k1 = step > 0 ? p.spread_change_rel / p.k1_step : 0.0;
-  const double ratio = p.free_cost_px > 0 ? p.held_cost_px / p.free_cost_px : 1.0;
-  const double q = ratio * ratio - 1.0;  // the sum of squares' relative rise
-  // The noise is the free fit's sum of squares over its degrees of freedom,
-  // so the chi-square rises by q x dof.
-  const double dof = static_cast<double>(
-      std::max<int64_t>(p.num_residuals - std::max<int64_t>(p.num_parameters, 0), 0));
-  const double chi2_rise = q * dof;
-  const double uncapped_sigma =
-      chi2_rise > 0 && std::isfinite(chi2_rise) ? step / std::sqrt(chi2_rise) : INFINITY;
+  const double rise = p.free_cost_px > 0 ? p.held_cost_px / p.free_cost_px - 1.0 : 0.0;
+  // The RMS rises as (1 + c d^2) for a k1 change d; sigma is the change that
+  // raises it by the tolerance.
+  const double uncapped_sigma = rise > 0 && std::isfinite(rise)
+                                    ? step * std::sqrt(options.rms_tolerance_fraction / rise)
+                                    : INFINITY;
   const double spread = std::abs(w.spread_per_k1) * uncapped_sigma;
   if (!std::isfinite(uncapped_sigma) || !(spread <= options.max_spread_sigma_rel)) {
     w.capped = true;
@@ -121,7 +122,6 @@ Json JsonFromDistortionReport(const DistortionReport& r) {
     j["free_cost_px"] = p.free_cost_px;
     j["held_cost_px"] = p.held_cost_px;
     j["num_residuals"] = p.num_residuals;
-    j["num_parameters"] = p.num_parameters;
     j["spread_change_rel"] = p.spread_change_rel;
     j["k1_sigma"] = std::isfinite(w.k1_sigma) ? Json(w.k1_sigma) : Json(nullptr);
     j["spread_per_k1"] = w.spread_per_k1;
@@ -163,10 +163,6 @@ DistortionReport ProfileModelDistortion(const std::string& colmap, const Distort
   p.free_cost_px = free.summary.final_cost_px;
   p.held_cost_px = held.summary.final_cost_px;
   p.num_residuals = free.summary.num_residuals;
-  // Three per point, six per camera pose less the similarity's seven, and the
-  // refined intrinsics (k1, and the focal when free).
-  p.num_parameters = 3 * static_cast<int64_t>(free.model.points.size()) +
-                     6 * static_cast<int64_t>(free.model.images.size()) - 7 + (focal_held ? 1 : 2);
   p.spread_change_rel = SpreadChangeRel(free.model, held.model);
   report.weighing = WeighDistortionProfile(p, options);
   report.status = "measured";

@@ -34,6 +34,10 @@ struct DistortionOptions {
   bool enabled = true;
   // The step of k1 (in normalized image coordinates) of the profile.
   double k1_step = 0.01;
+  // The rise of the RMS reprojection error that the measurements' systematic
+  // errors can hide, for k1: 0.1% (the true k1 of the bench's generated
+  // flights raised it by 0.02-0.5%; see above).
+  double rms_tolerance_fraction = 0.001;
   // A flight that leaves the spread less determined than this reports this
   // (the relative sigma of the cameras' spread is capped).
   double max_spread_sigma_rel = 0.2;
@@ -48,7 +52,6 @@ struct DistortionProfile {
   double free_cost_px = 0.0;
   double held_cost_px = 0.0;
   int64_t num_residuals = 0;
-  int64_t num_parameters = 0;  // of the free adjustment (points, poses, intrinsics)
   // The cameras' spread over the points' between the two models, minus one.
   double spread_change_rel = 0.0;
 };
@@ -60,10 +63,9 @@ struct DistortionWeighing {
   bool capped = false;
 };
 
-// sigma(k1) = step / sqrt(dof q) with q = (held / free)^2 - 1 (the profile
-// taken as quadratic about COLMAP's minimum) and dof the residuals less the
-// parameters (the noise being the free fit's sum of squares over dof); capped
-// where the profile is flat.
+// sigma(k1) = step x sqrt(tolerance / rise), the rise being held / free RMS
+// - 1 (the profile taken as quadratic about COLMAP's minimum); capped where
+// the profile is flat.
 DistortionWeighing WeighDistortionProfile(const DistortionProfile& profile,
                                           const DistortionOptions& options);
 

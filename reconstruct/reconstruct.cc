@@ -106,6 +106,7 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
                 {"min_change_fraction", o.focal.min_change_fraction}};
   j["distortion"] = {{"enabled", o.distortion.enabled},
                      {"k1_step", o.distortion.k1_step},
+                     {"rms_tolerance_fraction", o.distortion.rms_tolerance_fraction},
                      {"max_spread_sigma_rel", o.distortion.max_spread_sigma_rel}};
   j["level_up"] = LevelUpName(o.level_up);
   j["gravity"] = JsonFromGravityOptions(o.gravity);
