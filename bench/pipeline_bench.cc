@@ -6,7 +6,9 @@
 // alone, where the camera error comes from (tilt: degrees between the
 // georeference's up and that of the best similarity of the reconstructed
 // cameras onto the true ones; ground m: how far apart the two put the ground
-// under the flight's centre), the error bars (median sigma_m of cameras.csv
+// under the flight's centre; spread %: how much wider the model's cameras
+// spread than its ground, against the truth (synth/model_truth), and corr %:
+// what georef took out of it with the GPS), the error bars (median sigma_m of cameras.csv
 // and the share of cameras within 2 sigma of the truth, which should be
 // 90-98%), and the time. The flights span 80-300 m above ground, grids and
 // oblique orbits, flat and sloping ground (up to 8%), GPS with drifting
@@ -31,7 +33,9 @@
 #include "georef/export.h"
 #include "georef/geodesy.h"
 #include "georef/georef.h"
+#include "reconstruct/colmap_model.h"
 #include "reconstruct/workspace.h"
+#include "synth/model_truth.h"
 #include "tests/shell_run.h"
 
 namespace fs = std::filesystem;
@@ -60,6 +64,9 @@ int Run(const std::string& cmd, std::string* out = nullptr) {
 // ground_m: how far apart they put the ground under the flight's centre.
 struct Decomposition {
   double tilt_deg = NAN, ground_m = NAN;
+  // The model's cameras spread over its ground against the truth
+  // (synth/model_truth), and what georef took out of it, in percent.
+  double spread_pct = NAN, correction_pct = NAN;
 };
 
 Decomposition Decompose(const fs::path& ws, const Json& truth) {
@@ -90,6 +97,10 @@ Decomposition Decompose(const fs::path& ws, const Json& truth) {
         truth["vertical_datum"]["ground_height_at_origin_m"].get<double>());
     const Eigen::Vector3d p = best->Inverse() * ground;
     d.ground_m = (crs_from_leveled * p - ground).head<2>().norm();
+    d.correction_pct = 100.0 * g.uncertainty.camera_spread_correction_rel;
+    d.spread_pct =
+        100.0 * geoalign::CompareModelWithTruth(geoalign::ReadColmapModel(ws / "model"), truth)
+                    .spread_error_rel;
   } catch (const std::exception&) {
   }
   return d;
@@ -166,9 +177,9 @@ int main(int argc, char** argv) {
        small + " --altitude 40 --num-images 9 --gps none --texture '" + colorado + "'"},
       {"fp150-turku-sat10-nogps", coarse + " --gps none --texture '" + turku + "'"},
   };
-  std::printf("%-29s %9s %8s %7s %7s | %8s %7s | %6s %8s | %7s %6s | %7s %6s | %6s\n", "flight",
-              "georef'd", "median", "p90", "max", "GPS med", "GPS p90", "tilt", "ground m", "sigma",
-              "in 2s", "status", "time", "fp px");
+  std::printf("%-29s %9s %8s %7s %7s | %8s %7s | %6s %8s %8s %6s | %7s %6s | %7s %6s | %6s\n",
+              "flight", "georef'd", "median", "p90", "max", "GPS med", "GPS p90", "tilt",
+              "ground m", "spread %", "corr %", "sigma", "in 2s", "status", "time", "fp px");
   std::vector<double> all_ratio;
   int failures = 0;
   for (const auto& f : flights) {
@@ -233,10 +244,12 @@ int main(int argc, char** argv) {
     const double footprint_px = 2 * truth["flight"]["half_extent_m"].get<double>() /
                                 truth["satellite"]["gsd_m"].get<double>();
     std::printf(
-        "%-29s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f | %7.2f %5.0f%% | %7s "
-        "%5.0fs | %6.0f\n",
+        "%-29s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f %8.2f %6.2f | %7.2f "
+        "%5.0f%% "
+        "| %7s %5.0fs | %6.0f\n",
         f.name.c_str(), s.n, truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90,
-        why.tilt_deg, why.ground_m, sg.median, within, status.c_str(), dt, footprint_px);
+        why.tilt_deg, why.ground_m, why.spread_pct, why.correction_pct, sg.median, within,
+        status.c_str(), dt, footprint_px);
     std::fflush(stdout);
     failures += code != 0;
   }

@@ -49,6 +49,8 @@ set(GEOALIGN_SERIAL_SUITES_locate Locate)
 set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d
     opencv_calib3d)
+# The cameras' spread against a generated survey's truth (synth/model_truth).
+set(GEOALIGN_TEST_EXTRA_reconstruct geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_pipeline opencv_core opencv_imgcodecs geoalign_synth)
 set(GEOALIGN_TEST_EXTRA_locate opencv_core opencv_imgcodecs)
 set(GEOALIGN_TEST_EXTRA_app opencv_core opencv_imgproc opencv_imgcodecs)

@@ -17,6 +17,7 @@
 #include "reconstruct/colmap_model.h"
 #include "reconstruct/reconstruct.h"
 #include "reconstruct/workspace.h"
+#include "synth/model_truth.h"
 #include "test_support.h"
 
 namespace geoalign {
@@ -188,9 +189,9 @@ TEST(ReconstructSynth, TheFocalEndsNearTheTruthOnAGridAndAnOrbit) {
 }
 
 // The radial distortion's hold on the cameras' spread (reconstruct/distortion.h),
-// against the truth: the model's cameras fitted to the true centres, its points
-// to the same points triangulated with the true cameras; the two scales'
-// ratio is the cameras' spread error, which must lie within three of the
+// against the truth (synth/model_truth: the model's cameras fitted to the true
+// centres, its points to the same points triangulated with the true cameras;
+// the two scales' ratio is the cameras' spread error), which must lie within three of the
 // claimed sigmas; the grid's claim must be a measurement (not the cap), the
 // oblique orbit's (whose obliques fix k1) under 1%.
 TEST(ReconstructSynth, TheCamerasSpreadOverTheGroundIsWithinItsSigma) {
@@ -204,52 +205,14 @@ TEST(ReconstructSynth, TheCamerasSpreadOverTheGroundIsWithinItsSigma) {
     EXPECT_GT(sigma, 0.0);
     EXPECT_FALSE(d["capped"].get<bool>()) << d.dump();
     if (run == &Orbit270()) EXPECT_LT(sigma, 0.01) << d.dump();
-    const ColmapModel model = ReadColmapModel(run->workspace / "model");
-    Camera truth_camera;
-    truth_camera.model = CameraModelFromName(run->truth["camera"]["model"].get<std::string>());
-    truth_camera.width = run->truth["camera"]["width"].get<int>();
-    truth_camera.height = run->truth["camera"]["height"].get<int>();
-    truth_camera.params = run->truth["camera"]["params"].get<std::vector<double>>();
-    std::map<std::string, Rigid3> true_poses;
-    for (const auto& im : run->truth["images"]) {
-      Eigen::Matrix<double, 3, 4> m;
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 4; ++c) m(r, c) = im["cam_from_world"][r][c].get<double>();
-      }
-      true_poses[im["name"].get<std::string>()] =
-          Rigid3(Eigen::Quaterniond(Eigen::Matrix3d(m.leftCols<3>())), m.col(3));
-    }
-    std::vector<Eigen::Vector3d> cams_model, cams_true, points_model, points_true;
-    for (const ColmapImage& im : model.images) {
-      cams_model.push_back(im.ProjectionCenter());
-      cams_true.push_back(true_poses.at(im.name).Inverse().translation);
-    }
-    const auto index = model.ImageIndexById();
-    for (const ColmapPoint3D& p : model.points) {
-      if (p.track.size() < 3) continue;
-      Eigen::Matrix3d a = Eigen::Matrix3d::Zero();
-      Eigen::Vector3d b = Eigen::Vector3d::Zero();
-      for (const ColmapTrackElement& t : p.track) {
-        const ColmapImage& im = model.images[index.at(t.image_id)];
-        const Rigid3& pose = true_poses.at(im.name);
-        const Eigen::Vector3d center = pose.Inverse().translation;
-        const Eigen::Vector3d dir =
-            (pose.rotation.inverse() * CamFromImg(truth_camera, im.points2D[t.point2D_idx].xy))
-                .normalized();
-        const Eigen::Matrix3d perp = Eigen::Matrix3d::Identity() - dir * dir.transpose();
-        a += perp;
-        b += perp * center;
-      }
-      points_model.push_back(p.xyz);
-      points_true.push_back(a.ldlt().solve(b));
-    }
-    const auto cams = EstimateSim3Umeyama(cams_model, cams_true);
-    const auto points = EstimateSim3Umeyama(points_model, points_true);
-    ASSERT_TRUE(cams && points);
-    const double gap = cams->scale / points->scale - 1.0;
+    const ModelAgainstTruth t =
+        CompareModelWithTruth(ReadColmapModel(run->workspace / "model"), run->truth);
+    EXPECT_GE(t.num_points, 500);
+    const double gap = t.spread_error_rel;
     std::cout << "synth spread: cameras over ground " << 100 * gap << "%, claimed sigma "
               << 100 * sigma << "% (k1 " << d["k1"] << " +- " << d["k1_sigma"] << ", truth "
-              << truth_camera.params.back() << ")\n";
+              << run->truth["camera"]["params"].back() << "); points fit the truth to "
+              << t.point_rms_m << " m RMS\n";
     EXPECT_LT(std::abs(gap), 3 * sigma) << d.dump();
   }
 }
