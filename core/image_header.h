@@ -1,7 +1,7 @@
 #pragma once
-// The pixel size an image file declares (PNG, JPEG), read from its header
-// without decoding, so that a small file declaring an enormous image is
-// refused before the decoder allocates for it.
+// The pixel size an image file declares (PNG, JPEG, TIFF), read from its
+// header without decoding, so that a small file declaring an enormous image
+// is refused before the decoder allocates for it.
 
 #include <cstdint>
 #include <optional>
@@ -12,17 +12,27 @@ namespace geoalign {
 struct ImageHeaderSize {
   int64_t width = 0;
   int64_t height = 0;
+  // The largest block the decoder reads at once, when the header declares one
+  // (a TIFF's tiles, or its strips: width x rows per strip); 0 = none.
+  int64_t block_width = 0;
+  int64_t block_height = 0;
 };
 
-// The declared size of a PNG or JPEG; nullopt for another format or a header
-// that cannot be read (the decoder then reports the problem).
+// The declared size of a PNG, JPEG or TIFF (the first page); nullopt for
+// another format or a header that cannot be read.
 std::optional<ImageHeaderSize> ReadImageHeaderSize(const std::string& path);
 
 // Decoded images larger than this are refused (about 1 GB as 8-bit RGBA).
 constexpr int64_t kMaxDecodePixels = 250'000'000;
 
-// Throws BadInput (exit 3) naming `path` when its header declares more than
-// `max_pixels` pixels (or a zero side).
+// What may be handed to the decoder (OpenCV's imread picks its decoder from
+// the bytes, not the name). Throws BadInput (exit 3) naming `path` when the
+// file is not a PNG, JPEG or TIFF (the formats geoalign reads photos and
+// queries in; OpenCV's other decoders are never reached), when such a file's
+// header cannot be read (truncated or corrupt before its size), or when it
+// declares more than `max_pixels` pixels, a zero side, or a TIFF tile or strip
+// of more than `max_pixels`. A missing or empty file is left to the decoder,
+// which reports it.
 void RequireDecodableSize(const std::string& path, int64_t max_pixels = kMaxDecodePixels);
 
 }  // namespace geoalign

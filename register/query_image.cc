@@ -1,5 +1,6 @@
 #include "register/query_image.h"
 
+#include <string>
 #include <vector>
 
 #include <opencv2/imgcodecs.hpp>
@@ -13,7 +14,12 @@ namespace geoalign {
 
 QueryImage LoadQueryImage(const std::string& path) {
   RequireDecodableSize(path);  // before the decoder allocates what the header declares
-  cv::Mat raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+  cv::Mat raw;
+  try {
+    raw = cv::imread(path, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {  // OpenCV's own size checks throw past its decoders
+    throw BadInput(path, "cannot read the image: " + e.err);
+  }
   if (raw.empty()) throw BadInput(path, "cannot read the image (missing, corrupt or unsupported)");
   if (raw.depth() == CV_16U) raw.convertTo(raw, CV_8U, 1.0 / 257.0);
   if (raw.depth() != CV_8U) raw.convertTo(raw, CV_8U);

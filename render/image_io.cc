@@ -42,7 +42,7 @@ void WriteImageAtomic(const std::string& path, const ImageU8& image, int jpeg_qu
     ok = cv::imencode(std::filesystem::path(path).extension().string(), out, bytes,
                       {cv::IMWRITE_JPEG_QUALITY, jpeg_quality});
   } catch (const cv::Exception& e) {
-    throw BadInput(path, std::string("cannot encode image: ") + e.what());
+    throw BadInput(path, "cannot encode image: " + e.err);
   }
   if (!ok) throw BadInput(path, "cannot encode image (unknown extension?)");
   WriteFileAtomic(path,
@@ -55,7 +55,7 @@ ImageU8 ReadPhotoScaled(const std::string& path, double scale) {
   try {
     mat = cv::imread(path, cv::IMREAD_COLOR);
   } catch (const cv::Exception& e) {
-    throw BadInput(path, std::string("cannot read image: ") + e.what());
+    throw BadInput(path, "cannot read image: " + e.err);
   }
   if (mat.empty()) throw BadInput(path, "cannot read image");
   if (scale > 0 && scale < 0.999) {

@@ -2,12 +2,14 @@
 # Fuzzes the readers of outside bytes with libFuzzer under ASan+UBSan (Debian's
 # clang): the PLY readers (core/ply_io), nadir.json (core/nadir_view), photo
 # metadata (reconstruct/exif, exiv2), the COLMAP model files (cameras, images,
-# points3D, .bin and .txt) and the other workspace JSON files (level.json,
-# REG.json, georef.json, reconstruct.json's GPS prior). Targets are
+# points3D, .bin and .txt), the other workspace JSON files (level.json,
+# REG.json, georef.json, reconstruct.json's GPS prior) and the images handed to
+# OpenCV's decoders (core/image_header's size check, then the photo and query
+# readers render/image_io and register/query_image). Targets are
 # tests/fuzz/*_fuzz.cc, seeds tests/fuzz/corpus/NAME/.
 #   scripts/fuzz.sh [SECONDS]   run each target for SECONDS (default 60)
 #   --target NAME               one target only (ply, nadir_json, exif,
-#                               colmap_model, workspace_json)
+#                               colmap_model, workspace_json, image)
 #   --smoke                     each target for 5 s (what scripts/test.sh runs)
 # New inputs go to build-fuzz/corpus/NAME (the seed corpus is not touched); a
 # crash is written to build-fuzz/crash-NAME-* and the script exits 1: fix it
@@ -20,7 +22,7 @@ while [ $# -gt 0 ]; do
   case "$1" in
     --target) only="$2"; shift ;;
     --smoke) seconds=5 ;;
-    -h|--help) sed -n '2,15p' "$0"; exit 0 ;;
+    -h|--help) sed -n '2,17p' "$0"; exit 0 ;;
     *) seconds="$1" ;;
   esac
   shift
@@ -43,13 +45,16 @@ declare -A sources=(
     georef/georef.cc georef/crs.cc georef/gdal_util.cc georef/raster.cc georef/dem.cc
     georef/geodesy.cc georef/dem_tilt.cc core/camera.cc core/umeyama.cc
     core/ply_io.cc core/huge_pages.cc core/cancel.cc core/nadir_view.cc $json"
+  [image]="core/image_header.cc render/image_io.cc register/query_image.cc register/image_util.cc
+    core/transforms.cc core/file_util.cc core/error.cc"
 )
 declare -A libs=(
   [exif]="-lexiv2"
   [workspace_json]="-lgdal -lGeographicLib -lceres -lglog"
+  [image]="-lopencv_imgcodecs -lopencv_imgproc -lopencv_core"
 )
 status=0
-for name in ply nadir_json exif colmap_model workspace_json; do
+for name in ply nadir_json exif colmap_model workspace_json image; do
   [ -n "$only" ] && [ "$only" != "$name" ] && continue
   # shellcheck disable=SC2086
   # One object per source, through ccache when it is there (a rerun compiles
@@ -58,7 +63,7 @@ for name in ply nadir_json exif colmap_model workspace_json; do
   for src in "tests/fuzz/${name}_fuzz.cc" ${sources[$name]}; do
     obj="$out/obj/${src//\//_}.o"
     mkdir -p "$out/obj"
-    $cxx "${flags[@]}" $(pkg-config --cflags gdal 2>/dev/null) -c "$src" -o "$obj"
+    $cxx "${flags[@]}" $(pkg-config --cflags gdal opencv4 2>/dev/null) -c "$src" -o "$obj"
     objects+=("$obj")
   done
   # shellcheck disable=SC2086
