@@ -29,6 +29,14 @@ endif()
 if(GEOALIGN_SANITIZE)
   add_compile_options(-fsanitize=address,undefined -fno-omit-frame-pointer -fno-sanitize-recover=undefined)
   add_link_options(-fsanitize=address,undefined)
+  # Code may skip what cannot run under ASan (a test measuring memory with RLIMIT_AS).
+  add_compile_definitions(GEOALIGN_SANITIZE=1)
+  if(GEOALIGN_WERROR AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    # GCC 12's -fsanitize=address makes -Wmaybe-uninitialized fire inside
+    # libstdc++'s <regex> (std::function in _State, reconstruct/colmap_driver.cc):
+    # false positives of the instrumentation, kept as warnings in this build only.
+    list(APPEND GEOALIGN_WARNINGS -Wno-error=maybe-uninitialized)
+  endif()
 endif()
 
 # Third-party dependencies, all from Debian 12 (scripts/install-deps.sh).

@@ -12,6 +12,10 @@ namespace {
 
 enum class Format { kOther, kPng, kJpeg, kTiff };
 
+// A TIFF tile larger than its image is legitimate (256 x 256 tiles on a 100 x
+// 100 image) up to this.
+constexpr double kMaxBlockPixels = 4'194'304;  // 2048 x 2048
+
 uint32_t BigEndian32(const unsigned char* p) {
   return (uint32_t{p[0]} << 24) | (uint32_t{p[1]} << 16) | (uint32_t{p[2]} << 8) | uint32_t{p[3]};
 }
@@ -238,13 +242,18 @@ void RequireDecodableSize(const std::string& path, int64_t max_pixels) {
                              " megapixels geoalign decodes (decoding would take about " +
                              std::to_string(static_cast<int64_t>(pixels * 4 / 1e9)) + " GB)");
   }
+  // A TIFF's tile is the decoder's buffer whatever the image's size (a 120-byte
+  // 8 x 6 TIFF with 16384 x 16384 tiles takes 1.1 GB and 5 s to refuse): at
+  // most twice the image, or 4 megapixels for a small one, and the budget.
   const double block =
       static_cast<double>(size->block_width) * static_cast<double>(size->block_height);
-  if (block > static_cast<double>(max_pixels)) {
+  const double block_cap =
+      std::min(static_cast<double>(max_pixels), std::max(2 * pixels, kMaxBlockPixels));
+  if (block > block_cap) {
     throw BadInput(path, "the TIFF declares " + std::to_string(size->block_width) + " x " +
-                             std::to_string(size->block_height) + "-pixel tiles, more than the " +
-                             std::to_string(max_pixels / 1'000'000) +
-                             " megapixels geoalign decodes");
+                             std::to_string(size->block_height) + "-pixel tiles for a " +
+                             std::to_string(size->width) + " x " + std::to_string(size->height) +
+                             " image (the decoder would allocate a whole tile)");
   }
 }
 

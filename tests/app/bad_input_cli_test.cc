@@ -15,6 +15,7 @@
 #include "register/memory_raster.h"
 #include "register/query_image.h"
 #include "tests/cli_runner.h"
+#include "tests/tiff_bytes.h"
 
 namespace geoalign {
 namespace {
@@ -145,6 +146,28 @@ TEST(BadInputCli, LoadQueryImageChecksTheDeclaredSizeBeforeDecoding) {
               std::string::npos)
         << e.what();
   }
+}
+
+TEST(BadInputCli, AQueryOpenCvRefusesPastItsDecoderIsBadInputNamingIt) {
+  // 2000000 x 1 is within geoalign's budget, but wider than OpenCV's 2^20:
+  // imread throws past its decoder (this escaped as exit 1).
+  const fs::path d = TmpDir("query_wide");
+  const fs::path wide = d / "wide.tif";
+  std::ofstream(wide, std::ios::binary) << testing::TiffBytes(true, 2000000, 1);
+  try {
+    LoadQueryImage(wide.string());
+    ADD_FAILURE() << "no error";
+  } catch (const Error& e) {
+    EXPECT_EQ(e.code(), ExitCode::kBadInput);
+    EXPECT_NE(std::string(e.what()).find("wide.tif: cannot read the image"), std::string::npos)
+        << e.what();
+    EXPECT_EQ(std::string(e.what()).find('\n'), std::string::npos) << "not one line";
+  }
+  // A PGM named .png is not handed to OpenCV's PGM decoder.
+  std::ofstream(d / "grey.png", std::ios::binary) << "P5\n4 4\n255\n" << std::string(16, 'x');
+  ExpectError(RunCli("register --quiet --query " + (d / "grey.png").string() + " --satellite " +
+                     wide.string() + " --out " + (d / "REG.json").string()),
+              3, "grey.png: not a PNG, JPEG or TIFF image");
 }
 
 TEST(BadInputCli, RunChecksTheSatelliteBeforeReconstructing) {

@@ -28,6 +28,7 @@
 #include "core/workspace_lock.h"
 #include "tests/expect_bad_input.h"
 #include "tests/stale_lock.h"
+#include "tests/tiff_bytes.h"
 
 namespace geoalign {
 namespace {
@@ -129,6 +130,69 @@ TEST(ImageHeaderSize, AnImageOverTheDecodeBudgetIsRefusedNamingTheFile) {
   const fs::path ok = dir / "photo.jpg";
   WriteBytes(ok, JpegHeader(8000, 6000));
   EXPECT_NO_THROW(RequireDecodableSize(ok.string()));
+}
+
+TEST(ImageHeaderSize, TiffDeclaredSizesAndTilesAreRead) {
+  const fs::path dir = TestDir("tiff");
+  struct Case {
+    const char* name;
+    bool little, big;
+    uint32_t tile;
+  };
+  for (const Case& c : {Case{"le.tif", true, false, 0}, Case{"be.tif", false, false, 0},
+                        Case{"bigtiff.tif", true, true, 0}, Case{"tiled.tif", false, false, 256}}) {
+    WriteBytes(dir / c.name, testing::TiffBytes(c.little, 7000, 5000, c.tile, c.big));
+    const auto size = ReadImageHeaderSize((dir / c.name).string());
+    ASSERT_TRUE(size.has_value()) << c.name;
+    EXPECT_EQ(size->width, 7000) << c.name;
+    EXPECT_EQ(size->height, 5000) << c.name;
+    EXPECT_EQ(size->block_width, c.tile > 0 ? 256 : 7000) << c.name;
+    EXPECT_EQ(size->block_height, c.tile > 0 ? 256 : 5000) << c.name;
+  }
+}
+
+TEST(ImageHeaderSize, OnlyPngJpegAndTiffWithReadableHeadersReachTheDecoder) {
+  const fs::path dir = TestDir("formats");
+  // OpenCV's other decoders pick their format from the bytes whatever the
+  // name: a 20-byte PGM declaring 30000 x 30000 would allocate 2.7 GB.
+  const fs::path pgm = dir / "photo.jpg";
+  WriteBytes(pgm, "P5\n30000 30000\n255\n");
+  ExpectBadInput([&] { RequireDecodableSize(pgm.string()); }, pgm.string(),
+                 "not a PNG, JPEG or TIFF image");
+  const fs::path text = dir / "c.png";
+  WriteBytes(text, "not an image");
+  ExpectBadInput([&] { RequireDecodableSize(text.string()); }, text.string(), "not a PNG");
+  // A known signature whose header ends before the size.
+  const fs::path cut = dir / "cut.png";
+  WriteBytes(cut, PngHeader(100, 100).substr(0, 20));
+  ExpectBadInput([&] { RequireDecodableSize(cut.string()); }, cut.string(),
+                 "the PNG header cannot be read");
+  const fs::path no_frame = dir / "no_frame.jpg";
+  WriteBytes(no_frame, std::string("\xFF\xD8\xFF\xDA\x00\x02", 6));
+  ExpectBadInput([&] { RequireDecodableSize(no_frame.string()); }, no_frame.string(),
+                 "the JPEG header cannot be read");
+  // Bytes between segments are skipped as libjpeg skips them: the frame after
+  // them still counts.
+  const fs::path junk = dir / "junk.jpg";
+  std::string j = JpegHeader(60000, 60000);
+  j.insert(2, "junk");
+  WriteBytes(junk, j);
+  ExpectBadInput([&] { RequireDecodableSize(junk.string()); }, junk.string(), "60000 x 60000");
+  // TIFF: the image, and a tile far larger than it (the decoder's buffer).
+  const fs::path big = dir / "big.tif";
+  WriteBytes(big, testing::TiffBytes(false, 30000, 30000));
+  ExpectBadInput([&] { RequireDecodableSize(big.string()); }, big.string(), "30000 x 30000");
+  const fs::path tiles = dir / "tiles.tif";
+  WriteBytes(tiles, testing::TiffBytes(true, 8, 6, 16384));
+  ExpectBadInput([&] { RequireDecodableSize(tiles.string()); }, tiles.string(),
+                 "16384 x 16384-pixel tiles for a 8 x 6 image");
+  const fs::path ok = dir / "ok.tif";
+  WriteBytes(ok, testing::TiffBytes(true, 100, 100, 256));
+  EXPECT_NO_THROW(RequireDecodableSize(ok.string()));
+  // Missing or empty: left to the decoder, which names the file too.
+  WriteBytes(dir / "empty.png", "");
+  EXPECT_NO_THROW(RequireDecodableSize((dir / "empty.png").string()));
+  EXPECT_NO_THROW(RequireDecodableSize((dir / "missing.png").string()));
 }
 
 TEST(JsonFiles, ANumberTooLargeForADoubleIsBadInputNamingTheFile) {
