@@ -182,7 +182,10 @@ Format FormatOf(const std::array<unsigned char, 8>& m, std::streamsize n) {
   static constexpr std::array<unsigned char, 8> kPng = {0x89, 'P',  'N',  'G',
                                                         0x0D, 0x0A, 0x1A, 0x0A};
   if (n >= 8 && m == kPng) return Format::kPng;
-  if (n >= 2 && m[0] == 0xFF && m[1] == 0xD8) return Format::kJpeg;
+  // OpenCV's own signatures (a file OpenCV's JPEG decoder does not claim goes
+  // on to the next decoder: "\xFF\xD8\x00" with "DTED" at byte 140 reached
+  // GDAL's, found by scripts/fuzz.sh).
+  if (n >= 3 && m[0] == 0xFF && m[1] == 0xD8 && m[2] == 0xFF) return Format::kJpeg;
   if (n >= 4 && ((m[0] == 'I' && m[1] == 'I' && (m[2] == 42 || m[2] == 43) && m[3] == 0) ||
                  (m[0] == 'M' && m[1] == 'M' && m[2] == 0 && (m[3] == 42 || m[3] == 43)))) {
     return Format::kTiff;

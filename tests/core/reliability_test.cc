@@ -159,6 +159,12 @@ TEST(ImageHeaderSize, OnlyPngJpegAndTiffWithReadableHeadersReachTheDecoder) {
   WriteBytes(pgm, "P5\n30000 30000\n255\n");
   ExpectBadInput([&] { RequireDecodableSize(pgm.string()); }, pgm.string(),
                  "not a PNG, JPEG or TIFF image");
+  // Found by scripts/fuzz.sh (image): not OpenCV's JPEG signature (FF D8 FF),
+  // so OpenCV's decoders went on to GDAL's, which claims "DTED" at byte 140.
+  const fs::path dted = dir / "dted.jpg";
+  WriteBytes(dted, std::string("\xFF\xD8\x00", 3) + std::string(137, '\0') + "DTED" +
+                       std::string(20, '\0'));
+  ExpectBadInput([&] { RequireDecodableSize(dted.string()); }, dted.string(), "not a PNG");
   const fs::path text = dir / "c.png";
   WriteBytes(text, "not an image");
   ExpectBadInput([&] { RequireDecodableSize(text.string()); }, text.string(), "not a PNG");
