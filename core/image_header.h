@@ -31,8 +31,8 @@ constexpr int64_t kMaxDecodePixels = 250'000'000;
 // queries in; OpenCV's other decoders are never reached), when such a file's
 // header cannot be read (truncated or corrupt before its size), or when it
 // declares more than `max_pixels` pixels, a zero side, or TIFF tiles larger
-// than twice the image (or 2048 x 2048 for a small one) or `max_pixels`. A missing or empty file is left to the decoder,
-// which reports it.
+// than twice the image (or 2048 x 2048 for a small one) or `max_pixels`. A missing or empty file is
+// left to the decoder, which reports it.
 void RequireDecodableSize(const std::string& path, int64_t max_pixels = kMaxDecodePixels);
 
 }  // namespace geoalign
