@@ -181,7 +181,7 @@ TEST(ImageHeaderSize, OnlyPngJpegAndTiffWithReadableHeadersReachTheDecoder) {
   // them still counts.
   const fs::path junk = dir / "junk.jpg";
   std::string j = JpegHeader(60000, 60000);
-  j.insert(2, "junk");
+  j.insert(20, "junk");  // after SOI and APP0, before the frame header
   WriteBytes(junk, j);
   ExpectBadInput([&] { RequireDecodableSize(junk.string()); }, junk.string(), "60000 x 60000");
   // TIFF: the image, and a tile far larger than it (the decoder's buffer).
