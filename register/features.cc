@@ -273,8 +273,12 @@ std::vector<Match> GuidedMatch(const FeatureSet& query,
   double max_r = 1;
   for (double r : radius) max_r = std::max(max_r, r);
   const double cell = std::max(4.0, std::min(max_r, 64.0));
-  std::unordered_map<int64_t, std::vector<int>> grid;
-  auto key = [](int64_t cx, int64_t cy) { return (cx << 32) ^ (cy & 0xffffffff); };
+  std::unordered_map<uint64_t, std::vector<int>> grid;
+  // Cells left of or above the origin are negative: shifted as unsigned (a
+  // negative left shift is undefined, found by UBSan in scripts/test.sh --sanitize).
+  auto key = [](int64_t cx, int64_t cy) {
+    return (static_cast<uint64_t>(cx) << 32) ^ (static_cast<uint64_t>(cy) & 0xffffffffu);
+  };
   for (int j = 0; j < ns; ++j) {
     const cv::Point2f& p = satellite.keypoints[j].pt;
     grid[key(static_cast<int64_t>(std::floor(p.x / cell)),
