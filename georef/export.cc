@@ -49,6 +49,14 @@ double CameraYawDeg(const Rigid3& cam_from_enu) {
   return WrapDegrees360(DegFromRad(std::atan2(d.x(), d.y())));
 }
 
+Eigen::Vector3d CorrectCameraSpread(const GeorefUncertainty& u, const Eigen::Vector3d& leveled) {
+  Eigen::Vector3d out = leveled;
+  out.head<2>() =
+      u.camera_spread_center_leveled +
+      (leveled.head<2>() - u.camera_spread_center_leveled) / (1.0 + u.camera_spread_correction_rel);
+  return out;
+}
+
 std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& images,
                                                const GeorefResult& georef) {
   const LocalEnu enu = georef.Enu();
@@ -56,17 +64,11 @@ std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& im
   out.reserve(images.size());
   std::vector<Eigen::Vector3d> centers;
   centers.reserve(images.size());
-  // The cameras' spread error the GPS measured (georef.h's
-  // camera_spread_correction_rel), taken out about its centre in the
-  // levelled frame.
-  const GeorefUncertainty& u = georef.uncertainty;
-  const double pull = 1.0 / (1.0 + u.camera_spread_correction_rel);
   const Sim3 model_from_leveled = georef.leveled_from_model.Inverse();
   for (const PosedImage& im : images) {
-    Eigen::Vector3d leveled = georef.leveled_from_model * CameraCenter(im);
-    leveled.head<2>() = u.camera_spread_center_leveled +
-                        pull * (leveled.head<2>() - u.camera_spread_center_leveled);
-    centers.push_back(model_from_leveled * leveled);
+    centers.push_back(
+        model_from_leveled *
+        CorrectCameraSpread(georef.uncertainty, georef.leveled_from_model * CameraCenter(im)));
   }
   const std::vector<Eigen::Vector3d> crs = ExactCrsFromModel(georef, centers);
   for (size_t i = 0; i < images.size(); ++i) {

@@ -34,7 +34,14 @@ struct GeolocatedCamera {
 // ground; for an oblique or horizontal camera, where it looks.
 double CameraYawDeg(const Rigid3& cam_from_enu);
 
-// `images` posed in the model frame (the frame of crs_from_model).
+// The cameras' spread error the GPS measured (GeorefUncertainty::
+// camera_spread_correction_rel) taken out of a camera centre of the levelled
+// frame: its XY pulled by 1 / (1 + correction) about the spread's centre.
+// GeolocateCameras and merge use it, so every cameras.csv agrees.
+Eigen::Vector3d CorrectCameraSpread(const GeorefUncertainty& u, const Eigen::Vector3d& leveled);
+
+// `images` posed in the model frame (the frame of crs_from_model); their
+// centres corrected by CorrectCameraSpread.
 std::vector<GeolocatedCamera> GeolocateCameras(const std::vector<PosedImage>& images,
                                                const GeorefResult& georef);
 

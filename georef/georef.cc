@@ -447,11 +447,6 @@ Json RegistrationSummaryJson(const RegistrationSummary& reg, const GeoRaster& sa
   return r;
 }
 
-// 7. The error budget. Without the refinement's covariance in REG.json, the
-// registration's sigmas follow from its inliers: n matches with residual
-// RMS r pin the centre to r / sqrt(n), and the scale and rotation to
-// r / (sqrt(n) R) with R the RMS distance of the matches from the centre
-// (taken as that of points spread evenly over the footprint).
 // 7b. The cameras' spread over the ground (reconstruct/distortion.h): the
 // lens profile's sigma as the prior of the spread's error and, with GPS, the
 // GPS fit's scale against the registration's as its measurement (the GPS
@@ -480,6 +475,11 @@ void CameraSpread(const GeorefInputs& in, const GeorefResult& out, GeorefUncerta
     u->camera_spread_center_leveled = gps->camera_mean_leveled->head<2>();
 }
 
+// 7. The error budget. Without the refinement's covariance in REG.json, the
+// registration's sigmas follow from its inliers: n matches with residual
+// RMS r pin the centre to r / sqrt(n), and the scale and rotation to
+// r / (sqrt(n) R) with R the RMS distance of the matches from the centre
+// (taken as that of points spread evenly over the footprint).
 GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult& out,
                                      const GeorefOptions& options) {
   GeorefUncertainty u;

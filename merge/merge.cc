@@ -230,6 +230,10 @@ LoadedModel LoadModel(const fs::path& ws, const LocalEnu* common) {
   m.points = lw.points;
   TransformPointCloud(common_from_leveled, &m.points, Eigen::Vector3d::Zero());
   m.images = lw.images;
+  for (PosedImage& im : m.images) {  // as the workspace's own cameras.csv has them
+    const Eigen::Vector3d c = CorrectCameraSpread(m.georef.uncertainty, CameraCenter(im));
+    im.cam_from_world.translation = -(im.cam_from_world.rotation * c);
+  }
   TransformPosedImages(common_from_leveled, &m.images);
   m.splats = SplatsOfWorkspace(ws, georef_json);
   m.has_splats = !m.splats.empty();

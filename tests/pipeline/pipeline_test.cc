@@ -238,6 +238,21 @@ TEST_F(Pipeline, MergeOfTwoOverlappingFlights) {
   const std::vector<double> err = HorizontalErrors(out / "cameras.csv", Survey() / "truth.json");
   EXPECT_LE(err[err.size() / 2], 2.0);
   EXPECT_TRUE(fs::exists(out / "points.ply"));
+  // The first model is not moved: its cameras are where its own cameras.csv
+  // puts them (with the same correction of their spread, georef/export.h).
+  const auto own = ReadCameras(Root() / "ws_a" / "outputs" / "cameras.csv");
+  ASSERT_FALSE(own.empty());
+  for (const GeolocatedCamera& c : own) {
+    const auto it = std::find_if(cams.begin(), cams.end(),
+                                 [&](const GeolocatedCamera& x) { return x.image == c.image; });
+    ASSERT_NE(it, cams.end()) << c.image;
+    const double north_m = (it->lat - c.lat) * 111320.0;
+    const double east_m = (it->lon - c.lon) * 111320.0 * std::cos(c.lat * M_PI / 180.0);
+    EXPECT_LT(std::hypot(north_m, east_m), 0.01) << c.image;
+  }
+  const Json ga = ReadJsonFile(Root() / "ws_a" / "georef.json");
+  std::printf("merge: ws_a's camera spread correction %.4f%%\n",
+              100.0 * ga["uncertainty"]["camera_spread_correction_rel"].get<double>());
 }
 
 }  // namespace
