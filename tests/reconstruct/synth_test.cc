@@ -204,7 +204,9 @@ TEST(ReconstructSynth, TheCamerasSpreadOverTheGroundIsWithinItsSigma) {
     const double sigma = d["camera_spread_sigma_rel"].get<double>();
     EXPECT_GT(sigma, 0.0);
     EXPECT_FALSE(d["capped"].get<bool>()) << d.dump();
-    if (run == &Orbit270()) EXPECT_LT(sigma, 0.01) << d.dump();
+    if (run == &Orbit270()) {
+      EXPECT_LT(sigma, 0.01) << d.dump();
+    }
     const ModelAgainstTruth t =
         CompareModelWithTruth(ReadColmapModel(run->workspace / "model"), run->truth);
     EXPECT_GE(t.num_points, 500);
