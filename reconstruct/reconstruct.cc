@@ -354,6 +354,14 @@ void PrepareColmapFolders(ReconstructRun* run) {
   run->sparse = run->colmap_dir / "sparse";
 }
 
+// The wall and CPU time of the COLMAP stages from `first` on, added to the report's.
+void AddColmapTimes(ReconstructReport* report, size_t first) {
+  for (size_t i = first; i < report->stages.size(); ++i) {
+    report->colmap_time_s += report->stages[i].time_s;
+    report->colmap_cpu_time_s += report->stages[i].cpu_time_s;
+  }
+}
+
 // 2b. Feature extraction, one COLMAP call per size group.
 void ExtractFeatures(ReconstructRun* run) {
   const ReconstructOptions& options = run->options;
@@ -468,10 +476,7 @@ void MapModels(ReconstructRun* run) {
                                    Threads(options.num_threads)};
   report.stages.push_back(
       RunColmapStage("map", argv, run->MapLog(), run->num_usable, run->progress));
-  for (const auto& s : report.stages) {
-    report.colmap_time_s += s.time_s;
-    report.colmap_cpu_time_s += s.cpu_time_s;
-  }
+  AddColmapTimes(&report, 0);
 }
 
 // 3a. Every model COLMAP made, read; the largest kept in run->model.
@@ -589,10 +594,7 @@ void WeighFocal(ReconstructRun* run) {
       focal.reason = std::string("not weighed: ") + e.what();
       Warn(&report, "the focal was not weighed against the EXIF's: " + std::string(e.what()));
     }
-    for (size_t i = before; i < report.stages.size(); ++i) {
-      report.colmap_time_s += report.stages[i].time_s;
-      report.colmap_cpu_time_s += report.stages[i].cpu_time_s;
-    }
+    AddColmapTimes(&report, before);
     if (focal.weighing && focal.weighing->disagreement_sigmas > 3.0) {
       Warn(&report, "COLMAP's focal " + FormatFixed(focal.colmap_px, 1) + " px and the EXIF's " +
                         FormatFixed(priors.front()->focal_px, 1) + " px (" +
@@ -629,10 +631,7 @@ void ProfileDistortion(ReconstructRun* run) {
     Warn(&report, "the lens distortion's hold on the cameras' spread was not measured: " +
                       std::string(e.what()));
   }
-  for (size_t i = before; i < report.stages.size(); ++i) {
-    report.colmap_time_s += report.stages[i].time_s;
-    report.colmap_cpu_time_s += report.stages[i].cpu_time_s;
-  }
+  AddColmapTimes(&report, before);
   if (d.status == "measured" && d.weighing.camera_spread_sigma_rel > 0.01) {
     Warn(&report,
          "the flight fixes the lens distortion loosely: the cameras' spread over the "
