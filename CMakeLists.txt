@@ -55,7 +55,7 @@ pkg_check_modules(FFTW3F REQUIRED IMPORTED_TARGET fftw3f)  # register: the dense
 find_package(nanoflann REQUIRED)
 find_package(TinyGLTF REQUIRED)  # georef: the splats as glTF (Debian ships it as a shared library)
 set(PCL_FIND_QUIETLY ON)
-find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus segmentation kdtree search registration)
+find_package(PCL 1.10 REQUIRED COMPONENTS common sample_consensus kdtree search registration)
 
 # The one-way link graph of design.md: geoalign_library() refuses a dependency
 # on a folder that is not below it, and a build-time check refuses an #include

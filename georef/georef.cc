@@ -464,10 +464,13 @@ void CameraSpread(const GeorefInputs& in, const GeorefResult& out, GeorefUncerta
     return;
   }
   // The model's cameras spread by (1 + d) over its ground: the GPS fit's
-  // scale is the ground's over (1 + d).
+  // scale is the ground's over (1 + d). The measurement's sigma is the GPS
+  // fit's and the registration's scale sigmas (u->scale_sigma_rel, set
+  // before this) in quadrature.
   const double measured = out.scale_m_per_unit / gps->enu_from_leveled.scale - 1.0;
+  const double measured_sigma = std::hypot(gps->scale_sigma_rel, u->scale_sigma_rel);
   const double w_prior = 1.0 / (prior * prior);
-  const double w_gps = 1.0 / (gps->scale_sigma_rel * gps->scale_sigma_rel);
+  const double w_gps = 1.0 / (measured_sigma * measured_sigma);
   u->camera_spread_gps_rel = measured;
   u->camera_spread_correction_rel = w_gps * measured / (w_prior + w_gps);
   u->camera_spread_sigma_rel = 1.0 / std::sqrt(w_prior + w_gps);
@@ -534,7 +537,8 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   const GeorefUncertainty& u = out.uncertainty;
   if (u.camera_spread_gps_rel && in.gps_prior &&
       std::abs(*u.camera_spread_gps_rel) >
-          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, in.gps_prior->scale_sigma_rel)) {
+          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, in.gps_prior->scale_sigma_rel,
+                           u.scale_sigma_rel)) {
     out.warnings.push_back(
         "the GPS puts the cameras' spread " + FormatFixed(100.0 * *u.camera_spread_gps_rel, 2) +
         "% off the ground's, beyond the lens profile's " +

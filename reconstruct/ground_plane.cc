@@ -1,4 +1,4 @@
-// The only file of the project that includes PCL (its headers compile slowly).
+// One of the two files (with merge/merge.cc) that include PCL: its headers compile slowly.
 #include "reconstruct/ground_plane.h"
 
 #include <algorithm>
@@ -6,13 +6,12 @@
 #include <limits>
 
 #include <Eigen/Eigenvalues>
-#include <pcl/ModelCoefficients.h>
+#include <pcl/PointIndices.h>
 #include <pcl/console/print.h>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
-#include <pcl/sample_consensus/method_types.h>
-#include <pcl/sample_consensus/model_types.h>
-#include <pcl/segmentation/sac_segmentation.h>
+#include <pcl/sample_consensus/ransac.h>
+#include <pcl/sample_consensus/sac_model_plane.h>
 
 namespace geoalign {
 
@@ -101,7 +100,11 @@ std::optional<Eigen::Vector3d> MeanViewAxis(const std::vector<Eigen::Vector3d>& 
 }
 
 // One RANSAC plane (PCL) over points[remaining]: the inliers as indices into
-// `remaining`; false when PCL finds no plane with `min_inliers`.
+// `remaining`; false when PCL finds no plane with `min_inliers`. PCL's
+// sample_consensus classes directly (what pcl::SACSegmentation runs for
+// SACMODEL_PLANE / SAC_RANSAC without refitting): libpcl_segmentation would
+// load libpcl_features, _filters and _ml with it, about 190,000 symbol
+// relocations that every geoalign process paid at start-up.
 bool RansacPlane(const std::vector<Eigen::Vector3d>& points, const std::vector<int>& remaining,
                  double threshold, int iterations, int min_inliers, pcl::PointIndices* inliers) {
   pcl::PointCloud<pcl::PointXYZ>::Ptr cloud(new pcl::PointCloud<pcl::PointXYZ>);
@@ -115,17 +118,16 @@ bool RansacPlane(const std::vector<Eigen::Vector3d>& points, const std::vector<i
     cloud->push_back(pcl::PointXYZ(static_cast<float>(p.x()), static_cast<float>(p.y()),
                                    static_cast<float>(p.z())));
   }
-  pcl::SACSegmentation<pcl::PointXYZ> seg;
-  seg.setModelType(pcl::SACMODEL_PLANE);
-  seg.setMethodType(pcl::SAC_RANSAC);
-  seg.setDistanceThreshold(threshold);
-  seg.setMaxIterations(iterations);
-  seg.setOptimizeCoefficients(false);
-  seg.setInputCloud(cloud);
-  pcl::ModelCoefficients coefficients;
-  seg.segment(*inliers, coefficients);
-  return coefficients.values.size() == 4 &&
-         static_cast<int>(inliers->indices.size()) >= min_inliers;
+  inliers->indices.clear();
+  const pcl::SampleConsensusModelPlane<pcl::PointXYZ>::Ptr model(
+      new pcl::SampleConsensusModelPlane<pcl::PointXYZ>(cloud));
+  pcl::RandomSampleConsensus<pcl::PointXYZ> ransac(model, threshold);
+  ransac.setMaxIterations(iterations);
+  if (!ransac.computeModel()) return false;
+  Eigen::VectorXf coefficients;
+  ransac.getInliers(inliers->indices);
+  ransac.getModelCoefficients(coefficients);
+  return coefficients.size() == 4 && static_cast<int>(inliers->indices.size()) >= min_inliers;
 }
 
 // A plane oriented towards the cameras, with the figures that decide
