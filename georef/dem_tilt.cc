@@ -25,10 +25,68 @@ struct PlaneResidual {
   double e_, n_, d_;
 };
 
+// The plane with the dome term: p = [slope e, slope n, offset, dome].
+struct DomeResidual {
+  DomeResidual(double e, double n, double d) : e_(e), n_(n), d_(d) {}
+  template <typename T>
+  bool operator()(const T* const p, T* residual) const {
+    residual[0] = p[0] * e_ + p[1] * n_ + p[2] + p[3] * (e_ * e_ + n_ * n_) - d_;
+    return true;
+  }
+
+ private:
+  double e_, n_, d_;
+};
+
 double Median(std::vector<double> v) {
   if (v.empty()) return 0;
   std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
   return v[v.size() / 2];
+}
+
+// The dome's fit from the plane's solution `plane` (Huber, as the plane),
+// its sigma from the fit's normal equations with the plane's scatter and
+// independent samples, and the DEM's systematic error shaped as a dome: an
+// RMS of dem_systematic_sigma_m over the points is a curvature of that over
+// the RMS of |x|^2 about its mean.
+void FitDome(const std::vector<GroundHeightDifference>& d, const Eigen::Vector2d& mean,
+             const double plane[3], double residual_sigma_m, double n_eff,
+             const DemTiltOptions& options, DemTiltReport* r) {
+  double p[4] = {plane[0], plane[1], plane[2], 0.0};
+  ceres::Problem problem;
+  double mean_r2 = 0;
+  for (const auto& g : d) {
+    const Eigen::Vector2d x = g.east_north - mean;
+    mean_r2 += x.squaredNorm();
+    problem.AddResidualBlock(new ceres::AutoDiffCostFunction<DomeResidual, 1, 4>(
+                                 new DomeResidual(x.x(), x.y(), g.model_minus_dem_m)),
+                             new ceres::HuberLoss(options.huber_m), p);
+  }
+  mean_r2 /= static_cast<double>(d.size());
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 50;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, &problem, &summary);
+  if (!summary.IsSolutionUsable()) return;
+  Eigen::Matrix4d normal = Eigen::Matrix4d::Zero();
+  double r2_var = 0;
+  for (const auto& g : d) {
+    const Eigen::Vector2d x = g.east_north - mean;
+    const double r2 = x.squaredNorm();
+    const double res = p[0] * x.x() + p[1] * x.y() + p[2] + p[3] * r2 - g.model_minus_dem_m;
+    const double w = std::abs(res) <= options.huber_m ? 1.0 : options.huber_m / std::abs(res);
+    const Eigen::Vector4d row(x.x(), x.y(), 1.0, r2);
+    normal += w * row * row.transpose();
+    r2_var += (r2 - mean_r2) * (r2 - mean_r2);
+  }
+  const double r2_rms = std::sqrt(r2_var / static_cast<double>(d.size()));
+  const Eigen::Matrix4d cov = residual_sigma_m * residual_sigma_m * normal.inverse() *
+                              (static_cast<double>(d.size()) / n_eff);
+  if (!(r2_rms > 0) || !cov.allFinite() || !(cov(3, 3) >= 0)) return;
+  r->dome_per_m = p[3];
+  r->dome_sigma_per_m = std::hypot(std::sqrt(cov(3, 3)), options.dem_systematic_sigma_m / r2_rms);
 }
 
 }  // namespace
@@ -129,6 +187,7 @@ DemTiltReport FitDemTilt(const std::vector<GroundHeightDifference>& differences,
   r.combined_sigma_deg = std::sqrt(vl * vd / (vl + vd));
   r.disagrees = r.tilt_deg > 3.0 * std::sqrt(vl + vd);
   r.correction_deg = DegFromRadian(std::atan(r.weight * r.slope_en.norm()));
+  FitDome(d, mean, p, r.residual_sigma_m, n_eff, options, &r);
   r.status = "ok";
   return r;
 }
@@ -149,7 +208,8 @@ Json JsonFromDemTiltReport(const DemTiltReport& r) {
           {"offset_m", r.offset_m},     {"residual_sigma_m", r.residual_sigma_m},
           {"tilt_deg", r.tilt_deg},     {"sigma_deg", r.sigma_deg},
           {"weight", r.weight},         {"combined_sigma_deg", r.combined_sigma_deg},
-          {"disagrees", r.disagrees},   {"correction_deg", r.correction_deg}};
+          {"disagrees", r.disagrees},   {"correction_deg", r.correction_deg},
+          {"dome_per_m", r.dome_per_m}, {"dome_sigma_per_m", r.dome_sigma_per_m}};
 }
 
 }  // namespace geoalign

@@ -63,9 +63,17 @@ struct DemTiltReport {
   double combined_sigma_deg = 0;
   bool disagrees = false;
   double correction_deg = 0;
+  // The dome: d = offset + slope . x + dome |x|^2 over the same points (x
+  // from their centroid), the curvature a near-nadir block's radial
+  // distortion bends its ground by (reconstruct/distortion.h). 1/m, with its
+  // one sigma: the fit's and a DEM error of dem_systematic_sigma_m shaped
+  // like the dome, in quadrature. Zero sigma when not fitted.
+  double dome_per_m = 0;
+  double dome_sigma_per_m = 0;
 };
 
-// Robust plane fit (Ceres, Huber loss) of the differences; `level_sigma_deg`
+// Robust plane fit (Ceres, Huber loss) of the differences, and a second
+// fit with the dome term; `level_sigma_deg`
 // (the levelling's, nullopt when unknown) weighs it against the cue.
 DemTiltReport FitDemTilt(const std::vector<GroundHeightDifference>& differences,
                          std::optional<double> level_sigma_deg, const DemTiltOptions& options);

@@ -448,34 +448,53 @@ Json RegistrationSummaryJson(const RegistrationSummary& reg, const GeoRaster& sa
 }
 
 // 7b. The cameras' spread over the ground (reconstruct/distortion.h): the
-// lens profile's sigma as the prior of the spread's error and, with GPS, the
-// GPS fit's scale against the registration's as its measurement (the GPS
-// fits the cameras, the registration the ground); the weighed error is taken
-// out of the cameras (GeolocateCameras) about the GPS cameras' centre.
+// lens profile's sigma as the prior of the spread's error, and up to two
+// measurements of it, weighed by inverse variance: with GPS, the GPS fit's
+// scale against the registration's (the GPS fits the cameras, the
+// registration the ground); with a DEM, the dome of the model's ground
+// against it (the k1 error that bends the ground bends the spread with it:
+// spread_per_k1 / dome_per_k1 per unit of dome). The weighed error is taken
+// out of the cameras (GeolocateCameras) about the cameras' centre.
 void CameraSpread(const GeorefInputs& in, const GeorefResult& out, GeorefUncertainty* u) {
   u->camera_spread_center_leveled = u->center_leveled;
+  if (in.cameras_mean_leveled) u->camera_spread_center_leveled = *in.cameras_mean_leveled;
   if (!in.camera_spread_sigma_rel) return;
   const double prior = *in.camera_spread_sigma_rel;
   u->camera_spread_prior_sigma_rel = prior;
   u->camera_spread_sigma_rel = prior;
+  if (!(prior > 0) || !(out.scale_m_per_unit > 0)) return;
+  double weight = 1.0 / (prior * prior), weighted = 0.0;
   const GpsPrior* gps = in.gps_prior ? &*in.gps_prior : nullptr;
-  if (!gps || !(gps->scale_sigma_rel > 0) || !(gps->enu_from_leveled.scale > 0) ||
-      !(out.scale_m_per_unit > 0) || !(prior > 0)) {
-    return;
+  if (gps && gps->scale_sigma_rel > 0 && gps->enu_from_leveled.scale > 0) {
+    // The model's cameras spread by (1 + d) over its ground: the GPS fit's
+    // scale is the ground's over (1 + d). The measurement's sigma is the GPS
+    // fit's and the registration's scale sigmas (u->scale_sigma_rel, set
+    // before this) in quadrature.
+    const double measured = out.scale_m_per_unit / gps->enu_from_leveled.scale - 1.0;
+    const double sigma = std::hypot(gps->scale_sigma_rel, u->scale_sigma_rel);
+    u->camera_spread_gps_rel = measured;
+    weight += 1.0 / (sigma * sigma);
+    weighted += measured / (sigma * sigma);
+    if (gps->camera_mean_leveled)
+      u->camera_spread_center_leveled = gps->camera_mean_leveled->head<2>();
   }
-  // The model's cameras spread by (1 + d) over its ground: the GPS fit's
-  // scale is the ground's over (1 + d). The measurement's sigma is the GPS
-  // fit's and the registration's scale sigmas (u->scale_sigma_rel, set
-  // before this) in quadrature.
-  const double measured = out.scale_m_per_unit / gps->enu_from_leveled.scale - 1.0;
-  const double measured_sigma = std::hypot(gps->scale_sigma_rel, u->scale_sigma_rel);
-  const double w_prior = 1.0 / (prior * prior);
-  const double w_gps = 1.0 / (measured_sigma * measured_sigma);
-  u->camera_spread_gps_rel = measured;
-  u->camera_spread_correction_rel = w_gps * measured / (w_prior + w_gps);
-  u->camera_spread_sigma_rel = 1.0 / std::sqrt(w_prior + w_gps);
-  if (gps->camera_mean_leveled)
-    u->camera_spread_center_leveled = gps->camera_mean_leveled->head<2>();
+  const DemTiltReport& dem = out.dem_tilt;
+  const double m_per_model_unit = out.enu_from_model.scale;
+  if (dem.status == "ok" && dem.dome_sigma_per_m > 0 && std::abs(in.dome_per_k1) > 0 &&
+      in.spread_per_k1 != 0 && m_per_model_unit > 0) {
+    // The dome in 1 / model unit, over its change per k1: the k1 error.
+    const double per_dome = in.spread_per_k1 / in.dome_per_k1;
+    const double measured = per_dome * dem.dome_per_m * m_per_model_unit;
+    const double sigma = std::abs(per_dome) * dem.dome_sigma_per_m * m_per_model_unit;
+    if (std::isfinite(measured) && sigma > 0 && std::isfinite(sigma)) {
+      u->camera_spread_dem_rel = measured;
+      u->camera_spread_dem_sigma_rel = sigma;
+      weight += 1.0 / (sigma * sigma);
+      weighted += measured / (sigma * sigma);
+    }
+  }
+  u->camera_spread_correction_rel = weighted / weight;
+  u->camera_spread_sigma_rel = 1.0 / std::sqrt(weight);
 }
 
 // 7. The error budget. Without the refinement's covariance in REG.json, the
@@ -546,6 +565,16 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
         FormatFixed(100.0 * in.gps_prior->scale_sigma_rel, 2) +
         "% (1 sigma): bad GPS, or a model bent by its lens");
   }
+  if (u.camera_spread_dem_rel &&
+      std::abs(*u.camera_spread_dem_rel) >
+          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, u.camera_spread_dem_sigma_rel)) {
+    out.warnings.push_back(
+        "the DEM's dome puts the cameras' spread " +
+        FormatFixed(100.0 * *u.camera_spread_dem_rel, 2) + "% off the ground's, beyond the lens " +
+        "profile's " + FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) + "% and its own " +
+        FormatFixed(100.0 * u.camera_spread_dem_sigma_rel, 2) +
+        "% (1 sigma): a DEM that does not fit the ground, or a model bent by its lens");
+  }
   if (!out.uncertainty.tilt_known) {
     out.warnings.push_back(
         "level.json does not say how far its up may be from gravity (written before error bars; "
@@ -599,6 +628,8 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
       {"camera_spread_sigma_rel", u.camera_spread_sigma_rel},
       {"camera_spread_prior_sigma_rel", u.camera_spread_prior_sigma_rel},
       {"camera_spread_gps_rel", u.camera_spread_gps_rel ? Json(*u.camera_spread_gps_rel) : Json()},
+      {"camera_spread_dem_rel", u.camera_spread_dem_rel ? Json(*u.camera_spread_dem_rel) : Json()},
+      {"camera_spread_dem_sigma_rel", u.camera_spread_dem_sigma_rel},
       {"camera_spread_correction_rel", u.camera_spread_correction_rel},
       {"camera_spread_center_leveled",
        {u.camera_spread_center_leveled.x(), u.camera_spread_center_leveled.y()}},
@@ -663,6 +694,10 @@ GeorefResult GeorefResultFromJson(const Json& j) {
     if (u.contains("camera_spread_gps_rel") && u["camera_spread_gps_rel"].is_number()) {
       gu.camera_spread_gps_rel = u["camera_spread_gps_rel"].get<double>();
     }
+    if (u.contains("camera_spread_dem_rel") && u["camera_spread_dem_rel"].is_number()) {
+      gu.camera_spread_dem_rel = u["camera_spread_dem_rel"].get<double>();
+    }
+    gu.camera_spread_dem_sigma_rel = OptionalNumber(u, "camera_spread_dem_sigma_rel", 0);
     gu.tilt_known = u.contains("tilt_sigma_deg") && u["tilt_sigma_deg"].is_number();
     gu.tilt_sigma_deg = OptionalNumber(u, "tilt_sigma_deg", 0);
     if (u.contains("tilt_source") && u["tilt_source"].is_string())

@@ -117,6 +117,14 @@ struct GeorefInputs {
   // flight fixes the cameras' spread over the ground (the radial distortion
   // trades off against it on near-nadir flights); unknown for older models.
   std::optional<double> camera_spread_sigma_rel;
+  // reconstruct.json `distortion.spread_per_k1` and `dome_per_k1` (1 / model
+  // unit): with a DEM, the dome of the model's ground against it measures
+  // the k1 error, and so the spread's (0: not profiled).
+  double spread_per_k1 = 0;
+  double dome_per_k1 = 0;
+  // The mean of the model's camera centres (leveled frame), when known: the
+  // centre of the spread's correction without GPS.
+  std::optional<Eigen::Vector2d> cameras_mean_leveled;
 };
 
 // The georeference's error budget, combined per point into a 1-sigma
@@ -143,6 +151,9 @@ struct GeorefUncertainty {
   double camera_spread_sigma_rel = 0;
   double camera_spread_prior_sigma_rel = 0;
   std::optional<double> camera_spread_gps_rel;
+  // With a DEM: the spread's error its dome implies, and that one sigma.
+  std::optional<double> camera_spread_dem_rel;
+  double camera_spread_dem_sigma_rel = 0;
   double camera_spread_correction_rel = 0;
   Eigen::Vector2d camera_spread_center_leveled = Eigen::Vector2d::Zero();
   // Levelled XY of the render's centre (where the registration is pinned).

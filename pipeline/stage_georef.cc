@@ -1,4 +1,5 @@
 // The georef and export stages: WS/georef.json, then WS/outputs/.
+#include <cmath>
 #include <cstring>
 #include <optional>
 
@@ -50,20 +51,27 @@ std::optional<GpsPrior> GpsPriorForGeoref(const std::string& reconstruct_json) {
   return p;
 }
 
-// reconstruct.json `distortion.camera_spread_sigma_rel` (nullopt for a model
-// profiled before it existed or not profiled).
-std::optional<double> CameraSpreadSigmaRel(const std::string& reconstruct_json) {
+// reconstruct.json `distortion`: `camera_spread_sigma_rel` (nullopt for a
+// model profiled before it existed or not profiled), `spread_per_k1` and
+// `dome_per_k1` (0 when absent).
+void ReadCameraSpreadProfile(const std::string& reconstruct_json, GeorefInputs* in) {
   const Json j = ReadJsonFile(reconstruct_json);
-  if (!j.contains("distortion") || !j["distortion"].is_object()) return std::nullopt;
+  if (!j.contains("distortion") || !j["distortion"].is_object()) return;
   const Json& d = j["distortion"];
-  if (!d.contains("camera_spread_sigma_rel") || d["camera_spread_sigma_rel"].is_null()) {
-    return std::nullopt;
-  }
+  if (!d.contains("camera_spread_sigma_rel") || d["camera_spread_sigma_rel"].is_null()) return;
   const Json& v = d["camera_spread_sigma_rel"];
   if (!v.is_number() || !(v.get<double>() >= 0.0 && v.get<double>() <= 1.0)) {
     throw BadInput(reconstruct_json, "distortion.camera_spread_sigma_rel must be in [0, 1]");
   }
-  return v.get<double>();
+  in->camera_spread_sigma_rel = v.get<double>();
+  for (const auto& [key, out] : {std::pair<const char*, double*>{"spread_per_k1", &in->spread_per_k1},
+                                 {"dome_per_k1", &in->dome_per_k1}}) {
+    if (!d.contains(key) || d[key].is_null()) continue;
+    if (!d[key].is_number() || !std::isfinite(d[key].get<double>())) {
+      throw BadInput(reconstruct_json, std::string("distortion.") + key + " must be a number");
+    }
+    *out = d[key].get<double>();
+  }
 }
 
 }  // namespace
@@ -86,7 +94,7 @@ GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& 
   std::error_code ec;
   if (!reconstruct_json.empty() && fs::exists(reconstruct_json, ec)) {
     in.gps_prior = GpsPriorForGeoref(reconstruct_json);
-    in.camera_spread_sigma_rel = CameraSpreadSigmaRel(reconstruct_json);
+    ReadCameraSpreadProfile(reconstruct_json, &in);
   }
   return in;
 }
@@ -112,10 +120,18 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
     dem_options.vertical = o.dem_vertical;
     inputs.dem = DemRaster::Open(o.dem, dem_options);
     if (o.dem_tilt) {
-      const PointCloud points = LoadLeveledWorkspace(ws).points;
+      const LeveledWorkspace leveled = LoadLeveledWorkspace(ws);
+      const PointCloud& points = leveled.points;
       inputs.points_leveled.reserve(points.size());
       for (const Eigen::Vector3d& p : points.positions) {
         inputs.points_leveled.push_back(points.origin + p);
+      }
+      if (!leveled.images.empty()) {
+        Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+        for (const PosedImage& im : leveled.images) {
+          mean += im.cam_from_world.Inverse().translation.head<2>();
+        }
+        inputs.cameras_mean_leveled = mean / static_cast<double>(leveled.images.size());
       }
     }
   }

@@ -5,6 +5,9 @@
 #include <optional>
 #include <unordered_map>
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/LU>
+
 #include "core/format.h"
 #include "core/timer.h"
 #include "core/umeyama.h"
@@ -38,6 +41,7 @@ DistortionWeighing WeighDistortionProfile(const DistortionProfile& p,
   DistortionWeighing w;
   const double step = std::abs(p.k1_step);
   w.spread_per_k1 = step > 0 ? p.spread_change_rel / p.k1_step : 0.0;
+  w.dome_per_k1 = step > 0 ? p.dome_change_per_unit / p.k1_step : 0.0;
   const double rise = p.free_cost_px > 0 ? p.held_cost_px / p.free_cost_px - 1.0 : 0.0;
   // The RMS rises as (1 + c d^2) for a k1 change d; sigma is the change that
   // raises it by the tolerance.
@@ -81,6 +85,54 @@ std::optional<size_t> K1Index(const Camera& camera) {
   }
 }
 
+// The points of `a` that `b` has too (by id), in the same order.
+void MatchedPoints(const ColmapModel& a, const ColmapModel& b, std::vector<Eigen::Vector3d>* pa,
+                   std::vector<Eigen::Vector3d>* pb) {
+  std::unordered_map<uint64_t, size_t> b_points;
+  b_points.reserve(b.points.size());
+  for (size_t i = 0; i < b.points.size(); ++i) b_points.emplace(b.points[i].point3D_id, i);
+  pa->reserve(a.points.size());
+  pb->reserve(a.points.size());
+  for (const ColmapPoint3D& p : a.points) {
+    const auto it = b_points.find(p.point3D_id);
+    if (it == b_points.end()) continue;
+    pa->push_back(p.xyz);
+    pb->push_back(b.points[it->second].xyz);
+  }
+}
+
+// Least squares of z = c0 + c1 x + c2 y + c3 (x^2 + y^2), twice: the second
+// time without the residuals beyond 3 robust sigmas of the first. nullopt
+// when the design is singular.
+std::optional<double> FitDomeTerm(const std::vector<Eigen::Vector3d>& xyz) {
+  std::vector<bool> keep(xyz.size(), true);
+  std::optional<double> dome;
+  for (int pass = 0; pass < 2; ++pass) {
+    Eigen::Matrix4d normal = Eigen::Matrix4d::Zero();
+    Eigen::Vector4d rhs = Eigen::Vector4d::Zero();
+    for (size_t i = 0; i < xyz.size(); ++i) {
+      if (!keep[i]) continue;
+      const Eigen::Vector4d row(1.0, xyz[i].x(), xyz[i].y(), xyz[i].head<2>().squaredNorm());
+      normal += row * row.transpose();
+      rhs += row * xyz[i].z();
+    }
+    const Eigen::FullPivLU<Eigen::Matrix4d> lu(normal);
+    if (!lu.isInvertible()) return std::nullopt;
+    const Eigen::Vector4d c = lu.solve(rhs);
+    dome = c[3];
+    std::vector<double> abs_res(xyz.size());
+    for (size_t i = 0; i < xyz.size(); ++i) {
+      abs_res[i] = std::abs(c[0] + c[1] * xyz[i].x() + c[2] * xyz[i].y() +
+                            c[3] * xyz[i].head<2>().squaredNorm() - xyz[i].z());
+    }
+    std::vector<double> sorted = abs_res;
+    std::nth_element(sorted.begin(), sorted.begin() + sorted.size() / 2, sorted.end());
+    const double limit = 3.0 * 1.4826 * sorted[sorted.size() / 2];
+    for (size_t i = 0; i < xyz.size(); ++i) keep[i] = abs_res[i] <= limit;
+  }
+  return dome;
+}
+
 }  // namespace
 
 double SpreadChangeRel(const ColmapModel& a, const ColmapModel& b) {
@@ -94,20 +146,39 @@ double SpreadChangeRel(const ColmapModel& a, const ColmapModel& b) {
     ca.push_back(im.ProjectionCenter());
     cb.push_back(b.images[it->second].ProjectionCenter());
   }
-  std::unordered_map<uint64_t, size_t> b_points;
-  b_points.reserve(b.points.size());
-  for (size_t i = 0; i < b.points.size(); ++i) b_points.emplace(b.points[i].point3D_id, i);
-  pa.reserve(a.points.size());
-  pb.reserve(a.points.size());
-  for (const ColmapPoint3D& p : a.points) {
-    const auto it = b_points.find(p.point3D_id);
-    if (it == b_points.end()) continue;
-    pa.push_back(p.xyz);
-    pb.push_back(b.points[it->second].xyz);
-  }
+  MatchedPoints(a, b, &pa, &pb);
   const auto sc = Sim3ScaleOf(ca, cb), sp = Sim3ScaleOf(pa, pb);
   if (!sc || !sp) return 0.0;
   return *sc / *sp - 1.0;
+}
+
+double DomeChangePerUnit(const ColmapModel& a, const ColmapModel& b) {
+  std::vector<Eigen::Vector3d> pa, pb;
+  MatchedPoints(a, b, &pa, &pb);
+  if (pa.size() < 10 || a.images.empty()) return 0.0;
+  // b's points on a's (the similarity out), then the height differences
+  // along the normal of a's points (towards its cameras) over the plane.
+  const std::optional<Sim3> a_from_b = EstimateSim3Umeyama(pb, pa, true);
+  if (!a_from_b) return 0.0;
+  Eigen::Vector3d center = Eigen::Vector3d::Zero();
+  for (const auto& p : pa) center += p;
+  center /= static_cast<double>(pa.size());
+  Eigen::Matrix3d cov = Eigen::Matrix3d::Zero();
+  for (const auto& p : pa) cov += (p - center) * (p - center).transpose();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(cov);
+  Eigen::Vector3d up = eig.eigenvectors().col(0);
+  Eigen::Vector3d cameras = Eigen::Vector3d::Zero();
+  for (const ColmapImage& im : a.images) cameras += im.ProjectionCenter();
+  cameras /= static_cast<double>(a.images.size());
+  if (up.dot(cameras - center) < 0) up = -up;
+  const Eigen::Vector3d u = eig.eigenvectors().col(2), v = up.cross(u);
+  std::vector<Eigen::Vector3d> xyz;
+  xyz.reserve(pa.size());
+  for (size_t i = 0; i < pa.size(); ++i) {
+    const Eigen::Vector3d x = pa[i] - center;
+    xyz.emplace_back(x.dot(u), x.dot(v), (*a_from_b * pb[i] - pa[i]).dot(up));
+  }
+  return FitDomeTerm(xyz).value_or(0.0);
 }
 
 Json JsonFromDistortionReport(const DistortionReport& r) {
@@ -123,9 +194,11 @@ Json JsonFromDistortionReport(const DistortionReport& r) {
     j["held_cost_px"] = p.held_cost_px;
     j["num_residuals"] = p.num_residuals;
     j["spread_change_rel"] = p.spread_change_rel;
+    j["dome_change_per_unit"] = p.dome_change_per_unit;
     j["k1_sigma"] = std::isfinite(w.k1_sigma) ? Json(w.k1_sigma) : Json(nullptr);
     j["spread_per_k1"] = w.spread_per_k1;
     j["camera_spread_sigma_rel"] = w.camera_spread_sigma_rel;
+    j["dome_per_k1"] = w.dome_per_k1;
     j["capped"] = w.capped;
   }
   j["time_s"] = r.time_s;
@@ -164,6 +237,12 @@ DistortionReport ProfileModelDistortion(const std::string& colmap, const Distort
   p.held_cost_px = held.summary.final_cost_px;
   p.num_residuals = free.summary.num_residuals;
   p.spread_change_rel = SpreadChangeRel(free.model, held.model);
+  // In the input model's units (the adjustment may rescale it a little).
+  std::vector<Eigen::Vector3d> pf, pm;
+  MatchedPoints(free.model, model, &pf, &pm);
+  const std::optional<double> model_per_free = Sim3ScaleOf(pf, pm);
+  p.dome_change_per_unit =
+      model_per_free ? DomeChangePerUnit(free.model, held.model) / *model_per_free : 0.0;
   report.weighing = WeighDistortionProfile(p, options);
   report.status = "measured";
   report.reason = "k1 " + FormatFixed(p.k1, 4) + " +- " + FormatFixed(report.weighing.k1_sigma, 4) +

@@ -54,6 +54,9 @@ struct DistortionProfile {
   int64_t num_residuals = 0;
   // The cameras' spread over the points' between the two models, minus one.
   double spread_change_rel = 0.0;
+  // The points' dome (DomeChangePerUnit) between the two models, per unit
+  // of the input model: what a DEM sees of k1 (georef/dem_tilt.h).
+  double dome_change_per_unit = 0.0;
 };
 
 struct DistortionWeighing {
@@ -61,6 +64,7 @@ struct DistortionWeighing {
   double spread_per_k1 = 0.0;            // spread_change_rel / k1_step
   double camera_spread_sigma_rel = 0.0;  // |spread_per_k1| x k1_sigma, capped
   bool capped = false;
+  double dome_per_k1 = 0.0;  // dome_change_per_unit / k1_step (1 / model unit)
 };
 
 // sigma(k1) = step x sqrt(tolerance / rise), the rise being held / free RMS
@@ -72,6 +76,13 @@ DistortionWeighing WeighDistortionProfile(const DistortionProfile& profile,
 // The relative scale of `b`'s camera centres about `a`'s, over that of the
 // points (matched by id), minus one; 0 when fewer than three of either match.
 double SpreadChangeRel(const ColmapModel& a, const ColmapModel& b);
+
+// The change of the points' dome from `a` to `b` (by id, b put on a by
+// the best similarity): the curvature c of the height differences along the
+// normal of a's points (towards its cameras), fitted as z = c0 + c1 x + c2 y
+// + c (x^2 + y^2) over that plane, robustly, in 1 / unit of `a`; 0 when
+// fewer than ten points match.
+double DomeChangePerUnit(const ColmapModel& a, const ColmapModel& b);
 
 // reconstruct.json's `distortion` block.
 struct DistortionReport {

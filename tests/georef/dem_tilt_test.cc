@@ -32,8 +32,11 @@ struct TiltedCase {
 };
 
 // The synthetic problem with the ground above, a DEM of it, the model's
-// ground points, and a levelling off by `error_deg` claiming `claimed_sigma_deg`.
-TiltedCase MakeTiltedCase(const std::string& name, double error_deg, double claimed_sigma_deg) {
+// ground points, and a levelling off by `error_deg` claiming `claimed_sigma_deg`;
+// the model's ground domed by `dome_per_m` x the squared distance (ENU metres)
+// from the render's centre.
+TiltedCase MakeTiltedCase(const std::string& name, double error_deg, double claimed_sigma_deg,
+                          double dome_per_m = 0.0) {
   TiltedCase c;
   const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / ("dem_tilt_" + name);
   fs::remove_all(dir);
@@ -74,13 +77,16 @@ TiltedCase MakeTiltedCase(const std::string& name, double error_deg, double clai
   c.in.dem = DemRaster::Open(dem_tif, dem_options);
   // The model's ground points under the render, in the given leveled frame.
   const Sim3 leveled_from_enu = s.enu_from_leveled.Inverse();
+  const Eigen::Vector3d center_enu =
+      s.enu_from_leveled * Eigen::Vector3d(s.nadir.center.x(), s.nadir.center.y(), 0);
   for (int a = 0; a < 60; ++a) {
     for (int b = 0; b < 45; ++b) {
       const Eigen::Vector2d xy = s.nadir.ModelFromPixel(
           Eigen::Vector2d(s.nadir.width * (a + 0.5) / 60, s.nadir.height * (b + 0.5) / 45));
       const Eigen::Vector3d e = s.enu_from_leveled * Eigen::Vector3d(xy.x(), xy.y(), 0);
+      const double dome = dome_per_m * (e - center_enu).head<2>().squaredNorm();
       const Eigen::Vector3d p_true =
-          leveled_from_enu * Eigen::Vector3d(e.x(), e.y(), TrueGroundEnuZ(e.x(), e.y()));
+          leveled_from_enu * Eigen::Vector3d(e.x(), e.y(), TrueGroundEnuZ(e.x(), e.y()) + dome);
       c.in.points_leveled.push_back(given_from_true * p_true);
     }
   }
@@ -166,6 +172,84 @@ TEST(DemTilt, FitIsRobustToTreesAndNeedsEnoughPoints) {
   EXPECT_NEAR(r.offset_m, 3.0, 0.3);
   d.resize(10);
   EXPECT_EQ(FitDemTilt(d, 1.0, DemTiltOptions{}).status, "unused");
+}
+
+// A dome of the model's ground against the DEM measures the k1 error, and
+// through the lens profile the cameras' spread error: a dome of 1e-3 / m
+// (1 m at 32 m from the centre of this small footprint) with a profile of spread_per_k1
+// -1.5 and dome_per_k1 0.05 / model unit gives spread_per_k1 / dome_per_k1 x
+// dome x metres per unit, weighed against the profile's 5% prior.
+TEST(DemTilt, TheDomeOfTheGroundMeasuresTheCamerasSpread) {
+  const double dome = 1e-3;
+  TiltedCase c = MakeTiltedCase("dome", 0.0, 0.1, dome);
+  c.in.camera_spread_sigma_rel = 0.05;
+  c.in.spread_per_k1 = -1.5;
+  c.in.dome_per_k1 = 0.05;
+  const auto satellite = GeoRaster::Open(c.s.satellite_tif);
+  const GeorefResult g = ComputeGeoref(c.in, *satellite, GeorefOptions{});
+  ASSERT_EQ(g.dem_tilt.status, "ok") << g.dem_tilt.reason;
+  EXPECT_NEAR(g.dem_tilt.dome_per_m, dome, 0.05 * dome);
+  EXPECT_GT(g.dem_tilt.dome_sigma_per_m, 0.0);
+  EXPECT_LT(g.dem_tilt.dome_sigma_per_m, 0.5 * dome);  // the bumps are in the DEM too
+  // The dome does not read as a lean.
+  EXPECT_LT(g.dem_tilt.tilt_deg, 0.05);
+  const GeorefUncertainty& u = g.uncertainty;
+  ASSERT_TRUE(u.camera_spread_dem_rel.has_value());
+  const double m_per_unit = g.enu_from_model.scale;
+  const double per_dome = c.in.spread_per_k1 / c.in.dome_per_k1;
+  EXPECT_NEAR(*u.camera_spread_dem_rel, per_dome * g.dem_tilt.dome_per_m * m_per_unit, 1e-12);
+  EXPECT_NEAR(u.camera_spread_dem_sigma_rel,
+              std::abs(per_dome) * g.dem_tilt.dome_sigma_per_m * m_per_unit, 1e-12);
+  const double wp = 1.0 / (0.05 * 0.05);
+  const double wd = 1.0 / (u.camera_spread_dem_sigma_rel * u.camera_spread_dem_sigma_rel);
+  EXPECT_NEAR(u.camera_spread_correction_rel, wd * *u.camera_spread_dem_rel / (wp + wd), 1e-12);
+  EXPECT_NEAR(u.camera_spread_sigma_rel, 1.0 / std::sqrt(wp + wd), 1e-12);
+  EXPECT_LT(u.camera_spread_sigma_rel, 0.05);
+  // Without the profile's dome rate there is no measurement.
+  c.in.dome_per_k1 = 0.0;
+  const GeorefResult no_rate = ComputeGeoref(c.in, *satellite, GeorefOptions{});
+  EXPECT_FALSE(no_rate.uncertainty.camera_spread_dem_rel.has_value());
+  EXPECT_DOUBLE_EQ(no_rate.uncertainty.camera_spread_correction_rel, 0.0);
+  EXPECT_DOUBLE_EQ(no_rate.uncertainty.camera_spread_sigma_rel, 0.05);
+  // It survives georef.json.
+  const fs::path path = fs::path(GEOALIGN_TEST_TMP_DIR) / "dem_tilt_dome" / "georef.json";
+  WriteGeorefJson(path.string(), g);
+  const GeorefResult back = ReadGeorefJson(path.string());
+  ASSERT_TRUE(back.uncertainty.camera_spread_dem_rel.has_value());
+  EXPECT_NEAR(*back.uncertainty.camera_spread_dem_rel, *u.camera_spread_dem_rel, 1e-12);
+  EXPECT_NEAR(back.uncertainty.camera_spread_dem_sigma_rel, u.camera_spread_dem_sigma_rel, 1e-12);
+}
+
+// The dome's fit on noisy differences: within three of its sigmas of the
+// truth, its sigma no smaller than the DEM's systematic error shaped as a
+// dome, and zero dome found on a plane.
+TEST(DemTilt, DomeFitOnNoisyDifferences) {
+  std::vector<GroundHeightDifference> d;
+  const double dome = 3e-5;
+  double r2_mean = 0;
+  std::vector<double> r2s;
+  for (int i = 0; i < 50; ++i) {
+    for (int j = 0; j < 50; ++j) {
+      const Eigen::Vector2d x(6.0 * i - 147.0, 6.0 * j - 147.0);
+      const double noise = 0.2 * std::sin(12.9898 * i + 78.233 * j) * std::cos(3.1 * i * j);
+      d.push_back({x + Eigen::Vector2d(500, -200), 1.0 + 0.01 * x.x() + dome * x.squaredNorm() + noise});
+      r2s.push_back(x.squaredNorm());
+      r2_mean += x.squaredNorm();
+    }
+  }
+  r2_mean /= static_cast<double>(r2s.size());
+  double r2_var = 0;
+  for (double r2 : r2s) r2_var += (r2 - r2_mean) * (r2 - r2_mean);
+  const double floor = DemTiltOptions{}.dem_systematic_sigma_m / std::sqrt(r2_var / r2s.size());
+  const DemTiltReport r = FitDemTilt(d, 1.0, DemTiltOptions{});
+  ASSERT_EQ(r.status, "ok") << r.reason;
+  EXPECT_GE(r.dome_sigma_per_m, floor);
+  EXPECT_LT(r.dome_sigma_per_m, 1.2 * floor);
+  EXPECT_LT(std::abs(r.dome_per_m - dome), 3.0 * r.dome_sigma_per_m);
+  EXPECT_NEAR(r.dome_per_m, dome, 0.05 * dome);  // the noise alone is small
+  for (auto& g : d) g.model_minus_dem_m -= dome * (g.east_north - Eigen::Vector2d(500, -200)).squaredNorm();
+  const DemTiltReport flat = FitDemTilt(d, 1.0, DemTiltOptions{});
+  EXPECT_LT(std::abs(flat.dome_per_m), 0.05 * dome);
 }
 
 }  // namespace

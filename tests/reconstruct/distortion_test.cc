@@ -120,6 +120,31 @@ TEST(SpreadChangeRel, CamerasSpreadOverPointsNotTheWholeSimilarity) {
   EXPECT_DOUBLE_EQ(SpreadChangeRel(a, none), 0.0);
 }
 
+// The points' dome between two models: a whole similarity of the second
+// (and a tilt of the ground, a lean) is not a dome; a bowl of 0.02 per unit
+// added along the up of the first's points is, also in a rotated and scaled
+// copy (in the first's units).
+TEST(DomeChangePerUnit, BowlOfThePointsNotTheirSimilarityOrLean) {
+  const ColmapModel a = Block();
+  ColmapModel b = a;
+  const Sim3 moved(2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
+                   Eigen::Vector3d(10, -4, 1));
+  b.Transform(moved);
+  EXPECT_NEAR(DomeChangePerUnit(a, b), 0.0, 1e-9);
+  ColmapModel lean = a;
+  for (auto& p : lean.points) p.xyz.z() += 0.03 * p.xyz.x() - 0.01 * p.xyz.y();
+  EXPECT_NEAR(DomeChangePerUnit(a, lean), 0.0, 1e-4);  // a shear, not a similarity
+  ColmapModel bowl = a;
+  for (auto& p : bowl.points) p.xyz.z() += 0.02 * p.xyz.head<2>().squaredNorm();
+  EXPECT_NEAR(DomeChangePerUnit(a, bowl), 0.02, 2e-3);
+  bowl.Transform(moved);
+  EXPECT_NEAR(DomeChangePerUnit(a, bowl), 0.02, 2e-3);
+  // Fewer than ten points matched: nothing measured.
+  ColmapModel none = a;
+  none.points.resize(5);
+  EXPECT_DOUBLE_EQ(DomeChangePerUnit(a, none), 0.0);
+}
+
 TEST(DistortionOptions, Validation) {
   DistortionOptions o;
   std::string why;
