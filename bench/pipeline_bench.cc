@@ -161,6 +161,7 @@ int main(int argc, char** argv) {
       {"turku-grid-nogps", base + " --gps none --texture '" + turku + "'"},
       // The DEM as a gravity cue: the high flights again with --dem.
       {"h300-grid-slope8-nogps-dem", base + hold + " --gps none --altitude 300 --slope-percent 8"},
+      {"h150-grid-slope6-nogps-dem", base + hold + " --gps none --altitude 150 --slope-percent 6"},
       {"h270-orbit-slope5-nogps-dem",
        base + hold +
            " --gps none --flight orbit --num-images 20 --tilt-deg 25 --altitude 270 "
