@@ -25,6 +25,17 @@ struct PlaneResidual {
   double e_, n_, d_;
 };
 
+// A few parameters over many residuals, silently; false when unusable.
+bool SolveSmall(ceres::Problem* problem) {
+  ceres::Solver::Options so;
+  so.linear_solver_type = ceres::DENSE_QR;
+  so.max_num_iterations = 50;
+  so.logging_type = ceres::SILENT;
+  ceres::Solver::Summary summary;
+  ceres::Solve(so, problem, &summary);
+  return summary.IsSolutionUsable();
+}
+
 // The plane with the dome term: p = [slope e, slope n, offset, dome].
 struct DomeResidual {
   DomeResidual(double e, double n, double d) : e_(e), n_(n), d_(d) {}
@@ -63,13 +74,7 @@ void FitDome(const std::vector<GroundHeightDifference>& d, const Eigen::Vector2d
                              new ceres::HuberLoss(options.huber_m), p);
   }
   mean_r2 /= static_cast<double>(d.size());
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
-  so.max_num_iterations = 50;
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  if (!summary.IsSolutionUsable()) return;
+  if (!SolveSmall(&problem)) return;
   Eigen::Matrix4d normal = Eigen::Matrix4d::Zero();
   double r2_var = 0;
   for (const auto& g : d) {
@@ -135,13 +140,7 @@ DemTiltReport FitDemTilt(const std::vector<GroundHeightDifference>& differences,
                                  new PlaneResidual(x.x(), x.y(), g.model_minus_dem_m)),
                              new ceres::HuberLoss(options.huber_m), p);
   }
-  ceres::Solver::Options so;
-  so.linear_solver_type = ceres::DENSE_QR;
-  so.max_num_iterations = 50;
-  so.logging_type = ceres::SILENT;
-  ceres::Solver::Summary summary;
-  ceres::Solve(so, &problem, &summary);
-  if (!summary.IsSolutionUsable()) {
+  if (!SolveSmall(&problem)) {
     r.status = "failed";
     r.reason = "the plane fit did not converge";
     return r;
