@@ -208,7 +208,8 @@ Json JsonFromDistortionReport(const DistortionReport& r) {
 DistortionReport ProfileModelDistortion(const std::string& colmap, const DistortionOptions& options,
                                         bool focal_held, const fs::path& work_dir,
                                         const fs::path& log_dir, const ColmapModel& model,
-                                        std::vector<ColmapStageReport>* stages) {
+                                        std::vector<ColmapStageReport>* stages,
+                                        const std::optional<BundleAdjusterSummary>& at_minimum) {
   const Stopwatch watch;
   DistortionReport report;
   if (model.cameras.size() != 1) {
@@ -224,8 +225,11 @@ DistortionReport ProfileModelDistortion(const std::string& colmap, const Distort
   fs::create_directories(work_dir);
   // The baseline at the model's own minimum (the same parameters free), then
   // k1 held a step away, in the direction away from zero.
-  const BundleAdjusted free = RunBundleAdjuster(colmap, model, !focal_held, true, work_dir,
-                                                "distortion_free", log_dir, stages);
+  const BundleAdjusted free =
+      at_minimum && at_minimum->final_cost_px > 0 && at_minimum->num_residuals > 0
+          ? BundleAdjusted{model, *at_minimum}
+          : RunBundleAdjuster(colmap, model, !focal_held, true, work_dir, "distortion_free",
+                              log_dir, stages);
   DistortionProfile& p = report.profile;
   p.k1 = free.model.cameras[0].params.at(*k1_index);
   p.k1_step = p.k1 < 0 ? -options.k1_step : options.k1_step;

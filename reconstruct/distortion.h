@@ -21,12 +21,14 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "core/json_io.h"
 #include "reconstruct/colmap_driver.h"
 #include "reconstruct/colmap_model.h"
+#include "reconstruct/focal.h"
 
 namespace geoalign {
 
@@ -98,11 +100,15 @@ Json JsonFromDistortionReport(const DistortionReport& report);
 // The profile of `model`'s single camera's k1 (the focal held when
 // `focal_held`); logs in `log_dir`, models in `work_dir`. The COLMAP runs are
 // appended to `stages`. Throws like RunColmapStage when COLMAP fails.
+// `at_minimum`: `model` is already the outcome of the free adjustment (the
+// focal weighing's last run, with the same parameters refined), whose
+// summary this is; the profile then runs only the held one.
 DistortionReport ProfileModelDistortion(const std::string& colmap_executable,
                                         const DistortionOptions& options, bool focal_held,
                                         const std::filesystem::path& work_dir,
                                         const std::filesystem::path& log_dir,
                                         const ColmapModel& model,
-                                        std::vector<ColmapStageReport>* stages);
+                                        std::vector<ColmapStageReport>* stages,
+                                        const std::optional<BundleAdjusterSummary>& at_minimum);
 
 }  // namespace geoalign

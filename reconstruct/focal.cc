@@ -219,11 +219,13 @@ FocalReport WeighModelFocal(const std::string& colmap, const FocalPrior& prior,
     *model = free.model;
     report.final_px = profile.free_px;
     report.final_cost_px = profile.free_cost_px;
+    report.final_num_residuals = free.summary.num_residuals;
   } else if (std::abs(weighed - prior.focal_px) <= options.min_change_fraction * prior.focal_px) {
     report.status = "adjusted";
     *model = held.model;
     report.final_px = prior.focal_px;
     report.final_cost_px = profile.held_cost_px;
+    report.final_num_residuals = held.summary.num_residuals;
   } else {
     ColmapModel at_weighed = free.model;
     SetFocal(&at_weighed.cameras[0], weighed);
@@ -233,6 +235,7 @@ FocalReport WeighModelFocal(const std::string& colmap, const FocalPrior& prior,
     *model = std::move(last.model);
     report.final_px = weighed;
     report.final_cost_px = last.summary.final_cost_px;
+    report.final_num_residuals = last.summary.num_residuals;
   }
   if (report.status == "adjusted") {
     report.reason = "COLMAP's focal " + FormatFixed(profile.free_px, 1) + " px moved to " +

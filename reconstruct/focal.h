@@ -111,6 +111,10 @@ struct FocalReport {
   std::optional<FocalWeighing> weighing;
   double final_px = 0.0;
   double final_cost_px = 0.0;
+  // The last adjustment's residual count: with final_cost_px, the summary of
+  // the minimum the model is at (its focal refined when "kept", held when
+  // "adjusted"; the distortion terms refined).
+  int64_t final_num_residuals = 0;
   double time_s = 0.0;
 };
 Json JsonFromFocalReport(const FocalReport& report);

@@ -621,9 +621,16 @@ void ProfileDistortion(ReconstructRun* run) {
   }
   const size_t before = report.stages.size();
   try {
+    // After the focal's weighing the model is at the free adjustment's
+    // minimum already (the same parameters refined): its summary is reused.
+    std::optional<BundleAdjusterSummary> at_minimum;
+    if (report.focal.status == "kept" || report.focal.status == "adjusted") {
+      at_minimum = BundleAdjusterSummary{report.focal.final_num_residuals, 0.0,
+                                         report.focal.final_cost_px};
+    }
     d = ProfileModelDistortion(run->options.colmap_executable, options,
                                report.focal.status == "adjusted", run->colmap_dir / "distortion",
-                               run->logs, run->model, &report.stages);
+                               run->logs, run->model, &report.stages, at_minimum);
   } catch (const Error& e) {
     ThrowIfInterrupted("reconstruct");
     if (e.code() != ExitCode::kNoAnswer) throw;
