@@ -555,9 +555,9 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   out.uncertainty = ComputeUncertainty(in, out, options);  // 7
   const GeorefUncertainty& u = out.uncertainty;
   if (u.camera_spread_gps_rel && in.gps_prior &&
-      std::abs(*u.camera_spread_gps_rel) >
-          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, in.gps_prior->scale_sigma_rel,
-                           u.scale_sigma_rel)) {
+      std::abs(*u.camera_spread_gps_rel) > 3.0 * std::hypot(u.camera_spread_prior_sigma_rel,
+                                                            in.gps_prior->scale_sigma_rel,
+                                                            u.scale_sigma_rel)) {
     out.warnings.push_back(
         "the GPS puts the cameras' spread " + FormatFixed(100.0 * *u.camera_spread_gps_rel, 2) +
         "% off the ground's, beyond the lens profile's " +

@@ -64,8 +64,9 @@ void ReadCameraSpreadProfile(const std::string& reconstruct_json, GeorefInputs* 
     throw BadInput(reconstruct_json, "distortion.camera_spread_sigma_rel must be in [0, 1]");
   }
   in->camera_spread_sigma_rel = v.get<double>();
-  for (const auto& [key, out] : {std::pair<const char*, double*>{"spread_per_k1", &in->spread_per_k1},
-                                 {"dome_per_k1", &in->dome_per_k1}}) {
+  for (const auto& [key, out] :
+       {std::pair<const char*, double*>{"spread_per_k1", &in->spread_per_k1},
+        {"dome_per_k1", &in->dome_per_k1}}) {
     if (!d.contains(key) || d[key].is_null()) continue;
     if (!d[key].is_number() || !std::isfinite(d[key].get<double>())) {
       throw BadInput(reconstruct_json, std::string("distortion.") + key + " must be a number");

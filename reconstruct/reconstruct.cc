@@ -625,8 +625,8 @@ void ProfileDistortion(ReconstructRun* run) {
     // minimum already (the same parameters refined): its summary is reused.
     std::optional<BundleAdjusterSummary> at_minimum;
     if (report.focal.status == "kept" || report.focal.status == "adjusted") {
-      at_minimum = BundleAdjusterSummary{report.focal.final_num_residuals, 0.0,
-                                         report.focal.final_cost_px};
+      at_minimum =
+          BundleAdjusterSummary{report.focal.final_num_residuals, 0.0, report.focal.final_cost_px};
     }
     d = ProfileModelDistortion(run->options.colmap_executable, options,
                                report.focal.status == "adjusted", run->colmap_dir / "distortion",

@@ -232,7 +232,8 @@ TEST(DemTilt, DomeFitOnNoisyDifferences) {
     for (int j = 0; j < 50; ++j) {
       const Eigen::Vector2d x(6.0 * i - 147.0, 6.0 * j - 147.0);
       const double noise = 0.2 * std::sin(12.9898 * i + 78.233 * j) * std::cos(3.1 * i * j);
-      d.push_back({x + Eigen::Vector2d(500, -200), 1.0 + 0.01 * x.x() + dome * x.squaredNorm() + noise});
+      d.push_back(
+          {x + Eigen::Vector2d(500, -200), 1.0 + 0.01 * x.x() + dome * x.squaredNorm() + noise});
       r2s.push_back(x.squaredNorm());
       r2_mean += x.squaredNorm();
     }
@@ -247,7 +248,8 @@ TEST(DemTilt, DomeFitOnNoisyDifferences) {
   EXPECT_LT(r.dome_sigma_per_m, 1.2 * floor);
   EXPECT_LT(std::abs(r.dome_per_m - dome), 3.0 * r.dome_sigma_per_m);
   EXPECT_NEAR(r.dome_per_m, dome, 0.05 * dome);  // the noise alone is small
-  for (auto& g : d) g.model_minus_dem_m -= dome * (g.east_north - Eigen::Vector2d(500, -200)).squaredNorm();
+  for (auto& g : d)
+    g.model_minus_dem_m -= dome * (g.east_north - Eigen::Vector2d(500, -200)).squaredNorm();
   const DemTiltReport flat = FitDemTilt(d, 1.0, DemTiltOptions{});
   EXPECT_LT(std::abs(flat.dome_per_m), 0.05 * dome);
 }

@@ -127,8 +127,9 @@ TEST(SpreadChangeRel, CamerasSpreadOverPointsNotTheWholeSimilarity) {
 TEST(DomeChangePerUnit, BowlOfThePointsNotTheirSimilarityOrLean) {
   const ColmapModel a = Block();
   ColmapModel b = a;
-  const Sim3 moved(2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
-                   Eigen::Vector3d(10, -4, 1));
+  const Sim3 moved(
+      2.5, Eigen::Quaterniond(Eigen::AngleAxisd(0.3, Eigen::Vector3d(1, 2, 3).normalized())),
+      Eigen::Vector3d(10, -4, 1));
   b.Transform(moved);
   EXPECT_NEAR(DomeChangePerUnit(a, b), 0.0, 1e-9);
   ColmapModel lean = a;
