@@ -4,9 +4,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <future>
 
 #include <opencv2/imgproc.hpp>
 
+#include "core/parallel.h"
 #include "register/gate.h"
 #include "register/image_util.h"
 #include "register/registrar.h"
@@ -214,11 +216,23 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
                            vc.crop.size(), sat_valid, o_);
   const cv::Mat sat_grey =
       NormalizeForMatching(vc.crop, vc.crop_mask, o_.clahe_clip_limit, o_.clahe_tile_px);
-  const FeatureSet sat_features = DetectFeatures(sat_grey, ErodeMask(sat_valid, 2), o_.features);
   cv::Mat wq_grey, wq_mask;
   warper.Warp(crop_from_query_initial, &wq_grey, &wq_mask);
   if (cv::countNonZero(wq_mask) < kMinWarpedPixels) return r;
-  const FeatureSet wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
+  // The two images are at most fine_max_px a side: one detection tile each,
+  // so they run side by side when there are two threads (the same features).
+  FeatureSet sat_features, wq_features;
+  const cv::Mat sat_detect_mask = ErodeMask(sat_valid, 2);
+  if (EffectiveNumThreads(o_.features.num_threads) >= 2) {
+    std::future<FeatureSet> sat = std::async(std::launch::async, [&] {
+      return DetectFeatures(sat_grey, sat_detect_mask, o_.features);
+    });
+    wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
+    sat_features = sat.get();
+  } else {
+    sat_features = DetectFeatures(sat_grey, sat_detect_mask, o_.features);
+    wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
+  }
   timings_["verify_features"] += t0.Seconds();
   const size_t min_features = static_cast<size_t>(o_.min_verify_matches);
   if (wq_features.size() < min_features || sat_features.size() < min_features) return r;
