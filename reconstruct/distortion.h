@@ -11,12 +11,12 @@
 //
 // No metadata knows k1, so this measures how well the flight fixes it instead:
 // one more bundle adjustment with k1 held a step away, the rise of the
-// reprojection error turned into k1's sigma (the change that raises the
-// chi-square of COLMAP's residuals by one, their noise taken from the free
-// fit), and
-// the change of the cameras' spread against the points' per unit of k1. Their
-// product is the relative sigma of the cameras' spread, which georef adds to
-// each camera's error budget in proportion to its distance from the centre.
+// reprojection error turned into k1's sigma (the change that raises the RMS
+// by DistortionOptions::rms_tolerance_fraction), and the change of the
+// cameras' spread against the points' per unit of k1. Their product is the
+// relative sigma of the cameras' spread, which georef adds to each camera's
+// error budget in proportion to its distance from the centre. The same two
+// models give the points' dome per unit of k1, which a DEM measures (georef).
 // The model is left as it was.
 
 #include <cstdint>
