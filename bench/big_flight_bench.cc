@@ -5,7 +5,8 @@
 // with GPS, sequential without), the time of each stage of `run` and of
 // COLMAP's steps, the wall time and peak memory of the whole run, the share
 // of photos registered, and the horizontal camera error against truth.json
-// (median / p90 / max) with the median error estimate (sigma_m).
+// (median / p90 / max) with the median error estimate (sigma_m) and the share
+// of cameras within twice theirs.
 //
 //   build/bench/bench_big_flight [--out DIR] [--gps noisy|none|both] [--num-images N]
 //       [--width W] [--height H] [--geoalign BIN] [--reuse]
@@ -125,6 +126,7 @@ void Measure(const std::string& name, const fs::path& dir) {
   const geoalign::LocalEnu enu(truth["origin"]["lat"].get<double>(),
                                truth["origin"]["lon"].get<double>(), 0);
   std::vector<double> err, sigma;
+  int within_2_sigma = 0;
   for (const geoalign::GeolocatedCamera& c : geoalign::ReadCamerasCsv(csv.string())) {
     for (const auto& tr : truth["images"]) {
       if (tr["name"] != c.image) continue;
@@ -133,14 +135,15 @@ void Measure(const std::string& name, const fs::path& dir) {
                         .head<2>()
                         .norm());
       if (c.sigma_m > 0) sigma.push_back(c.sigma_m);
+      within_2_sigma += c.sigma_m > 0 && err.back() <= 2.0 * c.sigma_m;
     }
   }
   const Stats e = StatsOf(err), s = StatsOf(sigma);
   std::printf(
       "   cameras georeferenced %zu / %zu = %.1f%%; horizontal error median %.2f m, p90 %.2f m, "
-      "max %.2f m; sigma median %.2f m\n",
+      "max %.2f m; sigma median %.2f m, %.0f%% within 2 sigma\n",
       e.n, truth["images"].size(), 100.0 * e.n / truth["images"].size(), e.median, e.p90, e.max,
-      s.median);
+      s.median, e.n > 0 ? 100.0 * within_2_sigma / static_cast<double>(e.n) : NAN);
 }
 
 }  // namespace
