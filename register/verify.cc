@@ -224,9 +224,8 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   FeatureSet sat_features, wq_features;
   const cv::Mat sat_detect_mask = ErodeMask(sat_valid, 2);
   if (EffectiveNumThreads(o_.features.num_threads) >= 2) {
-    std::future<FeatureSet> sat = std::async(std::launch::async, [&] {
-      return DetectFeatures(sat_grey, sat_detect_mask, o_.features);
-    });
+    std::future<FeatureSet> sat = std::async(
+        std::launch::async, [&] { return DetectFeatures(sat_grey, sat_detect_mask, o_.features); });
     wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
     sat_features = sat.get();
   } else {
