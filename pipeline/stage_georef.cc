@@ -129,9 +129,7 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
       }
       if (!leveled.images.empty()) {
         Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-        for (const PosedImage& im : leveled.images) {
-          mean += im.cam_from_world.Inverse().translation.head<2>();
-        }
+        for (const PosedImage& im : leveled.images) mean += CameraCenter(im).head<2>();
         inputs.cameras_mean_leveled = mean / static_cast<double>(leveled.images.size());
       }
     }
