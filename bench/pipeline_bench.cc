@@ -14,10 +14,19 @@
 // oblique orbits, flat and sloping ground (up to 8%), GPS with drifting
 // altitudes and none.
 //
-//   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]] [--geoalign BIN]
+//   build/bench/bench_pipeline [--out DIR] [--only NAME[,NAME...]] [--geoalign BIN] [--reuse]
+//                              [--seed S]
 //
 // --geoalign runs another geoalign binary (default: the one built beside this
 // bench), e.g. a frozen copy while the build tree is being rebuilt.
+// --reuse keeps a flight's survey and workspace from an earlier run in DIR and
+// runs georef and export again on the same model (the manifest forgets those
+// two stages; reconstruct, render and register are skipped when up to date),
+// so a change to georef is measured without COLMAP's run-to-run noise.
+// --seed S gives the k-th flight of the list synth's seed S + k (default:
+// synth's own seed for every flight, so every flight shares one draw of the
+// photos' attitude and altitude noise, and an error that follows that draw
+// repeats on every flight).
 
 #include <algorithm>
 #include <chrono>
@@ -33,6 +42,7 @@
 #include "georef/export.h"
 #include "georef/geodesy.h"
 #include "georef/georef.h"
+#include "pipeline/manifest.h"
 #include "reconstruct/colmap_model.h"
 #include "reconstruct/workspace.h"
 #include "synth/model_truth.h"
@@ -117,6 +127,8 @@ int main(int argc, char** argv) {
   fs::path out = "bench-output/pipeline";
   std::string only;
   std::string bin = GEOALIGN_BINARY;
+  bool reuse = false;
+  long seed = -1;  // synth's own
   for (int i = 1; i < argc; ++i) {
     const std::string a = argv[i];
     if (a == "--out" && i + 1 < argc)
@@ -125,8 +137,14 @@ int main(int argc, char** argv) {
       only = argv[++i];
     else if (a == "--geoalign" && i + 1 < argc)
       bin = argv[++i];
+    else if (a == "--reuse")
+      reuse = true;
+    else if (a == "--seed" && i + 1 < argc)
+      seed = std::stol(argv[++i]);
     else {
-      std::fprintf(stderr, "usage: %s [--out DIR] [--only NAME,...] [--geoalign BIN]\n", argv[0]);
+      std::fprintf(
+          stderr, "usage: %s [--out DIR] [--only NAME,...] [--geoalign BIN] [--reuse] [--seed S]\n",
+          argv[0]);
       return 2;
     }
   }
@@ -190,13 +208,23 @@ int main(int argc, char** argv) {
       continue;
     }
     const fs::path dir = out / f.name;
-    fs::remove_all(dir);
-    fs::create_directories(dir);
     std::string log;
-    if (Run(bin + " synth --out '" + (dir / "survey").string() + "' " + f.args, &log) != 0) {
-      std::printf("%-24s synth failed: %s\n", f.name.c_str(), log.c_str());
-      ++failures;
-      continue;
+    if (reuse && fs::exists(dir / "ws" / "model_leveled") && fs::exists(dir / "survey")) {
+      geoalign::Manifest manifest(dir / "ws");
+      manifest.Forget("export");
+      manifest.Forget("georef");
+    } else {
+      fs::remove_all(dir);
+      fs::create_directories(dir);
+      const std::string seed_arg =
+          seed < 0 ? std::string()
+                   : " --seed " + std::to_string(seed + static_cast<long>(&f - flights.data()));
+      if (Run(bin + " synth --out '" + (dir / "survey").string() + "' " + f.args + seed_arg,
+              &log) != 0) {
+        std::printf("%-24s synth failed: %s\n", f.name.c_str(), log.c_str());
+        ++failures;
+        continue;
+      }
     }
     const auto t0 = std::chrono::steady_clock::now();
     const int code = Run(bin + " run --images '" + (dir / "survey" / "images").string() +

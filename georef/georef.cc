@@ -103,6 +103,7 @@ bool GeorefOptions::IsValid(std::string* error) const {
     return fail("min_dem_coverage must be in (0, 1]");
   std::string why;
   if (!dem_tilt.IsValid(&why)) return fail("dem_tilt: " + why);
+  if (!nadir_spread.IsValid(&why)) return fail("nadir_spread: " + why);
   if (!(std::isfinite(registration_floor_px) && registration_floor_px >= 0 &&
         registration_floor_px <= 10)) {
     return fail("registration_floor_px must be in [0, 10]");
@@ -493,8 +494,37 @@ void CameraSpread(const GeorefInputs& in, const GeorefResult& out, GeorefUncerta
       weighted += measured / (sigma * sigma);
     }
   }
+  const NadirSpreadReport& nadir = out.nadir_spread;
+  if (nadir.status == "ok" && nadir.spread_sigma_rel > 0) {
+    const double sigma = nadir.spread_sigma_rel;
+    u->camera_spread_nadir_rel = nadir.spread_rel;
+    u->camera_spread_nadir_sigma_rel = sigma;
+    weight += 1.0 / (sigma * sigma);
+    weighted += nadir.spread_rel / (sigma * sigma);
+  }
   u->camera_spread_correction_rel = weighted / weight;
   u->camera_spread_sigma_rel = 1.0 / std::sqrt(weight);
+}
+
+// 6b. The photos' leans as a measurement of the cameras' spread, over the
+// ground at the model points' median height (the leveled Z = 0 without them).
+NadirSpreadReport SpreadFromLeans(const GeorefInputs& in, const GeorefOptions& options) {
+  if (in.cameras_leveled.empty()) {
+    NadirSpreadReport r;
+    r.reason = "no cameras given";
+    return r;
+  }
+  double ground = 0.0;
+  if (!in.points_leveled.empty()) {
+    const size_t step = std::max<size_t>(1, in.points_leveled.size() / 20000);
+    std::vector<double> z;
+    z.reserve(in.points_leveled.size() / step + 1);
+    for (size_t i = 0; i < in.points_leveled.size(); i += step)
+      z.push_back(in.points_leveled[i].z());
+    std::nth_element(z.begin(), z.begin() + static_cast<std::ptrdiff_t>(z.size() / 2), z.end());
+    ground = z[z.size() / 2];
+  }
+  return MeasureSpreadFromLeans(in.cameras_leveled, ground, options.nadir_spread);
 }
 
 // 7. The error budget. Without the refinement's covariance in REG.json, the
@@ -552,6 +582,7 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
                   &out);  // 5
   out.registration =
       RegistrationSummaryJson(in.registration, satellite, out.satellite_ground_gsd_m);
+  out.nadir_spread = SpreadFromLeans(in, options);         // 6b
   out.uncertainty = ComputeUncertainty(in, out, options);  // 7
   const GeorefUncertainty& u = out.uncertainty;
   if (u.camera_spread_gps_rel && in.gps_prior &&
@@ -574,6 +605,16 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
         "profile's " + FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) + "% and its own " +
         FormatFixed(100.0 * u.camera_spread_dem_sigma_rel, 2) +
         "% (1 sigma): a DEM that does not fit the ground, or a model bent by its lens");
+  }
+  if (u.camera_spread_nadir_rel &&
+      std::abs(*u.camera_spread_nadir_rel) >
+          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, u.camera_spread_nadir_sigma_rel)) {
+    out.warnings.push_back(
+        "the photos' leans put the cameras' spread " +
+        FormatFixed(100.0 * *u.camera_spread_nadir_rel, 2) + "% off the ground's, beyond the " +
+        "lens profile's " + FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) +
+        "% and their own " + FormatFixed(100.0 * u.camera_spread_nadir_sigma_rel, 2) +
+        "% (1 sigma): photos not taken pointing down, or a model bent by its lens");
   }
   if (!out.uncertainty.tilt_known) {
     out.warnings.push_back(
@@ -630,6 +671,10 @@ Json GeorefJsonFromResult(const GeorefResult& g) {
       {"camera_spread_gps_rel", u.camera_spread_gps_rel ? Json(*u.camera_spread_gps_rel) : Json()},
       {"camera_spread_dem_rel", u.camera_spread_dem_rel ? Json(*u.camera_spread_dem_rel) : Json()},
       {"camera_spread_dem_sigma_rel", u.camera_spread_dem_sigma_rel},
+      {"camera_spread_nadir_rel",
+       u.camera_spread_nadir_rel ? Json(*u.camera_spread_nadir_rel) : Json()},
+      {"camera_spread_nadir_sigma_rel", u.camera_spread_nadir_sigma_rel},
+      {"camera_spread_nadir", JsonFromNadirSpreadReport(g.nadir_spread)},
       {"camera_spread_correction_rel", u.camera_spread_correction_rel},
       {"camera_spread_center_leveled",
        {u.camera_spread_center_leveled.x(), u.camera_spread_center_leveled.y()}},
@@ -698,6 +743,13 @@ GeorefResult GeorefResultFromJson(const Json& j) {
       gu.camera_spread_dem_rel = u["camera_spread_dem_rel"].get<double>();
     }
     gu.camera_spread_dem_sigma_rel = OptionalNumber(u, "camera_spread_dem_sigma_rel", 0);
+    if (u.contains("camera_spread_nadir_rel") && u["camera_spread_nadir_rel"].is_number()) {
+      gu.camera_spread_nadir_rel = u["camera_spread_nadir_rel"].get<double>();
+    }
+    gu.camera_spread_nadir_sigma_rel = OptionalNumber(u, "camera_spread_nadir_sigma_rel", 0);
+    if (u.contains("camera_spread_nadir") && u["camera_spread_nadir"].is_object()) {
+      g.nadir_spread = NadirSpreadReportFromJson(u["camera_spread_nadir"]);
+    }
     gu.tilt_known = u.contains("tilt_sigma_deg") && u["tilt_sigma_deg"].is_number();
     gu.tilt_sigma_deg = OptionalNumber(u, "tilt_sigma_deg", 0);
     if (u.contains("tilt_source") && u["tilt_source"].is_string())

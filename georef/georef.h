@@ -36,6 +36,7 @@
 #include "georef/dem.h"
 #include "georef/dem_tilt.h"
 #include "georef/geodesy.h"
+#include "georef/nadir_spread.h"
 #include "georef/raster.h"
 
 namespace geoalign {
@@ -86,6 +87,8 @@ struct GeorefOptions {
   // With a DEM and the model's ground points: the DEM as a gravity cue (the
   // model's ground fitted to it; the levelling corrected by the weighed tilt).
   DemTiltOptions dem_tilt;
+  // The cameras' leans as a measurement of their spread (georef/nadir_spread.h).
+  NadirSpreadOptions nadir_spread;
   // The registration's error that no count of inliers averages away (the
   // render is not the satellite: resampling, relief, season), in satellite
   // pixels (radial RMS), added in quadrature to its covariance. The bench's
@@ -125,6 +128,9 @@ struct GeorefInputs {
   // The mean of the model's camera centres (leveled frame), when known: the
   // centre of the spread's correction without GPS.
   std::optional<Eigen::Vector2d> cameras_mean_leveled;
+  // The model's photos in the leveled frame (model_leveled/images): their
+  // leans measure the spread (georef/nadir_spread.h; empty: not measured).
+  std::vector<LeaningCamera> cameras_leveled;
 };
 
 // The georeference's error budget, combined per point into a 1-sigma
@@ -154,6 +160,9 @@ struct GeorefUncertainty {
   // With a DEM: the spread's error its dome implies, and that one sigma.
   std::optional<double> camera_spread_dem_rel;
   double camera_spread_dem_sigma_rel = 0;
+  // From the photos' leans (georef/nadir_spread.h), and that one sigma.
+  std::optional<double> camera_spread_nadir_rel;
+  double camera_spread_nadir_sigma_rel = 0;
   double camera_spread_correction_rel = 0;
   Eigen::Vector2d camera_spread_center_leveled = Eigen::Vector2d::Zero();
   // Levelled XY of the render's centre (where the registration is pinned).
@@ -186,6 +195,8 @@ struct GeorefResult {
   double dem_height_p10_m = 0, dem_height_p90_m = 0;
   // The DEM's gravity cue (status "unused" without a DEM or points).
   DemTiltReport dem_tilt;
+  // The photos' leans as a measurement of the cameras' spread.
+  NadirSpreadReport nadir_spread;
   double scale_m_per_unit = 0;        // ENU metres per leveled-model unit
   double ground_gsd_m = 0;            // ground metres per render pixel
   double render_yaw_deg = 0;          // compass bearing of the render's top edge (leveled +Y)

@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "core/error.h"
+#include "core/gimbal.h"
 #include "core/nadir_view.h"
 #include "core/options.h"
 #include "core/ply_io.h"
@@ -17,6 +18,7 @@
 #include "georef/splats_export.h"
 #include "pipeline/pipeline_stages.h"
 #include "pipeline/splats_input.h"
+#include "reconstruct/exif.h"
 #include "reconstruct/gps_prior.h"
 #include "reconstruct/workspace.h"
 
@@ -75,6 +77,42 @@ void ReadCameraSpreadProfile(const std::string& reconstruct_json, GeorefInputs* 
   }
 }
 
+// Gravity's up in the photo's camera frame from its DJI gimbal pitch and
+// roll (none when the photo is gone or has no gimbal record).
+std::optional<Eigen::Vector3d> GimbalUpInCamera(const std::string& photo) {
+  std::string error;
+  const std::optional<ImageMetadata> m = ReadImageMetadata(photo, &error);
+  if (!m || !m->gimbal_pitch_deg || !m->gimbal_roll_deg) return std::nullopt;
+  GimbalAngles a;
+  a.yaw_deg = m->gimbal_yaw_deg.value_or(0.0);
+  a.pitch_deg = *m->gimbal_pitch_deg;
+  a.roll_deg = *m->gimbal_roll_deg;
+  return -DownInCamera(a);
+}
+
+// The leveled model's points (the DEM's gravity cue, the ground under the
+// photos) and photos (their leans, the cameras' mean: the spread's centre).
+void AddLeveledModel(const LeveledWorkspace& leveled, GeorefInputs* in) {
+  const PointCloud& points = leveled.points;
+  in->points_leveled.reserve(points.size());
+  for (const Eigen::Vector3d& p : points.positions) in->points_leveled.push_back(points.origin + p);
+  if (leveled.images.empty()) return;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  in->cameras_leveled.reserve(leveled.images.size());
+  for (const PosedImage& im : leveled.images) {
+    LeaningCamera c;
+    c.center_leveled = CameraCenter(im);
+    const Eigen::Matrix3d world_from_cam =
+        im.cam_from_world.rotation.conjugate().toRotationMatrix();
+    c.axis_leveled = world_from_cam.col(2);
+    c.right_leveled = world_from_cam.col(0);
+    c.gimbal_up_in_camera = GimbalUpInCamera(im.path);
+    in->cameras_leveled.push_back(c);
+    mean += c.center_leveled.head<2>();
+  }
+  in->cameras_mean_leveled = mean / static_cast<double>(leveled.images.size());
+}
+
 }  // namespace
 
 GeorefInputs ReadGeorefInputs(const std::string& level_json, const std::string& nadir_json,
@@ -120,20 +158,9 @@ Json RunGeorefStage(const PipelineOptions& o, const fs::path& satellite, const f
     DemOptions dem_options;
     dem_options.vertical = o.dem_vertical;
     inputs.dem = DemRaster::Open(o.dem, dem_options);
-    if (o.dem_tilt) {
-      const LeveledWorkspace leveled = LoadLeveledWorkspace(ws);
-      const PointCloud& points = leveled.points;
-      inputs.points_leveled.reserve(points.size());
-      for (const Eigen::Vector3d& p : points.positions) {
-        inputs.points_leveled.push_back(points.origin + p);
-      }
-      if (!leveled.images.empty()) {
-        Eigen::Vector2d mean = Eigen::Vector2d::Zero();
-        for (const PosedImage& im : leveled.images) mean += CameraCenter(im).head<2>();
-        inputs.cameras_mean_leveled = mean / static_cast<double>(leveled.images.size());
-      }
-    }
   }
+  std::error_code ec;
+  if (fs::exists(ws / "model_leveled", ec)) AddLeveledModel(LoadLeveledWorkspace(ws), &inputs);
   const GeorefResult r = ComputeGeoref(inputs, *raster, options);
   Json effective = JsonFromGeorefOptions(options);
   effective["dem"] = o.dem;
