@@ -24,6 +24,8 @@
 #include "georef/export.h"
 #include "georef/geodesy.h"
 #include "georef/raster.h"
+#include "reconstruct/colmap_model.h"
+#include "synth/model_truth.h"
 #include "tests/cli_runner.h"
 #include "tests/pipeline/chromium.h"
 #include "tests/pipeline/pipeline_fixture.h"
@@ -74,6 +76,19 @@ TEST_F(Pipeline, RunGeoreferencesTheTestSurvey) {
       err.size(), num_photos, median, p90, err.back(), run_time_s_);
   EXPECT_LE(median, 2.0);
   EXPECT_LE(p90, 4.0);
+  // The photos' leans measure the cameras' spread over the ground
+  // (georef/nadir_spread.h): within 3 of their sigmas of the truth's.
+  const Json georef = ReadJsonFile(Ws() / "georef.json");
+  const Json& leans = georef["uncertainty"]["camera_spread_nadir"];
+  ASSERT_EQ(leans["status"], "ok") << leans.dump();
+  const double true_spread =
+      CompareModelWithTruth(ReadColmapModel(Ws() / "model"), truth).spread_error_rel;
+  const double measured = leans["spread_rel"].get<double>();
+  const double sigma = leans["spread_sigma_rel"].get<double>();
+  std::printf("pipeline: spread from the leans %+.2f%% (sigma %.2f%%), true %+.2f%%\n",
+              100 * measured, 100 * sigma, 100 * true_spread);
+  EXPECT_LT(std::abs(measured - true_spread), 3.0 * sigma);
+  EXPECT_LT(sigma, 0.03);
   const Json report = ReadJsonFile(Ws() / "outputs" / "report.json");
   EXPECT_EQ(report["status"], "ok");
   EXPECT_EQ(report["summary"]["photos_georeferenced"].get<int>(), static_cast<int>(err.size()));
