@@ -265,6 +265,26 @@ double MedianOf(std::vector<double> v) {
   return v[v.size() / 2];
 }
 
+// The cameras' spread over the ground (georef.json `uncertainty`): what was
+// taken out, what is left, and from what, in percent of a camera's distance
+// from the centre.
+void SpreadSummary(const Json& u, Json* summary) {
+  if (!u.contains("camera_spread_sigma_rel") || !u["camera_spread_sigma_rel"].is_number()) return;
+  auto pct = [](double rel) { return std::round(rel * 1e4) / 1e2; };
+  std::string from = "the lens profile";
+  if (u.value("camera_spread_gps_rel", Json()).is_number()) from += ", the GPS";
+  if (u.value("camera_spread_dem_rel", Json()).is_number()) from += ", the DEM";
+  if (u.value("camera_spread_nadir_rel", Json()).is_number()) {
+    const Json n = u.value("camera_spread_nadir", Json::object());
+    from += n.value("reference", "nadir") == "gimbal" ? ", the photos' leans from their gimbal"
+                                                      : ", the photos' leans from nadir";
+  }
+  Json& s = *summary;
+  s["camera_spread_taken_out_pct"] = pct(u.value("camera_spread_correction_rel", 0.0));
+  s["camera_spread_sigma_pct"] = pct(u["camera_spread_sigma_rel"].get<double>());
+  s["camera_spread_from"] = from;
+}
+
 // The headline a person reads first: trusted or refused, and the error.
 void Verdict(const RunReport& report, const Json& level, const std::vector<double>& sigmas,
              Json* summary) {
@@ -386,6 +406,8 @@ void CompleteRunReport(const PipelineOptions& o, const fs::path& satellite, cons
       for (const auto& w : geo["warnings"])
         report->warnings.push_back("georef: " + w.get<std::string>());
     }
+    if (geo.contains("uncertainty") && geo["uncertainty"].is_object())
+      SpreadSummary(geo["uncertainty"], &s);
   }
   std::map<std::string, double> sigma_by_image;  // the SfM cameras'
   std::vector<double> sigmas;
