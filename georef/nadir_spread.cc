@@ -31,19 +31,19 @@ struct LeanFit {
 // a_i = t0 - d (xy_i - c) / h_i [+ b_x right_i + b_y perp(right_i)], least squares.
 LeanFit FitLeans(const std::vector<Lean>& leans, bool camera_frame) {
   LeanFit f;
-  const int n = static_cast<int>(leans.size());
-  const int k = camera_frame ? 5 : 3;
+  const Eigen::Index n = static_cast<Eigen::Index>(leans.size());
+  const Eigen::Index k = camera_frame ? 5 : 3;
   if (2 * n <= k) return f;
   for (const Lean& l : leans) f.center += l.xy;
-  f.center /= n;
+  f.center /= static_cast<double>(n);
   Eigen::MatrixXd a = Eigen::MatrixXd::Zero(2 * n, k);
   Eigen::VectorXd y(2 * n);
-  for (int i = 0; i < n; ++i) {
+  for (Eigen::Index i = 0; i < n; ++i) {
     const Lean& l = leans[static_cast<size_t>(i)];
     const Eigen::Vector2d p = (l.xy - f.center) / l.height;
     const Eigen::Vector2d perp(-l.right.y(), l.right.x());
-    for (int axis = 0; axis < 2; ++axis) {
-      const int row = 2 * i + axis;
+    for (Eigen::Index axis = 0; axis < 2; ++axis) {
+      const Eigen::Index row = 2 * i + axis;
       a(row, axis) = 1.0;
       a(row, 2) = -p[axis];
       if (camera_frame) {
@@ -62,7 +62,8 @@ LeanFit FitLeans(const std::vector<Lean>& leans, bool camera_frame) {
   const Eigen::MatrixXd inv = ldlt.solve(Eigen::MatrixXd::Identity(k, k));
   f.d_sigma_unit = std::sqrt(std::max(0.0, inv(2, 2)));
   f.residual.resize(static_cast<size_t>(n));
-  for (int i = 0; i < n; ++i) f.residual[static_cast<size_t>(i)] = r.segment<2>(2 * i).norm();
+  for (Eigen::Index i = 0; i < n; ++i)
+    f.residual[static_cast<size_t>(i)] = r.segment<2>(2 * i).norm();
   f.ok = f.x.allFinite() && std::isfinite(f.sigma) && std::isfinite(f.d_sigma_unit) &&
          f.d_sigma_unit > 0;
   return f;
@@ -72,7 +73,7 @@ LeanFit FitLeans(const std::vector<Lean>& leans, bool camera_frame) {
 // nadir, or the gimbal's record: the camera turned by the least rotation that
 // puts gravity's up where the gimbal saw it.
 Eigen::Vector2d LeanOf(const LeaningCamera& c, const Eigen::Vector3d& axis, bool gimbal) {
-  const Eigen::Vector2d lean = axis.head<2>() / -axis.z();
+  Eigen::Vector2d lean = axis.head<2>() / -axis.z();
   if (!gimbal) return lean;
   Eigen::Matrix3d world_from_cam;
   world_from_cam.col(2) = axis;
