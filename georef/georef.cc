@@ -564,6 +564,20 @@ GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult&
   return u;
 }
 
+// A measurement of the cameras' spread further than 3 x `test_sigma` from
+// the lens profile's prior (zero): a warning saying what measured it, its
+// sigma and the prior's, and what may be wrong.
+void WarnOnSpread(double measured, double test_sigma, double prior_sigma, double own_sigma,
+                  const std::string& subject, const std::string& whose, const std::string& cause,
+                  std::vector<std::string>* warnings) {
+  if (!(std::abs(measured) > 3.0 * test_sigma)) return;
+  warnings->push_back(subject + " the cameras' spread " + FormatFixed(100.0 * measured, 2) +
+                      "% off the ground's, beyond the lens profile's " +
+                      FormatFixed(100.0 * prior_sigma, 2) + "% and " + whose + " own " +
+                      FormatFixed(100.0 * own_sigma, 2) + "% (1 sigma): " + cause +
+                      ", or a model bent by its lens");
+}
+
 }  // namespace
 
 GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
@@ -585,36 +599,21 @@ GeorefResult ComputeGeoref(const GeorefInputs& in, const GeoRaster& satellite,
   out.nadir_spread = SpreadFromLeans(in, options);         // 6b
   out.uncertainty = ComputeUncertainty(in, out, options);  // 7
   const GeorefUncertainty& u = out.uncertainty;
-  if (u.camera_spread_gps_rel && in.gps_prior &&
-      std::abs(*u.camera_spread_gps_rel) > 3.0 * std::hypot(u.camera_spread_prior_sigma_rel,
-                                                            in.gps_prior->scale_sigma_rel,
-                                                            u.scale_sigma_rel)) {
-    out.warnings.push_back(
-        "the GPS puts the cameras' spread " + FormatFixed(100.0 * *u.camera_spread_gps_rel, 2) +
-        "% off the ground's, beyond the lens profile's " +
-        FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) + "% and its own " +
-        FormatFixed(100.0 * in.gps_prior->scale_sigma_rel, 2) +
-        "% (1 sigma): bad GPS, or a model bent by its lens");
+  const double prior = u.camera_spread_prior_sigma_rel;
+  if (u.camera_spread_gps_rel && in.gps_prior) {
+    const double own = in.gps_prior->scale_sigma_rel;
+    WarnOnSpread(*u.camera_spread_gps_rel, std::hypot(prior, own, u.scale_sigma_rel), prior, own,
+                 "the GPS puts", "its", "bad GPS", &out.warnings);
   }
-  if (u.camera_spread_dem_rel &&
-      std::abs(*u.camera_spread_dem_rel) >
-          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, u.camera_spread_dem_sigma_rel)) {
-    out.warnings.push_back(
-        "the DEM's dome puts the cameras' spread " +
-        FormatFixed(100.0 * *u.camera_spread_dem_rel, 2) + "% off the ground's, beyond the lens " +
-        "profile's " + FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) + "% and its own " +
-        FormatFixed(100.0 * u.camera_spread_dem_sigma_rel, 2) +
-        "% (1 sigma): a DEM that does not fit the ground, or a model bent by its lens");
+  if (u.camera_spread_dem_rel) {
+    const double own = u.camera_spread_dem_sigma_rel;
+    WarnOnSpread(*u.camera_spread_dem_rel, std::hypot(prior, own), prior, own,
+                 "the DEM's dome puts", "its", "a DEM that does not fit the ground", &out.warnings);
   }
-  if (u.camera_spread_nadir_rel &&
-      std::abs(*u.camera_spread_nadir_rel) >
-          3.0 * std::hypot(u.camera_spread_prior_sigma_rel, u.camera_spread_nadir_sigma_rel)) {
-    out.warnings.push_back(
-        "the photos' leans put the cameras' spread " +
-        FormatFixed(100.0 * *u.camera_spread_nadir_rel, 2) + "% off the ground's, beyond the " +
-        "lens profile's " + FormatFixed(100.0 * u.camera_spread_prior_sigma_rel, 2) +
-        "% and their own " + FormatFixed(100.0 * u.camera_spread_nadir_sigma_rel, 2) +
-        "% (1 sigma): photos not taken pointing down, or a model bent by its lens");
+  if (u.camera_spread_nadir_rel) {
+    const double own = u.camera_spread_nadir_sigma_rel;
+    WarnOnSpread(*u.camera_spread_nadir_rel, std::hypot(prior, own), prior, own,
+                 "the photos' leans put", "their", "photos not taken pointing down", &out.warnings);
   }
   if (!out.uncertainty.tilt_known) {
     out.warnings.push_back(

@@ -5,6 +5,7 @@
 // camera's frame on a serpentine grid is fitted, not read as spread.
 #include "georef/nadir_spread.h"
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 
@@ -268,6 +269,17 @@ TEST(NadirSpread, GeorefWeighsTheLeansWithThePrior) {
   ASSERT_TRUE(back.uncertainty.camera_spread_nadir_rel.has_value());
   EXPECT_DOUBLE_EQ(*back.uncertainty.camera_spread_nadir_rel, *u.camera_spread_nadir_rel);
   EXPECT_EQ(back.nadir_spread.num_used, g.nadir_spread.num_used);
+  EXPECT_TRUE(std::none_of(g.warnings.begin(), g.warnings.end(), [](const std::string& w) {
+    return w.find("leans") != std::string::npos;
+  }));
+  // A prior that the leans contradict beyond 3 sigma: said, with both sigmas.
+  GeorefInputs tight = in;
+  tight.camera_spread_sigma_rel = 0.001;
+  const GeorefResult warned = ComputeGeoref(tight, *satellite, GeorefOptions{});
+  EXPECT_TRUE(std::any_of(warned.warnings.begin(), warned.warnings.end(), [](const std::string& w) {
+    return w.find("the photos' leans put the cameras' spread") != std::string::npos &&
+           w.find("lens profile's 0.10%") != std::string::npos;
+  })) << testing::PrintToString(warned.warnings);
   // Switched off: the prior alone.
   GeorefOptions off;
   off.nadir_spread.enabled = false;
