@@ -45,6 +45,7 @@ bool GravityOptions::IsValid(std::string* error) const {
          positive(max_gps_sigma_deg, "max_gps_sigma_deg") &&
          non_negative(gnss_altitude_drift_m, "gnss_altitude_drift_m") &&
          non_negative(baro_altitude_drift_m, "baro_altitude_drift_m") &&
+         non_negative(gnss_vertical_per_horizontal, "gnss_vertical_per_horizontal") &&
          positive(gimbal_outlier_deg, "gimbal_outlier_deg") &&
          non_negative(gimbal_bias_deg, "gimbal_bias_deg") &&
          positive(max_gimbal_sigma_deg, "max_gimbal_sigma_deg") &&
@@ -96,7 +97,8 @@ double PlaneTiltSigmaDeg(double rms, double drift, const WeakestSpread& spread) 
 
 GravityEstimate GravityFromGps(const std::vector<Eigen::Vector3d>& model_centers,
                                const std::vector<Eigen::Vector3d>& lat_lon_alt,
-                               double altitude_drift_m, const GravityOptions& options) {
+                               double altitude_drift_m, const GravityOptions& options,
+                               double vertical_per_horizontal) {
   GravityEstimate g;
   g.source = "gps_vertical";
   std::string error;
@@ -138,21 +140,25 @@ GravityEstimate GravityFromGps(const std::vector<Eigen::Vector3d>& model_centers
   // the altitudes over the flight, which the residuals cannot show (the fit
   // absorbs it as a tilt).
   std::vector<Eigen::Vector2d> xy;
-  double ss_z = 0.0;
+  double ss_z = 0.0, ss_xy = 0.0;
   for (int i = 0; i < m; ++i) {
     xy.push_back(in_enu[i].head<2>());
-    const double rz = (enu_from_model * in_src[i] - in_enu[i]).z();
-    ss_z += rz * rz;
+    const Eigen::Vector3d r = enu_from_model * in_src[i] - in_enu[i];
+    ss_z += r.z() * r.z();
+    ss_xy += r.head<2>().squaredNorm();
   }
-  // 7 parameters of a Sim3 over 3m coordinates; the heights carry ~ 3 of them.
+  // 7 parameters of a Sim3 over 3m coordinates; the heights carry ~ 3 of
+  // them, the positions ~ 4.
   g.rms_residual = std::sqrt(ss_z / std::max(1, m - 3));
+  const double horizontal_rms = std::sqrt(ss_xy / std::max(1, 2 * m - 4));
+  const double height_scatter = std::max(g.rms_residual, vertical_per_horizontal * horizontal_rms);
   const WeakestSpread spread = WeakestSpreadOf(xy);
   if (!(spread.sum_squares > 0)) {
     g.reason = "GPS positions are collinear";
     g.sigma_deg = 90.0;
     return g;
   }
-  g.sigma_deg = PlaneTiltSigmaDeg(g.rms_residual, altitude_drift_m, spread);
+  g.sigma_deg = PlaneTiltSigmaDeg(height_scatter, altitude_drift_m, spread);
   g.up_model = (enu_from_model.rotation.conjugate() * Eigen::Vector3d::UnitZ()).normalized();
   if (g.sigma_deg > options.max_gps_sigma_deg) {
     g.reason = "the GPS vertical is uncertain to " + FormatFixed(g.sigma_deg, 2) +
@@ -426,6 +432,7 @@ Json JsonFromGravityOptions(const GravityOptions& o) {
           {"max_gps_sigma_deg", o.max_gps_sigma_deg},
           {"gnss_altitude_drift_m", o.gnss_altitude_drift_m},
           {"baro_altitude_drift_m", o.baro_altitude_drift_m},
+          {"gnss_vertical_per_horizontal", o.gnss_vertical_per_horizontal},
           {"min_gimbal_fraction", o.min_gimbal_fraction},
           {"gimbal_outlier_deg", o.gimbal_outlier_deg},
           {"gimbal_bias_deg", o.gimbal_bias_deg},

@@ -65,6 +65,12 @@ struct GravityOptions {
   // a barometer (DJI RelativeAltitude) by decimetres.
   double gnss_altitude_drift_m = 2.0;
   double baro_altitude_drift_m = 0.3;
+  // GNSS heights scatter more than GNSS positions (VDOP is about 1.5-2 x
+  // HDOP): the photos' height scatter is taken as at least this many times
+  // their horizontal residual (per axis). The heights' own residual is a poor
+  // estimate on a small flight: the fit's tilt absorbs part of the noise it
+  // should measure. Not applied to barometric heights.
+  double gnss_vertical_per_horizontal = 1.5;
   // Gimbal: the share of registered photos that must carry gimbal pitch and
   // roll; photos further than `gimbal_outlier_deg` from the mean are dropped;
   // the standard error of the mean, with `gimbal_bias_deg` (an IMU/gimbal
@@ -116,10 +122,14 @@ struct GravityEstimate {
 // `model_centers[i]` and `lat_lon_alt[i]` (degrees, metres of any consistent
 // datum) of camera i; `altitude_drift_m` is how far the altitudes may drift
 // over the flight (GravityOptions::gnss_altitude_drift_m or
-// baro_altitude_drift_m; 0 = independent noise only).
+// baro_altitude_drift_m; 0 = independent noise only);
+// `vertical_per_horizontal` the least ratio of the heights' scatter to the
+// positions' (GravityOptions::gnss_vertical_per_horizontal for GNSS heights,
+// 0 for barometric ones: the heights' residual alone).
 GravityEstimate GravityFromGps(const std::vector<Eigen::Vector3d>& model_centers,
                                const std::vector<Eigen::Vector3d>& lat_lon_alt,
-                               double altitude_drift_m, const GravityOptions& options = {});
+                               double altitude_drift_m, const GravityOptions& options = {},
+                               double vertical_per_horizontal = 0.0);
 
 // The plane of the camera centres (model frame) as the horizontal, for a
 // flight held at one altitude; `ground_plane` (normal towards the cameras)

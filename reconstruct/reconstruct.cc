@@ -702,9 +702,10 @@ std::vector<GravityEstimate> GravityEstimates(
   if (datum == "none") {
     gps_gravity.reason = any_gps ? "GPS without heights" : "no GPS on the registered photos";
   } else {
-    const double drift =
-        datum == "dji_relative_altitude" ? o.baro_altitude_drift_m : o.gnss_altitude_drift_m;
-    gps_gravity = GravityFromGps(gps_centers_model, run->gps_lla, drift, o);
+    const bool baro = datum == "dji_relative_altitude";
+    const double drift = baro ? o.baro_altitude_drift_m : o.gnss_altitude_drift_m;
+    gps_gravity = GravityFromGps(gps_centers_model, run->gps_lla, drift, o,
+                                 baro ? 0.0 : o.gnss_vertical_per_horizontal);
   }
   cues.push_back(gps_gravity);
   std::vector<GimbalObservation> gimbal;

@@ -354,6 +354,34 @@ TEST(Gravity, FlightsNotHeldLevelHaveNoFlightPlane) {
   EXPECT_FALSE(GravityFromFlightPlane(l.centers_model, g3.plane).success);
 }
 
+// GNSS heights scatter more than GNSS positions: on a small flight whose
+// heights happen to fit well, the positions' scatter (x 1.5) is the floor of
+// the heights', so the GPS vertical does not claim more than that allows.
+TEST(Gravity, GnssHeightsAreNoSharperThanTheirPositionsAllow) {
+  FlightSpec spec;
+  spec.strips = 4, spec.per_strip = 7, spec.height_m = 300.0, spec.strip_spacing_m = 90.0;
+  spec.shot_spacing_m = 60.0, spec.slope_deg = 1.0;
+  spec.gps_noise_m = 3.0, spec.altitude_noise_m = 0.05, spec.seed = 5;
+  const Flight exact_heights = MakeFlight(spec);
+  const GravityEstimate heights_alone =
+      GravityFromGps(exact_heights.centers_model, exact_heights.lla, 0.0, GravityOptions{});
+  const GravityEstimate floored =
+      GravityFromGps(exact_heights.centers_model, exact_heights.lla, 0.0, GravityOptions{}, 1.5);
+  ASSERT_TRUE(heights_alone.success) << heights_alone.reason;
+  ASSERT_TRUE(floored.success) << floored.reason;
+  EXPECT_GT(floored.sigma_deg, 10.0 * heights_alone.sigma_deg);
+  // The same as heights that really scatter 1.5 x 3 m would claim.
+  spec.altitude_noise_m = 4.5;
+  const Flight noisy = MakeFlight(spec);
+  const GravityEstimate scattered = GravityFromGps(noisy.centers_model, noisy.lla, 0.0);
+  ASSERT_TRUE(scattered.success) << scattered.reason;
+  EXPECT_NEAR(floored.sigma_deg, scattered.sigma_deg, 0.35 * scattered.sigma_deg);
+  // Heights that scatter more than the floor keep their own.
+  const GravityEstimate own =
+      GravityFromGps(noisy.centers_model, noisy.lla, 0.0, GravityOptions{}, 0.5);
+  EXPECT_DOUBLE_EQ(own.sigma_deg, scattered.sigma_deg);
+}
+
 // GPS altitudes that drift 3 m along a 310 m grid: independent noise alone
 // would claim a few hundredths of a degree; the drift model's sigma covers
 // the tilt the drift really makes.
