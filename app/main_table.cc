@@ -6,6 +6,7 @@
 #include "app/commands.h"
 #include "core/cancel.h"
 #include "core/error.h"
+#include "core/huge_pages.h"
 
 namespace geoalign {
 
@@ -43,6 +44,7 @@ void PrintUsage(std::FILE* out) {
 }  // namespace
 
 int GeoalignMain(int argc, char** argv) {
+  KeepFreedMemory();
   if (argc < 2) {
     PrintUsage(stderr);
     std::fprintf(stderr, "error: missing subcommand\n");

@@ -45,6 +45,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "bench/bench_util.h"
+#include "core/huge_pages.h"
 #include "georef/raster.h"
 #include "register/image_util.h"
 #include "register/memory_raster.h"
@@ -369,6 +370,8 @@ bool ImpostorCase(const std::string& tier, int q, const cv::Mat& col,
 }  // namespace
 
 int main(int argc, char** argv) {
+  // As the geoalign program does (core/huge_pages.h), so the figures are its.
+  geoalign::KeepFreedMemory();
   Config cfg;
   std::string tiers_arg =
       "same-source,turku,naip-cross-year,naip-nir,seasonal,coarse-satellite,shadows,decoys,"

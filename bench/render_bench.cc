@@ -26,6 +26,7 @@
 #include <vector>
 
 #include "bench/bench_util.h"
+#include "core/huge_pages.h"
 #include "core/ply_io.h"
 #include "render/image_io.h"
 #include "render/splat_rasterizer.h"
@@ -311,6 +312,8 @@ void BenchRenderProcess(int n, int size, double target_s, int threads, int repea
 }  // namespace geoalign
 
 int main(int argc, char** argv) {
+  // As the geoalign program does (core/huge_pages.h), so the figures are its.
+  geoalign::KeepFreedMemory();
   int threads = 2, repeat = 3;
   bool quick = false, dispatch = true, process = false;
   std::string compare, keep;

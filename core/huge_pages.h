@@ -15,6 +15,15 @@ namespace geoalign {
 // nothing under 4 MB. Never fails.
 void AdviseHugePages(void* data, size_t bytes);
 
+// glibc's allocator told to keep what the process frees: no trimming of the
+// heap and blocks under 32 MB from the heap rather than fresh mmaps, so a
+// buffer freed and allocated again (OpenCV's SIFT pyramids, per octave and
+// per image) is not faulted in again page by page (measured: `register`
+// 1.70 -> 0.91 s wall, docs/benchmarks.md). The peak memory is unchanged;
+// it is just not given back before the process ends. Nothing is changed when
+// the user set any MALLOC_*_ tunable, or outside glibc.
+void KeepFreedMemory();
+
 // v->resize(n) with the new storage advised before it is first touched.
 template <typename T>
 void ResizeOnHugePages(std::vector<T>* v, size_t n) {
