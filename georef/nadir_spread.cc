@@ -72,13 +72,11 @@ LeanFit FitLeans(const std::vector<Lean>& leans, bool camera_frame) {
 // The photo's lean (tan, per levelled axis) from where it should have looked:
 // nadir, or the gimbal's record: the camera turned by the least rotation that
 // puts gravity's up where the gimbal saw it.
-Eigen::Vector2d LeanOf(const LeaningCamera& c, const Eigen::Vector3d& axis, bool gimbal) {
+Eigen::Vector2d LeanOf(const LeaningCamera& c, bool gimbal) {
+  const Eigen::Matrix3d& world_from_cam = c.leveled_from_camera;
+  const Eigen::Vector3d axis = world_from_cam.col(2);
   Eigen::Vector2d lean = axis.head<2>() / -axis.z();
   if (!gimbal) return lean;
-  Eigen::Matrix3d world_from_cam;
-  world_from_cam.col(2) = axis;
-  world_from_cam.col(0) = (c.right_leveled - c.right_leveled.dot(axis) * axis).normalized();
-  world_from_cam.col(1) = world_from_cam.col(2).cross(world_from_cam.col(0));
   const Eigen::Vector3d up_model = world_from_cam.transpose() * Eigen::Vector3d::UnitZ();
   const Eigen::Quaterniond turn =
       Eigen::Quaterniond::FromTwoVectors(c.gimbal_up_in_camera->normalized(), up_model);
@@ -128,16 +126,16 @@ NadirSpreadReport MeasureSpreadFromLeans(const std::vector<LeaningCamera>& camer
   bool gimbal = true;
   for (const LeaningCamera& c : cameras) gimbal = gimbal && c.gimbal_up_in_camera.has_value();
   for (const LeaningCamera& c : cameras) {
-    const Eigen::Vector3d axis = c.axis_leveled.normalized();
-    if (!axis.allFinite()) continue;
+    const Eigen::Vector3d axis = c.leveled_from_camera.col(2);
+    if (!c.leveled_from_camera.allFinite()) continue;
     off_nadir.push_back(std::acos(std::clamp(-axis.z(), -1.0, 1.0)) * kDegPerRad);
     const double height = c.center_leveled.z() - ground_height_leveled;
-    const Eigen::Vector2d right = c.right_leveled.head<2>();
+    const Eigen::Vector2d right = c.leveled_from_camera.col(0).head<2>();
     if (-axis.z() < cos_max || !(height > 0) || !(right.norm() > 0.5)) continue;
     Lean l;
     l.xy = c.center_leveled.head<2>();
     l.height = height;
-    l.tan = LeanOf(c, axis, gimbal);
+    l.tan = LeanOf(c, gimbal);
     l.right = right.normalized();
     right_sum += l.right;
     leans.push_back(l);

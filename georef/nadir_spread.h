@@ -53,16 +53,17 @@ struct NadirSpreadOptions {
   bool IsValid(std::string* error) const;
 };
 
-// One photo in the levelled frame (+Z up): its centre, its viewing direction
-// (the camera's +Z, a unit vector), and its image-right axis (the camera's +X).
+// One photo in the levelled frame (+Z up): its centre and its attitude (the
+// camera's axes as columns: +X image right, +Y image down, +Z the viewing
+// direction; a rotation).
 // With the photo's gimbal attitude (DJI XMP, core/gimbal.h's DownInCamera):
 // gravity's up in the camera's frame as the gimbal recorded it. When every
 // usable photo has one, the leans are taken from where the gimbal says each
 // photo looked, not from nadir (a gimbal's record scatters less than its hold).
 struct LeaningCamera {
   Eigen::Vector3d center_leveled = Eigen::Vector3d::Zero();
-  Eigen::Vector3d axis_leveled = -Eigen::Vector3d::UnitZ();
-  Eigen::Vector3d right_leveled = Eigen::Vector3d::UnitX();
+  // Nadir by default: image right east, viewing down.
+  Eigen::Matrix3d leveled_from_camera = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
   std::optional<Eigen::Vector3d> gimbal_up_in_camera;
 };
 

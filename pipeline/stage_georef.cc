@@ -102,10 +102,7 @@ void AddLeveledModel(const LeveledWorkspace& leveled, GeorefInputs* in) {
   for (const PosedImage& im : leveled.images) {
     LeaningCamera c;
     c.center_leveled = CameraCenter(im);
-    const Eigen::Matrix3d world_from_cam =
-        im.cam_from_world.rotation.conjugate().toRotationMatrix();
-    c.axis_leveled = world_from_cam.col(2);
-    c.right_leveled = world_from_cam.col(0);
+    c.leveled_from_camera = im.cam_from_world.rotation.conjugate().toRotationMatrix();
     c.gimbal_up_in_camera = GimbalUpInCamera(im.path);
     in->cameras_leveled.push_back(c);
     mean += c.center_leveled.head<2>();

@@ -32,16 +32,20 @@ struct Block {
   unsigned seed = 7;
 };
 
-// Gravity's up in the frame of a camera at `center` looking along `axis`
-// with its image right near `right` (the construction MeasureSpreadFromLeans
-// uses), turned by small angles about the camera's x and y.
-Eigen::Vector3d UpInCamera(const Eigen::Vector3d& axis, const Eigen::Vector3d& right, double ax,
-                           double ay) {
+// The attitude of a camera looking along `axis` with its image right as near
+// `right` as that allows.
+Eigen::Matrix3d AttitudeOf(const Eigen::Vector3d& axis, const Eigen::Vector3d& right) {
   Eigen::Matrix3d world_from_cam;
   world_from_cam.col(2) = axis.normalized();
   world_from_cam.col(0) =
       (right - right.dot(world_from_cam.col(2)) * world_from_cam.col(2)).normalized();
   world_from_cam.col(1) = world_from_cam.col(2).cross(world_from_cam.col(0));
+  return world_from_cam;
+}
+
+// Gravity's up in the frame of a camera with that attitude, turned by small
+// angles about the camera's x and y.
+Eigen::Vector3d UpInCamera(const Eigen::Matrix3d& world_from_cam, double ax, double ay) {
   return Eigen::AngleAxisd(ax, Eigen::Vector3d::UnitX()) *
          (Eigen::AngleAxisd(ay, Eigen::Vector3d::UnitY()) *
           (world_from_cam.transpose() * Eigen::Vector3d::UnitZ()));
@@ -69,15 +73,15 @@ std::vector<LeaningCamera> MakeBlock(const Block& b) {
       LeaningCamera cam;
       const Eigen::Vector2d model_xy = center + (1.0 + b.spread_error) * (p - center);
       cam.center_leveled = Eigen::Vector3d(model_xy.x(), model_xy.y(), b.height);
-      cam.axis_leveled =
-          (Eigen::Vector3d(ground.x(), ground.y(), 0.0) - cam.center_leveled).normalized();
-      cam.right_leveled = Eigen::Vector3d(right.x(), right.y(), 0.0);
+      const Eigen::Vector3d right3(right.x(), right.y(), 0.0);
+      cam.leveled_from_camera =
+          AttitudeOf(Eigen::Vector3d(ground.x(), ground.y(), 0.0) - cam.center_leveled, right3);
       if (b.gimbal_noise_deg >= 0) {
         std::normal_distribution<double> record(0.0, b.gimbal_noise_deg * kRadPerDeg + 1e-12);
         const Eigen::Vector3d true_axis =
             Eigen::Vector3d(ground.x() - p.x(), ground.y() - p.y(), -b.height);
         cam.gimbal_up_in_camera =
-            UpInCamera(true_axis, cam.right_leveled, record(rng), record(rng));
+            UpInCamera(AttitudeOf(true_axis, right3), record(rng), record(rng));
       }
       out.push_back(cam);
     }
@@ -168,9 +172,8 @@ TEST(NadirSpread, ObliquesTooFewPhotosAndAStrayLean) {
   const NadirSpreadReport clean = MeasureSpreadFromLeans(cams, 0.0, NadirSpreadOptions{});
   // One photo taken in a turn, 6 degrees off.
   LeaningCamera& stray = cams[7];
-  stray.axis_leveled =
-      (Eigen::AngleAxisd(6.0 * kRadPerDeg, Eigen::Vector3d::UnitX()) * stray.axis_leveled)
-          .normalized();
+  stray.leveled_from_camera =
+      Eigen::AngleAxisd(6.0 * kRadPerDeg, Eigen::Vector3d::UnitX()) * stray.leveled_from_camera;
   const NadirSpreadReport with_stray = MeasureSpreadFromLeans(cams, 0.0, NadirSpreadOptions{});
   ASSERT_EQ(with_stray.status, "ok");
   EXPECT_EQ(with_stray.num_used, 14);
