@@ -77,6 +77,9 @@ struct Decomposition {
   // The model's cameras spread over its ground against the truth
   // (synth/model_truth), and what georef took out of it, in percent.
   double spread_pct = NAN, correction_pct = NAN;
+  // The registration's ground scale (georef's model-to-CRS scale) against the
+  // model's points' true scale, in percent: > 0 when it makes the ground too big.
+  double ground_scale_pct = NAN;
 };
 
 Decomposition Decompose(const fs::path& ws, const Json& truth) {
@@ -108,9 +111,11 @@ Decomposition Decompose(const fs::path& ws, const Json& truth) {
     const Eigen::Vector3d p = best->Inverse() * ground;
     d.ground_m = (crs_from_leveled * p - ground).head<2>().norm();
     d.correction_pct = 100.0 * g.uncertainty.camera_spread_correction_rel;
-    d.spread_pct =
-        100.0 * geoalign::CompareModelWithTruth(geoalign::ReadColmapModel(ws / "model"), truth)
-                    .spread_error_rel;
+    const geoalign::ModelAgainstTruth against =
+        geoalign::CompareModelWithTruth(geoalign::ReadColmapModel(ws / "model"), truth);
+    d.spread_pct = 100.0 * against.spread_error_rel;
+    // truth.json's world is in the CRS's grid metres, as crs_from_model is.
+    d.ground_scale_pct = 100.0 * (g.crs_from_model.scale / against.point_scale - 1.0);
   } catch (const std::exception&) {
   }
   return d;
@@ -196,9 +201,10 @@ int main(int argc, char** argv) {
        small + " --altitude 40 --num-images 9 --gps none --texture '" + colorado + "'"},
       {"fp150-turku-sat10-nogps", coarse + " --gps none --texture '" + turku + "'"},
   };
-  std::printf("%-29s %9s %8s %7s %7s | %8s %7s | %6s %8s %8s %6s | %7s %6s | %7s %6s | %6s\n",
+  std::printf("%-29s %9s %8s %7s %7s | %8s %7s | %6s %8s %8s %6s %7s | %7s %6s | %7s %6s | %6s\n",
               "flight", "georef'd", "median", "p90", "max", "GPS med", "GPS p90", "tilt",
-              "ground m", "spread %", "corr %", "sigma", "in 2s", "status", "time", "fp px");
+              "ground m", "spread %", "corr %", "gscale%", "sigma", "in 2s", "status", "time",
+              "fp px");
   std::vector<double> all_ratio;
   int failures = 0;
   for (const auto& f : flights) {
@@ -273,12 +279,12 @@ int main(int argc, char** argv) {
     const double footprint_px = 2 * truth["flight"]["half_extent_m"].get<double>() /
                                 truth["satellite"]["gsd_m"].get<double>();
     std::printf(
-        "%-29s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f %8.2f %6.2f | %7.2f "
+        "%-29s %4zu/%-4zu %8.2f %7.2f %7.2f | %8.2f %7.2f | %6.2f %8.2f %8.2f %6.2f %7.3f | %7.2f "
         "%5.0f%% "
         "| %7s %5.0fs | %6.0f\n",
         f.name.c_str(), s.n, truth["images"].size(), s.median, s.p90, s.max, g.median, g.p90,
-        why.tilt_deg, why.ground_m, why.spread_pct, why.correction_pct, sg.median, within,
-        status.c_str(), dt, footprint_px);
+        why.tilt_deg, why.ground_m, why.spread_pct, why.correction_pct, why.ground_scale_pct,
+        sg.median, within, status.c_str(), dt, footprint_px);
     std::fflush(stdout);
     failures += code != 0;
   }

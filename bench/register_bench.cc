@@ -644,11 +644,11 @@ int main(int argc, char** argv) {
         st.imp_acc_nfa += nfa.accepted;
       }
       std::printf(
-          "  case %2d rot %6.1f scale %.3f: geoalign %-8s %s inl %4d conf %.2f nfa %6.1f (%s)  "
-          "%5.1fs (cpu %5.1fs)%s%s\n",
+          "  case %2d rot %6.1f scale %.3f: geoalign %-8s %s inl %4d conf %.2f nfa %6.1f (%s) "
+          "agr %.3f  %5.1fs (cpu %5.1fs)%s%s\n",
           k, rot, c.truth.scale, r.status.c_str(),
           c.genuine ? (succ ? "right" : (r.ok() ? "WRONG" : "-")) : (r.ok() ? "ACCEPTED" : "-"),
-          r.num_inliers, r.confidence, r.log10_nfa, r.method.c_str(), wall, cpu,
+          r.num_inliers, r.confidence, r.log10_nfa, r.method.c_str(), r.field_agreement, wall, cpu,
           cfg.heading ? (std::string(" | heading: ") + rh.status +
                          (c.genuine ? (succ_h ? " right" : (rh.ok() ? " WRONG" : "")) : ""))
                             .c_str()

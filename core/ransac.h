@@ -124,6 +124,81 @@ int RansacRefit(const Estimator& estimator, const std::vector<typename Estimator
   return num_inliers;
 }
 
+// The inliers re-chosen by the residuals' own noise: after a RANSAC whose
+// fixed threshold was set for gross errors, a threshold near the noise cuts
+// the tails of honest Gaussian errors, and the fit on what is left is biased
+// and claims too small a scatter (15 consumer GPS fixes against a 5 m
+// threshold: 1-2 honest fixes dropped, the GPS scale 0.6% off at 2.2 of its
+// sigma). The threshold becomes max(min_error, sigmas x s), s being the
+// robust per-axis sigma of all residuals (their median over that of a
+// `dims`-dimensional unit Gaussian's norm), and the fit is made again on
+// the inliers until they stop changing.
+struct NoiseInlierOptions {
+  int dims = 2;         // components in a residual (its norm is judged)
+  double sigmas = 3.5;  // 2D: 0.2% of honest residuals beyond; 3D: 0.7%
+  int max_iterations = 10;
+  bool IsValid(std::string* error) const {
+    if (dims < 1 || dims > 3) return *error = "dims must be 1, 2 or 3", false;
+    if (!(sigmas > 0)) return *error = "sigmas must be > 0", false;
+    if (max_iterations < 1) return *error = "max_iterations must be >= 1", false;
+    return true;
+  }
+};
+
+struct NoiseInlierReport {
+  int num_inliers = 0;
+  double sigma = 0.0;      // the residuals' robust per-axis sigma, last round
+  double threshold = 0.0;  // the inlier threshold it gave
+  int iterations = 0;
+};
+
+// *model and *inlier_mask (a fit and its inliers, e.g. from Ransac) are
+// updated in place; a refit the estimator cannot make, or one left with
+// fewer than kMinNumSamples inliers, stops the rounds with the last good fit.
+template <typename Estimator>
+NoiseInlierReport RansacInliersByNoise(const Estimator& estimator,
+                                       const std::vector<typename Estimator::X>& x,
+                                       const std::vector<typename Estimator::Y>& y,
+                                       double min_error, const NoiseInlierOptions& options,
+                                       typename Estimator::Model* model,
+                                       std::vector<char>* inlier_mask) {
+  using Model = typename Estimator::Model;
+  // The median of the norm of a unit Gaussian in 1, 2 and 3 dimensions.
+  static constexpr double kMedianNorm[] = {0.0, 0.674490, 1.177410, 1.538172};
+  NoiseInlierReport report;
+  const int n = static_cast<int>(x.size());
+  std::vector<double> residual(n), sorted;
+  std::vector<char> mask(n);
+  for (int iter = 0; iter < options.max_iterations; ++iter) {
+    for (int i = 0; i < n; ++i) residual[i] = estimator.Residual(x[i], y[i], *model);
+    sorted = residual;
+    std::nth_element(sorted.begin(), sorted.begin() + n / 2, sorted.end());
+    report.sigma = n > 0 ? sorted[n / 2] / kMedianNorm[options.dims] : 0.0;
+    report.threshold = std::max(min_error, options.sigmas * report.sigma);
+    int count = 0;
+    for (int i = 0; i < n; ++i) {
+      mask[i] = residual[i] <= report.threshold ? 1 : 0;
+      count += mask[i];
+    }
+    if (mask == *inlier_mask || count < Estimator::kMinNumSamples) break;
+    std::vector<typename Estimator::X> in_x;
+    std::vector<typename Estimator::Y> in_y;
+    for (int i = 0; i < n; ++i) {
+      if (mask[i]) {
+        in_x.push_back(x[i]);
+        in_y.push_back(y[i]);
+      }
+    }
+    Model refit;
+    if (!estimator.Estimate(in_x, in_y, &refit)) break;
+    *model = refit;
+    *inlier_mask = mask;
+    report.iterations = iter + 1;
+  }
+  report.num_inliers = static_cast<int>(std::count(inlier_mask->begin(), inlier_mask->end(), 1));
+  return report;
+}
+
 template <typename Estimator>
 RansacReport<typename Estimator::Model> Ransac(const RansacOptions& options,
                                                const std::vector<typename Estimator::X>& x,

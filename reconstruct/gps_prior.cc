@@ -81,6 +81,7 @@ bool GpsPriorOptions::IsValid(std::string* error) const {
     return *error = "gps min_inlier_fraction must be in (0, 1]", false;
   }
   if (!(min_extent_m >= 0)) return *error = "gps min_extent_m must be >= 0", false;
+  if (!(noise_sigmas >= 0)) return *error = "gps noise_sigmas must be >= 0", false;
   return true;
 }
 
@@ -153,7 +154,18 @@ GpsPriorReport FitGpsPrior(const std::vector<Eigen::Vector3d>& leveled_centers,
   // The model is levelled: fit scale, heading and shift only, so that noisy
   // GPS altitudes over a small flight cannot tilt the prior (a tilt of a few
   // degrees moves the ground height under the render by metres).
-  const auto result = Ransac<LeveledSim3Estimator>(ransac, src, enu);
+  auto result = Ransac<LeveledSim3Estimator>(ransac, src, enu);
+  report.inlier_threshold_m = options.inlier_threshold_m;
+  if (result.success && options.noise_sigmas > 0) {
+    NoiseInlierOptions noise;
+    noise.dims = 2;
+    noise.sigmas = options.noise_sigmas;
+    const NoiseInlierReport widened =
+        RansacInliersByNoise(LeveledSim3Estimator(), src, enu, options.inlier_threshold_m, noise,
+                             &result.model, &result.inlier_mask);
+    result.num_inliers = widened.num_inliers;
+    report.inlier_threshold_m = widened.threshold;
+  }
   const int min_inliers = std::max(
       3, static_cast<int>(std::ceil(options.min_inlier_fraction * static_cast<double>(n))));
   if (!result.success || result.num_inliers < min_inliers) {
@@ -229,6 +241,7 @@ Json JsonFromGpsPriorReport(const GpsPriorReport& r) {
   j["scale_sigma_rel"] = r.scale_sigma_rel;
   j["num_cameras"] = r.num_cameras;
   j["num_inliers"] = r.num_inliers;
+  j["inlier_threshold_m"] = r.inlier_threshold_m;
   j["extent_m"] = r.extent_m;
   j["camera_mean_leveled"] = {r.camera_mean_leveled.x(), r.camera_mean_leveled.y(),
                               r.camera_mean_leveled.z()};
@@ -274,6 +287,7 @@ std::optional<GpsPriorReport> GpsPriorReportFromJson(const Json& g) {
   r.scale_sigma_rel = OptionalNumber(g, "scale_sigma_rel", 0);
   r.num_cameras = static_cast<int>(OptionalNumber(g, "num_cameras", 0));
   r.num_inliers = static_cast<int>(OptionalNumber(g, "num_inliers", 0));
+  r.inlier_threshold_m = OptionalNumber(g, "inlier_threshold_m", 0);
   r.extent_m = OptionalNumber(g, "extent_m", 0);
   const Json residuals = g.contains("residuals_m") ? g["residuals_m"] : Json();
   r.rms_residual_m = OptionalNumber(residuals, "rms", 0);

@@ -28,6 +28,10 @@ struct GpsPriorOptions {
   // RANSAC inlier threshold on camera centres' horizontal positions, metres
   // (consumer GPS: a few m).
   double inlier_threshold_m = 5.0;
+  // Then the inliers are re-chosen within this many of the residuals' own
+  // robust sigmas when that is wider (core RansacInliersByNoise): a threshold
+  // near the GPS's noise drops honest fixes and biases the scale. 0: off.
+  double noise_sigmas = 3.5;
   // At least this many cameras with GPS, and this share of them as inliers.
   int min_num_cameras = 3;
   double min_inlier_fraction = 0.5;
@@ -44,6 +48,7 @@ struct GpsPriorReport {
   double origin_lat_deg = 0.0, origin_lon_deg = 0.0, origin_h_m = 0.0;
   int num_cameras = 0;  // with GPS
   int num_inliers = 0;
+  double inlier_threshold_m = 0.0;  // the threshold the inliers were finally chosen by
   // Horizontal residuals of the inliers (the heights are fitted by their median).
   double rms_residual_m = 0.0, median_residual_m = 0.0, max_residual_m = 0.0;
   double scale = 0.0;  // metres per levelled-model unit

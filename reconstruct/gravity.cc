@@ -42,6 +42,7 @@ bool GravityOptions::IsValid(std::string* error) const {
     return *error = "gravity min_flight_plane_fraction must be in (0, 1]", false;
   }
   return positive(gps_inlier_threshold_m, "gps_inlier_threshold_m") &&
+         non_negative(gps_noise_sigmas, "gps_noise_sigmas") &&
          positive(max_gps_sigma_deg, "max_gps_sigma_deg") &&
          non_negative(gnss_altitude_drift_m, "gnss_altitude_drift_m") &&
          non_negative(baro_altitude_drift_m, "baro_altitude_drift_m") &&
@@ -120,7 +121,16 @@ GravityEstimate GravityFromGps(const std::vector<Eigen::Vector3d>& model_centers
   RansacOptions ransac;
   ransac.max_error = options.gps_inlier_threshold_m;
   ransac.max_num_trials = 2000;
-  const auto fit = Ransac<Sim3Estimator>(ransac, src, enu);
+  auto fit = Ransac<Sim3Estimator>(ransac, src, enu);
+  if (fit.success && options.gps_noise_sigmas > 0) {
+    NoiseInlierOptions noise;
+    noise.dims = 3;
+    noise.sigmas = options.gps_noise_sigmas;
+    fit.num_inliers =
+        RansacInliersByNoise(Sim3Estimator(), src, enu, options.gps_inlier_threshold_m, noise,
+                             &fit.model, &fit.inlier_mask)
+            .num_inliers;
+  }
   if (!fit.success || fit.num_inliers < options.min_num_cameras) {
     g.reason = "no similarity from the model to GPS: " + std::to_string(fit.num_inliers) + " of " +
                std::to_string(n) + " cameras agree";
@@ -428,6 +438,7 @@ LevelingReport ChooseLeveling(const GroundPlaneReport& ground,
 
 Json JsonFromGravityOptions(const GravityOptions& o) {
   return {{"gps_inlier_threshold_m", o.gps_inlier_threshold_m},
+          {"gps_noise_sigmas", o.gps_noise_sigmas},
           {"min_num_cameras", o.min_num_cameras},
           {"max_gps_sigma_deg", o.max_gps_sigma_deg},
           {"gnss_altitude_drift_m", o.gnss_altitude_drift_m},

@@ -58,6 +58,12 @@ struct GravityOptions {
   // GPS vertical: RANSAC inlier threshold on camera centres (m), the fewest
   // inlier cameras, and the largest standard error of the vertical accepted.
   double gps_inlier_threshold_m = 5.0;
+  // Then the inliers re-chosen within this many of the residuals' own robust
+  // sigmas when that is wider (core RansacInliersByNoise): GNSS heights
+  // scatter by metres, and a threshold near that noise drops honest fixes,
+  // so that the heights' scatter (and the vertical's sigma) reads too small.
+  // 0: off.
+  double gps_noise_sigmas = 3.5;
   int min_num_cameras = 5;
   double max_gps_sigma_deg = 1.0;
   // How far the altitudes may drift (m, one sigma) over a flight: GNSS

@@ -114,7 +114,8 @@ Json JsonFromReconstructOptions(const ReconstructOptions& o) {
   j["gps"] = {{"inlier_threshold_m", o.gps.inlier_threshold_m},
               {"min_num_cameras", o.gps.min_num_cameras},
               {"min_inlier_fraction", o.gps.min_inlier_fraction},
-              {"min_extent_m", o.gps.min_extent_m}};
+              {"min_extent_m", o.gps.min_extent_m},
+              {"noise_sigmas", o.gps.noise_sigmas}};
   return j;
 }
 

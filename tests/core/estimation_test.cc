@@ -180,5 +180,60 @@ TEST(RansacOptions, Validation) {
   EXPECT_EQ(error, "max_error must be > 0");
 }
 
+// 15 points of a 2D similarity with Gaussian errors of 2 per axis and one
+// gross error of 40; a 5 threshold (2.5 sigmas) drops honest points, the
+// noise's own threshold keeps all but the gross one and gives the sigma.
+TEST(RansacInliersByNoise, KeepsHonestTailsAndDropsTheGrossError) {
+  int runs_with_dropped_honest = 0, runs_all_honest_kept = 0;
+  double sigma_sum = 0.0;
+  for (int seed = 0; seed < 40; ++seed) {
+    std::mt19937 rng(seed);
+    std::normal_distribution<double> noise(0.0, 2.0);
+    std::uniform_real_distribution<double> u(-100, 100);
+    const Sim2 truth(1.5, 0.4, Eigen::Vector2d(10, -3));
+    std::vector<Eigen::Vector2d> src, dst;
+    for (int i = 0; i < 15; ++i) {
+      src.emplace_back(u(rng), u(rng));
+      dst.push_back(truth * src.back() + Eigen::Vector2d(noise(rng), noise(rng)));
+    }
+    dst[7] += Eigen::Vector2d(40, 0);
+    RansacOptions options;
+    options.max_error = 5.0;
+    auto fit = Ransac<Sim2Estimator>(options, src, dst);
+    ASSERT_TRUE(fit.success);
+    if (fit.num_inliers < 14) ++runs_with_dropped_honest;
+    const NoiseInlierReport r = RansacInliersByNoise(
+        Sim2Estimator(), src, dst, 5.0, NoiseInlierOptions(), &fit.model, &fit.inlier_mask);
+    EXPECT_EQ(fit.inlier_mask[7], 0) << seed;
+    EXPECT_GE(r.threshold, 5.0);
+    EXPECT_EQ(r.num_inliers,
+              std::count(fit.inlier_mask.begin(), fit.inlier_mask.end(), static_cast<char>(1)));
+    if (r.num_inliers == 14) ++runs_all_honest_kept;
+    sigma_sum += r.sigma;
+  }
+  EXPECT_GE(runs_with_dropped_honest, 10);  // the fixed threshold's bias, shown
+  EXPECT_GE(runs_all_honest_kept, 36);
+  EXPECT_NEAR(sigma_sum / 40, 2.0, 0.3);
+}
+
+// Noise below the threshold: nothing changes.
+TEST(RansacInliersByNoise, LeavesAFitWithinItsThresholdAlone) {
+  const RefitCase c;
+  Sim2 model(1.0, 0.0, Eigen::Vector2d(1, 0));
+  std::vector<char> mask;
+  RansacCountInliers(Sim2Estimator(), c.src, c.dst, 0.5, model, &mask);
+  const std::vector<char> before = mask;
+  const NoiseInlierReport r =
+      RansacInliersByNoise(Sim2Estimator(), c.src, c.dst, 0.5, NoiseInlierOptions(), &model, &mask);
+  EXPECT_EQ(r.num_inliers, 7);
+  EXPECT_EQ(mask, before);
+  EXPECT_EQ(r.iterations, 0);
+  EXPECT_NEAR(model.translation.x(), 1.0, 1e-12);
+  std::string error;
+  NoiseInlierOptions bad;
+  bad.dims = 4;
+  EXPECT_FALSE(bad.IsValid(&error));
+}
+
 }  // namespace
 }  // namespace geoalign
