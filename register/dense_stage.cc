@@ -115,6 +115,8 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   const double second_ratio = best.significance > 0 ? second / best.significance : 1.0;
   std::map<std::string, double> terms;
   terms["significance"] = GateAbove(best.significance, o_.min_dense_significance);
+  if (o_.min_dense_agreement > 0)
+    terms["agreement"] = GateAbove(best.agreement, o_.min_dense_agreement);
   // A-contrario: the significance is a z-score of the field correlation
   // (agreement x sqrt(independent samples)); its normal tail, times the
   // rotations x scales x independent positions (a cell of the field's
@@ -173,6 +175,10 @@ void Registrar::DenseGate(const std::vector<RefinedPose>& refined, const DenseRe
   } else if (worst == "nfa") {
     why << "a pose this significant arises by chance among the poses correlated (log10 NFA "
         << report->log10_nfa << " > " << o_.max_log10_nfa << ")";
+  } else if (worst == "agreement") {
+    why << "field agreement " << best.agreement << " under " << o_.min_dense_agreement
+        << ": too little of the query's structure agrees (significance " << best.significance
+        << " from its many samples)";
   } else if (worst == "lit_agreement") {
     why << "the fit without the query's darkest " << o_.fields_dark_fraction
         << " (its shadows) lies " << shadow_move << " satellite px away (> " << max_shift << ")";

@@ -149,6 +149,8 @@ bool DenseOptionsValid(const RegisterOptions& o, std::string* error) {
   if (!(o.prior_heading_tolerance_deg >= 0))
     return fail("prior_heading_tolerance_deg must be >= 0");
   if (!(o.min_dense_significance > 0)) return fail("min_dense_significance must be > 0");
+  if (!(o.min_dense_agreement >= 0 && o.min_dense_agreement < 1))
+    return fail("min_dense_agreement must be in [0, 1)");
   if (!(o.max_polish_shift_px > 0)) return fail("max_polish_shift_px must be > 0");
   if (!(o.fields_dark_fraction >= 0 && o.fields_dark_fraction < 0.9)) {
     return fail("fields_dark_fraction must be in [0, 0.9)");

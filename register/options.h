@@ -266,7 +266,14 @@ struct RegisterOptions {
   // prior_heading_tolerance_deg.
   double prior_scale_range = 1.25;
   double prior_heading_tolerance_deg = 10.0;
-  double min_dense_significance = 7.0;   // DenseRefinement::significance; 0.5 at this
+  double min_dense_significance = 7.0;  // DenseRefinement::significance; 0.5 at this
+  // The dense answer's field agreement (DenseRefinement::agreement); 0.5 at
+  // this. The significance grows with the samples, so a large template at a
+  // wrong scale reaches it on a faint agreement (a 9-photo 40 m flight
+  // searched at 4x its scale: 0.07-0.11 at z 5.8-8.4, once accepted). On the
+  // bench, impostors' dense poses score up to 0.18 and genuine answers 0.38
+  // and more.
+  double min_dense_agreement = 0.25;
   double max_dense_second_ratio = 0.65;  // second distinct pose's significance / best's
 
   int num_threads = 0;  // 0 = all cores

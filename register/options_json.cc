@@ -106,6 +106,7 @@ void FineOptionsToJson(const RegisterOptions& o, Json* j) {
   r["prior_scale_range"] = o.prior_scale_range;
   r["prior_heading_tolerance_deg"] = o.prior_heading_tolerance_deg;
   r["min_dense_significance"] = o.min_dense_significance;
+  r["min_dense_agreement"] = o.min_dense_agreement;
   r["max_dense_second_ratio"] = o.max_dense_second_ratio;
   r["num_threads"] = o.num_threads;
   r["seed"] = o.seed;

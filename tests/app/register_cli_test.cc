@@ -160,6 +160,42 @@ TEST(RegisterCli, QueryFromElsewhereIsRejectedWithExit4) {
   EXPECT_TRUE(j["satellite_from_query"].is_null());
 }
 
+// A real failure kept as data: the nadir render (tests/data/small_flight_render.png)
+// of a COLMAP model of a 9-photo flight 40 m up without GPS (bench_pipeline's
+// fp130-h40-n9-sat05-nogps, seed 203; synth seed 218 makes its 0.5 m
+// satellite again, byte for byte). Its footprint is ~130 satellite pixels,
+// a scale of 0.08; the features do not find it, and the dense stage's best
+// pose sat at 0.33 with a field agreement of 0.11 and a significance of 7.4
+// from its many samples, which the gate accepted (cameras 77 m off). It must
+// be refused, or right.
+TEST(RegisterCli, AFaintDensePoseAtAWrongScaleIsRefused) {
+  const fs::path dir = TmpDir("small_flight");
+  const Result synth = RunCli(
+      "synth --preset test --satellite-gsd 0.5 --satellite-extent 12 --altitude-noise-m 0.4 "
+      "--altitude 40 --num-images 9 --gps none --seed 218 --out '" +
+      (dir / "survey").string() + "'");
+  ASSERT_EQ(synth.code, 0) << synth.out;
+  const fs::path query =
+      fs::path(GEOALIGN_SOURCE_DIR) / "tests" / "data" / "small_flight_render.png";
+  const Result r = RunCli("register --no-index-cache --query '" + query.string() +
+                          "' --satellite '" + (dir / "survey" / "satellite.tif").string() +
+                          "' --out '" + (dir / "reg.json").string() + "'");
+  const Json reg = ReadJsonFile(dir / "reg.json");
+  if (r.code == 0) {
+    // Right: the flight's 64 m over 0.5 m pixels from a 1600 px render.
+    const Json truth = ReadJsonFile(dir / "survey" / "truth.json");
+    const double footprint_px = 2 * truth["flight"]["half_extent_m"].get<double>() /
+                                truth["satellite"]["gsd_m"].get<double>();
+    EXPECT_NEAR(reg["scale"].get<double>(), footprint_px / 1600.0, 0.3 * footprint_px / 1600.0)
+        << reg.dump();
+    return;
+  }
+  EXPECT_EQ(r.code, 4) << r.out;
+  EXPECT_EQ(reg["status"], "rejected");
+  EXPECT_NE(reg["reason"].get<std::string>().find("dense stage"), std::string::npos)
+      << reg["reason"];
+}
+
 TEST(RegisterCli, CorruptOrNonGeoreferencedRasterIsExit3) {
   const fs::path dir = TmpDir("bad");
   cv::imwrite((dir / "query.png").string(), Texture()(cv::Rect(0, 0, 300, 300)));

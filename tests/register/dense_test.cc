@@ -460,6 +460,10 @@ TEST(DenseStage, OptionsAreValidated) {
   ro.max_dense_second_ratio = 1.0;
   EXPECT_FALSE(ro.IsValid(&e));
   ro = RegisterOptions();
+  ro.min_dense_agreement = 1.0;
+  EXPECT_FALSE(ro.IsValid(&e));
+  EXPECT_NE(e.find("min_dense_agreement"), std::string::npos);
+  ro = RegisterOptions();
   ro.fields_dark_fraction = 0.95;
   EXPECT_FALSE(ro.IsValid(&e));
   EXPECT_NE(e.find("fields_dark_fraction"), std::string::npos);
