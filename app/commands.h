@@ -30,6 +30,10 @@ int RunVersion(int argc, char** argv);
 
 const std::vector<Subcommand>& Subcommands();
 
+// Runs one subcommand (argv[0] its name), mapping what it throws to exit
+// codes and `error: ...` lines on stderr (app/guarded.cc).
+int RunGuarded(SubcommandFn run, int argc, char** argv);
+
 // The whole CLI: `geoalign SUB ...`. Returns the process exit code; prints
 // `error: ...` lines to stderr for failures.
 int GeoalignMain(int argc, char** argv);

@@ -1,7 +1,5 @@
 #include <cstdio>
 #include <cstring>
-#include <exception>
-#include <new>
 
 #include "app/commands.h"
 #include "core/cancel.h"
@@ -57,22 +55,7 @@ int GeoalignMain(int argc, char** argv) {
   }
   if (!std::strcmp(name, "--version")) name = "version";
   for (const auto& s : Subcommands()) {
-    if (std::strcmp(s.name, name) != 0) continue;
-    try {
-      return s.run(argc - 1, argv + 1);
-    } catch (const Interrupted& e) {
-      std::fprintf(stderr, "error: %s\n", e.what());
-      return InterruptExitCode();
-    } catch (const Error& e) {
-      std::fprintf(stderr, "error: %s\n", e.what());
-      return static_cast<int>(e.code());
-    } catch (const std::bad_alloc&) {
-      std::fprintf(stderr, "error: out of memory\n");
-      return static_cast<int>(ExitCode::kInternal);
-    } catch (const std::exception& e) {
-      std::fprintf(stderr, "error: internal: %s\n", e.what());
-      return static_cast<int>(ExitCode::kInternal);
-    }
+    if (std::strcmp(s.name, name) == 0) return RunGuarded(s.run, argc - 1, argv + 1);
   }
   std::fprintf(stderr, "error: unknown subcommand '%s' (see 'geoalign --help')\n", name);
   return static_cast<int>(ExitCode::kUsage);

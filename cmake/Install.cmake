@@ -1,10 +1,12 @@
 # Install rules and the CPack DEB package of geoalign (scripts/package.sh).
-#   bin/geoalign
+#   bin/geoalign                      (runs `render`; hands the rest to:)
+#   libexec/geoalign/geoalign-full    the whole program
 #   share/geoalign/presets/*.json   from samples/ (geoalign synth --preset NAME)
 #   share/doc/geoalign/             README.md and docs/*.md
 include(GNUInstallDirs)
 
 install(TARGETS geoalign RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+install(TARGETS geoalign-full RUNTIME DESTINATION ${CMAKE_INSTALL_LIBEXECDIR}/geoalign)
 file(GLOB GEOALIGN_PRESET_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/samples/*.json)
 install(FILES ${GEOALIGN_PRESET_FILES} DESTINATION ${CMAKE_INSTALL_DATADIR}/geoalign/presets)
 file(GLOB GEOALIGN_DOC_FILES CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/docs/*.md)

@@ -10,8 +10,6 @@ namespace geoalign {
 
 namespace {
 
-enum class Format { kOther, kPng, kJpeg, kTiff };
-
 // A TIFF tile larger than its image is legitimate (256 x 256 tiles on a 100 x
 // 100 image) up to this.
 constexpr double kMaxBlockPixels = 4'194'304;  // 2048 x 2048
@@ -178,24 +176,25 @@ std::optional<ImageHeaderSize> TiffSize(std::ifstream& in, bool little, bool big
   return s;
 }
 
-Format FormatOf(const std::array<unsigned char, 8>& m, std::streamsize n) {
+ImageFormat FormatOf(const std::array<unsigned char, 8>& m, std::streamsize n) {
   static constexpr std::array<unsigned char, 8> kPng = {0x89, 'P',  'N',  'G',
                                                         0x0D, 0x0A, 0x1A, 0x0A};
-  if (n >= 8 && m == kPng) return Format::kPng;
+  if (n >= 8 && m == kPng) return ImageFormat::kPng;
   // OpenCV's own signatures (a file OpenCV's JPEG decoder does not claim goes
   // on to the next decoder: "\xFF\xD8\x00" with "DTED" at byte 140 reached
   // GDAL's, found by scripts/fuzz.sh).
-  if (n >= 3 && m[0] == 0xFF && m[1] == 0xD8 && m[2] == 0xFF) return Format::kJpeg;
+  if (n >= 3 && m[0] == 0xFF && m[1] == 0xD8 && m[2] == 0xFF) return ImageFormat::kJpeg;
   if (n >= 4 && ((m[0] == 'I' && m[1] == 'I' && (m[2] == 42 || m[2] == 43) && m[3] == 0) ||
                  (m[0] == 'M' && m[1] == 'M' && m[2] == 0 && (m[3] == 42 || m[3] == 43)))) {
-    return Format::kTiff;
+    return ImageFormat::kTiff;
   }
-  return Format::kOther;
+  return ImageFormat::kOther;
 }
 
 // The format and, for PNG, JPEG and TIFF, the declared size; nullopt format
 // when the file cannot be opened or is empty.
-std::optional<Format> ReadHeader(const std::string& path, std::optional<ImageHeaderSize>* size) {
+std::optional<ImageFormat> ReadHeader(const std::string& path,
+                                      std::optional<ImageHeaderSize>* size) {
   std::ifstream in(path, std::ios::binary);
   if (!in) return std::nullopt;
   std::array<unsigned char, 8> magic{};
@@ -203,10 +202,10 @@ std::optional<Format> ReadHeader(const std::string& path, std::optional<ImageHea
   const std::streamsize n = in.gcount();
   if (n == 0) return std::nullopt;
   in.clear();
-  const Format format = FormatOf(magic, n);
-  if (format == Format::kPng) *size = PngSize(in);
-  if (format == Format::kJpeg) *size = JpegSize(in);
-  if (format == Format::kTiff) {
+  const ImageFormat format = FormatOf(magic, n);
+  if (format == ImageFormat::kPng) *size = PngSize(in);
+  if (format == ImageFormat::kJpeg) *size = JpegSize(in);
+  if (format == ImageFormat::kTiff) {
     const bool little = magic[0] == 'I';
     *size = TiffSize(in, little, (little ? magic[2] : magic[3]) == 43);
   }
@@ -221,15 +220,17 @@ std::optional<ImageHeaderSize> ReadImageHeaderSize(const std::string& path) {
   return size;
 }
 
-void RequireDecodableSize(const std::string& path, int64_t max_pixels) {
+std::optional<ImageFormat> RequireDecodableSize(const std::string& path, int64_t max_pixels) {
   std::optional<ImageHeaderSize> size;
-  const std::optional<Format> format = ReadHeader(path, &size);
-  if (!format) return;  // missing or empty: the decoder says so
-  if (*format == Format::kOther) {
+  const std::optional<ImageFormat> format = ReadHeader(path, &size);
+  if (!format) return std::nullopt;  // missing or empty: the decoder says so
+  if (*format == ImageFormat::kOther) {
     throw BadInput(path, "not a PNG, JPEG or TIFF image (the formats geoalign decodes)");
   }
   if (!size) {
-    const char* name = *format == Format::kPng ? "PNG" : *format == Format::kJpeg ? "JPEG" : "TIFF";
+    const char* name = *format == ImageFormat::kPng    ? "PNG"
+                       : *format == ImageFormat::kJpeg ? "JPEG"
+                                                       : "TIFF";
     throw BadInput(path, std::string("the ") + name +
                              " header cannot be read (truncated or corrupt before the image size)");
   }
@@ -258,6 +259,7 @@ void RequireDecodableSize(const std::string& path, int64_t max_pixels) {
                              std::to_string(size->width) + " x " + std::to_string(size->height) +
                              " image (the decoder would allocate a whole tile)");
   }
+  return format;
 }
 
 }  // namespace geoalign

@@ -1,5 +1,6 @@
 #pragma once
-// Image files of the renderers (OpenCV behind this header): RGBA/RGB/grey
+// Image files of the renderers (libpng, libjpeg, libtiff behind this header,
+// not OpenCV's codecs: docs/architecture.md, "Two executables"): RGBA/RGB/grey
 // PNG or JPEG written atomically, and photos read downscaled.
 
 #include <string>

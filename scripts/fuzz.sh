@@ -4,9 +4,9 @@
 # metadata (reconstruct/exif, exiv2), the COLMAP model files (cameras, images,
 # points3D, .bin and .txt), the other workspace JSON files (level.json,
 # REG.json, georef.json, reconstruct.json's GPS prior) and the images handed to
-# OpenCV's decoders (core/image_header's size check, then the photo and query
-# readers render/image_io and register/query_image). Targets are
-# tests/fuzz/*_fuzz.cc, seeds tests/fuzz/corpus/NAME/.
+# decoders (core/image_header's size check, then the photo and query readers:
+# render/image_io on libpng, libjpeg and libtiff, register/query_image on
+# OpenCV's). Targets are tests/fuzz/*_fuzz.cc, seeds tests/fuzz/corpus/NAME/.
 #   scripts/fuzz.sh [SECONDS]   run each target for SECONDS (default 60)
 #   --target NAME               one target only (ply, nadir_json, exif,
 #                               colmap_model, workspace_json, image)
@@ -51,7 +51,7 @@ declare -A sources=(
 declare -A libs=(
   [exif]="-lexiv2"
   [workspace_json]="-lgdal -lGeographicLib -lceres -lglog"
-  [image]="-lopencv_imgcodecs -lopencv_imgproc -lopencv_core"
+  [image]="-lopencv_imgcodecs -lopencv_imgproc -lopencv_core -lpng16 -ljpeg -ltiff"
 )
 status=0
 for name in ply nadir_json exif colmap_model workspace_json image; do

@@ -15,6 +15,7 @@ PACKAGES=(
   libembree-dev libtbb-dev                       # render: ray casting
   libnanoflann-dev                               # render: kd-tree for point spacing
   libopencv-dev                                  # render/register: images, features, RANSAC
+  libpng-dev libjpeg-dev libtiff-dev             # render: its image files (not OpenCV's codecs)
   libceres-dev                                   # register: robust refinement
   libfftw3-dev                                   # register: the dense search's FFTs (single precision)
   libgdal-dev gdal-bin                           # georef: rasters, CRS; gdalinfo for tests

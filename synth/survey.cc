@@ -437,7 +437,7 @@ Json TruthJson(const SynthSurveyOptions& options, const SurveyPlan& plan, const 
 
 // The folders searched for a preset NAME.json, in order: $GEOALIGN_PRESETS_DIR,
 // <prefix>/share/geoalign/presets (prefix = the parent of the executable's
-// folder), the source tree's samples/ (a build tree).
+// folder, or of libexec/geoalign/), the source tree's samples/ (a build tree).
 std::vector<fs::path> PresetDirs() {
   std::vector<fs::path> dirs;
   if (const char* env = std::getenv("GEOALIGN_PRESETS_DIR"); env && *env) dirs.emplace_back(env);
@@ -445,6 +445,9 @@ std::vector<fs::path> PresetDirs() {
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   if (!ec && exe.has_parent_path()) {
     dirs.push_back(exe.parent_path().parent_path() / "share" / "geoalign" / "presets");
+    // The whole program is <prefix>/libexec/geoalign/geoalign-full.
+    dirs.push_back(exe.parent_path().parent_path().parent_path() / "share" / "geoalign" /
+                   "presets");
   }
 #ifdef GEOALIGN_SOURCE_DIR
   dirs.push_back(fs::path(GEOALIGN_SOURCE_DIR) / "samples");

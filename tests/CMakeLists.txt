@@ -46,7 +46,7 @@ endfunction()
 set(GEOALIGN_SERIAL_SUITES_pipeline Pipeline BatchSlurm)
 set(GEOALIGN_SERIAL_SUITES_locate Locate)
 # Libraries a folder's tests use beyond their own (to make data with known truth).
-set(GEOALIGN_TEST_EXTRA_render geoalign_synth)
+set(GEOALIGN_TEST_EXTRA_render geoalign_synth opencv_core opencv_imgproc opencv_imgcodecs)  # image_io against OpenCV's codecs
 set(GEOALIGN_TEST_EXTRA_register opencv_core opencv_imgproc opencv_imgcodecs opencv_features2d
     opencv_calib3d)
 # The cameras' spread against a generated survey's truth (synth/model_truth).

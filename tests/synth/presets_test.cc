@@ -102,14 +102,20 @@ TEST(SynthPresets, CliMissingPresetExitsThreeAndHelpStillWorks) {
   EXPECT_NE(help.out.find("--preset"), std::string::npos) << help.out;
 }
 
-// An installed layout: PREFIX/bin/geoalign finds PREFIX/share/geoalign/presets
+// An installed layout: PREFIX/bin/geoalign and the whole program,
+// PREFIX/libexec/geoalign/geoalign-full, find PREFIX/share/geoalign/presets
 // (before the source tree's samples/).
 TEST(SynthPresets, InstalledExecutableFindsThePrefixPresets) {
   const fs::path prefix = FreshDir("presets_prefix");
-  fs::create_directories(prefix / "bin");
-  std::error_code ec;
-  fs::create_hard_link(GEOALIGN_BINARY, prefix / "bin" / "geoalign", ec);
-  if (ec) fs::copy_file(GEOALIGN_BINARY, prefix / "bin" / "geoalign");
+  const fs::path full =
+      fs::path(GEOALIGN_BINARY).parent_path() / "libexec" / "geoalign" / "geoalign-full";
+  for (const auto& [from, to] : {std::pair<fs::path, fs::path>{GEOALIGN_BINARY, "bin/geoalign"},
+                                 {full, "libexec/geoalign/geoalign-full"}}) {
+    fs::create_directories((prefix / to).parent_path());
+    std::error_code ec;
+    fs::create_hard_link(from, prefix / to, ec);
+    if (ec) fs::copy_file(from, prefix / to);
+  }
   WritePreset(prefix / "share" / "geoalign" / "presets" / "test.json", 987654321);
   const testing::ShellResult help = RunShell(
       "env -u GEOALIGN_PRESETS_DIR " + (prefix / "bin" / "geoalign").string() + " synth --help");
