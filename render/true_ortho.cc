@@ -149,6 +149,18 @@ int PhotosReachingBox(const OrthoScene& scene, const Eigen::Vector3d& lo, const 
   return ncand;
 }
 
+// x^p for the weights' powers: the default ones (4 and 2) and other small
+// integers by multiplication; std::pow, the general case, was 11% of the
+// demo's true orthophoto.
+double WeightPow(double x, double p) {
+  if (p == 2.0) return x * x;
+  if (p == 4.0) return (x * x) * (x * x);
+  if (p == 1.0) return x;
+  if (p == 0.0) return 1.0;
+  if (p == 3.0) return x * x * x;
+  return std::pow(x, p);
+}
+
 // Scores every candidate photo that sees p inside its image and keeps the
 // best `max_candidates` in `best`, by descending weight; returns how many.
 int BestCandidates(const OrthoScene& scene, const Eigen::Vector3d& p, const int* cand, int ncand,
@@ -173,8 +185,8 @@ int BestCandidates(const OrthoScene& scene, const Eigen::Vector3d& p, const int*
     const double f = std::min(1.0, border / options.feather_px);
     const double feather = f * f * (3 - 2 * f);
     const double res = g.focal / pc.z();
-    const double w = feather * std::pow(cos_nadir, options.nadir_power) *
-                     std::pow(res, options.resolution_power);
+    const double w = feather * WeightPow(cos_nadir, options.nadir_power) *
+                     WeightPow(res, options.resolution_power);
     if (!(w > 0)) continue;
     Candidate cd{i, w, px.x(), px.y()};
     if (nbest < options.max_candidates) {
