@@ -15,6 +15,7 @@
 #include <limits>
 #include <numeric>
 #include <random>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
@@ -165,6 +166,8 @@ NoiseInlierReport RansacInliersByNoise(const Estimator& estimator,
   using Model = typename Estimator::Model;
   // The median of the norm of a unit Gaussian in 1, 2 and 3 dimensions.
   static constexpr double kMedianNorm[] = {0.0, 0.674490, 1.177410, 1.538172};
+  std::string error;
+  if (!options.IsValid(&error)) throw std::invalid_argument("RansacInliersByNoise: " + error);
   NoiseInlierReport report;
   const int n = static_cast<int>(x.size());
   std::vector<double> residual(n), sorted;

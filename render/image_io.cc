@@ -11,6 +11,7 @@
 #include <cstdlib>
 #include <cstring>
 #include <filesystem>
+#include <optional>
 #include <string_view>
 #include <vector>
 
@@ -224,7 +225,13 @@ int TiffWarning(TIFF*, void*, const char*, const char*, va_list) { return 1; }
 
 bool DecodeTiff(const std::string& path, char* message, std::vector<uint8_t>* pixels, int* w,
                 int* h) {
+  // libtiff allocates what a strip's or tile's byte count claims: a few bytes
+  // of a TIFF claimed 1.9 GB (scripts/fuzz.sh). No single allocation may
+  // exceed 8 bytes per declared pixel (16-bit RGBA) and 64 MB.
+  const std::optional<ImageHeaderSize> size = ReadImageHeaderSize(path);
+  const double declared = size ? static_cast<double>(size->width) * size->height : 0.0;
   TIFFOpenOptions* options = TIFFOpenOptionsAlloc();
+  TIFFOpenOptionsSetMaxSingleMemAlloc(options, static_cast<tmsize_t>(8 * declared + (64 << 20)));
   TIFFOpenOptionsSetErrorHandlerExtR(options, TiffError, message);
   TIFFOpenOptionsSetWarningHandlerExtR(options, TiffWarning, nullptr);
   TIFF* tif = TIFFOpenExt(path.c_str(), "r", options);

@@ -233,6 +233,8 @@ TEST(RansacInliersByNoise, LeavesAFitWithinItsThresholdAlone) {
   NoiseInlierOptions bad;
   bad.dims = 4;
   EXPECT_FALSE(bad.IsValid(&error));
+  EXPECT_THROW(RansacInliersByNoise(Sim2Estimator(), c.src, c.dst, 0.5, bad, &model, &mask),
+               std::invalid_argument);
 }
 
 }  // namespace
