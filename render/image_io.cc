@@ -1,8 +1,5 @@
 #include "render/image_io.h"
 
-#include <png.h>
-#include <zlib.h>
-// jpeglib.h needs FILE and size_t first.
 #include <algorithm>
 #include <cctype>
 #include <cmath>
@@ -15,10 +12,13 @@
 #include <string_view>
 #include <vector>
 
+// jpeglib.h needs FILE and size_t (cstdio, above) first.
 #include <jpeglib.h>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <png.h>
 #include <tiffio.h>
+#include <zlib.h>
 
 #include "core/error.h"
 #include "core/file_util.h"
@@ -65,9 +65,10 @@ void PngWrite(png_structp png, png_bytep data, png_size_t n) {
 
 void PngFlush(png_structp) {}
 
-// zlib's fastest level with the RLE strategy and the Sub filter (what OpenCV's
-// encoder did by default): on a 2048 x 2048 render it encodes several times
-// faster than zlib's default level, for ~10% more bytes.
+// zlib's fastest level with the RLE strategy and the Sub filter: OpenCV's
+// encoder's default, byte for byte. Measured through OpenCV on a 2048 x 2048
+// render: 0.43-0.59 s, against 0.87 s at level 1 with the default strategy,
+// 0.55-0.66 s uncompressed (1.7x the bytes) and 1.2 s at level 3.
 bool EncodePng(const ImageU8& image, PngContext* c) {
   png_structp png = png_create_write_struct(PNG_LIBPNG_VER_STRING, c, PngError, PngWarning);
   if (png == nullptr) return false;
