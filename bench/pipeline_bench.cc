@@ -20,9 +20,9 @@
 // --geoalign runs another geoalign binary (default: the one built beside this
 // bench), e.g. a frozen copy while the build tree is being rebuilt.
 // --reuse keeps a flight's survey and workspace from an earlier run in DIR and
-// runs georef and export again on the same model (the manifest forgets those
-// two stages; reconstruct, render and register are skipped when up to date),
-// so a change to georef is measured without COLMAP's run-to-run noise.
+// runs render, register, georef and export again on the same model (the
+// manifest forgets those stages; reconstruct is skipped when up to date), so a
+// change to any of them is measured without COLMAP's run-to-run noise.
 // --seed S gives the k-th flight of the list synth's seed S + k (default:
 // synth's own seed for every flight, so every flight shares one draw of the
 // photos' attitude and altitude noise, and an error that follows that draw
@@ -217,8 +217,7 @@ int main(int argc, char** argv) {
     std::string log;
     if (reuse && fs::exists(dir / "ws" / "model_leveled") && fs::exists(dir / "survey")) {
       geoalign::Manifest manifest(dir / "ws");
-      manifest.Forget("export");
-      manifest.Forget("georef");
+      for (const char* stage : {"export", "georef", "register", "render"}) manifest.Forget(stage);
     } else {
       fs::remove_all(dir);
       fs::create_directories(dir);

@@ -549,8 +549,13 @@ GeorefUncertainty ComputeUncertainty(const GeorefInputs& in, const GeorefResult&
   u.registration_floor_m = options.registration_floor_px * out.satellite_ground_gsd_m;
   u.registration_sigma_m =
       std::hypot(center_px * out.satellite_ground_gsd_m, u.registration_floor_m);
-  u.scale_sigma_rel = reg.scale_sigma_rel.value_or(fallback_px / spread_px);
-  u.rotation_sigma_deg = reg.rotation_sigma_deg.value_or(DegFromRad(fallback_px / spread_px));
+  // The floor bounds the scale and the rotation too: the floor's error at the
+  // footprint's RMS radius. A small footprint's covariance claimed 0.1-0.2%
+  // where its ground scale was 0.2-2.2% off (docs/benchmarks.md).
+  const double floor_rel = options.registration_floor_px / spread_px;
+  u.scale_sigma_rel = std::hypot(reg.scale_sigma_rel.value_or(fallback_px / spread_px), floor_rel);
+  u.rotation_sigma_deg = std::hypot(
+      reg.rotation_sigma_deg.value_or(DegFromRad(fallback_px / spread_px)), DegFromRad(floor_rel));
   u.tilt_known = in.tilt_sigma_deg.has_value();
   u.tilt_sigma_deg = in.tilt_sigma_deg.value_or(0.0);
   u.tilt_source = u.tilt_known ? in.tilt_source : "unknown";

@@ -93,7 +93,8 @@ struct GeorefOptions {
   // render is not the satellite: resampling, relief, season), in satellite
   // pixels (radial RMS), added in quadrature to its covariance. The bench's
   // 17 flights (docs/benchmarks.md) put the centre 0.06-0.64 px from the
-  // truth, RMS 0.30 px, where the covariance claimed 0.03-0.13 px.
+  // truth, RMS 0.30 px, where the covariance claimed 0.03-0.13 px. The scale's
+  // and the rotation's sigmas get the same floor at the footprint's RMS radius.
   double registration_floor_px = 0.3;
   bool IsValid(std::string* error) const;
 };
