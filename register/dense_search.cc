@@ -133,6 +133,12 @@ bool PlanScale(const cv::Mat& query_grey, const cv::Mat& query_mask, const cv::R
     ++min_level;
   int level = static_cast<int>(std::floor(std::log2(s * qd / o.template_px)));
   level = std::max({level, min_level, 0});
+  // A footprint the megapixel cap's level leaves under half the template is
+  // searched one level finer (4x the megapixels, no more): without it, the
+  // smallest footprint found in a 1530 px raster was about 128 px across,
+  // whatever the render. Only these few smallest scales pay for the finer
+  // level's correlations.
+  if (level == min_level && level > 0 && s * qd / (1 << level) < 0.5 * o.template_px) --level;
   const int f = 1 << level;
   if (region.width / f < 16 || region.height / f < 16) return false;
   const double qf = s / f;  // work (level-resolution query) px per query px

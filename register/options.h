@@ -57,7 +57,9 @@ struct DenseSearchOptions {
   // The query's inscribed disc spans at least this many level pixels at the
   // search level (and less than twice it).
   double template_px = 64;
-  double max_megapixels = 0.35;  // the satellite level searched at most this large
+  // The satellite level searched at most this large; a footprint whose disc
+  // spans under template_px / 2 there is searched one level finer (4x).
+  double max_megapixels = 0.35;
   double tensor_sigma_px = 1.5;  // the fields' smoothing at the search level
   int peaks_per_hypothesis = 2;
   // Distinct poses kept for refinement, plus the best of each octave of scale

@@ -332,6 +332,38 @@ TEST(DenseSearch, CoarseToFineKeepsSmallFootprints) {
   }
 }
 
+// A footprint of ~110 satellite pixels in a 1536 px raster: the megapixel
+// cap's level (4x down) leaves its disc at 27 px, under half the template,
+// so it is searched one level finer (it was skipped: small flights over
+// coarse imagery were never found by the dense stage).
+TEST(DenseSearch, AFootprintTooSmallForTheCapsLevelIsSearchedOneLevelFiner) {
+  const cv::Mat texture = ProceduralTexture(1536, 1536, 23);
+  const MemoryRaster sat(texture);
+  const int q = 1024;
+  const double scale = 0.107;
+  const Sim2 truth = Truth(scale, 137.0, {901.3, 644.8}, q, q);
+  cv::Mat img, mask;
+  CutQuery(texture, truth, q, q, &img, &mask);
+  const DenseSearchOptions o;
+  ASSERT_GT(1536.0 * 1536.0 / 16, o.max_megapixels * 1e6 / 4) << "the cap no longer forces 4x down";
+  ASSERT_LT(scale * q / 4, 0.5 * o.template_px) << "the footprint fits the cap's level";
+  const std::vector<double> scales = {scale / o.scale_step, scale, scale * o.scale_step};
+  std::vector<double> rotations;
+  for (double d = 0; d < 360 - 1e-9; d += o.rotation_step_deg) rotations.push_back(d);
+  DenseLevelCache cache(sat);
+  const std::vector<DenseCandidate> found =
+      DenseSearch(Grey(img), mask, sat, cv::Rect(), scales, rotations, o, &cache);
+  ASSERT_FALSE(found.empty()) << "no scale was searched";
+  const Eigen::Vector2d qc((q - 1) / 2.0, (q - 1) / 2.0);
+  const DenseCandidate& best = found[0];
+  EXPECT_EQ(best.level, 1);
+  EXPECT_LT((best.satellite_from_query * qc - truth * qc).norm(), 4.0);
+  EXPECT_LT(
+      std::abs(WrapDegrees180(DegFromRad(best.satellite_from_query.angle_rad - truth.angle_rad))),
+      o.rotation_step_deg);
+  EXPECT_LT(std::abs(std::log(best.scale / scale)), std::log(o.scale_step));
+}
+
 // Real cross-source pairs: NAIP 2009 NIR and 2020 RGB against 2014 RGB.
 TEST(DenseStage, NaipAcrossYearsAndBands) {
   const std::string dir = std::string(GEOALIGN_SHARED_DATA_DIR) + "/naip_minnesota/";
