@@ -36,13 +36,15 @@ std::string FullProgram(std::string* looked) {
 }  // namespace
 
 int main(int argc, char** argv) {
+  // malloc's tunables (core/huge_pages.h) take effect when a program starts:
+  // set for the program exec'd; `render` execs itself once to have them.
   if (argc >= 2 && std::strcmp(argv[1], "render") == 0) {
-    geoalign::KeepFreedMemory();
+    geoalign::RestartWithMallocTunables(argv);
     return geoalign::RunGuarded(&geoalign::RunRender, argc - 1, argv + 1);
   }
   std::string looked;
   const std::string full = FullProgram(&looked);
-  if (!full.empty()) ::execv(full.c_str(), argv);
+  if (!full.empty()) geoalign::ExecWithMallocTunables(full.c_str(), argv);
   std::fprintf(stderr, "error: internal: cannot run geoalign-full (%s): %s\n", looked.c_str(),
                full.empty() ? "not found" : std::strerror(errno));
   return 1;

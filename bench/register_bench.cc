@@ -371,7 +371,7 @@ bool ImpostorCase(const std::string& tier, int q, const cv::Mat& col,
 
 int main(int argc, char** argv) {
   // As the geoalign program does (core/huge_pages.h), so the figures are its.
-  geoalign::KeepFreedMemory();
+  geoalign::RestartWithMallocTunables(argv);
   Config cfg;
   std::string tiers_arg =
       "same-source,turku,naip-cross-year,naip-nir,seasonal,coarse-satellite,shadows,decoys,"

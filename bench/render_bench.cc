@@ -313,7 +313,7 @@ void BenchRenderProcess(int n, int size, double target_s, int threads, int repea
 
 int main(int argc, char** argv) {
   // As the geoalign program does (core/huge_pages.h), so the figures are its.
-  geoalign::KeepFreedMemory();
+  geoalign::RestartWithMallocTunables(argv);
   int threads = 2, repeat = 3;
   bool quick = false, dispatch = true, process = false;
   std::string compare, keep;

@@ -24,6 +24,37 @@ void AdviseHugePages(void* data, size_t bytes);
 // the user set any MALLOC_*_ tunable, or outside glibc.
 void KeepFreedMemory();
 
+// The same settings as glibc tunables, with malloc's own heap and mmaps on
+// transparent huge pages (glibc.malloc.hugetlb=1). Tunables are read when a
+// process starts, so `geoalign` sets them for the program it execs (measured
+// on the 2-core VM: `register` of a 1024 px query with the index warm 1.77-1.88
+// -> 1.15-1.50 s wall, user 2.2 -> 1.4 s, the peak memory +1%; `render` of
+// 1M splats 1.53 -> 1.43 s; docs/benchmarks.md).
+inline constexpr const char* kMallocTunables =
+    "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:"
+    "glibc.malloc.trim_threshold=1073741824:glibc.malloc.top_pad=268435456";
+// Set beside GLIBC_TUNABLES when it holds kMallocTunables because geoalign
+// put it there (not the user).
+inline constexpr const char* kMallocTunablesMarker = "GEOALIGN_MALLOC_TUNABLES";
+
+// True when the user set any MALLOC_*_ variable or GLIBC_TUNABLES of their own.
+bool UserSetMallocTunables();
+
+// execv(path, argv) with GLIBC_TUNABLES = kMallocTunables (and the marker)
+// in the environment, unless the user set tunables of their own (then a
+// plain execv). Returns only when execv failed (errno says why).
+void ExecWithMallocTunables(const char* path, char** argv);
+
+// For a program's main: this program run again with the tunables (execv of
+// /proc/self/exe), once, unless the user set their own; where that is not
+// possible, KeepFreedMemory.
+void RestartWithMallocTunables(char** argv);
+
+// The environment for another program (COLMAP, Slurm's commands): this
+// process's, without the tunables ExecWithMallocTunables set (a user's own
+// are passed on). Points into `environ`: valid until it changes.
+std::vector<char*> EnvironmentWithoutOurTunables();
+
 // v->resize(n) with the new storage advised before it is first touched.
 template <typename T>
 void ResizeOnHugePages(std::vector<T>* v, size_t n) {

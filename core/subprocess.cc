@@ -12,13 +12,17 @@
 #include <csignal>
 #include <cstring>
 #include <deque>
+#include <filesystem>
 #include <fstream>
 
 #include "core/error.h"
+#include "core/huge_pages.h"
 
 extern char** environ;
 
 namespace geoalign {
+
+namespace fs = std::filesystem;
 
 std::string CurrentExecutablePath() {
   char buf[4096];
@@ -82,7 +86,13 @@ SubprocessResult RunSubprocess(const SubprocessOptions& options) {
   for (const auto& a : options.argv) argv.push_back(const_cast<char*>(a.c_str()));
   argv.push_back(nullptr);
   pid_t pid = 0;
-  const int rc = posix_spawnp(&pid, argv[0], &actions, &attr, argv.data(), environ);
+  // geoalign's own programs keep the malloc tunables the launcher set; other
+  // programs (COLMAP, Slurm's) get the user's environment as it was.
+  const bool ours = fs::path(options.argv[0]).filename().string().rfind("geoalign", 0) == 0;
+  std::vector<char*> env;
+  if (!ours) env = EnvironmentWithoutOurTunables();
+  const int rc =
+      posix_spawnp(&pid, argv[0], &actions, &attr, argv.data(), ours ? environ : env.data());
   posix_spawn_file_actions_destroy(&actions);
   posix_spawnattr_destroy(&attr);
   ::close(fds[1]);

@@ -9,8 +9,10 @@
 #include <array>
 #include <chrono>
 #include <cstdio>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <string>
 #include <thread>
 
@@ -96,6 +98,31 @@ TEST(ReconstructCli, ColmapFailureIsExit4WithItsLastLines) {
   EXPECT_NE(r.out.find("out of memory"), std::string::npos) << r.out;
   EXPECT_TRUE(fs::exists(dir / "ws" / "logs" / "extract.log"));
   EXPECT_FALSE(fs::exists(dir / "ws" / "level.json"));
+}
+
+// The launcher runs geoalign-full with malloc's tunables (core/huge_pages.h);
+// COLMAP gets the user's environment without them.
+TEST(ReconstructCli, MallocTunablesReachGeoalignNotColmap) {
+  if (std::getenv("GLIBC_TUNABLES")) GTEST_SKIP() << "the user's own tunables";
+  const fs::path dir = Tmp("tunables");
+  WriteFakePhotos(dir / "photos");
+  const fs::path mine = dir / "colmap.env", parent = dir / "geoalign.env";
+  const fs::path fake =
+      WriteScript(dir / "colmap", "env > " + Q(mine) + "\ntr '\\0' '\\n' < /proc/$PPID/environ > " +
+                                      Q(parent) + "\nexit 1\n");
+  const Result r = RunCli("reconstruct --images " + Q(dir / "photos") + " --workspace " +
+                          Q(dir / "ws") + " --colmap " + Q(fake));
+  EXPECT_EQ(r.code, 4) << r.out;
+  auto read = [](const fs::path& p) {
+    std::ifstream f(p);
+    return std::string(std::istreambuf_iterator<char>(f), {});
+  };
+  const std::string colmap_env = read(mine), geoalign_env = read(parent);
+  ASSERT_NE(colmap_env.find("PATH="), std::string::npos) << colmap_env;
+  EXPECT_EQ(colmap_env.find("GLIBC_TUNABLES"), std::string::npos) << colmap_env;
+  EXPECT_EQ(colmap_env.find("GEOALIGN_MALLOC_TUNABLES"), std::string::npos) << colmap_env;
+  EXPECT_NE(geoalign_env.find("GLIBC_TUNABLES=glibc.malloc.hugetlb=1"), std::string::npos)
+      << geoalign_env;
 }
 
 TEST(ReconstructCli, JsonProgressLines) {
