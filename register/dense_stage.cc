@@ -7,6 +7,8 @@
 #include <cmath>
 #include <sstream>
 
+#include <opencv2/core.hpp>
+
 #include "core/cancel.h"
 #include "register/gate.h"
 #include "register/image_util.h"
@@ -70,11 +72,22 @@ std::vector<double> Registrar::DenseRotations() const {
 // hypothesis. The plausible ones (scale, prior window).
 std::vector<RefinedPose> Registrar::RefineDenseCandidates(
     const std::vector<DenseCandidate>& candidates, RegistrationReport* report) {
+  // Each candidate's refinement is independent: side by side on the
+  // threads (the raster's reads are serialised by its lock), then taken in
+  // the candidates' order, so the answer does not depend on the threads.
+  std::vector<DenseRefinement> results(candidates.size());
+  cv::parallel_for_(cv::Range(0, static_cast<int>(candidates.size())), [&](const cv::Range& range) {
+    for (int k = range.start; k < range.end; ++k) {
+      if (InterruptRequested()) return;  // thrown after the loop (not through OpenCV's threads)
+      results[k] = RefineDenseCoarseToFine(query_grey_, query_mask_, sat_,
+                                           candidates[k].satellite_from_query, o_.field_align);
+    }
+  });
+  ThrowIfInterrupted("the dense refinement");
   std::vector<RefinedPose> refined;
-  for (const DenseCandidate& c : candidates) {
-    ThrowIfInterrupted("the dense refinement");
-    const DenseRefinement r = RefineDenseCoarseToFine(query_grey_, query_mask_, sat_,
-                                                      c.satellite_from_query, o_.field_align);
+  for (size_t k = 0; k < candidates.size(); ++k) {
+    const DenseCandidate& c = candidates[k];
+    const DenseRefinement& r = results[k];
     RegistrationHypothesis h;
     h.stage = "dense";
     h.scale_hypothesis = c.scale;
