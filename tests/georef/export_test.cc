@@ -170,7 +170,9 @@ TEST(GeoJson, CamerasAndFootprintAreRfc7946LonLat) {
 
 // The error bars: a camera h metres above the ground gets the levelling's
 // tilt times h on top of the registration's own sigma (REG.json's per-axis
-// centre sigma, as a radial RMS), and georef.json carries the budget.
+// centre sigma, as a radial RMS), and one r metres from the registration's
+// centre r times its scale and rotation sigmas, which are never under the
+// floor at the footprint's RMS radius; georef.json carries the budget.
 TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
   const fs::path dir = fs::path(GEOALIGN_TEST_TMP_DIR) / "export_sigma";
   fs::remove_all(dir);
@@ -192,12 +194,26 @@ TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
   EXPECT_NEAR(g.uncertainty.registration_floor_m,
               options.registration_floor_px * g.satellite_ground_gsd_m, 1e-12);
   EXPECT_EQ(g.uncertainty.tilt_source, "flight_plane");
+  // REG.json claims an exact scale and rotation: the floor, 0.3 px over the
+  // footprint's RMS radius (its diagonal over sqrt 12, satellite pixels).
+  const double footprint_rms_px =
+      in.registration.scale * std::hypot(s.nadir.width, s.nadir.height) / std::sqrt(12.0);
+  const double floor_rel = options.registration_floor_px / footprint_rms_px;
+  EXPECT_NEAR(g.uncertainty.scale_sigma_rel, floor_rel, 1e-12);
+  EXPECT_NEAR(g.uncertainty.rotation_sigma_deg, DegFromRad(floor_rel), 1e-12);
+  const Eigen::Vector3d centre_enu =
+      s.enu_from_leveled *
+      Eigen::Vector3d(g.uncertainty.center_leveled.x(), g.uncertainty.center_leveled.y(), 0.0);
+  auto similarity_m = [&](size_t i) {
+    return (s.camera_centers_enu[i] - centre_enu).head<2>().norm() * std::sqrt(2.0) * floor_rel;
+  };
   const std::vector<GeolocatedCamera> cams = GeolocateCameras(s.images_in_model, g);
   ASSERT_EQ(cams.size(), s.camera_centers_enu.size());
   for (size_t i = 0; i < cams.size(); ++i) {
     const double h = s.camera_centers_enu[i].z();  // above the ground at ENU z = 0
     const double tilt_m = h * std::tan(RadFromDeg(1.0));
-    EXPECT_NEAR(cams[i].sigma_m, std::hypot(reg_m, tilt_m), 0.02 * tilt_m) << cams[i].image;
+    EXPECT_NEAR(cams[i].sigma_m, std::hypot(reg_m, tilt_m, similarity_m(i)), 0.02 * tilt_m)
+        << cams[i].image;
   }
   // Without the levelling's sigma (an old level.json): the registration only,
   // and a warning.
@@ -209,8 +225,10 @@ TEST(GeolocateCameras, SigmaIsTheRegistrationPlusHeightTimesTilt) {
   bool warned = false;
   for (const auto& w : g_old.warnings) warned = warned || w.find("error bars") != std::string::npos;
   EXPECT_TRUE(warned);
-  for (const auto& c : GeolocateCameras(s.images_in_model, g_old)) {
-    EXPECT_NEAR(c.sigma_m, reg_m, 1e-6);
+  const std::vector<GeolocatedCamera> cams_old = GeolocateCameras(s.images_in_model, g_old);
+  for (size_t i = 0; i < cams_old.size(); ++i) {
+    EXPECT_NEAR(cams_old[i].sigma_m, std::hypot(reg_m, similarity_m(i)), 1e-3 * reg_m)
+        << cams_old[i].image;
   }
   // The budget survives georef.json.
   const std::string path = (dir / "georef.json").string();
@@ -238,6 +256,7 @@ TEST(GeolocateCameras, TheGpsTakesTheCamerasSpreadErrorOut) {
   SyntheticGeoref s = MakeSyntheticGeoref(dir);
   GeorefOptions options;
   options.ground_height_m = s.h0;
+  options.registration_floor_px = 0;  // the registration's scale exact, as REG.json says
   const auto raster = GeoRaster::Open(s.satellite_tif);
   const double spread = 0.02;
   Eigen::Vector2d pivot = Eigen::Vector2d::Zero();
