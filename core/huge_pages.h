@@ -27,9 +27,9 @@ void KeepFreedMemory();
 // The same settings as glibc tunables, with malloc's own heap and mmaps on
 // transparent huge pages (glibc.malloc.hugetlb=1). Tunables are read when a
 // process starts, so `geoalign` sets them for the program it execs (measured
-// on the 2-core VM: `register` of a 1024 px query with the index warm 1.77-1.88
-// -> 1.15-1.50 s wall, user 2.2 -> 1.4 s, the peak memory +1%; `render` of
-// 1M splats 1.53 -> 1.43 s; docs/benchmarks.md).
+// on the 2-core VM: `register` of a 1024 px query with the index warm, median
+// 1.82 -> 1.41 s wall, user 2.2 -> 1.4 s, the peak memory +1%; `render` of
+// 200k splats 0.267 -> 0.230 s, of 1M 1.415 -> 1.353 s; docs/benchmarks.md).
 inline constexpr const char* kMallocTunables =
     "glibc.malloc.hugetlb=1:glibc.malloc.mmap_threshold=33554432:"
     "glibc.malloc.trim_threshold=1073741824:glibc.malloc.top_pad=268435456";
