@@ -66,7 +66,7 @@ void ExecWithMallocTunables(const char* path, char** argv) {
 
 void RestartWithMallocTunables(char** argv) {
   if (!OurTunablesSet() && !UserSetMallocTunables()) {
-    char self[4096];
+    char self[4096];  // as CurrentExecutablePath (core/subprocess, which uses this file)
     const ssize_t n = ::readlink("/proc/self/exe", self, sizeof(self) - 1);
     if (n > 0) {
       self[n] = 0;
@@ -93,9 +93,8 @@ std::vector<char*> EnvironmentWithoutOurTunables() {
 
 void KeepFreedMemory() {
 #ifdef __GLIBC__
-  for (char** e = environ; e && *e; ++e) {
-    if (std::strncmp(*e, "MALLOC_", 7) == 0 || std::strncmp(*e, "GLIBC_TUNABLES=", 15) == 0) return;
-  }
+  // The user's tunables win; ours (GLIBC_TUNABLES set by the exec) are in effect.
+  if (UserSetMallocTunables() || std::getenv("GLIBC_TUNABLES")) return;
   mallopt(M_MMAP_THRESHOLD, 32 << 20);
   mallopt(M_TRIM_THRESHOLD, 1 << 30);
   mallopt(M_TOP_PAD, 256 << 20);
