@@ -220,6 +220,20 @@ std::optional<ImageHeaderSize> ReadImageHeaderSize(const std::string& path) {
   return size;
 }
 
+const char* ImageFormatName(ImageFormat format) {
+  switch (format) {
+    case ImageFormat::kPng:
+      return "PNG";
+    case ImageFormat::kJpeg:
+      return "JPEG";
+    case ImageFormat::kTiff:
+      return "TIFF";
+    case ImageFormat::kOther:
+      break;
+  }
+  return "image";
+}
+
 std::optional<ImageFormat> RequireDecodableSize(const std::string& path, int64_t max_pixels) {
   std::optional<ImageHeaderSize> size;
   const std::optional<ImageFormat> format = ReadHeader(path, &size);
@@ -228,10 +242,7 @@ std::optional<ImageFormat> RequireDecodableSize(const std::string& path, int64_t
     throw BadInput(path, "not a PNG, JPEG or TIFF image (the formats geoalign decodes)");
   }
   if (!size) {
-    const char* name = *format == ImageFormat::kPng    ? "PNG"
-                       : *format == ImageFormat::kJpeg ? "JPEG"
-                                                       : "TIFF";
-    throw BadInput(path, std::string("the ") + name +
+    throw BadInput(path, std::string("the ") + ImageFormatName(*format) +
                              " header cannot be read (truncated or corrupt before the image size)");
   }
   if (size->width <= 0 || size->height <= 0) {

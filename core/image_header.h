@@ -11,6 +11,9 @@ namespace geoalign {
 
 enum class ImageFormat { kOther, kPng, kJpeg, kTiff };
 
+// "PNG", "JPEG", "TIFF" (or "image" for kOther), for messages.
+const char* ImageFormatName(ImageFormat format);
+
 struct ImageHeaderSize {
   int64_t width = 0;
   int64_t height = 0;

@@ -323,10 +323,7 @@ ImageU8 ReadPhotoScaled(const std::string& path, double scale) {
                                                            : "cannot read image: no such file");
   }
   if (!ok || w <= 0 || h <= 0) {
-    const char* name = format == ImageFormat::kPng    ? "PNG"
-                       : format == ImageFormat::kJpeg ? "JPEG"
-                                                      : "TIFF";
-    throw BadInput(path, std::string("cannot decode the ") + name +
+    throw BadInput(path, std::string("cannot decode the ") + ImageFormatName(*format) +
                              (why.empty() ? std::string() : ": " + why));
   }
   cv::Mat mat(h, w, CV_8UC3, pixels.data());
