@@ -4,11 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
-#include <future>
 
 #include <opencv2/imgproc.hpp>
 
-#include "core/parallel.h"
 #include "register/gate.h"
 #include "register/image_util.h"
 #include "register/registrar.h"
@@ -220,18 +218,12 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   warper.Warp(crop_from_query_initial, &wq_grey, &wq_mask);
   if (cv::countNonZero(wq_mask) < kMinWarpedPixels) return r;
   // The two images are at most fine_max_px a side: one detection tile each,
-  // so they run side by side when there are two threads (the same features).
-  FeatureSet sat_features, wq_features;
-  const cv::Mat sat_detect_mask = ErodeMask(sat_valid, 2);
-  if (EffectiveNumThreads(o_.features.num_threads) >= 2) {
-    std::future<FeatureSet> sat = std::async(
-        std::launch::async, [&] { return DetectFeatures(sat_grey, sat_detect_mask, o_.features); });
-    wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
-    sat_features = sat.get();
-  } else {
-    sat_features = DetectFeatures(sat_grey, sat_detect_mask, o_.features);
-    wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
-  }
+  // detected one after the other, each with both cores inside OpenCV. Side by
+  // side they took the same wall time and twice the memory (two pyramids of a
+  // doubled 1024 px image at once: 620 MB peak against 377 MB), most of it
+  // fresh pages the kernel zeroes.
+  const FeatureSet sat_features = DetectFeatures(sat_grey, ErodeMask(sat_valid, 2), o_.features);
+  const FeatureSet wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
   timings_["verify_features"] += t0.Seconds();
   const size_t min_features = static_cast<size_t>(o_.min_verify_matches);
   if (wq_features.size() < min_features || sat_features.size() < min_features) return r;
