@@ -279,19 +279,25 @@ RasterWindow GeoRaster::Read(int x0, int y0, int w, int h, int out_w, int out_h)
     }
   }
 
+  // Rounded half away from zero, clamped to 0..255 (lround's rounding: for
+  // 0 < d < 255, truncating d + 0.5 is lround(d)), row by row.
+  const double offset = r.stretch ? r.stretch_offset : 0.0, gain = r.stretch ? r.stretch_gain : 1.0;
   auto to_byte = [&](float v) -> uint8_t {
-    double d = r.stretch ? (v - r.stretch_offset) * r.stretch_gain : v;
-    return static_cast<uint8_t>(std::clamp(std::lround(d), 0L, 255L));
+    const double d = r.stretch ? (v - offset) * gain : v;
+    if (!(d > 0)) return 0;
+    if (d >= 255) return 255;
+    return static_cast<uint8_t>(static_cast<int>(d + 0.5));
   };
+  const int nc = static_cast<int>(channels.size());
   for (int y = 0; y < bh; ++y) {
-    for (int x = 0; x < bw; ++x) {
-      const size_t i = static_cast<size_t>(y) * bw + x;
-      uint8_t* px = out.image.Pixel(ox0 + x, oy0 + y);
-      for (int c = 0; c < 3; ++c) {
-        px[c] = to_byte(channels[channels.size() == 3 ? c : 0][i]);
-      }
-      *out.mask.Pixel(ox0 + x, oy0 + y) = valid[i];
+    const size_t row = static_cast<size_t>(y) * bw;
+    uint8_t* px = out.image.Pixel(ox0, oy0 + y);
+    uint8_t* mk = out.mask.Pixel(ox0, oy0 + y);
+    for (int c = 0; c < 3; ++c) {
+      const float* src = channels[nc == 3 ? c : 0].data() + row;
+      for (int x = 0; x < bw; ++x) px[3 * x + c] = to_byte(src[x]);
     }
+    std::copy_n(valid.data() + row, bw, mk);
   }
   return out;
 }

@@ -106,6 +106,7 @@ bool SearchOptionsValid(const RegisterOptions& o, std::string* error) {
 bool VerifyOptionsValid(const RegisterOptions& o, std::string* error) {
   auto fail = [&](const std::string& e) { return Fail(error, "", e); };
   if (o.fine_max_px < 128) return fail("fine_max_px must be >= 128");
+  if (o.verify_tile_px < 256) return fail("verify_tile_px must be >= 256");
   if (!(o.verify_rotation_tolerance_deg >= 0))
     return fail("verify_rotation_tolerance_deg must be >= 0");
   if (!(o.verify_margin_fraction >= 0) || !(o.verify_margin_px >= 0)) {

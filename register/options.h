@@ -189,7 +189,11 @@ struct RegisterOptions {
   double prior_radius_slack = 1.1;
 
   // Verification / refinement at full detail.
-  int fine_max_px = 1024;          // the satellite crop's longer side at most
+  int fine_max_px = 1024;  // the satellite crop's longer side at most
+  // A crop (and the query warped onto it) over 1.5 x verify_tile_px a side is
+  // detected in tiles of about this size, both cores on one image; smaller
+  // ones are one tile.
+  int verify_tile_px = 512;
   double fine_threshold_px = 2.0;  // inlier threshold, crop pixels
   // A search candidate is verified within its rotation +- this (degrees).
   double verify_rotation_tolerance_deg = 0.5;

@@ -77,6 +77,7 @@ void SearchOptionsToJson(const RegisterOptions& o, Json* j) {
 void FineOptionsToJson(const RegisterOptions& o, Json* j) {
   Json& r = *j;
   r["fine_max_px"] = o.fine_max_px;
+  r["verify_tile_px"] = o.verify_tile_px;
   r["fine_threshold_px"] = o.fine_threshold_px;
   r["verify_rotation_tolerance_deg"] = o.verify_rotation_tolerance_deg;
   r["verify_margin_fraction"] = o.verify_margin_fraction;

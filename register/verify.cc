@@ -217,13 +217,18 @@ FineResult Registrar::Verify(const Sim2& satellite_from_query, double radius_sat
   cv::Mat wq_grey, wq_mask;
   warper.Warp(crop_from_query_initial, &wq_grey, &wq_mask);
   if (cv::countNonZero(wq_mask) < kMinWarpedPixels) return r;
-  // The two images are at most fine_max_px a side: one detection tile each,
-  // detected one after the other, each with both cores inside OpenCV. Side by
-  // side they took the same wall time and twice the memory (two pyramids of a
-  // doubled 1024 px image at once: 620 MB peak against 377 MB), most of it
-  // fresh pages the kernel zeroes.
-  const FeatureSet sat_features = DetectFeatures(sat_grey, ErodeMask(sat_valid, 2), o_.features);
-  const FeatureSet wq_features = DetectFeatures(wq_grey, wq_mask, o_.features);
+  // The two images are at most fine_max_px a side. Over 1.5 x verify_tile_px
+  // they are detected in tiles, both cores on one image: a 1024 px crop's two
+  // detections took 0.46-0.50 s in 512 px tiles against 0.64-0.78 s whole
+  // (OpenCV builds each Gaussian pyramid on one core), 0.2% fewer inliers.
+  // One after the other: side by side, whole, they took the same time and
+  // twice the memory (two pyramids of a doubled 1024 px image at once: 620 MB
+  // peak against 377 MB), most of it fresh pages the kernel zeroes.
+  FeatureOptions detect = o_.features;
+  if (std::max(vc.crop.cols, vc.crop.rows) > 1.5 * o_.verify_tile_px)
+    detect.tile_px = o_.verify_tile_px;
+  const FeatureSet sat_features = DetectFeatures(sat_grey, ErodeMask(sat_valid, 2), detect);
+  const FeatureSet wq_features = DetectFeatures(wq_grey, wq_mask, detect);
   timings_["verify_features"] += t0.Seconds();
   const size_t min_features = static_cast<size_t>(o_.min_verify_matches);
   if (wq_features.size() < min_features || sat_features.size() < min_features) return r;

@@ -32,6 +32,10 @@ TEST(RegisterOptions, InvalidNestedOptionsAreNamed) {
   o.vote_cell_px = 0;
   EXPECT_FALSE(o.IsValid(&e));
   EXPECT_NE(e.find("vote_cell_px"), std::string::npos) << e;
+  o = RegisterOptions();
+  o.verify_tile_px = 100;
+  EXPECT_FALSE(o.IsValid(&e));
+  EXPECT_NE(e.find("verify_tile_px"), std::string::npos) << e;
 }
 
 TEST(RegisterOptions, JsonHoldsEveryEffectiveOption) {

@@ -50,6 +50,26 @@ TEST(Register, KnownWarpRecoveredWithinHalfPixel) {
   }
 }
 
+// A crop over 1.5 x verify_tile_px is detected in tiles (both cores on one
+// image): the answer of the tiles is the answer of one whole image.
+TEST(Register, ALargeCropVerifiedInTilesGivesTheWholeImagesAnswer) {
+  const int qw = 880, qh = 860;
+  const Sim2 truth = Truth(0.97, 11.0, Eigen::Vector2d(512, 511), qw, qh);
+  RegisterOptions whole;
+  whole.verify_tile_px = 4096;
+  const RegistrationReport tiled = RegisterCut(Texture(), truth, qw, qh);
+  const RegistrationReport one = RegisterCut(Texture(), truth, qw, qh, {}, whole);
+  ASSERT_TRUE(tiled.ok()) << tiled.reason;
+  ASSERT_TRUE(one.ok()) << one.reason;
+  EXPECT_LT(MaxCornerError(tiled.satellite_from_query, truth, qw, qh), 0.5);
+  EXPECT_LT(MaxCornerError(tiled.satellite_from_query, one.satellite_from_query, qw, qh), 0.3);
+  EXPECT_NEAR(tiled.num_inliers, one.num_inliers, 0.05 * one.num_inliers);
+  EXPECT_GT(tiled.confidence, 0.5);
+  // Tiles see other features near their seams (1905 against 1904 here): the
+  // crop was tiled.
+  EXPECT_NE(tiled.num_inliers, one.num_inliers);
+}
+
 // The same query gives the same answer, whatever ran before it in the
 // process (OpenCV's per-thread generator drives FLANN's randomised trees).
 TEST(Register, TheSameQueryGivesTheSameAnswer) {
