@@ -100,29 +100,36 @@ TEST(ReconstructCli, ColmapFailureIsExit4WithItsLastLines) {
   EXPECT_FALSE(fs::exists(dir / "ws" / "level.json"));
 }
 
-// The launcher runs geoalign-full with malloc's tunables (core/huge_pages.h);
-// COLMAP gets the user's environment without them.
+// The launcher runs geoalign-full with malloc's tunables (core/huge_pages.h),
+// and geoalign-full started without it (as a Slurm task is) execs itself with
+// them; COLMAP gets the user's environment without them.
 TEST(ReconstructCli, MallocTunablesReachGeoalignNotColmap) {
   if (std::getenv("GLIBC_TUNABLES")) GTEST_SKIP() << "the user's own tunables";
-  const fs::path dir = Tmp("tunables");
-  WriteFakePhotos(dir / "photos");
-  const fs::path mine = dir / "colmap.env", parent = dir / "geoalign.env";
-  const fs::path fake =
-      WriteScript(dir / "colmap", "env > " + Q(mine) + "\ntr '\\0' '\\n' < /proc/$PPID/environ > " +
-                                      Q(parent) + "\nexit 1\n");
-  const Result r = RunCli("reconstruct --images " + Q(dir / "photos") + " --workspace " +
-                          Q(dir / "ws") + " --colmap " + Q(fake));
-  EXPECT_EQ(r.code, 4) << r.out;
-  auto read = [](const fs::path& p) {
-    std::ifstream f(p);
-    return std::string(std::istreambuf_iterator<char>(f), {});
-  };
-  const std::string colmap_env = read(mine), geoalign_env = read(parent);
-  ASSERT_NE(colmap_env.find("PATH="), std::string::npos) << colmap_env;
-  EXPECT_EQ(colmap_env.find("GLIBC_TUNABLES"), std::string::npos) << colmap_env;
-  EXPECT_EQ(colmap_env.find("GEOALIGN_MALLOC_TUNABLES"), std::string::npos) << colmap_env;
-  EXPECT_NE(geoalign_env.find("GLIBC_TUNABLES=glibc.malloc.hugetlb=1"), std::string::npos)
-      << geoalign_env;
+  const fs::path full =
+      fs::path(GEOALIGN_BINARY).parent_path() / "libexec" / "geoalign" / "geoalign-full";
+  for (const std::string& program : {std::string(GEOALIGN_BINARY), full.string()}) {
+    SCOPED_TRACE(program);
+    const fs::path dir = Tmp("tunables");
+    WriteFakePhotos(dir / "photos");
+    const fs::path mine = dir / "colmap.env", parent = dir / "geoalign.env";
+    const fs::path fake = WriteScript(
+        dir / "colmap", "env > " + Q(mine) + "\ntr '\\0' '\\n' < /proc/$PPID/environ > " +
+                            Q(parent) + "\nexit 1\n");
+    const Result r =
+        geoalign::testing::RunShell(Q(program) + " reconstruct --images " + Q(dir / "photos") +
+                                    " --workspace " + Q(dir / "ws") + " --colmap " + Q(fake));
+    EXPECT_EQ(r.code, 4) << r.out;
+    auto read = [](const fs::path& p) {
+      std::ifstream f(p);
+      return std::string(std::istreambuf_iterator<char>(f), {});
+    };
+    const std::string colmap_env = read(mine), geoalign_env = read(parent);
+    ASSERT_NE(colmap_env.find("PATH="), std::string::npos) << colmap_env;
+    EXPECT_EQ(colmap_env.find("GLIBC_TUNABLES"), std::string::npos) << colmap_env;
+    EXPECT_EQ(colmap_env.find("GEOALIGN_MALLOC_TUNABLES"), std::string::npos) << colmap_env;
+    EXPECT_NE(geoalign_env.find("GLIBC_TUNABLES=glibc.malloc.hugetlb=1"), std::string::npos)
+        << geoalign_env;
+  }
 }
 
 TEST(ReconstructCli, JsonProgressLines) {
