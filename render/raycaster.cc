@@ -278,6 +278,42 @@ bool RayCaster::Occluded(const Ray& ray) const {
   return r.tfar < 0.0f;  // Embree sets tfar to -inf on occlusion
 }
 
+void RayCaster::OccludedMany(const Ray* rays, int n, bool* occluded) const {
+  impl_->RequireCommitted();
+  if (n <= 0) return;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  thread_local std::vector<RTCRay> stream;
+  stream.resize(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) impl_->ToEmbree(rays[i], &stream[i]);
+  rtcOccluded1M(impl_->scene, &context, stream.data(), static_cast<unsigned>(n), sizeof(RTCRay));
+  for (int i = 0; i < n; ++i) occluded[i] = stream[i].tfar < 0.0f;
+}
+
+void RayCaster::HitDistances(const Ray* rays, int n, float* distance) const {
+  impl_->RequireCommitted();
+  if (n <= 0) return;
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  thread_local std::vector<RTCRayHit> stream;
+  stream.resize(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) {
+    impl_->ToEmbree(rays[i], &stream[i].ray);
+    stream[i].hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    stream[i].hit.primID = RTC_INVALID_GEOMETRY_ID;
+    stream[i].hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  }
+  rtcIntersect1M(impl_->scene, &context, stream.data(), static_cast<unsigned>(n),
+                 sizeof(RTCRayHit));
+  for (int i = 0; i < n; ++i) {
+    distance[i] = stream[i].hit.geomID == RTC_INVALID_GEOMETRY_ID
+                      ? std::numeric_limits<float>::infinity()
+                      : stream[i].ray.tfar;
+  }
+}
+
 int RayCaster::NumGeometries() const { return static_cast<int>(impl_->geometries.size()); }
 size_t RayCaster::NumTriangles() const { return impl_->num_triangles; }
 Eigen::Vector3d RayCaster::BoundsMin() const { return impl_->bounds_min; }

@@ -108,6 +108,14 @@ class RayCaster {
   RayHit Intersect(const Ray& ray) const;
   // True when anything lies within [t_near, t_far] (shadow rays).
   bool Occluded(const Ray& ray) const;
+  // Occluded() of rays[0..n), into occluded[0..n): one call of Embree's
+  // stream API, told the rays are coherent (neighbouring pixels' rays to one
+  // camera). Thread-safe after Commit().
+  void OccludedMany(const Ray* rays, int n, bool* occluded) const;
+  // The closest hit's distance of rays[0..n) (Intersect()'s `distance`),
+  // into distance[0..n): infinity where nothing is hit. One coherent stream,
+  // as OccludedMany.
+  void HitDistances(const Ray* rays, int n, float* distance) const;
 
   int NumGeometries() const;
   size_t NumTriangles() const;

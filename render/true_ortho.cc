@@ -3,7 +3,9 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <memory>
 #include <stdexcept>
+#include <vector>
 
 #include "core/camera.h"
 #include "core/error.h"
@@ -53,9 +55,12 @@ struct alignas(64) Counters {
 };
 
 // Per-thread state of the tile loop.
+struct TileWork;
+
 struct alignas(64) ThreadState {
   Counters counters;
   std::vector<int> tile_photos;  // the photos the current tile can reach
+  std::unique_ptr<TileWork> work;
 };
 
 // What every pixel reads.
@@ -98,19 +103,26 @@ bool CastTile(const RayCaster& surface, const NadirView& view, int x0, int y0, i
               double z_top, TileSurface* ts, Counters* cnt) {
   ts->lo = Eigen::Vector3d::Constant(1e300);
   ts->hi = -ts->lo;
+  std::array<Ray, kTilePixels> rays;
+  std::array<float, kTilePixels> distance;
   for (int y = 0; y < th; ++y) {
     for (int x = 0; x < tw; ++x) {
       const Eigen::Vector2d xy = view.ModelFromPixel(Eigen::Vector2d(x0 + x, y0 + y));
-      Ray ray;
+      Ray& ray = rays[y * tw + x];
       ray.origin = Eigen::Vector3d(xy.x(), xy.y(), z_top);
       ray.direction = Eigen::Vector3d(0, 0, -1);
-      const RayHit hit = surface.Intersect(ray);
+    }
+  }
+  surface.HitDistances(rays.data(), tw * th, distance.data());
+  for (int y = 0; y < th; ++y) {
+    for (int x = 0; x < tw; ++x) {
       const int k = y * kTile + x;
-      ts->hit[k] = hit.hit;
-      if (!hit.hit) continue;
-      ts->position[k] = hit.position;
-      ts->lo = ts->lo.cwiseMin(hit.position);
-      ts->hi = ts->hi.cwiseMax(hit.position);
+      const float d = distance[y * tw + x];
+      ts->hit[k] = std::isfinite(d);
+      if (!ts->hit[k]) continue;
+      ts->position[k] = rays[y * tw + x].At(d);
+      ts->lo = ts->lo.cwiseMin(ts->position[k]);
+      ts->hi = ts->hi.cwiseMax(ts->position[k]);
       ++cnt->surface;
     }
   }
@@ -203,50 +215,120 @@ int BestCandidates(const OrthoScene& scene, const Eigen::Vector3d& p, const int*
   return nbest;
 }
 
-// The pixel over surface point p (a pure function of the scene and p): the
-// weighted blend of the best `max_blend` candidates whose occlusion ray is
-// free, into rgba (alpha 255); returns the photo of the largest weight, or
-// -1 (rgba untouched) when no photo gives colour.
-int TrueOrthoPixel(const OrthoScene& scene, const Eigen::Vector3d& p, const int* cand, int ncand,
-                   uint8_t* rgba, Counters* cnt) {
-  const TrueOrthoOptions& options = scene.options;
+// One pixel of a tile being composited: its candidates, the next to test,
+// and the blend so far.
+struct PixelBlend {
   std::array<Candidate, kMaxCandidates> best;
-  const int nbest = BestCandidates(scene, p, cand, ncand, &best);
+  std::array<bool, kMaxCandidates> blocked;  // the occlusion ray's answer, once tested
+  int nbest = 0, next = 0, used = 0, top = -1;
   double sum[3] = {0, 0, 0}, wsum = 0;
-  int used = 0, top = -1;
-  for (int j = 0; j < nbest && used < options.max_blend; ++j) {
-    const Candidate& cd = best[j];
-    if (options.occlusion) {
-      Ray ray;
-      const Eigen::Vector3d to_cam = scene.geo[cd.photo].center - p;
-      const double dist = to_cam.norm();
-      ray.origin = p;
-      ray.direction = to_cam / dist;
-      ray.t_near = scene.occlusion_offset;
-      ray.t_far = dist;
-      ++cnt->rays;
-      if (scene.surface.Occluded(ray)) {
-        ++cnt->occluded;
-        continue;
+};
+
+// Per-thread buffers of TrueOrthoTile.
+struct TileWork {
+  std::array<PixelBlend, kTilePixels> pixels;
+  std::vector<Ray> rays;
+  std::vector<int> owner;  // pixel x kMaxCandidates + candidate of each ray
+  std::unique_ptr<bool[]> occluded;
+  size_t capacity = 0;
+};
+
+void BlendCandidate(const OrthoScene& scene, const Candidate& cd, PixelBlend* px) {
+  const TrueOrthoPhoto& ph = scene.photos[cd.photo];
+  double rgb[3];
+  // Camera pixels to the (downscaled) image: scale COLMAP coordinates.
+  Bilinear(ph.image, (cd.x + 0.5) * ph.scale - 0.5, (cd.y + 0.5) * ph.scale - 0.5, rgb);
+  for (int ch = 0; ch < 3; ++ch) px->sum[ch] += cd.weight * rgb[ch];
+  px->wsum += cd.weight;
+  if (px->top < 0) px->top = cd.photo;
+  ++px->used;
+}
+
+// The tile's pixels over their surface points (each a pure function of the
+// scene and its point): the weighted blend of the best `max_blend` candidates
+// whose occlusion ray is free, into rgba (alpha 255), the photo of the
+// largest weight into top[k] (-1, rgba untouched, when no photo gives
+// colour). The candidates are tested in order, as one pixel at a time would;
+// the rays of all the tile's pixels go to Embree together, in rounds: first
+// each pixel's best max_blend, then for the pixels that lost some to
+// occlusion the next ones.
+void TrueOrthoTile(const OrthoScene& scene, const TileSurface& ts, int tw, int th, const int* cand,
+                   int ncand, TileWork* work, ImageU8* out, int x0, int y0, int* top,
+                   Counters* cnt) {
+  const TrueOrthoOptions& options = scene.options;
+  auto& pixels = work->pixels;
+  for (int k = 0; k < static_cast<int>(kTilePixels); ++k) {
+    PixelBlend& px = pixels[k];
+    px = PixelBlend();
+    if (k % kTile < tw && k / kTile < th && ts.hit[k])
+      px.nbest = BestCandidates(scene, ts.position[k], cand, ncand, &px.best);
+  }
+  if (!options.occlusion) {
+    for (size_t k = 0; k < kTilePixels; ++k) {
+      PixelBlend& px = pixels[k];
+      for (; px.next < px.nbest && px.used < options.max_blend; ++px.next)
+        BlendCandidate(scene, px.best[px.next], &px);
+    }
+  } else {
+    for (;;) {
+      // Rank by rank: neighbouring pixels' rays of one rank mostly go to one
+      // photo, which Embree's packets like.
+      work->rays.clear();
+      work->owner.clear();
+      for (int rank = 0; rank < options.max_blend; ++rank) {
+        for (int k = 0; k < static_cast<int>(kTilePixels); ++k) {
+          const PixelBlend& px = pixels[k];
+          const int j = px.next + rank;
+          if (rank >= options.max_blend - px.used || j >= px.nbest) continue;
+          const Eigen::Vector3d& p = ts.position[k];
+          const Eigen::Vector3d to_cam = scene.geo[px.best[j].photo].center - p;
+          const double dist = to_cam.norm();
+          Ray ray;
+          ray.origin = p;
+          ray.direction = to_cam / dist;
+          ray.t_near = scene.occlusion_offset;
+          ray.t_far = dist;
+          work->rays.push_back(ray);
+          work->owner.push_back(k * kMaxCandidates + j);
+        }
+      }
+      const size_t n = work->rays.size();
+      if (n == 0) break;
+      if (work->capacity < n) {
+        work->occluded.reset(new bool[n]);
+        work->capacity = n;
+      }
+      scene.surface.OccludedMany(work->rays.data(), static_cast<int>(n), work->occluded.get());
+      cnt->rays += static_cast<int64_t>(n);
+      for (size_t r = 0; r < n; ++r) {
+        const int k = work->owner[r] / kMaxCandidates, j = work->owner[r] % kMaxCandidates;
+        pixels[k].blocked[j] = work->occluded[r];
+        cnt->occluded += work->occluded[r];
+      }
+      // Each pixel's tested candidates in order, as one pixel at a time would.
+      for (PixelBlend& px : pixels) {
+        const int stop = std::min(px.nbest, px.next + options.max_blend - px.used);
+        for (; px.next < stop; ++px.next) {
+          if (!px.blocked[px.next]) BlendCandidate(scene, px.best[px.next], &px);
+        }
       }
     }
-    const TrueOrthoPhoto& ph = scene.photos[cd.photo];
-    double rgb[3];
-    // Camera pixels to the (downscaled) image: scale COLMAP coordinates.
-    Bilinear(ph.image, (cd.x + 0.5) * ph.scale - 0.5, (cd.y + 0.5) * ph.scale - 0.5, rgb);
-    for (int ch = 0; ch < 3; ++ch) sum[ch] += cd.weight * rgb[ch];
-    wsum += cd.weight;
-    if (top < 0) top = cd.photo;
-    ++used;
   }
-  if (used == 0) return -1;
-  for (int ch = 0; ch < 3; ++ch) {
-    rgba[ch] = static_cast<uint8_t>(std::clamp(std::lround(sum[ch] / wsum), 0L, 255L));
+  for (int y = 0; y < th; ++y) {
+    for (int x = 0; x < tw; ++x) {
+      const int k = y * kTile + x;
+      const PixelBlend& px = pixels[k];
+      top[k] = px.top;
+      if (px.used == 0) continue;
+      uint8_t* rgba = out->Pixel(x0 + x, y0 + y);
+      for (int ch = 0; ch < 3; ++ch) {
+        rgba[ch] = static_cast<uint8_t>(std::clamp(std::lround(px.sum[ch] / px.wsum), 0L, 255L));
+      }
+      rgba[3] = 255;
+      ++cnt->data;
+      cnt->blended += px.used;
+    }
   }
-  rgba[3] = 255;
-  ++cnt->data;
-  cnt->blended += used;
-  return top;
 }
 
 void FillReport(const std::vector<ThreadState>& states, int64_t num_pixels, int num_photos,
@@ -297,7 +379,10 @@ ImageU8 RenderTrueOrtho(const RayCaster& surface, const std::vector<TrueOrthoPho
   const double z_top = surface.BoundsMax().z() + 1.0 + 1e-3 * std::abs(surface.BoundsMax().z());
   const int ntx = (width + kTile - 1) / kTile, nty = (height + kTile - 1) / kTile;
   std::vector<ThreadState> states(EffectiveNumThreads(options.num_threads));
-  for (ThreadState& s : states) s.tile_photos.resize(np);
+  for (ThreadState& s : states) {
+    s.tile_photos.resize(np);
+    s.work = std::make_unique<TileWork>();
+  }
 
   ParallelFor(
       0, static_cast<int64_t>(ntx) * nty,
@@ -309,14 +394,14 @@ ImageU8 RenderTrueOrtho(const RayCaster& surface, const std::vector<TrueOrthoPho
         TileSurface ts;
         if (!CastTile(surface, view, x0, y0, tw, th, z_top, &ts, &state.counters)) return;
         const int ncand = PhotosReachingBox(scene, ts.lo, ts.hi, &state.tile_photos);
-        for (int y = 0; y < th; ++y) {
-          for (int x = 0; x < tw; ++x) {
-            const int k = y * kTile + x;
-            if (!ts.hit[k]) continue;
-            const int top = TrueOrthoPixel(scene, ts.position[k], state.tile_photos.data(), ncand,
-                                           out.Pixel(x0 + x, y0 + y), &state.counters);
-            if (top >= 0 && best_photo) {
-              (*best_photo)[static_cast<size_t>(y0 + y) * width + x0 + x] = top;
+        std::array<int, kTilePixels> top;
+        TrueOrthoTile(scene, ts, tw, th, state.tile_photos.data(), ncand, state.work.get(), &out,
+                      x0, y0, top.data(), &state.counters);
+        if (best_photo) {
+          for (int y = 0; y < th; ++y) {
+            for (int x = 0; x < tw; ++x) {
+              const int t = top[y * kTile + x];
+              if (t >= 0) (*best_photo)[static_cast<size_t>(y0 + y) * width + x0 + x] = t;
             }
           }
         }

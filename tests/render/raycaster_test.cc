@@ -3,7 +3,9 @@
 #include "render/raycaster.h"
 
 #include <cmath>
+#include <memory>
 #include <random>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -102,6 +104,52 @@ TEST(RayCaster, ObliqueRaysHitBoxFacesExactly) {
   ASSERT_TRUE(hit.hit);
   EXPECT_NEAR(hit.position.y(), 2.0, 1e-5);
   EXPECT_NEAR(hit.normal.y(), -1.0, 1e-6);
+}
+
+// The stream queries answer as the one-ray ones, ray for ray: rays from a
+// grid over a box and its floor towards three points, some through the box.
+TEST(RayCaster, StreamQueriesAnswerAsOneRayQueries) {
+  RayCaster caster;
+  caster.AddMesh(Box({-1, -2, 0}, {1, 2, 3}));
+  MeshAttributes none;
+  caster.AddMesh(Square(10, -0.5, &none));
+  caster.Commit();
+  std::vector<Ray> rays;
+  for (double x = -6; x <= 6; x += 0.37) {
+    for (double y = -6; y <= 6; y += 0.41) {
+      for (const Eigen::Vector3d& target :
+           {Eigen::Vector3d(0, 0, 20), Eigen::Vector3d(8, 3, 9), Eigen::Vector3d(-4, -7, 0.2)}) {
+        Ray r;
+        r.origin = Eigen::Vector3d(x, y, -0.5);
+        r.direction = (target - r.origin).normalized();
+        r.t_near = 0.01;
+        r.t_far = (target - r.origin).norm();
+        rays.push_back(r);
+        Ray down;
+        down.origin = Eigen::Vector3d(x, y, 5);
+        down.direction = Eigen::Vector3d(0, 0, -1);
+        rays.push_back(down);
+      }
+    }
+  }
+  const int n = static_cast<int>(rays.size());
+  std::unique_ptr<bool[]> occluded(new bool[n]);
+  std::vector<float> distance(n);
+  caster.OccludedMany(rays.data(), n, occluded.get());
+  caster.HitDistances(rays.data(), n, distance.data());
+  int blocked = 0, missed = 0;
+  for (int i = 0; i < n; ++i) {
+    ASSERT_EQ(occluded[i], caster.Occluded(rays[i])) << i;
+    const RayHit hit = caster.Intersect(rays[i]);
+    ASSERT_EQ(std::isfinite(distance[i]), hit.hit) << i;
+    if (hit.hit) EXPECT_EQ(distance[i], static_cast<float>(hit.distance)) << i;
+    blocked += occluded[i];
+    missed += !hit.hit;
+  }
+  // Both answers occur: the box blocks some rays, others leave the scene.
+  EXPECT_GT(blocked, n / 20);
+  EXPECT_LT(blocked, n - n / 20);
+  EXPECT_GT(missed, n / 20);
 }
 
 TEST(RayCaster, LargeOriginsKeepPrecision) {
