@@ -67,7 +67,9 @@ struct GeoTiffWriteOptions {
   // Resample (bilinear, GDAL warper) a rotated geotransform onto a north-up
   // grid, for viewers that ignore rotation terms; alpha marks the new corners.
   bool north_up = false;
-  bool IsValid(std::string* error) const;  // jpeg_quality in 0..100
+  // Threads compressing the tiles (GDAL's NUM_THREADS); 0 = all cores.
+  int num_threads = 0;
+  bool IsValid(std::string* error) const;  // jpeg_quality in 0..100, num_threads >= 0
 };
 
 // Writes an 8-bit GeoTIFF (1, 3 or 4 bands; a 4th band is alpha) atomically

@@ -238,7 +238,9 @@ Json RunExportStage(const PipelineOptions& o, const fs::path&, const fs::path& w
   cv::cvtColor(bgra, rgba_mat, cv::COLOR_BGRA2RGBA);
   ImageU8 rgba(rgba_mat.cols, rgba_mat.rows, 4);
   std::memcpy(rgba.data.data(), rgba_mat.data, rgba.data.size());
-  WriteOrthoTif((out / "ortho.tif").string(), rgba, nadir, g);
+  GeoTiffWriteOptions tiff;
+  tiff.num_threads = o.num_threads;
+  WriteOrthoTif((out / "ortho.tif").string(), rgba, nadir, g, tiff);
 
   PointCloud points = lw.points;
   TransformPointCloud(model_from_leveled, &points, Eigen::Vector3d::Zero());
