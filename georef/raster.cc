@@ -421,6 +421,9 @@ void WriteGeoTiff(const std::string& path, const ImageU8& image, const GeoTransf
   } else {
     co.SetNameValue("COMPRESS", "DEFLATE");
     co.SetNameValue("PREDICTOR", "2");
+    // The fastest level: a photo barely compresses (the demo's orthophoto 4.21 MB
+    // at level 1 against 4.01 MB at GDAL's default 6, for half the CPU).
+    co.SetNameValue("ZLEVEL", "1");
   }
   // The tiles compressed on the threads: 0.35 -> 0.23-0.27 s for the demo's
   // export on two cores (most of it the 1.4 x 1.6 kpx orthophoto's DEFLATE).
