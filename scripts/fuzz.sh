@@ -44,7 +44,7 @@ declare -A sources=(
   [workspace_json]="reconstruct/workspace.cc reconstruct/colmap_model.cc reconstruct/gps_prior.cc
     georef/georef.cc georef/crs.cc georef/gdal_util.cc georef/raster.cc georef/dem.cc
     georef/geodesy.cc georef/dem_tilt.cc georef/nadir_spread.cc core/camera.cc core/umeyama.cc
-    core/ply_io.cc core/huge_pages.cc core/cancel.cc core/nadir_view.cc $json"
+    core/ply_io.cc core/huge_pages.cc core/cancel.cc core/parallel.cc core/nadir_view.cc $json"
   [image]="core/image_header.cc render/image_io.cc register/query_image.cc register/image_util.cc
     core/transforms.cc core/file_util.cc core/error.cc"
 )
