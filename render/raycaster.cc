@@ -130,7 +130,26 @@ struct RayCaster::Impl {
     r->id = 0;
     r->flags = 0;
   }
+  // The same, the hit not found yet.
+  void ToEmbree(const Ray& ray, RTCRayHit* rh) const {
+    ToEmbree(ray, &rh->ray);
+    rh->hit.geomID = RTC_INVALID_GEOMETRY_ID;
+    rh->hit.primID = RTC_INVALID_GEOMETRY_ID;
+    rh->hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  }
 };
+
+namespace {
+
+// A context for a stream of rays Embree may treat as coherent (packets).
+RTCIntersectContext CoherentContext() {
+  RTCIntersectContext context;
+  rtcInitIntersectContext(&context);
+  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  return context;
+}
+
+}  // namespace
 
 RayCaster::RayCaster() : impl_(std::make_unique<Impl>()) {
   impl_->device = rtcNewDevice(nullptr);
@@ -231,10 +250,7 @@ RayHit RayCaster::Intersect(const Ray& ray) const {
   RTCIntersectContext context;
   rtcInitIntersectContext(&context);
   RTCRayHit rh;
-  impl_->ToEmbree(ray, &rh.ray);
-  rh.hit.geomID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.primID = RTC_INVALID_GEOMETRY_ID;
-  rh.hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
+  impl_->ToEmbree(ray, &rh);
   rtcIntersect1(impl_->scene, &context, &rh);
 
   RayHit hit;
@@ -281,9 +297,7 @@ bool RayCaster::Occluded(const Ray& ray) const {
 void RayCaster::OccludedMany(const Ray* rays, int n, bool* occluded) const {
   impl_->RequireCommitted();
   if (n <= 0) return;
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  RTCIntersectContext context = CoherentContext();
   thread_local std::vector<RTCRay> stream;
   stream.resize(static_cast<size_t>(n));
   for (int i = 0; i < n; ++i) impl_->ToEmbree(rays[i], &stream[i]);
@@ -294,17 +308,10 @@ void RayCaster::OccludedMany(const Ray* rays, int n, bool* occluded) const {
 void RayCaster::HitDistances(const Ray* rays, int n, float* distance) const {
   impl_->RequireCommitted();
   if (n <= 0) return;
-  RTCIntersectContext context;
-  rtcInitIntersectContext(&context);
-  context.flags = RTC_INTERSECT_CONTEXT_FLAG_COHERENT;
+  RTCIntersectContext context = CoherentContext();
   thread_local std::vector<RTCRayHit> stream;
   stream.resize(static_cast<size_t>(n));
-  for (int i = 0; i < n; ++i) {
-    impl_->ToEmbree(rays[i], &stream[i].ray);
-    stream[i].hit.geomID = RTC_INVALID_GEOMETRY_ID;
-    stream[i].hit.primID = RTC_INVALID_GEOMETRY_ID;
-    stream[i].hit.instID[0] = RTC_INVALID_GEOMETRY_ID;
-  }
+  for (int i = 0; i < n; ++i) impl_->ToEmbree(rays[i], &stream[i]);
   rtcIntersect1M(impl_->scene, &context, stream.data(), static_cast<unsigned>(n),
                  sizeof(RTCRayHit));
   for (int i = 0; i < n; ++i) {
