@@ -280,14 +280,13 @@ RasterWindow GeoRaster::Read(int x0, int y0, int w, int h, int out_w, int out_h)
     }
   }
 
-  // Rounded half away from zero, clamped to 0..255 (lround's rounding: for
-  // 0 < d < 255, truncating d + 0.5 is lround(d)), row by row.
+  // Rounded half away from zero and clamped to 0..255, row by row.
   const double offset = r.stretch ? r.stretch_offset : 0.0, gain = r.stretch ? r.stretch_gain : 1.0;
   auto to_byte = [&](float v) -> uint8_t {
     const double d = r.stretch ? (v - offset) * gain : v;
     if (!(d > 0)) return 0;
     if (d >= 255) return 255;
-    return static_cast<uint8_t>(static_cast<int>(d + 0.5));
+    return static_cast<uint8_t>(std::lround(d));
   };
   const int nc = static_cast<int>(channels.size());
   for (int y = 0; y < bh; ++y) {
