@@ -261,6 +261,7 @@ GEOALIGN_INLINE void CompositeTileImpl(const Projected* proj, const uint32_t* id
   constexpr int kChunks = kTile * kTile / 8;  // two 8-pixel chunks per tile row
   V8f trans[kChunks], red[kChunks], green[kChunks], blue[kChunks];
   V8i done[kChunks];
+  bool chunk_done[kChunks] = {};  // all 8 lanes ended: the chunk is skipped
   for (int c = 0; c < kChunks; ++c) {
     trans[c] = Splat8(1.0f);
     red[c] = green[c] = blue[c] = Splat8(0.0f);
@@ -294,6 +295,7 @@ GEOALIGN_INLINE void CompositeTileImpl(const Projected* proj, const uint32_t* id
       const int row = (y - ty0) * 2;
       for (int h = x0 >> 3; h <= (x1 >> 3); ++h) {
         const int c = row + h;
+        if (chunk_done[c]) continue;
         const V8i lx = lane_i + Splat8i(h * 8);
         V8i m = (lx >= Splat8i(x0)) & (lx <= Splat8i(x1)) & ~done[c];
         const V8f dx = lane_f + Splat8(static_cast<float>(tx0 + h * 8) - s.u);
@@ -317,7 +319,16 @@ GEOALIGN_INLINE void CompositeTileImpl(const Projected* proj, const uint32_t* id
         trans[c] = blend ? test_t : t;
       }
     }
-    remaining -= Sum8(ended);
+    const int num_ended = Sum8(ended);
+    if (num_ended > 0) {
+      remaining -= num_ended;
+      for (int y = y0; y <= y1; ++y) {
+        for (int h = (bx0 - tx0) >> 3; h <= (bx1 - tx0) >> 3; ++h) {
+          const int c = (y - ty0) * 2 + h;
+          chunk_done[c] = Sum8(done[c]) == -8;
+        }
+      }
+    }
   }
   for (int y = 0; y < th; ++y) {
     float* out = image->Pixel(tx0, ty0 + y);
