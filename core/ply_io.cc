@@ -8,6 +8,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <exception>
+#include <exception>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -17,6 +19,7 @@
 #include "core/error.h"
 #include "core/file_util.h"
 #include "core/huge_pages.h"
+#include "core/parallel.h"
 
 namespace geoalign {
 
@@ -600,6 +603,47 @@ void ForEachRow(PlyReader& reader, int vi, const RowFnT& row_fn) {
                  });
 }
 
+// ForEachRow for a row_fn that may run on several threads at once (rows
+// disjoint): a binary block's rows are split among the cores. The error
+// thrown is the first in file order, as one thread would throw it.
+template <typename RowFnT>
+void ForEachRowParallel(PlyReader& reader, int vi, const RowFnT& row_fn) {
+  const PlyElement& v = reader.header().elements[vi];
+  if (!reader.CanReadInBlocks(vi)) {
+    ForEachRow(reader, vi, row_fn);
+    return;
+  }
+  const size_t np = v.properties.size();
+  std::vector<size_t> offsets(np);
+  std::vector<PlyType> types(np);
+  for (size_t k = 0; k < np; ++k) {
+    offsets[k] = PlyReader::PropertyOffset(v, static_cast<int>(k));
+    types[k] = v.properties[k].type;
+  }
+  const size_t stride = v.Stride();
+  const int threads = EffectiveNumThreads(0);
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
+  reader.ReadAllInBlocks(vi, [&](const char* rows, int64_t row0, int64_t n) {
+    const int64_t per = (n + threads - 1) / threads;
+    ParallelFor(
+        0, threads,
+        [&](int64_t part, int) {
+          try {
+            for (int64_t r = part * per; r < std::min(n, (part + 1) * per); ++r) {
+              const char* base = rows + static_cast<size_t>(r) * stride;
+              row_fn(row0 + r, [&](int k) { return reader.DecodeAt(base, offsets[k], types[k]); });
+            }
+          } catch (...) {
+            errors[static_cast<size_t>(part)] = std::current_exception();
+          }
+        },
+        threads);
+    for (const std::exception_ptr& e : errors) {
+      if (e) std::rethrow_exception(e);
+    }
+  });
+}
+
 const PlyElement& RequireElement(const PlyReader& reader, const std::string& name, int* index) {
   const auto& els = reader.header().elements;
   for (size_t i = 0; i < els.size(); ++i) {
@@ -828,7 +872,7 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
   ResizeOnHugePages(&s.log_scales, 3 * n);
   ResizeOnHugePages(&s.rotations, 4 * n);
 
-  ForEachRow(reader, vi, [&](int64_t row, const auto& get) {
+  ForEachRowParallel(reader, vi, [&](int64_t row, const auto& get) {
     auto val = [&](int k) { return FiniteValue(reader, v, row, k, get(k)); };
     const size_t i = static_cast<size_t>(row);
     s.positions[3 * i + 0] = static_cast<float>(val(px));

@@ -37,7 +37,7 @@ flags=(-std=c++17 -O1 -g -fsanitize=fuzzer,address,undefined -fno-sanitize-recov
 # The readers and what they need of core/ (no other library).
 json="core/json_io.cc core/transforms.cc core/file_util.cc core/error.cc core/log.cc"
 declare -A sources=(
-  [ply]="core/ply_io.cc core/huge_pages.cc core/cancel.cc core/file_util.cc core/error.cc"
+  [ply]="core/ply_io.cc core/huge_pages.cc core/cancel.cc core/parallel.cc core/file_util.cc core/error.cc"
   [nadir_json]="core/nadir_view.cc $json"
   [exif]="reconstruct/exif.cc core/log.cc core/error.cc"
   [colmap_model]="reconstruct/colmap_model.cc core/camera.cc core/transforms.cc core/file_util.cc core/error.cc"
