@@ -9,7 +9,6 @@
 #include <cstdlib>
 #include <cstring>
 #include <exception>
-#include <exception>
 #include <functional>
 #include <limits>
 #include <memory>
@@ -621,9 +620,10 @@ void ForEachRowParallel(PlyReader& reader, int vi, const RowFnT& row_fn) {
     types[k] = v.properties[k].type;
   }
   const size_t stride = v.Stride();
-  const int threads = EffectiveNumThreads(0);
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(threads));
+  const int cores = EffectiveNumThreads(0);
+  std::vector<std::exception_ptr> errors(static_cast<size_t>(cores));
   reader.ReadAllInBlocks(vi, [&](const char* rows, int64_t row0, int64_t n) {
+    const int threads = n >= 8192 ? cores : 1;  // a small block is not worth a thread
     const int64_t per = (n + threads - 1) / threads;
     ParallelFor(
         0, threads,
