@@ -44,7 +44,7 @@ void RenderSplatsInto(const GaussianSplats& splats, const NadirRenderRequest& r,
   o.num_threads = r.num_threads;
   RgbaImageF img;
   const SplatRenderReport rep = RenderSplats(splats, out->view, o, &img);
-  out->rgba = ToRgbaU8(img);
+  out->rgba = ToRgbaU8(img, r.num_threads);
   out->figures["splats"] = rep.num_splats;
   out->figures["visible"] = rep.num_visible;
   out->figures["render_s"] = rep.preprocess_s + rep.binning_s + rep.composite_s;

@@ -605,13 +605,18 @@ Eigen::Vector3f EvalShColor(int degree, const float* sh, const Eigen::Vector3f& 
   return Eigen::Vector3f(rgb[0] + 0.5f, rgb[1] + 0.5f, rgb[2] + 0.5f);
 }
 
-ImageU8 ToRgbaU8(const RgbaImageF& image) {
+ImageU8 ToRgbaU8(const RgbaImageF& image, int num_threads) {
   ImageU8 out(image.width, image.height, 4);
-  const size_t n = image.data.size();
-  for (size_t i = 0; i < n; ++i) {
-    const float v = std::clamp(image.data[i], 0.0f, 1.0f);
-    out.data[i] = static_cast<uint8_t>(std::lround(v * 255.0f));
-  }
+  const size_t row = static_cast<size_t>(image.width) * 4;
+  ParallelFor(
+      0, image.height,
+      [&](int64_t y, int) {
+        for (size_t i = static_cast<size_t>(y) * row; i < static_cast<size_t>(y + 1) * row; ++i) {
+          const float v = std::clamp(image.data[i], 0.0f, 1.0f);
+          out.data[i] = static_cast<uint8_t>(std::lround(v * 255.0f));
+        }
+      },
+      num_threads, 64);
   return out;
 }
 

@@ -52,8 +52,9 @@ struct RgbaImageF {
   const float* Pixel(int x, int y) const { return &data[(static_cast<size_t>(y) * width + x) * 4]; }
 };
 
-// RGBA 8 bits (values clamped to 0..1, rounded).
-ImageU8 ToRgbaU8(const RgbaImageF& image);
+// RGBA 8 bits (values clamped to 0..1, rounded), rows split among
+// num_threads threads (0 = all cores).
+ImageU8 ToRgbaU8(const RgbaImageF& image, int num_threads = 0);
 
 struct SplatRenderOptions {
   Eigen::Vector3f background = Eigen::Vector3f::Zero();  // 0..1 RGB
