@@ -284,7 +284,6 @@ GEOALIGN_INLINE void CompositeTileImpl(const Projected* proj, const uint32_t* id
     V8i ended = Splat8i(0);
     for (int y = y0; y <= y1; ++y) {
       const float dy = static_cast<float>(y) - s.v;
-      // The row's span of the ellipse q <= r2: ca dx^2 + 2 cb dy dx + cc dy^2 <= r2.
       // The row's chunks of the box: the lanes outside the ellipse fail the
       // power cut below (the ellipse q <= r2 is power >= power_cut), so the
       // row's exact span (a square root, two roundings) is not worth its

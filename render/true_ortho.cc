@@ -54,9 +54,9 @@ struct alignas(64) Counters {
   int64_t surface = 0, data = 0, rays = 0, occluded = 0, blended = 0;
 };
 
-// Per-thread state of the tile loop.
-struct TileWork;
+struct TileWork;  // TrueOrthoTile's buffers
 
+// Per-thread state of the tile loop.
 struct alignas(64) ThreadState {
   Counters counters;
   std::vector<int> tile_photos;  // the photos the current tile can reach
