@@ -2,6 +2,7 @@
 
 #include <unistd.h>
 
+#include <cmath>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -206,6 +207,18 @@ std::vector<Camera> ReadCamerasBinary(const fs::path& path) {
   return cameras;
 }
 
+// An image's pose as COLMAP stored it. Its quaternions are unit already, and
+// normalizing one again can move its last bits (a Brighton model's images.bin
+// written back differed in 4 bytes), so only a quaternion that is not unit
+// to 1e-12 is normalized.
+Rigid3 PoseFromColmap(double qw, double qx, double qy, double qz, const Eigen::Vector3d& t) {
+  const Eigen::Quaterniond q(qw, qx, qy, qz);
+  Rigid3 pose;
+  pose.rotation = std::abs(q.squaredNorm() - 1.0) < 1e-12 ? q : q.normalized();
+  pose.translation = t;
+  return pose;
+}
+
 std::vector<ColmapImage> ReadImagesBinary(const fs::path& path) {
   BinaryReader in(path);
   std::vector<ColmapImage> images(in.ReadCount(4 + 7 * 8 + 4 + 1 + 8));
@@ -215,7 +228,7 @@ std::vector<ColmapImage> ReadImagesBinary(const fs::path& path) {
                  qz = in.Read<double>();
     Eigen::Vector3d t;
     for (int k = 0; k < 3; ++k) t[k] = in.Read<double>();
-    im.cam_from_world = Rigid3(Eigen::Quaterniond(qw, qx, qy, qz), t);
+    im.cam_from_world = PoseFromColmap(qw, qx, qy, qz, t);
     im.camera_id = in.Read<uint32_t>();
     im.name = in.ReadCString();
     im.points2D.resize(in.ReadCount(24));
@@ -333,7 +346,7 @@ std::vector<ColmapImage> ReadImagesText(const fs::path& path) {
     const size_t first = rest.find_first_not_of(" \t");
     if (first == std::string::npos) FailText(path, lines[i].number, "missing image name");
     im.name = rest.substr(first);
-    im.cam_from_world = Rigid3(Eigen::Quaterniond(qw, qx, qy, qz), t);
+    im.cam_from_world = PoseFromColmap(qw, qx, qy, qz, t);
     if (i + 1 < lines.size()) {
       std::istringstream p(lines[i + 1].text);
       ColmapPoint2D pt;

@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cstdio>
+#include <random>
 #include <regex>
 
 #include <gtest/gtest.h>
@@ -149,6 +150,34 @@ TEST(ColmapModel, SyntheticModelRoundTripsThroughBinaryAndText) {
   }
   EXPECT_EQ(model.NumObservations(), 4u);
   EXPECT_DOUBLE_EQ(model.MeanTrackLength(), 2.0);
+}
+
+// A unit quaternion whose normalization again moves its last bits (COLMAP
+// stores such ones) is read back bit for bit; one that is not unit is
+// normalized.
+TEST(ColmapModel, UnitQuaternionsAreReadBitForBit) {
+  std::mt19937 rng(3);
+  std::normal_distribution<double> g;
+  Eigen::Quaterniond q;
+  bool found = false;
+  for (int i = 0; i < 10000 && !found; ++i) {
+    q = Eigen::Quaterniond(g(rng), g(rng), g(rng), g(rng)).normalized();
+    found = q.normalized().coeffs() != q.coeffs();
+  }
+  ASSERT_TRUE(found);
+  ColmapModel model = SmallModel();
+  model.images[0].cam_from_world.rotation = q;
+  model.images[1].cam_from_world.rotation = Eigen::Quaterniond(2, 0, 0, 0);  // not unit
+  const fs::path dir = testing::FreshTmp("model_unit_quaternions");
+  WriteColmapModelBinary(model, dir / "bin");
+  WriteColmapModelText(model, dir / "txt");
+  for (const char* format : {"bin", "txt"}) {
+    const ColmapModel back = ReadColmapModel(dir / format);
+    EXPECT_EQ(back.images[0].cam_from_world.rotation.coeffs(), q.coeffs()) << format;
+    EXPECT_EQ(back.images[1].cam_from_world.rotation.coeffs(),
+              Eigen::Quaterniond::Identity().coeffs())
+        << format;
+  }
 }
 
 TEST(ColmapModel, TransformKeepsEveryProjection) {
