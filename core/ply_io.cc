@@ -573,9 +573,12 @@ double Finite(const PlyReader& reader, const PlyElement& e, int64_t row, const d
 
 // Visits the rows of element `vi` as `row_fn(row, get)`, `get(k)` the value
 // of property k: in blocks straight from a binary file (each property
-// decoded at its byte offset), else through ReadAll's rows.
+// decoded at its byte offset), else through ReadAll's rows. `parallel`: the
+// row_fn may run on several threads at once (rows disjoint), and a binary
+// block's rows are split among the cores; the error thrown is the first in
+// file order, as one thread would throw it.
 template <typename RowFnT>
-void ForEachRow(PlyReader& reader, int vi, const RowFnT& row_fn) {
+void ForEachRow(PlyReader& reader, int vi, const RowFnT& row_fn, bool parallel = false) {
   const PlyElement& v = reader.header().elements[vi];
   if (reader.CanReadInBlocks(vi)) {
     const size_t np = v.properties.size();
@@ -586,10 +589,33 @@ void ForEachRow(PlyReader& reader, int vi, const RowFnT& row_fn) {
       types[k] = v.properties[k].type;
     }
     const size_t stride = v.Stride();
-    reader.ReadAllInBlocks(vi, [&](const char* rows, int64_t row0, int64_t n) {
-      for (int64_t r = 0; r < n; ++r) {
+    auto rows_of = [&](const char* rows, int64_t row0, int64_t begin, int64_t end) {
+      for (int64_t r = begin; r < end; ++r) {
         const char* base = rows + static_cast<size_t>(r) * stride;
         row_fn(row0 + r, [&](int k) { return reader.DecodeAt(base, offsets[k], types[k]); });
+      }
+    };
+    const int cores = parallel ? EffectiveNumThreads(0) : 1;
+    std::vector<std::exception_ptr> errors(static_cast<size_t>(cores));
+    reader.ReadAllInBlocks(vi, [&](const char* rows, int64_t row0, int64_t n) {
+      const int threads = n >= 8192 ? cores : 1;  // a small block is not worth a thread
+      if (threads == 1) {
+        rows_of(rows, row0, 0, n);
+        return;
+      }
+      const int64_t per = (n + threads - 1) / threads;
+      ParallelFor(
+          0, threads,
+          [&](int64_t part, int) {
+            try {
+              rows_of(rows, row0, part * per, std::min(n, (part + 1) * per));
+            } catch (...) {
+              errors[static_cast<size_t>(part)] = std::current_exception();
+            }
+          },
+          threads);
+      for (const std::exception_ptr& e : errors) {
+        if (e) std::rethrow_exception(e);
       }
     });
     return;
@@ -600,48 +626,6 @@ void ForEachRow(PlyReader& reader, int vi, const RowFnT& row_fn) {
                  [&](int, int64_t row, const double* val, const std::vector<std::vector<double>>&) {
                    row_fn(row, [val](int k) { return val[k]; });
                  });
-}
-
-// ForEachRow for a row_fn that may run on several threads at once (rows
-// disjoint): a binary block's rows are split among the cores. The error
-// thrown is the first in file order, as one thread would throw it.
-template <typename RowFnT>
-void ForEachRowParallel(PlyReader& reader, int vi, const RowFnT& row_fn) {
-  const PlyElement& v = reader.header().elements[vi];
-  if (!reader.CanReadInBlocks(vi)) {
-    ForEachRow(reader, vi, row_fn);
-    return;
-  }
-  const size_t np = v.properties.size();
-  std::vector<size_t> offsets(np);
-  std::vector<PlyType> types(np);
-  for (size_t k = 0; k < np; ++k) {
-    offsets[k] = PlyReader::PropertyOffset(v, static_cast<int>(k));
-    types[k] = v.properties[k].type;
-  }
-  const size_t stride = v.Stride();
-  const int cores = EffectiveNumThreads(0);
-  std::vector<std::exception_ptr> errors(static_cast<size_t>(cores));
-  reader.ReadAllInBlocks(vi, [&](const char* rows, int64_t row0, int64_t n) {
-    const int threads = n >= 8192 ? cores : 1;  // a small block is not worth a thread
-    const int64_t per = (n + threads - 1) / threads;
-    ParallelFor(
-        0, threads,
-        [&](int64_t part, int) {
-          try {
-            for (int64_t r = part * per; r < std::min(n, (part + 1) * per); ++r) {
-              const char* base = rows + static_cast<size_t>(r) * stride;
-              row_fn(row0 + r, [&](int k) { return reader.DecodeAt(base, offsets[k], types[k]); });
-            }
-          } catch (...) {
-            errors[static_cast<size_t>(part)] = std::current_exception();
-          }
-        },
-        threads);
-    for (const std::exception_ptr& e : errors) {
-      if (e) std::rethrow_exception(e);
-    }
-  });
 }
 
 const PlyElement& RequireElement(const PlyReader& reader, const std::string& name, int* index) {
@@ -872,34 +856,37 @@ GaussianSplats ReadSplatsPly(const std::string& path, std::vector<std::string>* 
   ResizeOnHugePages(&s.log_scales, 3 * n);
   ResizeOnHugePages(&s.rotations, 4 * n);
 
-  ForEachRowParallel(reader, vi, [&](int64_t row, const auto& get) {
-    auto val = [&](int k) { return FiniteValue(reader, v, row, k, get(k)); };
-    const size_t i = static_cast<size_t>(row);
-    s.positions[3 * i + 0] = static_cast<float>(val(px));
-    s.positions[3 * i + 1] = static_cast<float>(val(py));
-    s.positions[3 * i + 2] = static_cast<float>(val(pz));
-    float* sh = &s.sh[i * k * 3];
-    for (int c = 0; c < 3; ++c) {
-      sh[c] = static_cast<float>(val(dc[c]));
-      for (int j = 1; j < k; ++j)
-        sh[j * 3 + c] = static_cast<float>(val(rest[c * (k - 1) + j - 1]));
-    }
-    s.opacity_logit[i] = static_cast<float>(val(op));
-    for (int c = 0; c < 3; ++c) {
-      const double ls = val(sc[c]);
-      if (ls > 80.0)
-        reader.Fail(RowWhere(v.name, row) + ": scale_" + std::to_string(c) + " = " +
-                    std::to_string(ls) + " (log scale) overflows");
-      s.log_scales[3 * i + c] = static_cast<float>(ls);
-    }
-    double norm2 = 0.0;
-    for (int c = 0; c < 4; ++c) {
-      const double q = val(rot[c]);
-      s.rotations[4 * i + c] = static_cast<float>(q);
-      norm2 += q * q;
-    }
-    if (!(norm2 > 1e-20)) reader.Fail(RowWhere(v.name, row) + ": rotation rot_0..3 is zero");
-  });
+  ForEachRow(
+      reader, vi,
+      [&](int64_t row, const auto& get) {
+        auto val = [&](int k) { return FiniteValue(reader, v, row, k, get(k)); };
+        const size_t i = static_cast<size_t>(row);
+        s.positions[3 * i + 0] = static_cast<float>(val(px));
+        s.positions[3 * i + 1] = static_cast<float>(val(py));
+        s.positions[3 * i + 2] = static_cast<float>(val(pz));
+        float* sh = &s.sh[i * k * 3];
+        for (int c = 0; c < 3; ++c) {
+          sh[c] = static_cast<float>(val(dc[c]));
+          for (int j = 1; j < k; ++j)
+            sh[j * 3 + c] = static_cast<float>(val(rest[c * (k - 1) + j - 1]));
+        }
+        s.opacity_logit[i] = static_cast<float>(val(op));
+        for (int c = 0; c < 3; ++c) {
+          const double ls = val(sc[c]);
+          if (ls > 80.0)
+            reader.Fail(RowWhere(v.name, row) + ": scale_" + std::to_string(c) + " = " +
+                        std::to_string(ls) + " (log scale) overflows");
+          s.log_scales[3 * i + c] = static_cast<float>(ls);
+        }
+        double norm2 = 0.0;
+        for (int c = 0; c < 4; ++c) {
+          const double q = val(rot[c]);
+          s.rotations[4 * i + c] = static_cast<float>(q);
+          norm2 += q * q;
+        }
+        if (!(norm2 > 1e-20)) reader.Fail(RowWhere(v.name, row) + ": rotation rot_0..3 is zero");
+      },
+      /*parallel=*/true);  // each row writes its own splat
   ReturnComments(reader, comments);
   return s;
 }

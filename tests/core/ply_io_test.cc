@@ -194,6 +194,27 @@ TEST(PlyIo, RejectsTruncatedAndOverlongBinary) {
               HasSubstr("row 42: property 'scale_1' is NaN"));
 }
 
+// A binary splat file is parsed on the cores in parts of a block: it reads
+// as one thread reads it, and of two bad rows in different parts (or in
+// one) the first in the file is named.
+TEST(PlyIo, SplatsParsedOnTheCoresReadAndFailAsOneThread) {
+  const fs::path d = TestDir("parallel");
+  const GaussianSplats s = RandomSplats(30000, 1, 7);  // one 8 MB block, over 8192 rows
+  WriteSplatsPly((d / "good.ply").string(), s);
+  const GaussianSplats back = ReadSplatsPly((d / "good.ply").string());
+  EXPECT_EQ(back.positions, s.positions);
+  EXPECT_EQ(back.sh, s.sh);
+  EXPECT_EQ(back.rotations, s.rotations);
+  for (const auto& [first, second] : {std::pair<int, int>{4000, 25000}, {26000, 29000}}) {
+    GaussianSplats bad = s;
+    bad.opacity_logit[second] = std::nanf("");
+    bad.positions[3 * first] = std::nanf("");
+    WriteSplatsPly((d / "nan.ply").string(), bad);
+    EXPECT_THAT(BadInputMessage([&] { ReadSplatsPly((d / "nan.ply").string()); }),
+                HasSubstr("row " + std::to_string(first) + ": property 'x' is NaN"));
+  }
+}
+
 TEST(PlyIo, ReadsBigEndianAndDoubleAndExtraProperties) {
   const fs::path p = TestDir("be") / "be.ply";
   std::string h =
