@@ -142,7 +142,9 @@ TEST(RayCaster, StreamQueriesAnswerAsOneRayQueries) {
     ASSERT_EQ(occluded[i], caster.Occluded(rays[i])) << i;
     const RayHit hit = caster.Intersect(rays[i]);
     ASSERT_EQ(std::isfinite(distance[i]), hit.hit) << i;
-    if (hit.hit) EXPECT_EQ(distance[i], static_cast<float>(hit.distance)) << i;
+    if (hit.hit) {
+      EXPECT_EQ(distance[i], static_cast<float>(hit.distance)) << i;
+    }
     blocked += occluded[i];
     missed += !hit.hit;
   }
