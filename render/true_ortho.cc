@@ -229,8 +229,8 @@ struct TileWork {
   std::array<PixelBlend, kTilePixels> pixels;
   std::vector<Ray> rays;
   std::vector<int> owner;  // pixel x kMaxCandidates + candidate of each ray
-  std::unique_ptr<bool[]> occluded;
-  size_t capacity = 0;
+  // A round's answers: at most max_blend (<= kMaxCandidates) rays a pixel.
+  std::array<bool, kTilePixels * kMaxCandidates> occluded;
 };
 
 void BlendCandidate(const OrthoScene& scene, const Candidate& cd, PixelBlend* px) {
@@ -294,11 +294,7 @@ void TrueOrthoTile(const OrthoScene& scene, const TileSurface& ts, int tw, int t
       }
       const size_t n = work->rays.size();
       if (n == 0) break;
-      if (work->capacity < n) {
-        work->occluded.reset(new bool[n]);
-        work->capacity = n;
-      }
-      scene.surface.OccludedMany(work->rays.data(), static_cast<int>(n), work->occluded.get());
+      scene.surface.OccludedMany(work->rays.data(), static_cast<int>(n), work->occluded.data());
       cnt->rays += static_cast<int64_t>(n);
       for (size_t r = 0; r < n; ++r) {
         const int k = work->owner[r] / kMaxCandidates, j = work->owner[r] % kMaxCandidates;
